@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Build the project's own virtual environment (.venv) if needed, install flexarm, and run it on the
+# bundled Damaren 1998 two-link arm. Prints summaries; writes plots into demo-output/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+python3 -m venv .venv
+.venv/bin/python -m pip install --quiet --upgrade pip
+.venv/bin/python -m pip install --quiet -e .
+out=demo-output
+mkdir -p "$out"
+exec .venv/bin/flexarm demo --out "$out" "$@"
