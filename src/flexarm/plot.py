@@ -1,0 +1,136 @@
+"""Figures and animations of simulated runs (Matplotlib, Agg backend; files written atomically)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import OptionError
+
+__all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _check_target(path: str, suffixes: Sequence[str], option: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OptionError(option, path, f"expected a file in an existing folder ({folder} is not)")
+    if not path.lower().endswith(tuple(suffixes)):
+        raise OptionError(option, path, f"expected a file name ending in {' or '.join(suffixes)}")
+
+
+def save_figure(fig, path: str, option: str = "--plot") -> None:
+    """Save a Matplotlib figure atomically (temporary file in the same folder, then rename)."""
+    _check_target(path, (".png", ".pdf", ".svg"), option)
+    suffix = os.path.splitext(path)[1]
+    handle, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(path)))
+    os.close(handle)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        _pyplot().close(fig)
+
+
+def plot_run(result, path: str, title: str = "") -> None:
+    """Four panels: joint angles, joint rates (Bascetta Fig. 1), root strains (Fig. 2), tip deflections."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    t = result.t
+    n = result.n_links
+    panels = [
+        (axes[0, 0], np.degrees(result.theta), "joint angle [deg]", "theta"),
+        (axes[0, 1], np.degrees(result.theta_rate), "joint rate [deg/s]", "dtheta"),
+        (axes[1, 0], 1e6 * result.root_strain, "root strain [micro]", "link"),
+        (axes[1, 1], 1e3 * result.tip_deflection, "tip deflection [mm]", "link"),
+    ]
+    for ax, series, label, prefix in panels:
+        for j in range(n):
+            ax.plot(t, series[:, j], label=f"{prefix} {j + 1}")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(title or "flexarm simulation")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str, count: int = 8,
+                   title: str = "") -> None:
+    """The deformed arm at ``count`` instants; ``shape_of(q)`` gives each link's (k, 2) points."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 6))
+    colours = plt.cm.viridis(np.linspace(0, 1, count))
+    for colour, k in zip(colours, np.linspace(0, result.t.size - 1, count).astype(int)):
+        for j, points in enumerate(shape_of(result.q[k])):
+            ax.plot(points[:, 0], points[:, 1], color=colour, lw=2,
+                    label=f"t = {result.t[k]:.2f} s" if j == 0 else None)
+    ax.plot(result.end_effector_xy[:, 0], result.end_effector_xy[:, 1], "k:", lw=1,
+            label="end-effector path")
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or "deformed arm")
+    save_figure(fig, path)
+
+
+def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: int = 25,
+                magnify: float = 1.0) -> str:
+    """Animate the arm: GIF (Pillow), or MP4 when the name asks for it and ffmpeg exists.
+
+    Returns the path written. ``magnify`` is applied by ``shape_of`` callers that support it.
+    """
+    from matplotlib import animation
+
+    plt = _pyplot()
+    wants_mp4 = path.lower().endswith(".mp4")
+    _check_target(path, (".gif", ".mp4"), "--animate")
+    if wants_mp4 and shutil.which("ffmpeg") is None:
+        raise OptionError("--animate", path, "expected a .gif name: ffmpeg is not installed")
+    frames = np.unique(np.searchsorted(result.t, np.arange(result.t[0], result.t[-1], 1.0 / fps)))
+    reach = np.max(np.abs(result.tip_xy)) * 1.1 + 1e-9
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    lines = [ax.plot([], [], lw=3)[0] for _ in range(result.n_links)]
+    label = ax.text(0.02, 0.95, "", transform=ax.transAxes)
+
+    def draw(k):
+        for line, points in zip(lines, shape_of(result.q[k])):
+            line.set_data(points[:, 0], points[:, 1])
+        label.set_text(f"t = {result.t[k]:.2f} s")
+        return (*lines, label)
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=True)
+    writer = animation.FFMpegWriter(fps=fps) if wants_mp4 else animation.PillowWriter(fps=fps)
+    suffix = os.path.splitext(path)[1]
+    handle, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(path)))
+    os.close(handle)
+    try:
+        anim.save(tmp, writer=writer)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        plt.close(fig)
+    return path
