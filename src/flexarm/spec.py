@@ -1,13 +1,30 @@
 """ArmSpec: the validated, immutable description of a planar flexible arm, in SI units.
 
-Only the data classes live at the top of this module; loading and validation follow below.
+The data classes live at the top of this module; loading (load_arm, loads_arm), validation
+and saving (dump_arm, save_arm) follow below. The keys are documented in docs/arm-file.md.
 Coordinates everywhere: q = (theta_1..theta_n, q_e of link 1, ..., q_e of link n); see
 docs/conventions.md.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import difflib
+import json
+import math
+import os
+import re
+import tempfile
+import tomllib
+from dataclasses import dataclass, field, replace
+from typing import Any, NoReturn
+
+from .errors import ArmFileError
+
+__all__ = [
+    "MODE_KINDS", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
+    "Section", "TipBody", "Motor", "Link", "Payload", "ArmSpec",
+    "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
+]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 SECTION_SHAPES = ("rectangle", "circle", "tube")
@@ -23,6 +40,25 @@ class Section:
     height: float = 0.0
     diameter: float = 0.0
     inner_diameter: float = 0.0
+
+    @property
+    def area(self) -> float:
+        """Cross-sectional area A (m^2)."""
+        if self.shape == "rectangle":
+            return self.width * self.height
+        if self.shape == "circle":
+            return math.pi * self.diameter**2 / 4.0
+        return math.pi * (self.diameter**2 - self.inner_diameter**2) / 4.0
+
+    @property
+    def area_moment(self) -> float:
+        """Second moment of area I (m^4) about the neutral axis normal to the arm's plane
+        (rectangle: width height^3 / 12; circle: pi d^4 / 64; tube: pi (d^4 - d_i^4) / 64)."""
+        if self.shape == "rectangle":
+            return self.width * self.height**3 / 12.0
+        if self.shape == "circle":
+            return math.pi * self.diameter**4 / 64.0
+        return math.pi * (self.diameter**4 - self.inner_diameter**4) / 64.0
 
 
 @dataclass(frozen=True)
@@ -76,6 +112,16 @@ class Link:
         """rho A in kg/m."""
         return self.mass / self.length
 
+    @property
+    def area(self) -> float | None:
+        """Cross-sectional area (m^2) from the section, None without one."""
+        return None if self.section is None else self.section.area
+
+    @property
+    def area_moment(self) -> float | None:
+        """Second moment of area (m^4) from the section, None without one."""
+        return None if self.section is None else self.section.area_moment
+
 
 @dataclass(frozen=True)
 class Payload:
@@ -91,7 +137,8 @@ class ArmSpec:
     """A planar serial chain of flexible links with revolute joints.
 
     gravity: (gx, gy) in m/s^2 in the arm's plane; initial_theta: joint angles (rad) the
-    simulations start from; source: the file it was read from (None if built in code).
+    simulations start from; source: the file it was read from (None if built in code; not
+    compared by ``==``, so a spec equals its own dump_arm/loads_arm round trip).
     """
 
     links: tuple[Link, ...]
@@ -99,7 +146,7 @@ class ArmSpec:
     payload: Payload = field(default_factory=Payload)
     initial_theta: tuple[float, ...] | None = None
     name: str = ""
-    source: str | None = None
+    source: str | None = field(default=None, compare=False)
 
     @property
     def n_links(self) -> int:
@@ -112,3 +159,610 @@ class ArmSpec:
     @property
     def nq(self) -> int:
         return self.n_links + sum(self.n_modes)
+
+
+# ============================================================================================
+# Loading, validation and saving (the only place an arm file is checked)
+# ============================================================================================
+#
+# Every problem raises ArmFileError whose text is ONE line:
+#     FILE: KEY.PATH = VALUE: expected ...
+# e.g. ``arm.toml: link[2].tip.mass = -1.0: expected a finite number >= 0 (kg)``. Links are
+# numbered from 1. The error also carries ``.key`` (the bare key path), ``.value`` and
+# ``.expected``. The reference for every key is docs/arm-file.md.
+
+MAX_MODES = 30
+"""Most assumed modes per link (the beam roots and modal integrals are verified up to here)."""
+MAX_LINKS = 100
+CONSISTENCY_RTOL = 1e-9
+"""Relative tolerance when both EI and E + section (or mass and density + section) are given."""
+MAX_FILE_BYTES = 1_000_000
+DEFAULT_POISSON = 0.3
+
+_MISSING = object()
+
+TOP_KEYS = ("name", "gravity", "initial_theta", "link", "payload")
+LINK_KEYS = ("length", "EI", "E", "mass", "density", "modes", "mode_kind", "damping_ratio",
+             "shear_modulus", "shear_factor", "section", "tip", "motor")
+SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
+                "tube": ("diameter", "inner_diameter")}
+BODY_KEYS = ("mass", "inertia", "radius")
+MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
+
+# (lower, upper, unit) of every number; a lower bound of 0 is exclusive for the strictly positive
+# quantities listed in _POSITIVE. The upper bounds only catch unit slips (mm for m, g for kg).
+_RANGES: dict[str, tuple[float, float, str]] = {
+    "length": (0.0, 1e4, "m"),
+    "EI": (0.0, 1e15, "N m^2"),
+    "E": (0.0, 1e13, "Pa"),
+    "mass": (0.0, 1e9, "kg"),
+    "density": (0.0, 1e6, "kg/m^3"),
+    "shear_modulus": (0.0, 1e13, "Pa"),
+    "width": (0.0, 1e3, "m"),
+    "height": (0.0, 1e3, "m"),
+    "diameter": (0.0, 1e3, "m"),
+    "inner_diameter": (0.0, 1e3, "m"),
+    "body.mass": (0.0, 1e9, "kg"),
+    "body.inertia": (0.0, 1e9, "kg m^2"),
+    "body.radius": (0.0, 1e3, "m"),
+    "rotor_inertia": (0.0, 1e9, "kg m^2"),
+    "gear_ratio": (0.0, 1e6, ""),
+    "stator_mass": (0.0, 1e9, "kg"),
+    "stator_inertia": (0.0, 1e9, "kg m^2"),
+}
+_POSITIVE = {"length", "EI", "E", "mass", "density", "shear_modulus", "width", "height",
+             "diameter", "gear_ratio"}
+GRAVITY_MAX = 1e3   # m/s^2 per component
+THETA_MAX = 1e3     # rad
+
+
+# --------------------------------------------------------------------------------------------
+# Small helpers: showing values, naming types, key paths
+# --------------------------------------------------------------------------------------------
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _key(key: str) -> str:
+    """A key as it would be written in TOML (quoted when it is not a bare key)."""
+    return key if _BARE_KEY.match(key) else _quote(key)
+
+
+def _join(where: str, key: str) -> str:
+    return f"{where}.{_key(key)}" if where else _key(key)
+
+
+def _quote(text: str) -> str:
+    """A TOML basic string (JSON escapes are valid TOML escapes; DEL is escaped too)."""
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
+def _fmt_float(x: float) -> str:
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return repr(float(x))
+
+
+def _show(value: Any, budget: int = 60) -> str:
+    """A short one-line TOML-like rendering of a value for an error message."""
+    text = _render(value, depth=0)
+    return text if len(text) <= budget else text[: budget - 3] + "..."
+
+
+def _render(value: Any, depth: int) -> str:
+    if depth > 4:
+        return "..."
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):   # (str() of a huge int can fail: show its size instead)
+        return str(value) if value.bit_length() <= 128 else f"(an integer of {value.bit_length()} bits)"
+    if isinstance(value, float):
+        return _fmt_float(value)
+    if isinstance(value, str):
+        return _quote(value[:80])
+    if isinstance(value, list):
+        return "[" + ", ".join(_render(v, depth + 1) for v in value[:8]) + (", ...]" if len(value) > 8 else "]")
+    if isinstance(value, dict):
+        items = list(value.items())[:6]
+        inner = ", ".join(f"{_key(k)} = {_render(v, depth + 1)}" for k, v in items)
+        return "{" + inner + (", ...}" if len(value) > 6 else "}")
+    if hasattr(value, "isoformat"):
+        return value.isoformat()
+    return _quote(str(value)[:80])
+
+
+def _type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a float"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, dict):
+        return "a table"
+    return "a date/time"
+
+
+def _g(x: float) -> str:
+    """Compact number for messages: 1e+09 -> 1e9."""
+    text = f"{x:g}"
+    return re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m.group(1) == "-" else "") + m.group(2), text)
+
+
+def _did_you_mean(word: str, choices) -> str:
+    lowered = {c.lower(): c for c in choices}
+    match = difflib.get_close_matches(word.lower(), list(lowered), n=1, cutoff=0.6)
+    return f" (did you mean {lowered[match[0]]!r}?)" if match else ""
+
+
+def _misplaced(key: str, where: str, allowed) -> str:
+    """A hint for an unknown key: a near miss, or a key of an outer table written below a header."""
+    parts = where.split(".")
+    if where and key in TOP_KEYS:
+        header = re.sub(r"\[\d+\]", "", where)
+        header = "[[link]]" if header == "link" else f"[{header}]"
+        return (f" in {header}: a key written below a {header} header belongs to that table; "
+                f"write {key} before the first [table] header")
+    if len(parts) == 2 and parts[0].startswith("link[") and key in LINK_KEYS:
+        return f" in [link.{parts[1]}]: {key} is a [[link]] key; move it above [link.{parts[1]}]"
+    return _did_you_mean(key, allowed)
+
+
+def _arm_error(path: str, key: str, value: Any, expected: str) -> ArmFileError:
+    """``ArmFileError`` printing as ``path: key = value: expected``, with .key/.value/.expected set."""
+    shown = "(missing)" if value is _MISSING else _show(value)
+    err = ArmFileError(path, f"{key} = {shown}", " ".join(expected.split()))
+    err.key, err.value, err.expected = key, (None if value is _MISSING else value), expected
+    return err
+
+
+# --------------------------------------------------------------------------------------------
+# The reader: one instance per file, knows the file name for every message
+# --------------------------------------------------------------------------------------------
+class _Reader:
+    def __init__(self, path: str):
+        self.path = path
+
+    def fail(self, key: str, value: Any, expected: str) -> NoReturn:
+        raise _arm_error(self.path, key, value, expected)
+
+    def table(self, parent: dict, key: str, where: str, allowed, label: str) -> dict | None:
+        """An optional sub-table, its keys checked against ``allowed``."""
+        if key not in parent:
+            return None
+        value = parent[key]
+        if not isinstance(value, dict):
+            self.fail(_join(where, key), value, f"expected a table ({label}), not {_type_name(value)}")
+        self.keys(value, allowed, _join(where, key))
+        return value
+
+    def keys(self, table: dict, allowed, where: str) -> None:
+        for key, value in table.items():
+            if key not in allowed:
+                self.fail(_join(where, key), value, f"unknown key{_misplaced(key, where, allowed)}; "
+                                                    f"expected one of: {', '.join(allowed)}")
+
+    def number(self, table: dict, key: str, where: str, kind: str | None = None, default: Any = _MISSING,
+               also: str = "") -> float:
+        """A finite float within the range of ``kind`` (defaults to ``key``)."""
+        lo, hi, unit = _RANGES[kind or key]
+        positive = (kind or key) in _POSITIVE
+        unit_text = f" ({unit})" if unit else ""
+        expect = f"expected a finite number {'>' if positive else '>='} {_g(lo)}{unit_text}{also}"
+        path = _join(where, key)
+        if key not in table:
+            if default is _MISSING:
+                self.fail(path, _MISSING, expect)
+            return default
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(path, value, f"{expect}, not {_type_name(value)}")
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x) or x < lo or (positive and x <= lo):
+            self.fail(path, value, expect)
+        if x > hi:
+            self.fail(path, value, f"expected a finite number <= {_g(hi)}{unit_text}; is it in SI units?")
+        return x
+
+    def ratio(self, table: dict, key: str, where: str, lo: float, hi: float, text: str, default: float) -> float:
+        """A dimensionless number in [lo, hi) (damping) or (lo, hi] (shear factor), as ``text`` says."""
+        path = _join(where, key)
+        if key not in table:
+            return default
+        value = table[key]
+        expect = f"expected a finite number {text}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(path, value, f"{expect}, not {_type_name(value)}")
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
+        ok = math.isfinite(x) and (lo <= x < hi if key == "damping_ratio" else lo < x <= hi)
+        if not ok:
+            self.fail(path, value, expect)
+        return x
+
+    def integer(self, table: dict, key: str, where: str, lo: int, hi: int, meaning: str, default: int) -> int:
+        path = _join(where, key)
+        if key not in table:
+            return default
+        value = table[key]
+        expect = f"expected an integer {lo}..{hi} ({meaning})"
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(path, value, f"{expect}, not {_type_name(value)}")
+        if not lo <= value <= hi:
+            self.fail(path, value, expect)
+        return value
+
+    def choice(self, table: dict, key: str, where: str, choices, default: Any = _MISSING) -> str:
+        path = _join(where, key)
+        expect = f"expected one of: {', '.join(_quote(c) for c in choices)}"
+        if key not in table:
+            if default is _MISSING:
+                self.fail(path, _MISSING, expect)
+            return default
+        value = table[key]
+        if not isinstance(value, str):
+            self.fail(path, value, f"{expect}, not {_type_name(value)}")
+        if value not in choices:
+            self.fail(path, value, f"{expect}{_did_you_mean(value, choices)}")
+        return value
+
+    def vector(self, table: dict, key: str, length: int, lo: float, hi: float, what: str) -> tuple[float, ...]:
+        value = table[key]
+        expect = f"expected an array of {length} finite numbers within +-{_g(hi)} ({what})"
+        if not isinstance(value, list):
+            self.fail(key, value, f"{expect}, not {_type_name(value)}")
+        if len(value) != length:
+            self.fail(key, value, f"{expect}, got {len(value)}")
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, (int, float)):
+                self.fail(key, value, f"{expect}; {_show(item, 20)} is {_type_name(item)}")
+            try:
+                x = float(item)
+            except OverflowError:
+                x = math.inf
+            if not (math.isfinite(x) and lo <= x <= hi):
+                self.fail(key, value, expect)
+            out.append(x)
+        return tuple(out)
+
+    # ---- the parts of an arm ---------------------------------------------------------------
+    def section(self, link: dict, where: str) -> Section | None:
+        sec = self.table(link, "section", where, ("shape", *sorted({k for v in SECTION_KEYS.values() for k in v})),
+                         "[link.section]")
+        if sec is None:
+            return None
+        w = _join(where, "section")
+        shape = self.choice(sec, "shape", w, SECTION_SHAPES)
+        used = SECTION_KEYS[shape]
+        for key in sec:
+            if key != "shape" and key not in used:
+                self.fail(_join(w, key), sec[key], f"not used by shape {_quote(shape)}, which takes: {', '.join(used)}")
+        dims = {k: self.number(sec, k, w) for k in used}
+        if shape == "tube" and not dims["inner_diameter"] < dims["diameter"]:
+            self.fail(_join(w, "inner_diameter"), sec["inner_diameter"],
+                      f"expected a finite number >= 0 and < diameter = {_fmt_float(dims['diameter'])} (m)")
+        section = Section(shape, **dims)
+        if not (section.area > 0 and section.area_moment > 0 and math.isfinite(section.area_moment)):
+            self.fail(w, sec, "expected dimensions giving a positive, finite area and second moment of area")
+        return section
+
+    def body(self, parent: dict, key: str, where: str, label: str) -> TipBody | None:
+        t = self.table(parent, key, where, BODY_KEYS, label)
+        if t is None:
+            return None
+        w = _join(where, key)
+        return TipBody(**{k: self.number(t, k, w, kind=f"body.{k}", default=0.0) for k in BODY_KEYS})
+
+    def motor(self, link: dict, where: str) -> Motor | None:
+        t = self.table(link, "motor", where, MOTOR_KEYS, "[link.motor]")
+        if t is None:
+            return None
+        w = _join(where, "motor")
+        return Motor(rotor_inertia=self.number(t, "rotor_inertia", w, default=0.0),
+                     gear_ratio=self.number(t, "gear_ratio", w, default=1.0),
+                     stator_mass=self.number(t, "stator_mass", w, default=0.0),
+                     stator_inertia=self.number(t, "stator_inertia", w, default=0.0))
+
+    def derived(self, link: dict, where: str, direct: str, material: str, section: Section | None,
+                factor: float | None, what: str) -> tuple[float, float | None]:
+        """``EI`` from ``E`` (factor = I) or ``mass`` from ``density`` (factor = A l).
+
+        Returns (direct value, material value or None). Both given: they must agree to
+        CONSISTENCY_RTOL. The material value alone needs a section.
+        """
+        has_direct, has_material = direct in link, material in link
+        value = self.number(link, direct, where) if has_direct else None
+        mat = self.number(link, material, where) if has_material else None
+        if mat is not None and section is None:
+            self.fail(_join(where, material), link[material],
+                      f"expected a [link.section] to go with {material} (or give {direct} instead)")
+        if value is None and mat is None:
+            lo, hi, unit = _RANGES[direct]
+            self.fail(_join(where, direct), _MISSING,
+                      f"expected a finite number > 0 ({unit}), or {material} with a [link.section] ({what})")
+        if mat is not None:
+            from_material = mat * factor
+            if not (math.isfinite(from_material) and from_material > 0):
+                self.fail(_join(where, material), link[material], f"expected {material} x section to give a positive finite {direct}")
+            if value is None:
+                return from_material, mat
+            if abs(value - from_material) > CONSISTENCY_RTOL * abs(value):
+                self.fail(_join(where, direct), link[direct],
+                          f"expected {_fmt_float(from_material)} = {material} x section "
+                          f"(relative difference {abs(value - from_material) / value:.3g} > {_g(CONSISTENCY_RTOL)}); "
+                          f"give {direct} or {material}, or make them agree")
+        return value, mat
+
+    def link(self, raw: Any, index: int) -> Link:
+        where = f"link[{index}]"
+        if not isinstance(raw, dict):
+            self.fail(where, raw, f"expected a table (a [[link]] section), not {_type_name(raw)}")
+        self.keys(raw, LINK_KEYS, where)
+        length = self.number(raw, "length", where)
+        section = self.section(raw, where)
+        EI, E = self.derived(raw, where, "EI", "E", section,
+                             None if section is None else section.area_moment, "bending stiffness")
+        mass, density = self.derived(raw, where, "mass", "density", section,
+                                     None if section is None else section.area * length, "whole-link mass")
+        if section is not None:   # derive the material numbers the user did not write
+            E = EI / section.area_moment if E is None else E
+            density = mass / (section.area * length) if density is None else density
+        modes = self.integer(raw, "modes", where, 0, MAX_MODES, "number of assumed modes; 0 = rigid link", 2)
+        kind = self.choice(raw, "mode_kind", where, MODE_KINDS, "clamped-free")
+        if kind == "linear" and modes > 1:
+            self.fail(_join(where, "modes"), raw["modes"],
+                      'expected 0 or 1 with mode_kind = "linear" (one shape function phi = x)')
+        damping = self.ratio(raw, "damping_ratio", where, 0.0, 1.0, ">= 0 and < 1 (modal damping ratio zeta)", 0.0)
+        G = self.number(raw, "shear_modulus", where) if "shear_modulus" in raw else None
+        kappa = (self.ratio(raw, "shear_factor", where, 0.0, 1.0,
+                            "> 0 and <= 1 (shear coefficient kappa; 5/6 for a rectangle)", 0.0)
+                 if "shear_factor" in raw else None)
+        if kappa is None and G is not None and section is not None:
+            kappa = default_shear_factor(section, _poisson(E, G))
+        tip = self.body(raw, "tip", where, "[link.tip]")
+        motor = self.motor(raw, where)
+        return Link(length=length, EI=EI, mass=mass, modes=modes, mode_kind=kind, damping_ratio=damping,
+                    E=E, density=density, section=section, shear_modulus=G, shear_factor=kappa,
+                    tip=tip, motor=motor)
+
+    def arm(self, doc: dict) -> ArmSpec:
+        self.keys(doc, TOP_KEYS, "")
+        if "link" not in doc:
+            self.fail("link", _MISSING, "expected at least one [[link]] table" + ("" if doc else " (the file is empty)"))
+        links_raw = doc["link"]
+        if isinstance(links_raw, dict):
+            self.fail("link", links_raw, "expected an array of tables: write [[link]] with two brackets")
+        if not isinstance(links_raw, list) or not links_raw:
+            self.fail("link", links_raw, "expected at least one [[link]] table")
+        if len(links_raw) > MAX_LINKS:
+            self.fail("link", links_raw, f"expected at most {MAX_LINKS} [[link]] tables, got {len(links_raw)}")
+        links = tuple(self.link(raw, i) for i, raw in enumerate(links_raw, start=1))
+        gravity = (self.vector(doc, "gravity", 2, -GRAVITY_MAX, GRAVITY_MAX, "[gx, gy] in m/s^2")
+                   if "gravity" in doc else (0.0, 0.0))
+        theta = (self.vector(doc, "initial_theta", len(links), -THETA_MAX, THETA_MAX, "one joint angle per link, rad")
+                 if "initial_theta" in doc else None)
+        body = self.body(doc, "payload", "", "[payload]")
+        payload = Payload() if body is None else Payload(body.mass, body.inertia, body.radius)
+        name = ""
+        if "name" in doc:
+            name = doc["name"]
+            if not isinstance(name, str) or len(name) > 200 or any(ord(c) < 32 or ord(c) == 127 for c in name):
+                self.fail("name", name, "expected a one-line string of at most 200 characters"
+                          + ("" if isinstance(name, str) else f", not {_type_name(name)}"))
+        return ArmSpec(links=links, gravity=gravity, payload=payload, initial_theta=theta, name=name,
+                       source=None)
+
+
+def _poisson(E: float | None, G: float) -> float:
+    """nu = E / (2 G) - 1 when that is a plausible Poisson ratio, else DEFAULT_POISSON."""
+    if E is None:
+        return DEFAULT_POISSON
+    nu = E / (2.0 * G) - 1.0
+    return nu if 0.0 <= nu <= 0.5 else DEFAULT_POISSON
+
+
+def default_shear_factor(section: Section, poisson: float = DEFAULT_POISSON) -> float:
+    """Timoshenko shear coefficient kappa of a section (Cowper 1966).
+
+    rectangle ``10 (1 + nu) / (12 + 11 nu)``; solid circle ``6 (1 + nu) / (7 + 6 nu)``;
+    tube with ``m = d_i / d``: ``6 (1 + nu) (1 + m^2)^2 / ((7 + 6 nu) (1 + m^2)^2 + (20 + 12 nu) m^2)``.
+    ``nu`` is Poisson's ratio (``E / (2 G) - 1`` when E and G are known, else 0.3).
+    """
+    nu = poisson
+    if section.shape == "rectangle":
+        return 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
+    m2 = 0.0 if section.shape == "circle" else (section.inner_diameter / section.diameter) ** 2
+    return 6.0 * (1.0 + nu) * (1.0 + m2) ** 2 / ((7.0 + 6.0 * nu) * (1.0 + m2) ** 2 + (20.0 + 12.0 * nu) * m2)
+
+
+# --------------------------------------------------------------------------------------------
+# Public entry points
+# --------------------------------------------------------------------------------------------
+_TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+
+
+def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
+    """Parse and validate an arm description given as TOML text.
+
+    Parameters
+    ----------
+    text : str
+        TOML text (see docs/arm-file.md for the keys).
+    source : str
+        The name used in error messages (and stored in ``ArmSpec.source`` unless it is the
+        default ``'<string>'``).
+
+    Returns
+    -------
+    ArmSpec
+
+    Raises
+    ------
+    ArmFileError
+        One line ``SOURCE: KEY.PATH = VALUE: expected ...``, or ``SOURCE: line N, column M:
+        invalid TOML: ...`` for a syntax error.
+    """
+    if not isinstance(text, str):
+        raise ArmFileError(source, None, f"expected TOML text (str), got {type(text).__name__}")
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = " ".join(str(exc).split())
+        pos = _TOML_POSITION.search(message)
+        if pos:
+            where = f"line {pos.group(1)}, column {pos.group(2)}"
+            message = message[: pos.start()]
+        else:
+            where = "end of file" if "end of document" in message else None
+            message = message.replace(" (at end of document)", "")
+        raise ArmFileError(source, where, f"invalid TOML: {message}") from None
+    except RecursionError:
+        raise ArmFileError(source, None, "invalid TOML: arrays or inline tables nested too deeply") from None
+    except ValueError as exc:   # tomllib lets int() errors through (e.g. an integer of > 4300 digits)
+        raise ArmFileError(source, None, f"invalid TOML: {' '.join(str(exc).split(';')[0].split())}") from None
+    try:
+        spec = _Reader(source).arm(doc)
+    except RecursionError:   # pathological nesting in an error message
+        raise ArmFileError(source, None, "values nested too deeply for an arm file") from None
+    if source != "<string>":
+        spec = _replace_source(spec, source)
+    return spec
+
+
+def _replace_source(spec: ArmSpec, source: str | None) -> ArmSpec:
+    return replace(spec, source=source)
+
+
+def load_arm(path: str | os.PathLike) -> ArmSpec:
+    """Read, parse and validate an arm file (TOML, SI units).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file. Its name, as given, starts every error message.
+
+    Returns
+    -------
+    ArmSpec
+        With ``source`` set to ``str(path)``.
+
+    Raises
+    ------
+    ArmFileError
+        The file is missing, unreadable, a directory, not UTF-8, too large, not valid TOML, or
+        describes an invalid arm (see docs/arm-file.md). Always one line.
+    """
+    name = os.fspath(path)
+    name = name.decode("utf-8", "replace") if isinstance(name, bytes) else name
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise ArmFileError(name, None, "file not found") from None
+    except IsADirectoryError:
+        raise ArmFileError(name, None, "is a directory, expected an arm file (.toml)") from None
+    except PermissionError:
+        raise ArmFileError(name, None, "permission denied: cannot read the arm file") from None
+    except OSError as exc:
+        raise ArmFileError(name, None, f"cannot read the arm file: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ArmFileError(name, None, f"file larger than {MAX_FILE_BYTES} bytes; expected a small TOML arm file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ArmFileError(name, f"line {line}", f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                                                 f"{exc.start}); save the arm file as UTF-8") from None
+    return loads_arm(text, source=name)
+
+
+def validate_arm(spec: ArmSpec) -> ArmSpec:
+    """Check an ArmSpec built in code with the same rules as a file (by dumping and reloading it).
+
+    Returns the validated spec (derived E, density and shear factor filled in).
+    """
+    return _replace_source(loads_arm(dump_arm(spec), source="<ArmSpec>"), spec.source)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return _fmt_float(value)
+    if isinstance(value, str):
+        return _quote(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to an arm file")
+
+
+def _lines(pairs) -> list[str]:
+    return [f"{key} = {_toml_value(value)}" for key, value in pairs if value is not None]
+
+
+def dump_arm(spec: ArmSpec) -> str:
+    """TOML text of an ArmSpec; ``loads_arm(dump_arm(spec)) == spec`` for a validated spec.
+
+    Floats are written with ``repr`` (shortest round-tripping form). Derived numbers (E,
+    density, default shear factor) are written too; they agree with EI and mass exactly enough
+    to pass the consistency check on reload.
+    """
+    out = ["# flexarm arm file (SI units); keys: docs/arm-file.md"]
+    out += _lines([("name", spec.name), ("gravity", [float(g) for g in spec.gravity]),
+                   ("initial_theta", None if spec.initial_theta is None else [float(t) for t in spec.initial_theta])])
+    for link in spec.links:
+        out += ["", "[[link]]"]
+        out += _lines([("length", float(link.length)), ("EI", float(link.EI)), ("mass", float(link.mass)),
+                       ("modes", int(link.modes)), ("mode_kind", link.mode_kind),
+                       ("damping_ratio", float(link.damping_ratio)),
+                       ("E", None if link.E is None else float(link.E)),
+                       ("density", None if link.density is None else float(link.density)),
+                       ("shear_modulus", None if link.shear_modulus is None else float(link.shear_modulus)),
+                       ("shear_factor", None if link.shear_factor is None else float(link.shear_factor))])
+        if link.section is not None:
+            s = link.section
+            out += ["[link.section]", f"shape = {_quote(s.shape)}"]
+            out += _lines([(k, float(getattr(s, k))) for k in SECTION_KEYS.get(s.shape, ())])
+        if link.tip is not None:
+            out += ["[link.tip]"] + _lines([(k, float(getattr(link.tip, k))) for k in BODY_KEYS])
+        if link.motor is not None:
+            out += ["[link.motor]"] + _lines([(k, float(getattr(link.motor, k))) for k in MOTOR_KEYS])
+    out += ["", "[payload]"] + _lines([(k, float(getattr(spec.payload, k))) for k in BODY_KEYS])
+    return "\n".join(out) + "\n"
+
+
+def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:
+    """Write ``dump_arm(spec)`` to ``path`` atomically (temporary file in the same folder, then
+    ``os.replace``). Raises ArmFileError when the folder does not exist or is not writable."""
+    name = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(name))
+    if not os.path.isdir(folder):
+        raise ArmFileError(name, None, f"folder {folder} does not exist")
+    text = dump_arm(spec)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".flexarm-", suffix=".toml.tmp", dir=folder)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as handle:
+                handle.write(text)
+            os.replace(tmp, name)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+    except OSError as exc:
+        raise ArmFileError(name, None, f"cannot write the arm file: {exc.strerror or exc}") from None
