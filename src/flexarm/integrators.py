@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["dopri5", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["dopri5", "stage_state", "advance", "first_step", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # the state or its derivative stopped being finite
@@ -35,36 +35,6 @@ D1, D3, D4, D5, D6, D7 = (-12715105075.0 / 11282082432.0, 87487479700.0 / 327004
 
 
 @njit(cache=True)
-def _error_norm(err, x0, x1, rtol, atol):
-    """RMS of the local error scaled by atol + rtol * max(|x0|, |x1|)."""
-    total = 0.0
-    for i in range(err.size):
-        scale = atol + rtol * max(abs(x0[i]), abs(x1[i]))
-        total += (err[i] / scale) ** 2
-    return np.sqrt(total / err.size)
-
-
-@njit(cache=True)
-def _initial_step(rhs, args, t0, x0, f0, rtol, atol, t_span, work, f1):
-    """Hairer's starting step: h0 from |x0| / |f0|, refined by one Euler probe (HNW II.4)."""
-    d0 = _error_norm(x0, x0, x0, rtol, atol)
-    d1 = _error_norm(f0, x0, x0, rtol, atol)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h0 = min(h0, t_span)
-    for i in range(x0.size):
-        work[i] = x0[i] + h0 * f0[i]
-    rhs(t0 + h0, work, args, f1)
-    for i in range(x0.size):
-        work[i] = f1[i] - f0[i]
-    d2 = _error_norm(work, x0, x0, rtol, atol) / h0
-    if max(d1, d2) <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
-    return min(100.0 * h0, h1, t_span)
-
-
-@njit(cache=True)
 def _all_finite(x):
     for i in range(x.size):
         if not np.isfinite(x[i]):
@@ -72,9 +42,119 @@ def _all_finite(x):
     return True
 
 
+# ---------------------------------------------------------------------------------------------
+# The step in pieces. A driver loop owns the right-hand side and calls, per step:
+#     for s in 1..6: stage_state(k, x, h, s, stage); rhs(t + STAGE_C[s] h, stage, args, k[s])
+#     h, t, ... = advance(...)
+# so a loop written for one named rhs is cached by Numba (a function passed as an argument is not).
+# ---------------------------------------------------------------------------------------------
+STAGE_C = np.array([0.0, C2, C3, C4, C5, 1.0, 1.0])
+
+
 @njit(cache=True)
+def stage_state(k, x, h, s, out):
+    """State at which stage s (1..6) is evaluated; s = 6 is the 5th-order solution x(t + h).
+
+    k : (7, nx) stage derivatives (row 0 = f(t, x), rows 1..s-1 filled)."""
+    for i in range(x.size):
+        if s == 1:
+            inc = A21 * k[0, i]
+        elif s == 2:
+            inc = A31 * k[0, i] + A32 * k[1, i]
+        elif s == 3:
+            inc = A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i]
+        elif s == 4:
+            inc = A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i]
+        elif s == 5:
+            inc = A61 * k[0, i] + A62 * k[1, i] + A63 * k[2, i] + A64 * k[3, i] + A65 * k[4, i]
+        else:
+            inc = B1 * k[0, i] + B3 * k[2, i] + B4 * k[3, i] + B5 * k[4, i] + B6 * k[5, i]
+        out[i] = x[i] + h * inc
+
+
+@njit(cache=True)
+def _step_error(k, x, x_new, h, rtol, atol):
+    total = 0.0
+    for i in range(x.size):
+        err = h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i]
+                   + E7 * k[6, i])
+        scale = atol + rtol * max(abs(x[i]), abs(x_new[i]))
+        total += (err / scale) ** 2
+    return np.sqrt(total / x.size)
+
+
+@njit(cache=True)
+def _dense_output(k, x, x_new, h, theta, out):
+    """Shampine's 4th-order interpolant at t + theta h (HNW II.6, CONTD5)."""
+    for i in range(x.size):
+        r2 = x_new[i] - x[i]
+        r3 = h * k[0, i] - r2
+        r4 = r2 - h * k[6, i] - r3
+        r5 = h * (D1 * k[0, i] + D3 * k[2, i] + D4 * k[3, i] + D5 * k[4, i] + D6 * k[5, i]
+                  + D7 * k[6, i])
+        out[i] = x[i] + theta * (r2 + (1.0 - theta) * (r3 + theta * (r4 + (1.0 - theta) * r5)))
+
+
+@njit(cache=True)
+def first_step(k, x, rtol, atol, t_span, h_max):
+    """Starting step from |x| / |f| (HNW II.4, without the extra probe evaluation)."""
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(x.size):
+        scale = atol + rtol * abs(x[i])
+        d0 += (x[i] / scale) ** 2
+        d1 += (k[0, i] / scale) ** 2
+    d0 = np.sqrt(d0 / x.size)
+    d1 = np.sqrt(d1 / x.size)
+    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    return min(h, t_span, h_max)
+
+
+@njit(cache=True)
+def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
+    """Accept or reject the step just computed; on acceptance write dense output, move x to
+    x_new and k[6] to k[0]. counters = [written, accepted, rejected].
+
+    Returns (status, t, h): status STATUS_OK to go on, else why the run must stop."""
+    error = _step_error(k, x, x_new, h, rtol, atol)
+    if not np.isfinite(error):
+        counters[2] += 1
+        if h * 0.25 < 1e-12 * max(1.0, abs(t)):
+            return STATUS_NONFINITE, t, h
+        return STATUS_OK, t, h * 0.25
+    if error > 1.0:
+        counters[2] += 1
+        return STATUS_OK, t, h * max(0.2, 0.9 * error ** -0.2)
+    t_new = t + h
+    nt = t_out.size
+    while counters[0] < nt and t_out[counters[0]] <= t_new:
+        _dense_output(k, x, x_new, h, (t_out[counters[0]] - t) / h, x_out[counters[0]])
+        counters[0] += 1
+    x[:] = x_new
+    k[0, :] = k[6, :]
+    counters[1] += 1
+    if not _all_finite(x) or not _all_finite(k[0]):
+        return STATUS_NONFINITE, t_new, h
+    return STATUS_OK, t_new, min(h * min(5.0, 0.9 * max(error, 1e-10) ** -0.2), h_max)
+
+
+@njit(cache=True)
+def should_stop(h, t, counters, max_steps):
+    """STATUS_MAX_STEPS or STATUS_STEP_TOO_SMALL when the loop must give up, else STATUS_OK."""
+    if counters[1] + counters[2] >= max_steps:
+        return STATUS_MAX_STEPS
+    if h < 1e-14 * max(1.0, abs(t)):
+        return STATUS_STEP_TOO_SMALL
+    return STATUS_OK
+
+
+@njit
 def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
     """Integrate ``x' = rhs(t, x)`` from ``t_out[0]`` and write the state at every ``t_out``.
+
+    The reference driver of the pieces above, for any compiled ``rhs``. (Numba does not cache a
+    function that takes another as an argument, so hot loops such as
+    :func:`flexarm.simulate.integrate_arm` repeat these few lines for their own named rhs.)
 
     Parameters
     ----------
@@ -94,83 +174,25 @@ def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
     n_accepted, n_rejected : step counts
     t_reached : time of the last accepted step
     """
-    nx = x0.size
-    nt = t_out.size
-    k1 = np.empty(nx); k2 = np.empty(nx); k3 = np.empty(nx); k4 = np.empty(nx)
-    k5 = np.empty(nx); k6 = np.empty(nx); k7 = np.empty(nx)
-    x = x0.copy(); x_new = np.empty(nx); stage = np.empty(nx); err = np.empty(nx)
-    t = t_out[0]
-    t_end = t_out[nt - 1]
+    k = np.empty((7, x0.size))
+    x = x0.copy()
+    stage = np.empty(x0.size)
+    counters = np.zeros(3, dtype=np.int64)
     x_out[0, :] = x0
-    n_written = 1
-    n_accepted = 0
-    n_rejected = 0
-    if nt == 1 or t_end <= t:
-        return STATUS_OK, n_written, 0, 0, t
-    rhs(t, x, args, k1)
-    if not _all_finite(k1):
-        return STATUS_NONFINITE, n_written, 0, 0, t
-    h = min(_initial_step(rhs, args, t, x, k1, rtol, atol, t_end - t, stage, k2), h_max)
-    while t < t_end:
-        if n_accepted + n_rejected >= max_steps:
-            return STATUS_MAX_STEPS, n_written, n_accepted, n_rejected, t
-        if h < 1e-14 * max(1.0, abs(t)):
-            return STATUS_STEP_TOO_SMALL, n_written, n_accepted, n_rejected, t
+    counters[0] = 1
+    t, t_end = t_out[0], t_out[-1]
+    rhs(t, x, args, k[0])
+    if not _all_finite(k[0]):
+        return STATUS_NONFINITE, 1, 0, 0, t
+    h = first_step(k, x, rtol, atol, t_end - t, h_max)
+    status = STATUS_OK
+    while t < t_end and status == STATUS_OK:
+        status = should_stop(h, t, counters, max_steps)
+        if status != STATUS_OK:
+            break
         h = min(h, t_end - t)
-        # the six new stages
-        for i in range(nx):
-            stage[i] = x[i] + h * A21 * k1[i]
-        rhs(t + C2 * h, stage, args, k2)
-        for i in range(nx):
-            stage[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i])
-        rhs(t + C3 * h, stage, args, k3)
-        for i in range(nx):
-            stage[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
-        rhs(t + C4 * h, stage, args, k4)
-        for i in range(nx):
-            stage[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-        rhs(t + C5 * h, stage, args, k5)
-        for i in range(nx):
-            stage[i] = x[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i]
-                                   + A65 * k5[i])
-        rhs(t + h, stage, args, k6)
-        for i in range(nx):
-            x_new[i] = x[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i]
-                                   + B6 * k6[i])
-        rhs(t + h, x_new, args, k7)
-        for i in range(nx):
-            err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i]
-                          + E7 * k7[i])
-        error = _error_norm(err, x, x_new, rtol, atol)
-        if not np.isfinite(error):
-            # a non-finite trial: retry smaller, give up once the step is hopeless
-            n_rejected += 1
-            h *= 0.25
-            if not (_all_finite(x_new) or h > 1e-12 * max(1.0, abs(t))):
-                return STATUS_NONFINITE, n_written, n_accepted, n_rejected, t
-            continue
-        if error > 1.0:
-            n_rejected += 1
-            h *= max(0.2, 0.9 * error ** -0.2)
-            continue
-        # accepted: dense output for every requested time inside (t, t + h]
-        t_new = t + h
-        while n_written < nt and t_out[n_written] <= t_new:
-            theta = (t_out[n_written] - t) / h
-            for i in range(nx):
-                r2 = x_new[i] - x[i]
-                r3 = h * k1[i] - r2
-                r4 = r2 - h * k7[i] - r3
-                r5 = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i]
-                          + D7 * k7[i])
-                x_out[n_written, i] = x[i] + theta * (r2 + (1.0 - theta) * (
-                    r3 + theta * (r4 + (1.0 - theta) * r5)))
-            n_written += 1
-        t = t_new
-        x[:] = x_new
-        k1[:] = k7
-        n_accepted += 1
-        if not _all_finite(k1):
-            return STATUS_NONFINITE, n_written, n_accepted, n_rejected, t
-        h = min(h * min(5.0, 0.9 * max(error, 1e-10) ** -0.2), h_max)
-    return STATUS_OK, n_written, n_accepted, n_rejected, t
+        for s in range(1, 7):
+            stage_state(k, x, h, s, stage)
+            rhs(t + STAGE_C[s] * h, stage, args, k[s])
+        status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, h_max)
+    return status, counters[0], counters[1], counters[2], t

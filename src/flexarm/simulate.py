@@ -1,0 +1,441 @@
+"""Time simulation of flexible arms: compiled closed loop, integrators, results.
+
+The state is ``x = (q, v, W, D)``: coordinates, rates, the work W done by the joint torques and
+the energy D dissipated by damping, so the energy audit (E(t) - E(0) = W - D) is integrated to
+the same accuracy as the motion. The right-hand side ``arm_rhs`` is one compiled function: the
+reference trajectory, the controller (feedforward table + joint PD or mu-tip PD), prescribed
+joints and the forward dynamics all run in machine code inside ``dopri5``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import kinematics
+from .dynamics import energy, singular_mass_error
+from .errors import ModelError, OptionError
+from .integrators import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
+                          advance, first_step, should_stop, stage_state)
+from .model import Model, make_data
+from .results import Result
+from .rnea import _cholesky_solve, bias_kernel, forward_dynamics_kernel, mass_matrix_kernel, \
+    rnea_kernel
+from .trajectory import JointTrajectory, evaluate_reference
+
+__all__ = ["Controller", "simulate", "FEEDBACKS"]
+
+FEEDBACKS = ("none", "joint-pd", "mu-tip")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Joint torques ``tau = tau_ff(t) + feedback``.
+
+    feedforward : (times (k,), torques (k, n)) table, linearly interpolated (zero if None).
+    feedback : 'none', 'joint-pd' (``Kp (theta_d - theta) + Kd (theta_d' - theta')`` plus the
+        gravity torque of the undeformed arm when ``gravity_compensation``), or 'mu-tip'
+        (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
+        with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``).
+    Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
+    """
+
+    feedback: str = "none"
+    Kp: np.ndarray | None = None
+    Kd: np.ndarray | None = None
+    mu: float = 1.0
+    gravity_compensation: bool = True
+    feedforward: tuple | None = None
+
+    def __post_init__(self):
+        if self.feedback not in FEEDBACKS:
+            raise OptionError("--controller", self.feedback, f"expected one of {', '.join(FEEDBACKS)}")
+
+    def kernel_args(self, n: int):
+        size = 2 if self.feedback == "mu-tip" else n
+        gains = []
+        for name, gain in (("Kp", self.Kp), ("Kd", self.Kd)):
+            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
+            if gain.ndim == 1:
+                gain = np.diag(gain)
+            if gain.shape != (size, size) or not np.all(np.isfinite(gain)):
+                raise OptionError(f"--{name.lower()}", gain.tolist(),
+                                  f"expected {size} finite gains (or a {size}x{size} matrix)")
+            gains.append(gain)
+        if self.feedforward is None:
+            ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
+        else:
+            ff_t = np.asarray(self.feedforward[0], float)
+            ff_tau = np.asarray(self.feedforward[1], float).reshape(ff_t.size, n)
+        return (FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
+                bool(self.gravity_compensation), ff_t, ff_tau)
+
+
+# ---------------------------------------------------------------------------------------------
+# compiled pieces
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _interp_row(times, table, t, j):
+    """Linear interpolation of column j of ``table`` at t (held constant outside the table)."""
+    k = times.size
+    if k == 1 or t <= times[0]:
+        return table[0, j]
+    if t >= times[k - 1]:
+        return table[k - 1, j]
+    i = np.searchsorted(times, t) - 1
+    u = (t - times[i]) / (times[i + 1] - times[i])
+    return (1.0 - u) * table[i, j] + u * table[i + 1, j]
+
+
+@njit(cache=True)
+def _tip_of_arm(ilink, flink, modal, q, v, deflected, out):
+    """End-effector position and velocity, out = (x, y, x', y'); rigid kinematics if not deflected."""
+    nl = ilink.shape[0]
+    px = 0.0; py = 0.0; vx = 0.0; vy = 0.0
+    phi = 0.0; rate = 0.0
+    for i in range(nl):
+        n = ilink[i, 0] if deflected else 0
+        qo = ilink[i, 1]
+        mo = ilink[i, 2]
+        phi += q[i]
+        rate += v[i]
+        dx = flink[i, 0]; dy = 0.0; ddx = 0.0; ddy = 0.0
+        alpha = 0.0; alpha_rate = 0.0
+        o_tip = mo + 2 * n
+        o_slope = mo + 3 * n
+        o_st = mo + 5 * n + 2 * n * n
+        for j in range(n):
+            dy += modal[o_tip + j] * q[qo + j]
+            ddy += modal[o_tip + j] * v[qo + j]
+            alpha += modal[o_slope + j] * q[qo + j]
+            alpha_rate += modal[o_slope + j] * v[qo + j]
+            for k in range(n):
+                s = modal[o_st + j * n + k]
+                dx -= 0.5 * s * q[qo + j] * q[qo + k]
+                ddx -= s * q[qo + j] * v[qo + k]
+        c = np.cos(phi); s_ = np.sin(phi)
+        rx = c * dx - s_ * dy
+        ry = s_ * dx + c * dy
+        px += rx; py += ry
+        vx += -rate * ry + c * ddx - s_ * ddy
+        vy += rate * rx + s_ * ddx + c * ddy
+        phi += alpha
+        rate += alpha_rate
+    out[0] = px; out[1] = py; out[2] = vx; out[3] = vy
+
+
+@njit(cache=True)
+def _rigid_jacobian(flink, theta, J):
+    """J_theta(theta, 0) (2, n) of the rigid planar chain."""
+    n = theta.size
+    phi = 0.0
+    for j in range(n):
+        J[0, j] = 0.0; J[1, j] = 0.0
+    for i in range(n):
+        phi += theta[i]
+        lx = -flink[i, 0] * np.sin(phi)
+        ly = flink[i, 0] * np.cos(phi)
+        for j in range(i + 1):
+            J[0, j] += lx
+            J[1, j] += ly
+
+
+@njit(cache=True)
+def controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau):
+    """The joint torques (n,) of the controller at time t and state (q, v), written into tau."""
+    ilink, flink, modal, glob = kargs
+    code, Kp, Kd, mu, gcomp, ff_t, ff_tau = ctrl
+    n = ilink.shape[0]
+    ref_th, ref_rate, ref_acc, qs, zeros, gen, tips, J = scratch
+    evaluate_reference(*traj, t, ref_th, ref_rate, ref_acc)
+    for j in range(n):
+        tau[j] = _interp_row(ff_t, ff_tau, t, j)
+    if code == 1:
+        for j in range(n):
+            for k in range(n):
+                tau[j] += Kp[j, k] * (ref_th[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
+        if gcomp:
+            # gravity torque of the undeformed arm at the measured joint angles
+            for i in range(qs.size):
+                qs[i] = q[i] if i < n else 0.0
+            rnea_kernel(ilink, flink, modal, glob, work, qs, zeros, zeros, True, gen)
+            for j in range(n):
+                tau[j] += gen[j]
+    elif code == 2:
+        # Damaren eq. 39: mu-tip from joint angles and the end-point measurement
+        _tip_of_arm(ilink, flink, modal, q, v, True, tips[0])
+        _tip_of_arm(ilink, flink, modal, q, v, False, tips[1])
+        _tip_of_arm(ilink, flink, modal, ref_th, ref_rate, False, tips[2])
+        _rigid_jacobian(flink, q[:n], J)
+        for r in range(2):
+            # tips[3] = (position error, rate error) of the mu-tip against the rigid reference
+            rho_mu = mu * tips[0, r] + (1.0 - mu) * tips[1, r]
+            rate_mu = mu * tips[0, 2 + r] + (1.0 - mu) * tips[1, 2 + r]
+            tips[3, r] = rho_mu - tips[2, r]
+            tips[3, 2 + r] = rate_mu - tips[2, 2 + r]
+        for j in range(n):
+            for r in range(2):
+                force = 0.0
+                for c in range(2):
+                    force += Kd[r, c] * tips[3, 2 + c] + Kp[r, c] * tips[3, c]
+                tau[j] -= J[r, j] * force
+
+
+@njit(cache=True)
+def _prescribed_accelerations(kargs, work, q, v, tau, prescribed, ref_acc, reduced, out):
+    """Accelerations with the joints where prescribed[j] is set driven along ref_acc[j]; the
+    torque those joints need is written into tau[j]. Returns 0 or a Cholesky failure code."""
+    ilink, flink, modal, glob = kargs
+    nq = q.size
+    M = reduced[: nq * nq].reshape(nq, nq)
+    mass_matrix_kernel(ilink, flink, modal, glob, work, q, M)
+    bias_kernel(ilink, flink, modal, glob, work, q, v, out)
+    free = reduced[nq * nq: nq * nq + nq]
+    rhs = reduced[nq * nq + nq: nq * nq + 2 * nq]
+    nf = 0
+    for i in range(nq):
+        driven = i < prescribed.size and prescribed[i]
+        if not driven:
+            free[nf] = i
+            nf += 1
+    A = reduced[nq * nq + 2 * nq:]
+    for a in range(nf):
+        i = int(free[a])
+        total = -out[i] + (tau[i] if i < tau.size else 0.0)
+        for j in range(prescribed.size):
+            if prescribed[j]:
+                total -= M[i, j] * ref_acc[j]
+        rhs[a] = total
+        for b in range(nf):
+            A[a * nf + b] = M[i, int(free[b])]
+    status = _cholesky_solve(A, nf, rhs)
+    bias = out.copy()
+    for j in range(prescribed.size):
+        if prescribed[j]:
+            out[j] = ref_acc[j]
+    for a in range(nf):
+        out[int(free[a])] = rhs[a]
+    for j in range(prescribed.size):
+        if prescribed[j]:
+            total = bias[j]
+            for k in range(nq):
+                total += M[j, k] * out[k]
+            tau[j] = total
+    return status
+
+
+@njit(cache=True)
+def arm_rhs(t, x, args, xdot):
+    """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
+    kargs, work, ctrl, traj, prescribed, any_prescribed, scratch, tau, reduced, acc = args
+    modal = kargs[2]
+    ilink = kargs[0]
+    nq = (x.size - 2) // 2
+    q = x[:nq]
+    v = x[nq: 2 * nq]
+    controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau)
+    if any_prescribed:
+        status = _prescribed_accelerations(kargs, work, q, v, tau, prescribed, scratch[2], reduced,
+                                           acc)
+    else:
+        status = forward_dynamics_kernel(kargs[0], kargs[1], kargs[2], kargs[3], work, q, v, tau,
+                                         acc)
+    if status != 0:
+        for i in range(x.size):
+            xdot[i] = np.nan
+        return
+    power = 0.0
+    for j in range(tau.size):
+        power += tau[j] * v[j]
+    dissipation = 0.0
+    for i in range(ilink.shape[0]):
+        n = ilink[i, 0]
+        qo = ilink[i, 1]
+        o_damp = ilink[i, 2] + 4 * n
+        for j in range(n):
+            dissipation += modal[o_damp + j] * v[qo + j] ** 2
+    for i in range(nq):
+        xdot[i] = v[i]
+        xdot[nq + i] = acc[i]
+    xdot[2 * nq] = power
+    xdot[2 * nq + 1] = dissipation
+
+
+@njit(cache=True)
+def _torques_along(t_out, x_out, args, torques):
+    """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
+    kargs, work, ctrl, traj, prescribed, any_prescribed, scratch, tau, reduced, acc = args
+    nq = (x_out.shape[1] - 2) // 2
+    for k in range(t_out.size):
+        q = x_out[k, :nq]
+        v = x_out[k, nq: 2 * nq]
+        controller_torque(t_out[k], q, v, kargs, work, ctrl, traj, scratch, tau)
+        if any_prescribed:
+            _prescribed_accelerations(kargs, work, q, v, tau, prescribed, scratch[2], reduced, acc)
+        torques[k, :] = tau
+
+
+@njit(cache=True)
+def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out):
+    """:func:`flexarm.integrators.dopri5` for ``arm_rhs`` (its driver loop, repeated here for a
+    named rhs so that Numba caches the whole run on disk). Same arguments and returns."""
+    k = np.empty((7, x0.size))
+    x = x0.copy()
+    stage = np.empty(x0.size)
+    counters = np.zeros(3, dtype=np.int64)
+    x_out[0, :] = x0
+    counters[0] = 1
+    t, t_end = t_out[0], t_out[-1]
+    arm_rhs(t, x, args, k[0])
+    if not _all_finite(k[0]):
+        return STATUS_NONFINITE, 1, 0, 0, t
+    h = first_step(k, x, rtol, atol, t_end - t, np.inf)
+    status = STATUS_OK
+    while t < t_end and status == STATUS_OK:
+        status = should_stop(h, t, counters, max_steps)
+        if status != STATUS_OK:
+            break
+        h = min(h, t_end - t)
+        for s in range(1, 7):
+            stage_state(k, x, h, s, stage)
+            arm_rhs(t + STAGE_C[s] * h, stage, args, k[s])
+        status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, np.inf)
+    return status, counters[0], counters[1], counters[2], t
+
+
+# ---------------------------------------------------------------------------------------------
+# the Python driver
+# ---------------------------------------------------------------------------------------------
+def _rhs_args(model: Model, controller: Controller, trajectory: JointTrajectory, prescribed):
+    n, nq = model.n_links, model.nq
+    data = make_data(model)
+    mask = np.zeros(n, dtype=np.bool_)
+    if prescribed is not None:
+        mask[list(prescribed)] = True
+    scratch = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+               np.zeros((4, 4)), np.zeros((2, n)))
+    reduced = np.zeros(2 * nq * nq + 2 * nq)
+    return (model.kernel_args, data.work, controller.kernel_args(n), trajectory.kernel_args(),
+            mask, bool(mask.any()), scratch, np.zeros(n), reduced, np.zeros(nq))
+
+
+def _segments(t_out, breakpoints):
+    """Split the output grid at breakpoints (each segment restarts the integrator there)."""
+    cuts = [b for b in sorted(set(breakpoints)) if t_out[0] < b < t_out[-1]]
+    edges = [t_out[0], *cuts, t_out[-1]]
+    for start, stop in zip(edges, edges[1:]):
+        inside = t_out[(t_out > start) & (t_out < stop)]
+        yield np.concatenate(([start], inside, [stop]))
+
+
+def simulate(model: Model, trajectory: JointTrajectory | None = None,
+             controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
+             q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
+             max_steps: int = 10_000_000, progress=None) -> Result:
+    """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
+
+    Parameters
+    ----------
+    model : the arm (``build_model``)
+    trajectory : joint reference for the controller and for prescribed joints (hold q0 if None)
+    controller : torques; default: no torque
+    q0, v0 : (nq,) initial state; default: the file's ``initial_theta`` (or zero), at rest
+    rtol, atol : integrator tolerances (per step, RMS norm; atol applies to every state entry)
+    prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
+        beam); the torque they need is reported in ``Result.tau``
+    progress : optional callable ``progress(fraction)`` called between segments
+
+    Returns
+    -------
+    Result with status 'ok' or a message naming the time and what diverged (the rows up to
+    that time are kept).
+    """
+    n, nq = model.n_links, model.nq
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise OptionError("--t-end", t_end, "expected a finite end time > 0 s")
+    if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
+        raise OptionError("--dt", dt_out, f"expected an output step in (0, {t_end}] s")
+    for name, tol in (("--rtol", rtol), ("--atol", atol)):
+        if not (np.isfinite(tol) and 0 < tol < 1):
+            raise OptionError(name, tol, "expected a tolerance in (0, 1)")
+    q0 = _initial_q(model, q0)
+    v0 = np.zeros(nq) if v0 is None else np.asarray(v0, float).reshape(nq)
+    controller = controller or Controller()
+    trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
+    args = _rhs_args(model, controller, trajectory, prescribed)
+    t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    t_out[-1] = min(t_out[-1], t_end)
+    x = np.concatenate([q0, v0, [0.0, 0.0]])
+    if not np.all(np.isfinite(x)):
+        raise ModelError("initial state: expected finite q0 and v0")
+    rows, steps, status, reached = [x[None, :]], 0, STATUS_OK, 0.0
+    started = time.perf_counter()
+    for grid in _segments(t_out, trajectory.breakpoints):
+        x_seg = np.empty((grid.size, x.size))
+        status, written, accepted, rejected, reached = integrate_arm(
+            args, x, grid, rtol, atol, max_steps - steps, x_seg)
+        steps += accepted + rejected
+        rows.append(x_seg[1:written])
+        if status != STATUS_OK:
+            break
+        x = x_seg[written - 1]
+        if progress is not None:
+            progress(grid[-1] / t_end)
+    wall = time.perf_counter() - started
+    x_all = np.concatenate(rows)
+    t_all = t_out[: x_all.shape[0]]
+    message = _status_message(model, status, reached, x_all)
+    result = _result(model, t_all, x_all, args, message)
+    result.meta.update(steps=int(steps), wall_s=wall, rtol=rtol, atol=atol, t_end=float(t_end),
+                       controller=controller.feedback, trajectory=trajectory.profile)
+    return result
+
+
+def _initial_q(model: Model, q0) -> np.ndarray:
+    if q0 is not None:
+        q0 = np.asarray(q0, float).reshape(-1)
+        if q0.size != model.nq:
+            raise OptionError("q0", q0.size, f"expected {model.nq} coordinates")
+        return q0
+    q = np.zeros(model.nq)
+    if model.spec.initial_theta is not None:
+        q[: model.n_links] = model.spec.initial_theta
+    return q
+
+
+def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray) -> str:
+    if status == STATUS_OK:
+        return "ok"
+    if status == STATUS_MAX_STEPS:
+        return f"stopped at t = {reached:.6g} s: step budget spent (the arm may be too stiff for " \
+               f"the explicit integrator; loosen --rtol or use fewer modes)"
+    last = x_all[-1]
+    nq = model.nq
+    worst = int(np.argmax(np.abs(last[:nq] / (1.0 + np.abs(x_all[0, :nq])))))
+    what = "the state became non-finite" if status == STATUS_NONFINITE else "the step size collapsed"
+    return (f"stopped at t = {reached:.6g} s: {what}; the largest coordinate was "
+            f"{model.q_names[worst]} = {last[worst]:.4g}")
+
+
+def _result(model: Model, t, x, args, status: str) -> Result:
+    n, nq = model.n_links, model.nq
+    q, v = x[:, :nq], x[:, nq: 2 * nq]
+    torques = np.zeros((t.size, n))
+    _torques_along(t, x, args, torques)
+    data = make_data(model)
+    energies = np.array([[e.kinetic, e.elastic, e.gravitational]
+                         for e in (energy(model, data, qk, vk) for qk, vk in zip(q, v))]) \
+        if t.size else np.zeros((0, 3))
+    tips = np.array([kinematics.tip_positions(model, qk) for qk in q])
+    rigid = np.array([kinematics.tip_positions(model, qk, deflected=False) for qk in q])
+    y_max = kinematics.section_y_max(model)
+    y_max = np.where(np.isfinite(y_max), y_max, 0.0)
+    strains = np.array([kinematics.root_curvature(model, qk) * y_max for qk in q])
+    return Result(t=t, q=q, v=v, tau=torques, work=x[:, 2 * nq], dissipated=x[:, 2 * nq + 1],
+                  kinetic=energies[:, 0], elastic=energies[:, 1], gravitational=energies[:, 2],
+                  tip_xy=tips.reshape(t.size, n, 2), tip_rigid_xy=rigid.reshape(t.size, n, 2),
+                  root_strain=strains.reshape(t.size, n), q_names=list(model.q_names),
+                  status=status, meta={"arm": model.spec.name})

@@ -1,0 +1,160 @@
+"""Time simulation: conservation laws, the energy audit, convergence, geometric stiffening."""
+
+import numpy as np
+import pytest
+
+from flexarm.dynamics import mass_matrix
+from flexarm.errors import OptionError
+from flexarm.examples import load_example
+from flexarm.model import build_model, make_data
+from flexarm.results import export_csv, load_result, save_result
+from flexarm.simulate import Controller, simulate
+from flexarm.spec import loads_arm
+from flexarm.trajectory import JointTrajectory
+
+# Kane, Ryan & Banerjee's spin-up beam (REFERENCES.md): l = 10 m, EI = 1.4e4 N m^2, rho A = 1.2
+SPIN_UP_BEAM = """
+name = "spin-up beam"
+[[link]]
+length = 10.0
+EI = 1.4e4
+mass = 12.0
+modes = 3
+"""
+
+
+@pytest.fixture(scope="module")
+def damaren():
+    return build_model(load_example("damaren1998"))
+
+
+def _deflected_start(model):
+    q0 = np.zeros(model.nq)
+    q0[model.n_links:] = 0.01 * (-1.0) ** np.arange(model.nq - model.n_links)
+    v0 = np.zeros(model.nq)
+    v0[0] = 0.5
+    return q0, v0
+
+
+def test_free_vibration_conserves_energy_over_ten_seconds(damaren):
+    # no gravity, damping or torque: E(t) = E(0); DP5's drift grows with the step count, so this
+    # asks for tight tolerances (1e-9 relative over 10 s is the issue's requirement)
+    q0, v0 = _deflected_start(damaren)
+    run = simulate(damaren, t_end=10.0, dt_out=0.01, q0=q0, v0=v0, rtol=1e-12, atol=1e-14)
+    energy = run.total_energy
+    assert run.status == "ok"
+    assert np.max(np.abs(energy - energy[0])) / energy[0] < 1e-9
+    assert np.all(run.work == 0.0) and np.all(run.dissipated == 0.0)
+
+
+def test_halving_the_tolerance_halves_the_error(damaren):
+    # DP5 with per-step error control is tolerance proportional: global error ~ rtol, so the
+    # error against a tight reference halves with rtol, and the step count grows by 2^(1/5)
+    q0, v0 = _deflected_start(damaren)
+    reference = simulate(damaren, t_end=2.0, dt_out=1.0, q0=q0, v0=v0, rtol=1e-12, atol=1e-14)
+    x_ref = np.concatenate([reference.q[-1], reference.v[-1]])
+    errors, steps = [], []
+    for rtol in (4e-7, 2e-7, 1e-7):
+        run = simulate(damaren, t_end=2.0, dt_out=1.0, q0=q0, v0=v0, rtol=rtol, atol=1e-2 * rtol)
+        errors.append(np.linalg.norm(np.concatenate([run.q[-1], run.v[-1]]) - x_ref))
+        steps.append(run.meta["steps"])
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 1.7 < coarse / fine < 2.4
+    for few, many in zip(steps, steps[1:]):
+        assert 2 ** 0.2 * 0.93 < many / few < 2 ** 0.2 * 1.07
+
+
+def _pd_controller(model, theta, bandwidth_hz=2.0, zeta=0.7):
+    q = np.zeros(model.nq)
+    q[: model.n_links] = theta
+    joint_inertia = mass_matrix(model, make_data(model), q)[: model.n_links, : model.n_links]
+    omega = 2 * np.pi * bandwidth_hz
+    return Controller("joint-pd", Kp=omega ** 2 * joint_inertia, Kd=2 * zeta * omega * joint_inertia)
+
+
+@pytest.mark.parametrize("profile, paper_rms_percent", [("quintic", 2.53e-4), ("step", 2.46e-3)])
+def test_bascetta_manoeuvres_balance_energy_100x_better_than_table_3(profile, paper_rms_percent):
+    # Bascetta et al. Table 3: RMS energy-balance error of their complete model; the paper gives
+    # no joint targets or duration: both joints 0 -> 90 deg in 1 s, 2 s simulated, 25000 points
+    model = build_model(load_example("bascetta_prototype"))
+    target = np.radians([90.0, 90.0])
+    trajectory = JointTrajectory(profile, np.zeros(2), target, 1.0)
+    run = simulate(model, trajectory, _pd_controller(model, target), t_end=2.0, dt_out=2.0 / 25000)
+    audit = run.audit()
+    assert run.status == "ok"
+    assert audit.rms_percent < paper_rms_percent / 100
+    assert audit.peak_energy > 0.1  # a real manoeuvre: joules of kinetic energy came and went
+    np.testing.assert_allclose(run.theta[-1], target, atol=2e-3)  # the PD brought it there
+
+
+def test_energy_balance_with_gravity_damping_and_torques():
+    # vertical arm, damped links, gravity-compensated PD: E(t) - E(0) = W(t) - D(t)
+    text = load_example("morris_madani")
+    from dataclasses import replace
+    links = tuple(replace(link, damping_ratio=0.02) for link in text.links)
+    model = build_model(replace(text, links=links))
+    target = np.radians([30.0, -30.0])
+    trajectory = JointTrajectory("quintic", np.zeros(2), target, 1.0)
+    run = simulate(model, trajectory, _pd_controller(model, target, 1.0), t_end=3.0)
+    assert run.dissipated[-1] > 0 and np.all(np.diff(run.dissipated) >= -1e-15)
+    assert run.audit().rms_percent < 1e-6
+    assert abs(run.gravitational[-1] - run.gravitational[0]) > 0.1  # gravity did real work
+
+
+def test_prescribed_joint_follows_its_angle_exactly():
+    model = build_model(loads_arm(SPIN_UP_BEAM))
+    trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    run = simulate(model, trajectory, t_end=4.0, dt_out=0.1, prescribed=[0])
+    expected = np.array([trajectory(t)[0][0] for t in run.t])
+    np.testing.assert_allclose(run.theta[:, 0], expected, rtol=1e-7, atol=1e-9)
+    # the torque that drives it does all the work: W = E(t) - E(0)
+    assert run.audit().rms_percent < 1e-6
+
+
+def test_spin_up_beam_stays_bounded_only_with_geometric_stiffening():
+    # Kane, Ryan & Banerjee 1987: the spin rate (6 rad/s) passes the first bending frequency
+    # (3.80 rad/s); without the foreshortening terms the linear model diverges
+    spec = loads_arm(SPIN_UP_BEAM)
+    trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    stiff = simulate(build_model(spec), trajectory, t_end=20.0, dt_out=0.05, prescribed=[0])
+    soft = simulate(build_model(spec, geometric_stiffening=False), trajectory, t_end=20.0,
+                    dt_out=0.05, prescribed=[0])
+    assert stiff.status == "ok"
+    assert np.max(stiff.tip_deflection) < 0.1 * 10.0      # bounded, small (about 0.58 m)
+    assert stiff.tip_deflection[-1] < 0.01                  # and settles once the spin is steady
+    assert np.max(soft.tip_deflection) > 10 * 10.0          # grows far past the beam's length
+
+
+def test_divergence_stops_with_a_message_and_keeps_the_run():
+    model = build_model(loads_arm(SPIN_UP_BEAM), geometric_stiffening=False)
+    trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    # the linear model grows as exp(4.6 t) until the state overflows (near t = 85 s)
+    run = simulate(model, trajectory, t_end=300.0, dt_out=0.5, prescribed=[0])
+    assert run.status.startswith("stopped at t = ")
+    assert "q1." in run.status
+    assert 20.0 < run.t[-1] < 300.0
+    assert np.all(np.isfinite(run.q))
+
+
+def test_result_file_round_trip_is_lossless(tmp_path, damaren):
+    q0, v0 = _deflected_start(damaren)
+    run = simulate(damaren, t_end=0.2, dt_out=0.01, q0=q0, v0=v0)
+    path = tmp_path / "run.h5"
+    save_result(run, str(path))
+    back = load_result(str(path))
+    for name in ("t", "q", "v", "tau", "work", "kinetic", "tip_xy", "root_strain"):
+        assert np.array_equal(getattr(run, name), getattr(back, name))
+    assert back.q_names == run.q_names and back.meta == run.meta
+    export_csv(run, str(tmp_path / "run.csv"))
+    table = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert table.shape == (run.t.size, 1 + 2 * damaren.nq + 2 + 7)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize("kwargs, option", [
+    (dict(t_end=-1.0), "--t-end"), (dict(t_end=float("nan")), "--t-end"),
+    (dict(dt_out=0.0), "--dt"), (dict(rtol=2.0), "--rtol"),
+])
+def test_bad_run_options_are_clear_errors(damaren, kwargs, option):
+    with pytest.raises(OptionError, match=option):
+        simulate(damaren, **kwargs)
