@@ -1,0 +1,187 @@
+"""Public dynamics algorithms (thin Python wrappers over the compiled kernels of flexarm.rnea).
+
+Every function validates its inputs (shape, finiteness) and raises :class:`ModelError` with a
+one-line message; the arithmetic happens in ``@njit(cache=True)`` kernels on ``model.kernel_args``
+and the workspace ``data`` (see docs/dynamics.md for the equations and the kernel signatures).
+
+The equation of motion, ``q = (theta, q_e)``::
+
+    M(q) a + c(q, v) + K q + D v - Q_g(q) = [tau; 0]
+
+``rnea`` returns the left-hand side (with the gravity term when ``gravity=True``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .errors import ModelError
+from .model import Data, Model
+from .rnea import (bias_kernel, energy_kernel, forward_dynamics_kernel, mass_matrix_kernel,
+                   rnea_kernel)
+
+__all__ = [
+    "rnea",
+    "inverse_dynamics",
+    "mass_matrix",
+    "bias_forces",
+    "gravity_forces",
+    "forward_dynamics",
+    "energy",
+    "Energy",
+    "joint_power",
+    "damping_power",
+]
+
+
+@dataclass(frozen=True)
+class Energy:
+    """Mechanical energy (J): kinetic, elastic (1/2 q^T K q), gravitational (-sum m g . p_cm)."""
+
+    kinetic: float
+    elastic: float
+    gravitational: float
+
+    @property
+    def total(self) -> float:
+        return self.kinetic + self.elastic + self.gravitational
+
+    @property
+    def potential(self) -> float:
+        return self.elastic + self.gravitational
+
+
+@njit(cache=True)
+def _first_nonfinite(x) -> int:
+    """Index of the first nan/inf entry of x, -1 if all are finite (compiled: ~10x faster than
+    np.isfinite for the short vectors here)."""
+    for i in range(x.size):
+        if not np.isfinite(x[i]):
+            return i
+    return -1
+
+
+def _vector(model: Model, x, name: str, size: int | None = None) -> np.ndarray:
+    """x as a C-contiguous float64 vector of the right size, all finite, else ModelError."""
+    size = model.nq if size is None else size
+    try:
+        arr = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}: expected {size} numbers, got {type(x).__name__}") from None
+    if arr.ndim != 1 or arr.size != size:
+        raise ModelError(f"{name}: expected shape ({size},), got {arr.shape}")
+    k = _first_nonfinite(arr)
+    if k >= 0:
+        label = model.q_names[k] if size == model.nq else f"theta{k + 1}"
+        raise ModelError(f"{name}[{k}] ({label!r}) = {float(arr[k])!r}: expected a finite number")
+    return arr
+
+
+def _check_data(model: Model, data: Data) -> None:
+    if (not isinstance(data, Data) or data.work.size != model.work_size
+            or data.M.shape != (model.nq, model.nq)):
+        raise ModelError("data does not belong to this model (use make_data(model))")
+
+
+def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
+    """Inverse dynamics (recursive Newton-Euler): the generalised forces that produce ``a``.
+
+    Returns
+    -------
+    ndarray (nq,)
+        ``M a + c(q, v) + K q + D v [- Q_g]``: the first n_links entries are the joint torques,
+        the elastic entries are 0 for a physically possible motion. A new array.
+    """
+    _check_data(model, data)
+    q, v, a = _vector(model, q, "q"), _vector(model, v, "v"), _vector(model, a, "a")
+    out = np.empty(model.nq)
+    rnea_kernel(*model.kernel_args, data.work, q, v, a, bool(gravity), out)
+    return out
+
+
+inverse_dynamics = rnea
+
+
+def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
+    """The symmetric mass matrix M(q), shape (nq, nq) (a new array; ``data.M`` holds a copy)."""
+    _check_data(model, data)
+    q = _vector(model, q, "q")
+    mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
+    return data.M.copy()
+
+
+def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
+    """``rnea(q, v, 0)``: Coriolis/centrifugal + K q + D v + gravity, shape (nq,)."""
+    _check_data(model, data)
+    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    out = np.empty(model.nq)
+    bias_kernel(*model.kernel_args, data.work, q, v, out)
+    return out
+
+
+def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
+    """The gravity term ``g(q) = dV_g/dq = rnea(q, 0, 0, gravity=True) - K q``, shape (nq,)
+    (the generalised force the actuators and the elasticity must balance at rest)."""
+    _check_data(model, data)
+    q = _vector(model, q, "q")
+    out = np.empty(model.nq)
+    rnea_kernel(*model.kernel_args, data.work, q, data.zeros, data.zeros, True, out)
+    return out - model.K @ q
+
+
+def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
+    """Accelerations ``a = M^{-1}([tau; 0] - bias(q, v))`` (Cholesky), shape (nq,).
+
+    ``tau`` is the (n_links,) joint torques, or an (nq,) full generalised force (so that
+    ``forward_dynamics(q, v, rnea(q, v, a)) == a``).
+
+    Raises
+    ------
+    ModelError
+        Non-finite input, or M not positive definite (naming the coordinate and link).
+    """
+    _check_data(model, data)
+    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    tau_size = np.size(tau)
+    tau = _vector(model, tau, "tau", model.nq if tau_size == model.nq and model.nq != model.n_links
+                  else model.n_links)
+    out = np.empty(model.nq)
+    status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
+    if status:
+        raise singular_mass_error(model, status - 1)
+    return out
+
+
+def singular_mass_error(model: Model, index: int) -> ModelError:
+    """The ModelError for a Cholesky failure at coordinate ``index``."""
+    name = model.q_names[index]
+    link = model.link_of(index)
+    what = ("link {0} and everything outboard of joint {0} have no rotary inertia"
+            if index < model.n_links else "the elastic coordinates of link {0} have no modal mass")
+    return ModelError(f"mass matrix is not positive definite at coordinate {name!r} (link {link}): "
+                      + what.format(link) + " (a massless free end?)")
+
+
+def energy(model: Model, data: Data, q, v) -> Energy:
+    """Kinetic, elastic and gravitational energy at (q, v), computed from the point velocities
+    (independently of the mass-matrix recursion)."""
+    _check_data(model, data)
+    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    energy_kernel(*model.kernel_args, q, v, data.energy)
+    return Energy(float(data.energy[0]), float(data.energy[1]), float(data.energy[2]))
+
+
+def joint_power(tau, v) -> float:
+    """Power delivered by the joint torques: ``tau . theta_dot`` (v is the full velocity)."""
+    tau = np.asarray(tau, dtype=float).reshape(-1)
+    v = np.asarray(v, dtype=float).reshape(-1)
+    return float(tau @ v[: tau.size])
+
+
+def damping_power(model: Model, v) -> float:
+    """Power dissipated by the modal damping: ``v . D v`` (>= 0)."""
+    v = _vector(model, v, "v")
+    return float(v @ (model.D @ v))

@@ -1,0 +1,346 @@
+"""Forward kinematics of the flexible chain: points along the links, link tips, the end effector,
+their velocities and Jacobians (Damaren 1998 eq. 16-19), the mu-tip (eq. 3) and root strains.
+
+Links are numbered from 0 in this API (``link=0`` is the first link); coordinate names stay
+'theta1', 'q1.1' (docs/conventions.md). Every function takes the full q (and v) of the model. The
+kinematics is exact (no linearisation in q_e): point ``x`` of link i sits at
+``p_i + R(phi_i) (x + u(x), w(x))`` with ``u = -1/2 q^T S(x) q`` when the model has geometric
+stiffening (else ``u = 0``), and its tangent angle is ``phi_i + w'(x)`` (linear in q, like the tip
+rotation ``alpha_i``). ``deflected=False`` evaluates the undeformed arm (q_e = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import foreshortening_matrix
+from .errors import ModelError
+from .model import Model
+
+__all__ = [
+    "Frames",
+    "link_frames",
+    "point_position",
+    "point_angle",
+    "point_velocity",
+    "point_jacobian",
+    "tip_positions",
+    "end_effector",
+    "end_effector_angle",
+    "end_effector_velocity",
+    "end_effector_jacobians",
+    "mu_tip_position",
+    "mu_tip_rate",
+    "root_curvature",
+    "root_strain",
+    "section_y_max",
+]
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Link frames at one configuration (world coordinates, links 0..n-1).
+
+    origins (n, 2): joint positions p_i; angles (n,): absolute link angles phi_i;
+    tips (n, 2): link tip positions p_{i+1}; tip_angles (n,): phi_i + alpha_i;
+    tip_vectors (n, 2): d_i in the link frame; alphas (n,): tip rotations alpha_i.
+    """
+
+    origins: np.ndarray
+    angles: np.ndarray
+    tips: np.ndarray
+    tip_angles: np.ndarray
+    tip_vectors: np.ndarray
+    alphas: np.ndarray
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------
+def _q(model: Model, q, name: str = "q") -> np.ndarray:
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (model.nq,):
+        raise ModelError(f"{name}: expected shape ({model.nq},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ModelError(f"{name}[{k}] ({model.q_names[k]!r}) = {float(arr[k])!r}: expected a finite number")
+    return arr
+
+
+def _undeformed(model: Model, q: np.ndarray) -> np.ndarray:
+    out = q.copy()
+    out[model.n_links:] = 0.0
+    return out
+
+
+def _link_index(model: Model, link) -> int:
+    if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < model.n_links:
+        raise ModelError(f"link={link!r}: expected a link index 0..{model.n_links - 1} (0-based)")
+    return int(link)
+
+
+def _stations(model: Model, link: int, x) -> np.ndarray:
+    xs = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
+    length = float(model.spec.links[link].length)
+    if not np.all(np.isfinite(xs)) or np.any(xs < -1e-12 * length) or np.any(xs > length * (1 + 1e-12)):
+        raise ModelError(f"link {link}: station x = {np.asarray(x)!r}: expected 0 <= x <= {length:g} m")
+    return np.clip(xs, 0.0, length)
+
+
+def _qe(model: Model, q: np.ndarray, i: int) -> np.ndarray:
+    return q[model.elastic_slice(i)]
+
+
+def _rot(phi: float) -> np.ndarray:
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def _tip_local(model: Model, q: np.ndarray, i: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """d_i (link frame), alpha_i and dd/dq (2, n) of link i."""
+    mi = model.integrals[i]
+    qe = _qe(model, q, i)
+    length = float(model.spec.links[i].length)
+    n = qe.size
+    if n == 0:
+        return np.array([length, 0.0]), 0.0, np.zeros((2, 0))
+    Sq = mi.S_tip @ qe if model.geometric_stiffening else np.zeros(n)
+    d = np.array([length - 0.5 * qe @ Sq, mi.phi_tip @ qe])
+    return d, float(mi.dphi_tip @ qe), np.vstack([-Sq, mi.phi_tip])
+
+
+def _frames(model: Model, q: np.ndarray) -> Frames:
+    n = model.n_links
+    origins = np.zeros((n, 2))
+    tips = np.zeros((n, 2))
+    angles = np.zeros(n)
+    tip_angles = np.zeros(n)
+    dvec = np.zeros((n, 2))
+    alphas = np.zeros(n)
+    p = np.zeros(2)
+    prev = 0.0
+    for i in range(n):
+        phi = prev + q[i]
+        d, alpha, _ = _tip_local(model, q, i)
+        origins[i], angles[i] = p, phi
+        p = p + _rot(phi) @ d
+        tips[i], tip_angles[i], dvec[i], alphas[i] = p, phi + alpha, d, alpha
+        prev = phi + alpha
+    return Frames(origins, angles, tips, tip_angles, dvec, alphas)
+
+
+def _local_points(model: Model, q: np.ndarray, i: int, xs: np.ndarray):
+    """r(x) (m, 2) in link frame, w'(x) (m,), and dr/dq_e (m, 2, n)."""
+    qe = _qe(model, q, i)
+    n = qe.size
+    if n == 0:
+        return np.stack([xs, np.zeros_like(xs)], axis=-1), np.zeros_like(xs), np.zeros((xs.size, 2, 0))
+    basis = model.bases[i]
+    phi = basis.shapes(xs)                   # (n, m)
+    dphi = basis.shapes(xs, 1)
+    w = qe @ phi
+    if model.geometric_stiffening:
+        S = foreshortening_matrix(basis, xs)  # (m, n, n)
+        Sq = S @ qe                           # (m, n)
+        u = -0.5 * Sq @ qe
+    else:
+        Sq = np.zeros((xs.size, n))
+        u = np.zeros_like(xs)
+    r = np.stack([xs + u, w], axis=-1)
+    dr = np.stack([-Sq, phi.T], axis=1)       # (m, 2, n)
+    return r, qe @ dphi, dr
+
+
+# --------------------------------------------------------------------------------------------
+# public API
+# --------------------------------------------------------------------------------------------
+def link_frames(model: Model, q, deflected: bool = True) -> Frames:
+    """Joint positions, link angles, tip positions and tip angles of every link."""
+    q = _q(model, q)
+    return _frames(model, q if deflected else _undeformed(model, q))
+
+
+def tip_positions(model: Model, q, deflected: bool = True) -> np.ndarray:
+    """World positions of all link tips, shape (n_links, 2) (the last row is the end effector)."""
+    return link_frames(model, q, deflected).tips
+
+
+def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.ndarray:
+    """World position of station x (scalar or array, 0 <= x <= l) of ``link`` (0-based):
+    shape (2,) for scalar x, (len(x), 2) otherwise."""
+    q = _q(model, q)
+    i = _link_index(model, link)
+    xs = _stations(model, i, x)
+    q = q if deflected else _undeformed(model, q)
+    fr = _frames(model, q)
+    r, _, _ = _local_points(model, q, i, xs)
+    out = fr.origins[i] + r @ _rot(fr.angles[i]).T
+    return out[0] if np.ndim(x) == 0 else out
+
+
+def point_angle(model: Model, q, link: int, x, deflected: bool = True):
+    """Absolute tangent angle ``phi_i + w'(x)`` at station x of ``link``: float or (len(x),)."""
+    q = _q(model, q)
+    i = _link_index(model, link)
+    xs = _stations(model, i, x)
+    q = q if deflected else _undeformed(model, q)
+    fr = _frames(model, q)
+    _, slope, _ = _local_points(model, q, i, xs)
+    out = fr.angles[i] + slope
+    return float(out[0]) if np.ndim(x) == 0 else out
+
+
+def point_jacobian(model: Model, q, link: int, x, angle: bool = False) -> np.ndarray:
+    """d(position)/dq of station x of ``link``: (2, nq) for scalar x, (len(x), 2, nq) otherwise;
+    with ``angle=True`` a third row d(tangent angle)/dq is added."""
+    q = _q(model, q)
+    i = _link_index(model, link)
+    xs = _stations(model, i, x)
+    fr = _frames(model, q)
+    r, _, dr = _local_points(model, q, i, xs)
+    R = _rot(fr.angles[i])
+    P = fr.origins[i] + r @ R.T                               # (m, 2)
+    m = xs.size
+    J = np.zeros((m, 3, model.nq))
+    for k in range(i + 1):
+        rel = P - fr.origins[k]
+        J[:, 0, k] = -rel[:, 1]
+        J[:, 1, k] = rel[:, 0]
+        J[:, 2, k] = 1.0
+    for k in range(i):
+        sl = model.elastic_slice(k)
+        if sl.stop == sl.start:
+            continue
+        _, _, dd = _tip_local(model, q, k)
+        Rk = _rot(fr.angles[k])
+        rel = P - fr.tips[k]
+        dphi = model.integrals[k].dphi_tip
+        J[:, 0:2, sl] = (Rk @ dd)[None, :, :] + np.stack([-rel[:, 1], rel[:, 0]], axis=1)[:, :, None] * dphi
+        J[:, 2, sl] = dphi
+    sl = model.elastic_slice(i)
+    if sl.stop > sl.start:
+        J[:, 0:2, sl] = np.einsum("ab,mbn->man", R, dr)
+        J[:, 2, sl] = model.bases[i].shapes(xs, 1).T
+    J = J if angle else J[:, :2]
+    return J[0] if np.ndim(x) == 0 else J
+
+
+def point_velocity(model: Model, q, v, link: int, x, deflected: bool = True) -> np.ndarray:
+    """World velocity of station x of ``link``: (2,) or (len(x), 2). ``deflected=False``: the
+    undeformed arm moving with the joint rates only (q_e = q_e' = 0)."""
+    q = _q(model, q)
+    v = _q(model, v, "v")
+    if not deflected:
+        q, v = _undeformed(model, q), _undeformed(model, v)
+    J = point_jacobian(model, q, link, x)
+    return J @ v
+
+
+def end_effector(model: Model, q, deflected: bool = True) -> np.ndarray:
+    """World position (2,) of the tip of the last link, ``F(theta, q_e)`` (Damaren eq. 3)."""
+    return link_frames(model, q, deflected).tips[-1].copy()
+
+
+def end_effector_angle(model: Model, q, deflected: bool = True) -> float:
+    """Absolute angle of the last link's tip tangent, ``phi_n + alpha_n``."""
+    return float(link_frames(model, q, deflected).tip_angles[-1])
+
+
+def end_effector_jacobians(model: Model, q, angle: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``(J_theta, J_e)``: d(end effector)/d theta (2, n) and d/d q_e (2, nq - n), exact at q
+    (Damaren eq. 16-19 are these at q_e = 0); with ``angle=True`` each has a third row for the
+    end-effector angle. ``rho_dot = J_theta theta_dot + J_e q_e_dot``."""
+    i = model.n_links - 1
+    J = point_jacobian(model, q, i, model.spec.links[i].length, angle=angle)
+    return J[:, : model.n_links].copy(), J[:, model.n_links:].copy()
+
+
+def end_effector_velocity(model: Model, q, v) -> np.ndarray:
+    """World velocity (2,) of the end effector."""
+    v = _q(model, v, "v")
+    Jt, Je = end_effector_jacobians(model, q)
+    return Jt @ v[: model.n_links] + Je @ v[model.n_links:]
+
+
+def mu_tip_position(model: Model, q, mu: float) -> np.ndarray:
+    """Damaren's mu-tip ``rho_mu = F(theta, 0) + mu (F(theta, q_e) - F(theta, 0))``: the rigid
+    kinematics plus mu times the elastic part (mu = 1: true tip, mu = 0: joint-based tip)."""
+    mu = _mu(mu)
+    q = _q(model, q)
+    rigid = _frames(model, _undeformed(model, q)).tips[-1]
+    true = _frames(model, q).tips[-1]
+    return rigid + mu * (true - rigid)
+
+
+def mu_tip_rate(model: Model, q, v, mu: float, consistent: bool = False) -> np.ndarray:
+    """The mu-tip rate (2,).
+
+    ``consistent=False`` (default): Damaren eq. 3, ``J_theta(q) theta_dot + mu J_e(q) q_e_dot``.
+    ``consistent=True``: the exact time derivative of :func:`mu_tip_position`,
+    ``(1 - mu) J_theta(theta, 0) theta_dot + mu rho_dot`` (the two agree to first order in q_e).
+    """
+    mu = _mu(mu)
+    q = _q(model, q)
+    v = _q(model, v, "v")
+    n = model.n_links
+    Jt, Je = end_effector_jacobians(model, q)
+    if not consistent:
+        return Jt @ v[:n] + mu * (Je @ v[n:])
+    Jt0, _ = end_effector_jacobians(model, _undeformed(model, q))
+    return (1.0 - mu) * (Jt0 @ v[:n]) + mu * (Jt @ v[:n] + Je @ v[n:])
+
+
+def _mu(mu) -> float:
+    try:
+        val = float(mu)
+    except (TypeError, ValueError):
+        raise ModelError(f"mu = {mu!r}: expected a finite number") from None
+    if not np.isfinite(val):
+        raise ModelError(f"mu = {mu!r}: expected a finite number")
+    return val
+
+
+def root_curvature(model: Model, q) -> np.ndarray:
+    """Bending curvature ``w''(0)`` at each link's root (1/m), shape (n_links,) (0 for rigid
+    links and for pinned-free modes)."""
+    q = _q(model, q)
+    out = np.zeros(model.n_links)
+    for i in range(model.n_links):
+        qe = _qe(model, q, i)
+        if qe.size:
+            out[i] = float(qe @ model.bases[i].shapes([0.0], 2)[:, 0])
+    return out
+
+
+def section_y_max(model: Model) -> np.ndarray:
+    """Distance from the neutral axis to the extreme fibre of each link (m); nan without a section
+    (rectangle: height/2; circle and tube: diameter/2)."""
+    out = np.full(model.n_links, np.nan)
+    for i, link in enumerate(model.spec.links):
+        sec = link.section
+        if sec is None:
+            continue
+        out[i] = 0.5 * (sec.height if sec.shape == "rectangle" else sec.diameter)
+    return out
+
+
+def root_strain(model: Model, q, y_max=None) -> np.ndarray:
+    """Root bending strain ``y_max w''(0)`` of each link, shape (n_links,): the signed axial strain
+    of the extreme fibre on the link's -y face (positive = tension for positive curvature).
+
+    ``y_max``: scalar or (n_links,) override; by default from each link's section
+    (:func:`section_y_max`). A link with neither raises ModelError.
+    """
+    kappa = root_curvature(model, q)
+    if y_max is None:
+        ym = section_y_max(model)
+    else:
+        ym = np.broadcast_to(np.asarray(y_max, dtype=float), (model.n_links,)).copy()
+    bad = np.flatnonzero(~np.isfinite(ym) | (ym < 0))
+    if bad.size:
+        i = int(bad[0])
+        raise ModelError(f"link {i + 1}: root strain needs y_max: the link has no section; "
+                         "pass y_max= (m) or give the link a section")
+    return ym * kappa
