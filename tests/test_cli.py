@@ -205,7 +205,9 @@ def test_parse_angles():
     assert parse_angles("0.5, -1rad") == [0.5, -1.0]
     assert parse_angles("30deg,45°") == pytest.approx([math.pi / 6, math.pi / 4])
     assert parse_angles("1e-3", count=1) == [1e-3]
-    for bad in ("", "abc", "1,,2", "30,45deg", "nan", "inf", "1e999", "90 degrees", "1,2", "--"):
+    assert parse_angles("90,90deg") == pytest.approx([math.pi / 2, math.pi / 2])   # the list's unit
+    assert parse_angles("1rad,90deg") == pytest.approx([1.0, math.pi / 2])
+    for bad in ("", "abc", "1,,2", "30deg,45", "nan", "inf", "1e999", "90 degrees", "1,2", "--"):
         with pytest.raises(OptionError) as info:
             parse_angles(bad, "--theta", count=3 if bad == "1,2" else None)
         assert str(info.value).startswith("--theta ") and "\n" not in str(info.value)

@@ -58,9 +58,10 @@ _UNITS = {"deg": math.pi / 180.0, "°": math.pi / 180.0, "rad": 1.0}
 def parse_angles(text: str, option: str = "angles", count: int | None = None) -> list[float]:
     """Parse a comma-separated list of angles into radians.
 
-    Each item may end in ``deg`` (or ``°``) or ``rad``; an item without a unit is in radians.
-    To stop ``"30,45deg"`` from silently meaning 30 rad and 45 degrees, an item without a unit
-    must be 0 when another item says ``deg``.
+    Each item may end in ``deg`` (or ``°``) or ``rad``. A unit on the last item applies to every
+    item without one (``"90,90deg"``: both in degrees); otherwise an item without a unit is in
+    radians, and then it must be 0 when another item says ``deg`` (``"30,45deg,1"`` is refused
+    rather than read as 30 degrees and 1 radian).
 
     Parameters
     ----------
@@ -103,6 +104,10 @@ def parse_angles(text: str, option: str = "angles", count: int | None = None) ->
             raise OptionError(option, repr(text), f"{raw!r}: expected a finite angle")
         values.append(value * _UNITS[unit] if unit else value)
         units.append(unit)
+    # a unit on the last item is the list's unit: "90,90deg" is two right angles
+    if units and units[-1] is not None:
+        values = [value if unit else value * _UNITS[units[-1]] for value, unit in zip(values, units)]
+        units = [unit or units[-1] for unit in units]
     if any(u in ("deg", "°") for u in units):
         for raw, unit, value in zip(text.split(","), units, values):
             if unit is None and value != 0.0:
@@ -588,6 +593,10 @@ examples:
   flexarm check damaren1998                 validate an arm and print its summary
   flexarm check my_arm.toml --json          the same as JSON
   flexarm beam bascetta_prototype --link 1  one link as a cantilever: frequencies, sag
+  flexarm modes damaren1998 --theta 0,90deg  vibration modes of the whole arm
+  flexarm simulate damaren1998 --trajectory cycloidal --to 90,90deg --duration 5 --t-end 10
+                                            simulate a manoeuvre (see flexarm simulate --help)
+  flexarm demo --out demo-output            the tour: summaries and plots of the Damaren arm
 
 An ARM is a TOML file (keys: docs/arm-file.md) or the name of a bundled arm.
 Errors print one line and exit with status 2.
@@ -628,7 +637,7 @@ Link K is clamped at its root and analysed alone:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``flexarm`` argument parser (subcommands check, beam, examples)."""
+    """The ``flexarm`` argument parser (check, beam, examples; simulate, modes, demo in cli_run)."""
     parser = _Parser(prog="flexarm", formatter_class=_FORMATTER,
                      description="Flexible-link planar robot arms: check arm files, analyse links, and more.",
                      epilog=_MAIN_EPILOG)
@@ -669,6 +678,9 @@ def build_parser() -> argparse.ArgumentParser:
             _cmd_examples)
     p.add_argument("--json", action="store_true", help="print the list as JSON")
 
+    from .cli_run import register
+
+    register(add, arm_args)
     parser._flexarm_commands = commands  # type: ignore[attr-defined]
     return parser
 

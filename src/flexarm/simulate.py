@@ -372,8 +372,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
     rows, steps, status, reached = [x[None, :]], 0, STATUS_OK, 0.0
+    jit_s = _warm_up(args, x, rtol, atol)
     started = time.perf_counter()
-    for grid in _segments(t_out, trajectory.breakpoints):
+    # restart points: where the reference jumps, and 40 chunks to report progress between
+    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1]) if progress is not None else ()
+    for grid in _segments(t_out, trajectory.breakpoints + chunks):
         x_seg = np.empty((grid.size, x.size))
         status, written, accepted, rejected, reached = integrate_arm(
             args, x, grid, rtol, atol, max_steps - steps, x_seg)
@@ -389,9 +392,17 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     t_all = t_out[: x_all.shape[0]]
     message = _status_message(model, status, reached, x_all)
     result = _result(model, t_all, x_all, args, message)
-    result.meta.update(steps=int(steps), wall_s=wall, rtol=rtol, atol=atol, t_end=float(t_end),
+    result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol, t_end=float(t_end),
                        controller=controller.feedback, trajectory=trajectory.profile)
     return result
+
+
+def _warm_up(args, x0, rtol, atol) -> float:
+    """Compile (or load from the disk cache) the integrator with one step; returns its seconds,
+    so that ``wall_s`` measures the run alone."""
+    started = time.perf_counter()
+    integrate_arm(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)))
+    return time.perf_counter() - started
 
 
 def _initial_q(model: Model, q0) -> np.ndarray:
