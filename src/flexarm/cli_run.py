@@ -20,7 +20,7 @@ RUN_FILE_KEYS = {
     "trajectory": {"profile", "to", "duration"},
     "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
                    "gravity_compensation"},
-    "integrator": {"rtol", "atol", "dt", "t_end"},
+    "integrator": {"rtol", "atol", "dt", "t_end", "method"},
 }
 
 SIMULATE_EPILOG = """\
@@ -93,6 +93,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
     p.add_argument("--shaper", choices=SHAPERS, help="input shaper on the first mode")
     p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
+    p.add_argument("--method", choices=("dopri5", "radau", "bdf"), default=None,
+                   help="integrator: compiled Dormand-Prince 5(4) (default) or implicit Radau/BDF")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
@@ -273,7 +275,7 @@ def plan_run(model, args, run: dict):
         atol=_float("--atol", _pick(args.atol, run, "integrator", "atol", 1e-12), 0.0, 0.1, True),
         dt_out=_float("--dt", _pick(args.dt, run, "integrator", "dt", min(1e-3, t_end)), 0.0,
                       t_end, True),
-        t_end=t_end)
+        t_end=t_end, method=_pick(args.method, run, "integrator", "method", "dopri5"))
     prescribed = list(range(n)) if args.prescribe else None
     controller = _controller(model, trajectory, target, kind, args, run)
     return trajectory, controller, prescribed, settings
@@ -476,7 +478,7 @@ def command_demo(args) -> int:
     run_args = SimpleNamespace(trajectory="cycloidal", to="90,90deg", duration="5", t_end="10",
                                controller="mu-tip", torque_table=None, kp=None, kd=None,
                                bandwidth=None, damping=None, mu="0.96", shaper=None, prescribe=False,
-                               rtol=None, atol=None, dt="0.004")
+                               rtol=None, atol=None, dt="0.004", method=None)
     trajectory, controller, prescribed, settings = plan_run(model, run_args, {})
     result = simulate(model, trajectory, controller, prescribed=prescribed, **settings)
     files = SimpleNamespace(out=os.path.join(out, "run.h5"), csv=None,

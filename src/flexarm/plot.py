@@ -39,6 +39,7 @@ def save_figure(fig, path: str, option: str = "--plot") -> None:
     os.close(handle)
     try:
         fig.savefig(tmp, dpi=120)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -128,6 +129,7 @@ def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: 
     os.close(handle)
     try:
         anim.save(tmp, writer=writer)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -133,6 +133,7 @@ def save_result(result: Result, path: str) -> None:
             f.attrs["meta"] = json.dumps(result.meta)
             for name in _ARRAYS:
                 f.create_dataset(name, data=np.asarray(getattr(result, name)))
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -169,4 +170,5 @@ def export_csv(result: Result, path: str) -> None:
     handle, tmp = tempfile.mkstemp(suffix=".tmp", dir=folder)
     with os.fdopen(handle, "w") as out:
         np.savetxt(out, table, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)

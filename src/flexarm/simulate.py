@@ -26,9 +26,10 @@ from .rnea import _cholesky_solve, bias_kernel, forward_dynamics_kernel, mass_ma
     rnea_kernel
 from .trajectory import JointTrajectory, evaluate_reference
 
-__all__ = ["Controller", "simulate", "FEEDBACKS"]
+__all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS"]
 
 FEEDBACKS = ("none", "joint-pd", "mu-tip")
+METHODS = ("dopri5", "radau", "bdf")
 
 
 @dataclass(frozen=True)
@@ -334,7 +335,7 @@ def _segments(t_out, breakpoints):
 def simulate(model: Model, trajectory: JointTrajectory | None = None,
              controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
              q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
-             max_steps: int = 10_000_000, progress=None) -> Result:
+             max_steps: int = 10_000_000, progress=None, method: str = "dopri5") -> Result:
     """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
 
     Parameters
@@ -347,6 +348,10 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
         beam); the torque they need is reported in ``Result.tau``
     progress : optional callable ``progress(fraction)`` called between segments
+    method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default) or an implicit method
+        for stiff arms (many modes, stiff feedback): 'radau' (order 5) or 'bdf' from SciPy's
+        solve_ivp, driven from Python per step but with the compiled right-hand side and a
+        compiled finite-difference Jacobian
 
     Returns
     -------
@@ -361,6 +366,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     for name, tol in (("--rtol", rtol), ("--atol", atol)):
         if not (np.isfinite(tol) and 0 < tol < 1):
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
+    if method not in METHODS:
+        raise OptionError("--method", method, f"expected one of {', '.join(METHODS)}")
     q0 = _initial_q(model, q0)
     v0 = np.zeros(nq) if v0 is None else np.asarray(v0, float).reshape(nq)
     controller = controller or Controller()
@@ -378,7 +385,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1]) if progress is not None else ()
     for grid in _segments(t_out, trajectory.breakpoints + chunks):
         x_seg = np.empty((grid.size, x.size))
-        status, written, accepted, rejected, reached = integrate_arm(
+        integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method)
+        status, written, accepted, rejected, reached = integrate(
             args, x, grid, rtol, atol, max_steps - steps, x_seg)
         steps += accepted + rejected
         rows.append(x_seg[1:written])
@@ -392,9 +400,58 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     t_all = t_out[: x_all.shape[0]]
     message = _status_message(model, status, reached, x_all)
     result = _result(model, t_all, x_all, args, message)
-    result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol, t_end=float(t_end),
-                       controller=controller.feedback, trajectory=trajectory.profile)
+    result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
+                       t_end=float(t_end), method=method, controller=controller.feedback,
+                       trajectory=trajectory.profile)
     return result
+
+
+@njit(cache=True)
+def rhs_jacobian(t, x, args, f0, jac):
+    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x)."""
+    nx = x.size
+    probe = x.copy()
+    column = np.empty(nx)
+    for j in range(nx):
+        step = 1.5e-8 * max(1.0, abs(x[j]))
+        probe[j] = x[j] + step
+        arm_rhs(t, probe, args, column)
+        for i in range(nx):
+            jac[i, j] = (column[i] - f0[i]) / step
+        probe[j] = x[j]
+
+
+def _implicit_integrator(method: str):
+    """An integrate_arm look-alike over scipy.integrate.solve_ivp ('radau' or 'bdf')."""
+    from scipy.integrate import solve_ivp
+
+    def integrate(args, x0, grid, rtol, atol, max_steps, x_out):
+        f0 = np.empty(x0.size)
+        jac = np.empty((x0.size, x0.size))
+
+        def fun(t, x):
+            out = np.empty(x.size)
+            arm_rhs(t, x, args, out)
+            return out
+
+        def jacobian(t, x):
+            arm_rhs(t, x, args, f0)
+            rhs_jacobian(t, x, args, f0, jac)
+            return jac
+
+        solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method=method.capitalize()
+                             if method == "radau" else "BDF", t_eval=grid, rtol=rtol,
+                             atol=atol, jac=jacobian)
+        written = solution.y.shape[1]
+        x_out[:written] = solution.y.T
+        finite = np.all(np.isfinite(x_out[:written]), axis=1)
+        written = int(np.argmin(finite)) if not finite.all() else written
+        ok = solution.status == 0 and written == grid.size
+        reached = float(solution.t[-1]) if solution.t.size else float(grid[0])
+        return (STATUS_OK if ok else STATUS_NONFINITE), max(written, 1), int(solution.nfev), 0, \
+            reached
+
+    return integrate
 
 
 def _warm_up(args, x0, rtol, atol) -> float:
