@@ -1,0 +1,132 @@
+"""flexarm simulate, modes and demo: numbers against closed forms, files, and clean failures."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from test_cli import run, run_fail, run_ok
+
+from flexarm.results import load_result
+
+# one rigid link with a tip body on a free joint: theta'' = tau / J, J = m l^2/3 + m_t l^2 + J_t
+RIGID_LINK = """
+name = "rigid pendulum in a horizontal plane"
+[[link]]
+length = 0.8
+EI = 5.0
+mass = 0.3
+modes = 0
+[link.tip]
+mass = 0.5
+inertia = 0.002
+"""
+CANTILEVER = """
+[[link]]
+length = 0.6
+EI = 2.0
+mass = 0.24
+modes = 4
+"""
+
+
+@pytest.fixture
+def arm_files(tmp_path):
+    (tmp_path / "rigid.toml").write_text(RIGID_LINK)
+    (tmp_path / "cantilever.toml").write_text(CANTILEVER)
+    (tmp_path / "torque.csv").write_text("# t, tau1\n0.0, 0.2\n10.0, 0.2\n")
+    return tmp_path
+
+
+def test_simulate_constant_torque_on_a_rigid_link_matches_newton(arm_files):
+    out = run_ok("simulate", str(arm_files / "rigid.toml"), "--controller", "torque-table",
+                 "--torque-table", str(arm_files / "torque.csv"), "--t-end", "1.5", "--json",
+                 "--out", str(arm_files / "run.h5"), "--csv", str(arm_files / "run.csv"))
+    summary = json.loads(out)
+    inertia = 0.3 * 0.8 ** 2 / 3 + 0.5 * 0.8 ** 2 + 0.002
+    theta = 0.2 * 1.5 ** 2 / (2 * inertia)
+    assert summary["final_theta_rad"][0] == pytest.approx(theta, rel=1e-9)
+    assert summary["final_tip_xy_m"] == pytest.approx([0.8 * math.cos(theta), 0.8 * math.sin(theta)],
+                                                      rel=1e-9)
+    assert summary["work_J"] == pytest.approx(0.2 * theta, rel=1e-9)  # W = tau theta
+    for key in ("t_end", "steps", "wall_s", "energy_error_rms_percent", "max_tip_deflection_m"):
+        assert key in summary
+    assert summary["t_end"] == 1.5 and summary["max_tip_deflection_m"] == 0.0
+    run_file = load_result(str(arm_files / "run.h5"))
+    assert run_file.theta[-1, 0] == pytest.approx(theta, rel=1e-9)
+    assert (arm_files / "run.csv").read_text().startswith("t,theta1,")
+
+
+def test_simulate_table_output_and_figures(arm_files):
+    out = run_ok("simulate", str(arm_files / "cantilever.toml"), "--controller", "none",
+                 "--t-end", "0.2", "--plot", str(arm_files / "run.png"), "--snapshots",
+                 str(arm_files / "snap.png"), "--animate", str(arm_files / "run.gif"))
+    assert "energy_error_rms_percent" in out and "status" in out
+    for name in ("run.png", "snap.png", "run.gif"):
+        assert (arm_files / name).stat().st_size > 1000
+
+
+def test_modes_of_a_locked_cantilever_are_the_beam_frequencies(arm_files):
+    data = json.loads(run_ok("modes", str(arm_files / "cantilever.toml"), "--theta", "0",
+                             "--joints", "locked", "--json"))
+    rho, EI, l = 0.24 / 0.6, 2.0, 0.6
+    expected = [b ** 2 / (2 * math.pi * l ** 2) * math.sqrt(EI / rho)
+                for b in (1.87510407, 4.69409113, 7.85475744, 10.99554073)]
+    assert data["frequencies_hz"] == pytest.approx(expected, rel=1e-7)
+    assert data["theta_rad"] == [0.0]
+
+
+def test_modes_free_joints_of_the_damaren_arm(arm_files):
+    data = json.loads(run_ok("modes", "damaren1998", "--theta", "0,90deg", "--json",
+                             "--modes-per-link", "4", "--plot", str(arm_files / "modes.png")))
+    f = data["frequencies_hz"]
+    assert f == sorted(f) and len(f) == 8 and f[0] > 1.0
+    assert data["theta_rad"] == pytest.approx([0.0, math.pi / 2])
+    assert (arm_files / "modes.png").exists()
+    table = run_ok("modes", "damaren1998", "--theta", "0,90deg")
+    assert "J_alpha" in table and "frequency [Hz]" in table
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "damaren1998", "--to", "1,2,3"],
+    ["simulate", "damaren1998", "--to", "90deg,abc"],
+    ["simulate", "damaren1998", "--duration", "-1"],
+    ["simulate", "damaren1998", "--t-end", "0"],
+    ["simulate", "damaren1998", "--t-end", "nan"],
+    ["simulate", "damaren1998", "--rtol", "5"],
+    ["simulate", "damaren1998", "--controller", "torque-table"],
+    ["simulate", "damaren1998", "--controller", "torque-table", "--torque-table", "/no/such.csv"],
+    ["simulate", "damaren1998", "--out", "/no/such/folder/run.h5"],
+    ["simulate", "damaren1998", "--controller", "wiggle"],
+    ["simulate", "damaren1998", "--run", "/no/such/run.toml"],
+    ["simulate", "damaren1998", "--modes-per-link", "99"],
+    ["modes", "damaren1998", "--theta", "0"],
+    ["modes", "damaren1998", "--joints", "loose"],
+    ["modes", "damaren1998", "--plot", "/no/such/folder/m.png"],
+    ["demo", "--out", "/proc/forbidden"],
+])
+def test_bad_requests_exit_2_with_one_line(argv):
+    run_fail(*argv)
+
+
+def test_bad_run_file_names_file_and_key(tmp_path):
+    (tmp_path / "run.toml").write_text("[controller]\nkind = 'mu-tip'\ngain = 3\n")
+    err = run_fail("simulate", "damaren1998", "--run", str(tmp_path / "run.toml"))
+    assert "run.toml" in err and "controller.gain" in err
+    (tmp_path / "bad.toml").write_text("[trajectory\n")
+    assert "TOML" in run_fail("simulate", "damaren1998", "--run", str(tmp_path / "bad.toml"))
+
+
+def test_torque_table_with_wrong_columns(tmp_path):
+    (tmp_path / "t.csv").write_text("0,1\n1,1\n")
+    err = run_fail("simulate", "damaren1998", "--controller", "torque-table", "--torque-table",
+                   str(tmp_path / "t.csv"))
+    assert "expected 3 columns" in err
+
+
+@pytest.mark.parametrize("argv", [["simulate", "--help"], ["modes", "--help"], ["demo", "--help"]])
+def test_help_teaches_with_examples(argv):
+    out = run_ok(*argv)
+    assert "examples:" in out and "flexarm " + argv[0] in out
