@@ -158,3 +158,34 @@ def test_result_file_round_trip_is_lossless(tmp_path, damaren):
 def test_bad_run_options_are_clear_errors(damaren, kwargs, option):
     with pytest.raises(OptionError, match=option):
         simulate(damaren, **kwargs)
+
+
+def test_python_controller_callback_runs_at_its_rate_with_zero_order_hold():
+    # a rigid link (J = m l^2/3 + m_t l^2) under a digital PD at 200 Hz: the held torque is
+    # piecewise constant, so between ticks theta'' = tau_k / J exactly; compare with the
+    # continuous compiled PD (ZOH adds a half-period delay: O(1/rate) difference)
+    spec = loads_arm("[[link]]\nlength = 0.5\nEI = 1.0\nmass = 0.2\nmodes = 0\n"
+                     "[link.tip]\nmass = 0.3\n")
+    model = build_model(spec)
+    inertia = 0.2 * 0.25 / 3 + 0.3 * 0.25
+    calls = []
+
+    def pd(t, q, v):
+        calls.append(t)
+        return np.array([4.0 * (1.0 - q[0]) - 1.0 * v[0]])
+
+    digital = simulate(model, t_end=1.0, dt_out=0.01, callback=pd, control_rate=200.0)
+    assert len(calls) == 200 and calls[1] == pytest.approx(0.005)
+    # between the first two ticks the torque is the held 4 N m: theta = 4 t^2 / (2 J)
+    k = 1  # the sample at t = 0.01 s, two held torques after the start, by hand
+    tau0, t1 = 4.0, 0.005
+    theta1, rate1 = tau0 * t1 ** 2 / (2 * inertia), tau0 * t1 / inertia
+    tau1 = 4.0 * (1 - theta1) - rate1
+    expected = theta1 + rate1 * 0.005 + tau1 * 0.005 ** 2 / (2 * inertia)
+    assert digital.theta[k, 0] == pytest.approx(expected, rel=1e-9)
+    analog = simulate(model, t_end=1.0, dt_out=0.01, trajectory=JointTrajectory(
+        "hold", np.array([1.0]), np.array([1.0]), 1.0),
+        controller=Controller("joint-pd", Kp=[[4.0]], Kd=[[1.0]]))
+    assert np.max(np.abs(digital.theta - analog.theta)) < 0.02
+    # the reported torque is the held one: at t = 0 the first command, 4 N m
+    assert digital.tau[0, 0] == 4.0 and digital.tau[1, 0] == pytest.approx(tau1, rel=1e-9)

@@ -226,7 +226,7 @@ def _read_torque_table(path: str, n: int):
 
 
 def _progress_printer():
-    """A text progress bar on stderr for runs that take more than about two seconds."""
+    """A text progress bar on stderr (a terminal) for runs that take more than about two seconds."""
     started = time.perf_counter()
     shown = [False]
 
@@ -267,9 +267,9 @@ def plan_run(model, args, run: dict):
     if shaper is not None:
         if shaper not in SHAPERS:
             raise OptionError("--shaper", shaper, f"expected one of {', '.join(SHAPERS)}")
-        from .control import shape_trajectory, shaper_for_mode
+        from .control import arm_shaper, shape_trajectory
 
-        trajectory = shape_trajectory(trajectory, shaper_for_mode(model, target, shaper))
+        trajectory = shape_trajectory(trajectory, arm_shaper(model, shaper, trajectory, at="target"))
     settings = dict(
         rtol=_float("--rtol", _pick(args.rtol, run, "integrator", "rtol", 1e-9), 0.0, 0.1, True),
         atol=_float("--atol", _pick(args.atol, run, "integrator", "atol", 1e-12), 0.0, 0.1, True),
@@ -292,25 +292,20 @@ def _controller(model, trajectory, target, kind, args, run):
         if path is None:
             raise OptionError("--torque-table", "(missing)", "expected a CSV file for --controller torque-table")
         return Controller(feedforward=_read_torque_table(path, n))
-    from .control import joint_pd_gains, make_controller, mu_tip_gains
+    from .control import make_controller
 
     kp, kd = _pick(args.kp, run, "controller", "kp"), _pick(args.kd, run, "controller", "kd")
     mu = _float("--mu", _pick(args.mu, run, "controller", "mu", 0.96), 0.0, 1.0)
     size = 2 if kind == "mu-tip" else n
-    if kind == "joint-pd" and (kp is None or kd is None):
-        bandwidth = _float("--bandwidth", _pick(args.bandwidth, run, "controller", "bandwidth_hz", 2.0),
-                           0.0, 1e4, True)
-        zeta = _float("--damping", _pick(args.damping, run, "controller", "damping", 0.7), 0.0, 10.0)
-        default_kp, default_kd = joint_pd_gains(model, target, bandwidth, zeta)
-    elif kind == "mu-tip" and (kp is None or kd is None):
-        default_kp, default_kd = mu_tip_gains(model, target)
-    else:
-        default_kp = default_kd = None
-    gains = dict(kp=default_kp if kp is None else _gains("--kp", kp, size),
-                 kd=default_kd if kd is None else _gains("--kd", kd, size))
-    if kind == "feedforward":
-        gains = {}
-    return make_controller(model, trajectory, kind, mu=mu, **gains)
+    options = dict(
+        bandwidth_hz=_float("--bandwidth", _pick(args.bandwidth, run, "controller", "bandwidth_hz",
+                                                 2.0), 0.0, 1e4, True),
+        zeta=_float("--damping", _pick(args.damping, run, "controller", "damping", 0.7), 0.0, 10.0),
+        gravity_compensation=bool(_pick(None, run, "controller", "gravity_compensation", False)))
+    if kind != "feedforward":
+        options.update(kp=None if kp is None else _gains("--kp", kp, size),
+                       kd=None if kd is None else _gains("--kd", kd, size))
+    return make_controller(model, trajectory, kind, mu=mu, **options)
 
 
 def run_summary(model, result) -> dict:
@@ -366,7 +361,7 @@ def command_simulate(args) -> int:
     _check_outputs(args)
     model = build_arm_model(spec, args)
     trajectory, controller, prescribed, settings = plan_run(model, args, run)
-    progress = None if args.json else _progress_printer()
+    progress = _progress_printer() if sys.stderr.isatty() and not args.json else None
     result = simulate(model, trajectory, controller, prescribed=prescribed, progress=progress,
                       **settings)
     write_run_outputs(model, result, args)

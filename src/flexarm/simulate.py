@@ -10,7 +10,7 @@ joints and the forward dynamics all run in machine code inside ``dopri5``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -324,18 +324,24 @@ def _rhs_args(model: Model, controller: Controller, trajectory: JointTrajectory,
 
 
 def _segments(t_out, breakpoints):
-    """Split the output grid at breakpoints (each segment restarts the integrator there)."""
+    """Split the output grid at breakpoints (each segment restarts the integrator there).
+
+    Yields (grid, keep): the segment's integration grid (its start, the output times inside,
+    its end) and a mask of the grid points after the start that are output times."""
     cuts = [b for b in sorted(set(breakpoints)) if t_out[0] < b < t_out[-1]]
     edges = [t_out[0], *cuts, t_out[-1]]
     for start, stop in zip(edges, edges[1:]):
-        inside = t_out[(t_out > start) & (t_out < stop)]
-        yield np.concatenate(([start], inside, [stop]))
+        inside = t_out[(t_out > start) & (t_out <= stop)]
+        grid = np.concatenate(([start], inside)) if inside.size and inside[-1] == stop else \
+            np.concatenate(([start], inside, [stop]))
+        yield grid, np.isin(grid[1:], t_out)
 
 
 def simulate(model: Model, trajectory: JointTrajectory | None = None,
              controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
              q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
-             max_steps: int = 10_000_000, progress=None, method: str = "dopri5") -> Result:
+             max_steps: int = 10_000_000, progress=None, method: str = "dopri5",
+             callback=None, control_rate: float = 1000.0) -> Result:
     """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
 
     Parameters
@@ -352,6 +358,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         for stiff arms (many modes, stiff feedback): 'radau' (order 5) or 'bdf' from SciPy's
         solve_ivp, driven from Python per step but with the compiled right-hand side and a
         compiled finite-difference Jacobian
+    callback : optional Python controller ``callback(t, q, v) -> tau (n,)`` run at
+        ``control_rate`` Hz with zero-order hold (a digital controller); its torque adds to the
+        controller's (the integrator restarts at every control tick)
 
     Returns
     -------
@@ -371,25 +380,42 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     q0 = _initial_q(model, q0)
     v0 = np.zeros(nq) if v0 is None else np.asarray(v0, float).reshape(nq)
     controller = controller or Controller()
+    if callback is not None:
+        if not (np.isfinite(control_rate) and control_rate > 0):
+            raise OptionError("control_rate", control_rate, "expected a rate > 0 Hz")
+        if controller.feedforward is not None:
+            raise OptionError("callback", "with a feedforward table",
+                              "expected one of them: the callback's torque is held in the table")
+        controller = replace(controller, feedforward=(np.zeros(1), np.zeros((1, n))))
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     args = _rhs_args(model, controller, trajectory, prescribed)
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
+    if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end
+        t_out = np.append(t_out, t_end)
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
-    rows, steps, status, reached = [x[None, :]], 0, STATUS_OK, 0.0
+    rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
     jit_s = _warm_up(args, x, rtol, atol)
     started = time.perf_counter()
     # restart points: where the reference jumps, and 40 chunks to report progress between
     chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1]) if progress is not None else ()
-    for grid in _segments(t_out, trajectory.breakpoints + chunks):
+    ticks = _control_ticks(t_end, control_rate) if callback is not None else ()
+    integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method)
+    for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
+        if callback is not None:
+            _hold_callback_torque(callback, grid[0], x, model, args)
+        if not torques:  # the torque at t = 0, under the controller's first output
+            torques.append(_torques(grid[:1], x[None, :], args, n))
         x_seg = np.empty((grid.size, x.size))
-        integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method)
         status, written, accepted, rejected, reached = integrate(
             args, x, grid, rtol, atol, max_steps - steps, x_seg)
         steps += accepted + rejected
-        rows.append(x_seg[1:written])
+        kept = keep[: written - 1]
+        rows.append(x_seg[1:written][kept])
+        # torques now, while a callback's held value is the one this segment ran with
+        torques.append(_torques(grid[1:written][kept], rows[-1], args, n))
         if status != STATUS_OK:
             break
         x = x_seg[written - 1]
@@ -399,7 +425,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
     message = _status_message(model, status, reached, x_all)
-    result = _result(model, t_all, x_all, args, message)
+    result = _result(model, t_all, x_all, np.concatenate(torques), message)
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.feedback,
                        trajectory=trajectory.profile)
@@ -454,6 +480,22 @@ def _implicit_integrator(method: str):
     return integrate
 
 
+def _control_ticks(t_end: float, control_rate: float) -> tuple:
+    count = int(np.floor(t_end * control_rate + 1e-9))
+    return tuple(np.arange(1, count + 1) / control_rate)
+
+
+def _hold_callback_torque(callback, t: float, x: np.ndarray, model: Model, args) -> None:
+    """Call the user's controller at a tick and hold its torque in the feedforward table."""
+    nq, n = model.nq, model.n_links
+    tau = np.asarray(callback(float(t), x[:nq].copy(), x[nq: 2 * nq].copy()), dtype=float)
+    if tau.shape != (n,) or not np.all(np.isfinite(tau)):
+        raise ModelError(f"controller callback at t = {t:.6g} s returned {tau.tolist()!r}: "
+                         f"expected {n} finite joint torques")
+    hold = args[2][6]          # the controller's feedforward torque table (1, n)
+    hold[0, :] = tau
+
+
 def _warm_up(args, x0, rtol, atol) -> float:
     """Compile (or load from the disk cache) the integrator with one step; returns its seconds,
     so that ``wall_s`` measures the run alone."""
@@ -488,11 +530,15 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
             f"{model.q_names[worst]} = {last[worst]:.4g}")
 
 
-def _result(model: Model, t, x, args, status: str) -> Result:
+def _torques(t, x, args, n) -> np.ndarray:
+    out = np.zeros((t.size, n))
+    _torques_along(t, x, args, out)
+    return out
+
+
+def _result(model: Model, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
-    torques = np.zeros((t.size, n))
-    _torques_along(t, x, args, torques)
     data = make_data(model)
     energies = np.array([[e.kinetic, e.elastic, e.gravitational]
                          for e in (energy(model, data, qk, vk) for qk, vk in zip(q, v))]) \

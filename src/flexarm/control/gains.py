@@ -1,0 +1,153 @@
+"""Feedback gains: Damaren's mu-tip PD (1998 eq. 39) and joint PD, scaled by the arm's inertia.
+
+Damaren section 5 prints ``K_p = (4 rad/s)^2 M_thth(theta_d, 0)``, ``K_d = (8 rad/s) M_thth(theta_d,
+0)``, but in eq. 39 the gains multiply a Cartesian error ``rho_mu - rho_d`` (m) and the result is
+mapped by ``J_theta^T`` to joint torques, so the consistent inertia is the task-space one of
+eq. 36, ``M_rhorho = J_theta^-T M_thth J_theta^-1`` (kg). Then, linearised about theta_d,
+``J_theta^T K_p J_theta = (4 rad/s)^2 M_thth``: the rigid closed loop is
+``M_thth (dtheta'' + 8 dtheta' + 16 dtheta) = 0``, critically damped at 4 rad/s in every joint
+direction. ``inertia='task'`` (default) is that reading, ``inertia='joint'`` the literal one. The
+algebra and the numbers are in docs/control.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics import mass_matrix
+from ..errors import ModelError, OptionError
+from ..kinematics import end_effector_jacobians
+from ..model import Model, make_data
+
+__all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
+           "joint_stiffness", "rigid_closed_loop_poles"]
+
+INERTIAS = ("task", "joint")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """A pair of gain matrices (``Kp, Kd = gains`` unpacks them).
+
+    kind: 'mu-tip' (2 x 2 Cartesian, N/m and N s/m) or 'joint-pd' (n x n, N m/rad, N m s/rad);
+    inertia: the inertia matrix they were scaled by; theta: the configuration (rad).
+    """
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    kind: str
+    inertia: str
+    theta: np.ndarray
+
+    def __iter__(self):
+        return iter((self.Kp, self.Kd))
+
+
+def _theta(model: Model, theta) -> np.ndarray:
+    n = model.n_links
+    try:
+        arr = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise ModelError(f"theta: expected {n} joint angles (rad), got {type(theta).__name__}") from None
+    if arr.size != n or not np.all(np.isfinite(arr)):
+        raise ModelError(f"theta = {np.asarray(theta).tolist()!r}: expected {n} finite joint angles (rad)")
+    return arr
+
+
+def _undeformed(model: Model, theta) -> np.ndarray:
+    q = np.zeros(model.nq)
+    q[: model.n_links] = _theta(model, theta)
+    return q
+
+
+def joint_inertia(model: Model, theta) -> np.ndarray:
+    """``M_thth(theta, 0)`` (n, n): the joint block of the mass matrix of the undeformed arm (equal
+    to the rigid arm's mass matrix; rotor inertias included)."""
+    n = model.n_links
+    return mass_matrix(model, make_data(model), _undeformed(model, theta))[:n, :n]
+
+
+def task_inertia(model: Model, theta) -> np.ndarray:
+    """Damaren eq. 36's ``M_rhorho = J_theta^-T M_thth J_theta^-1`` at (theta, 0), (2, 2), in kg.
+
+    Computed as ``(J_theta M_thth^-1 J_theta^T)^-1`` (Khatib's operational-space inertia), which
+    is the same matrix for a square J_theta and extends it to redundant arms (n > 2).
+    """
+    q = _undeformed(model, theta)
+    if model.n_links < 2:
+        raise ModelError("task-space inertia needs at least two joints (a planar end-effector "
+                         "position has two coordinates)")
+    n = model.n_links
+    M = mass_matrix(model, make_data(model), q)[:n, :n]
+    J, _ = end_effector_jacobians(model, q)
+    A = J @ np.linalg.solve(M, J.T)
+    s = np.linalg.svd(J, compute_uv=False)
+    if s[-1] <= 1e-9 * max(s[0], 1e-300):
+        raise ModelError(f"theta = {np.degrees(q[:n]).round(6).tolist()} deg: J_theta is singular "
+                         "(straight or folded arm); the task-space inertia is undefined there")
+    return np.linalg.inv(0.5 * (A + A.T))
+
+
+def mu_tip_gains(model: Model, theta_d, kp_rate: float = 4.0, kd_rate: float = 8.0,
+                 inertia: str = "task") -> Gains:
+    """Damaren section 5 gains for the mu-tip PD of eq. 39.
+
+    ``K_p = kp_rate^2 M``, ``K_d = kd_rate M`` with ``M = M_rhorho(theta_d, 0)`` (``inertia='task'``,
+    the dimensionally consistent reading, default) or ``M = M_thth(theta_d, 0)`` (``'joint'``, the
+    paper's typography; two-link arms only). Rates in rad/s (defaults: the paper's 4 and 8).
+    """
+    if inertia not in INERTIAS:
+        raise OptionError("inertia", repr(inertia), f"expected one of {', '.join(INERTIAS)}")
+    for name, val in (("kp_rate", kp_rate), ("kd_rate", kd_rate)):
+        if not (np.isfinite(val) and val >= 0):
+            raise OptionError(name, val, "expected a finite rate >= 0 rad/s")
+    theta = _theta(model, theta_d)
+    if inertia == "task":
+        M = task_inertia(model, theta)
+    else:
+        if model.n_links != 2:
+            raise OptionError("inertia", "'joint'", "the literal M_thth reading needs a two-link arm "
+                              "(the gains are 2 x 2 Cartesian)")
+        M = joint_inertia(model, theta)
+    return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", inertia, theta)
+
+
+def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float = 1.0,
+                   diagonal: bool = False) -> Gains:
+    """Joint PD gains ``K_p = w^2 M_thth(theta, 0)``, ``K_d = 2 zeta w M_thth(theta, 0)``,
+    ``w = 2 pi bandwidth_hz``: the rigid closed loop ``dtheta'' + 2 zeta w dtheta' + w^2 dtheta = 0``
+    at theta. ``diagonal=True`` keeps only the diagonal of M_thth (decentralised joint loops)."""
+    if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
+        raise OptionError("bandwidth_hz", bandwidth_hz, "expected a finite bandwidth > 0 Hz")
+    if not (np.isfinite(zeta) and zeta >= 0):
+        raise OptionError("zeta", zeta, "expected a finite damping ratio >= 0")
+    theta = _theta(model, theta)
+    M = joint_inertia(model, theta)
+    if diagonal:
+        M = np.diag(np.diag(M))
+    w = 2.0 * np.pi * float(bandwidth_hz)
+    return Gains(w * w * M, 2.0 * zeta * w * M, "joint-pd", "joint-diagonal" if diagonal else "joint",
+                 theta)
+
+
+def joint_stiffness(model: Model, theta, gains: Gains) -> tuple[np.ndarray, np.ndarray]:
+    """Linearised joint-space stiffness and damping ``(J^T K_p J, J^T K_d J)`` a mu-tip PD puts on the
+    undeformed arm at theta (for joint PD gains: ``(K_p, K_d)`` themselves)."""
+    if gains.kind != "mu-tip":
+        return np.asarray(gains.Kp), np.asarray(gains.Kd)
+    J, _ = end_effector_jacobians(model, _undeformed(model, theta))
+    return J.T @ gains.Kp @ J, J.T @ gains.Kd @ J
+
+
+def rigid_closed_loop_poles(model: Model, theta, gains: Gains) -> np.ndarray:
+    """Poles (rad/s, complex, sorted by magnitude) of the rigid arm under the PD at theta:
+    ``M_thth s^2 + K_d,joint s + K_p,joint = 0`` with the stiffness of :func:`joint_stiffness`."""
+    M = joint_inertia(model, theta)
+    Kp, Kd = joint_stiffness(model, theta, gains)
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Kp, -Minv @ Kd]])
+    poles = np.linalg.eigvals(A)
+    return poles[np.argsort(np.abs(poles), kind="stable")]

@@ -1,0 +1,304 @@
+"""flexarm.control: rigid inverse dynamics, gains, controllers, and Damaren (1998) section 5.
+
+Damaren Figs. 7-8, measured (Table 1 arm, 0 -> (90, 90) deg in T = 5 s, cycloidal, 10 s):
+
+=========================================  ======================  ==========================
+                                           rigid inverse dynamics  + mu-tip PD (mu = 0.96)
+=========================================  ======================  ==========================
+final end-effector error x, y (mm)         +6.93, -14.77           +9e-8, +2e-7
+peak error x, y over 10 s (mm)             6.93, 14.77 (at 10 s)   5.26, 9.90
+peak error during the move x, y (mm)       1.46, 3.36              5.26, 9.90
+joint-rate vibration during the move       0.176, 0.186 rad/s      0.0071, 0.0084 rad/s
+joint-rate vibration after T               0.083, 0.113 rad/s      0.0040, 0.0054 rad/s
+joint-rate vibration, last 2 s             0.082, 0.113 rad/s      3.7e-9, 3.3e-9 rad/s
+=========================================  ======================  ==========================
+
+(vibration = largest deviation of the joint rate from its moving average over one period of the
+first free mode, 8.87 Hz). As in the paper: open loop, good end-effector tracking during the
+move but a steady-state rate discrepancy that makes the errors grow, and undamped joint
+vibration; with mu-tip PD the steady state is much improved, the transient error a little
+larger, and the joint vibration suppressed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexarm.control import (CONTROLLER_KINDS, FeedforwardTable, default_times, end_effector_errors,
+                             end_effector_line, gain_configuration, joint_inertia, joint_pd_gains,
+                             joint_stiffness, make_controller, mode_frequencies, mu_tip_gains,
+                             oscillation_amplitude, reference_samples, rigid_closed_loop_poles,
+                             rigid_end_effector, rigid_inverse_dynamics, rigid_model, rigid_spec,
+                             task_inertia)
+from flexarm.dynamics import forward_dynamics, gravity_forces, mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.examples import load_example
+from flexarm.kinematics import end_effector_jacobians
+from flexarm.model import build_model, make_data
+from flexarm.simulate import Controller, simulate
+from flexarm.spec import ArmSpec
+from flexarm.trajectory import JointTrajectory
+
+L_SHAPE = np.array([np.pi / 2, np.pi / 2])
+
+
+@pytest.fixture(scope="module")
+def damaren():
+    spec = load_example("damaren1998")
+    return spec, build_model(spec)
+
+
+def cycloidal(T=5.0):
+    return JointTrajectory("cycloidal", np.zeros(2), L_SHAPE, T)
+
+
+# --------------------------------------------------------------------------------------------
+# the rigid arm and its inverse dynamics
+# --------------------------------------------------------------------------------------------
+def test_rigid_model_keeps_bodies_and_matches_the_undeformed_mass_matrix(damaren):
+    spec, model = damaren
+    rigid = rigid_model(spec)
+    assert rigid.nq == rigid.n_links == 2 and rigid.n_modes == (0, 0)
+    np.testing.assert_array_equal(rigid.tip_mass, model.tip_mass)
+    np.testing.assert_array_equal(rigid.tip_inertia, model.tip_inertia)
+    np.testing.assert_array_equal(rigid.rotor_inertia, model.rotor_inertia)
+    assert rigid_model(model).motor_model == model.motor_model
+    assert rigid_spec(spec).links[0].tip == spec.links[0].tip
+    for th in ([0.0, 0.0], [0.4, 1.3], [-2.0, 0.7]):
+        q = np.zeros(model.nq)
+        q[:2] = th
+        M_flex = mass_matrix(model, make_data(model), q)[:2, :2]
+        M_rigid = mass_matrix(rigid, make_data(rigid), np.asarray(th, float))
+        np.testing.assert_allclose(M_rigid, M_flex, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(joint_inertia(model, th), M_flex, rtol=1e-13)
+    # the approximate motor model is carried over
+    approx = build_model(spec, motor_model="approximate")
+    assert rigid_model(approx).motor_model == "approximate"
+
+
+@pytest.mark.parametrize("name", ["damaren1998", "morris_madani"])
+@pytest.mark.parametrize("profile", ["cycloidal", "quintic", "step"])
+def test_rigid_inverse_dynamics_inverts_the_rigid_forward_dynamics(name, profile):
+    """At every sample, forward_dynamics(rigid, theta_d, theta_d', tau_ff) == theta_d'' (with
+    gravity for the vertical Morris & Madani arm), and at rest tau = the gravity torque."""
+    spec = load_example(name)
+    rigid = rigid_model(spec)
+    traj = JointTrajectory(profile, np.array([0.1, -0.3]), np.array([1.2, 0.9]), 2.0)
+    table = rigid_inverse_dynamics(spec, traj, dt=5e-3)
+    assert table.torques.shape == (table.times.size, 2)
+    th, rate, acc = reference_samples(traj, table.times)
+    data = make_data(rigid)
+    for k in range(0, table.times.size, 7):
+        a = forward_dynamics(rigid, data, th[k], rate[k], table.torques[k])
+        np.testing.assert_allclose(a, acc[k], atol=1e-9 * max(1.0, np.abs(acc).max()))
+    np.testing.assert_allclose(table.torques[-1], gravity_forces(rigid, data, traj.theta1), atol=1e-12)
+    if profile == "step":                                  # sample pairs straddle the jumps
+        assert np.any(np.isclose(table.times, 1.0 - 2e-9, atol=1e-12, rtol=0))
+        assert np.any(np.isclose(table.times, 2.0 - 2e-9, atol=1e-12, rtol=0))
+
+
+def test_rigid_inverse_dynamics_reproduces_the_trajectory_on_the_rigid_model(damaren):
+    """The rigid model driven open loop by the feedforward alone follows theta_d to < 1e-6 rad
+    (the 10 s Damaren run; the table's linear interpolation error scales as dt^2: measured
+    3.4e-8 rad with dt = 0.25 ms, 7.1e-7 rad with the default 1 ms)."""
+    spec, _ = damaren
+    rigid = rigid_model(spec)
+    traj = cycloidal()
+    controller = make_controller(rigid, traj, "feedforward", dt=2.5e-4)
+    r = simulate(rigid, traj, controller, t_end=10.0, dt_out=0.01, rtol=1e-11, atol=1e-13)
+    assert r.status == "ok"
+    th, rate, _ = reference_samples(traj, r.t)
+    assert np.abs(r.theta - th).max() < 1e-6
+    assert np.abs(r.theta_rate - rate).max() < 1e-6
+    np.testing.assert_allclose(r.tau, rigid_inverse_dynamics(spec, traj, r.t).torques, atol=1e-9)
+
+
+def test_end_effector_line_feedforward_draws_a_straight_line(damaren):
+    spec, _ = damaren
+    rigid = rigid_model(spec)
+    start, end = np.array([0.9, 0.1]), np.array([0.3, 0.6])
+    traj = end_effector_line(spec, start, end, 2.0, samples=801)
+    table = rigid_inverse_dynamics(rigid, traj, dt=2.5e-4)
+    r = simulate(rigid, traj, Controller(feedforward=table.as_tuple()), t_end=2.5, dt_out=0.01,
+                 q0=traj.theta0, rtol=1e-11, atol=1e-13)
+    p = r.end_effector_xy
+    u = (end - start) / np.linalg.norm(end - start)
+    off_line = np.abs((p - start) @ np.array([-u[1], u[0]]))
+    assert off_line.max() < 1e-5
+    np.testing.assert_allclose(p[-1], end, atol=1e-5)
+    rho, vel = rigid_end_effector(rigid, traj, [0.0, 2.0])
+    np.testing.assert_allclose(rho, [start, end], atol=1e-12)
+    np.testing.assert_allclose(vel, 0.0, atol=1e-12)
+    with pytest.raises(OptionError, match="two-link"):
+        end_effector_line(ArmSpec(links=spec.links[:1]), start, end, 1.0)
+
+
+def test_feedforward_table_and_default_times():
+    traj = JointTrajectory("step", np.zeros(2), np.ones(2), 1.0)
+    t = default_times(traj, dt=0.1)
+    assert t[0] == 0.0 and t[-1] == 1.0 and np.all(np.diff(t) > 0)
+    assert np.sum((t > 0.49) & (t < 0.51)) == 3                 # 0.5 -/+ 1e-9 and 0.5 itself
+    tab = FeedforwardTable([0.0, 1.0], [[0.0, 1.0], [2.0, 3.0]])
+    np.testing.assert_allclose(tab(0.25), [0.5, 1.5])
+    np.testing.assert_allclose(tab([-1.0, 2.0]), [[0.0, 1.0], [2.0, 3.0]])   # held outside
+    with pytest.raises(OptionError, match="one torque row per time"):
+        FeedforwardTable([0.0, 1.0], [[0.0, 1.0]])
+    with pytest.raises(OptionError, match="non-decreasing"):
+        FeedforwardTable([1.0, 0.0], [[0.0], [1.0]])
+
+
+# --------------------------------------------------------------------------------------------
+# gains
+# --------------------------------------------------------------------------------------------
+def test_task_space_gains_give_the_joint_space_design(damaren):
+    """K_p = 16 M_rhorho: J^T K_p J = 16 M_thth, the rigid closed loop is critically damped at
+    4 rad/s in every direction; the literal M_thth reading gives slow, underdamped poles."""
+    _, model = damaren
+    g = mu_tip_gains(model, L_SHAPE)
+    assert g.kind == "mu-tip" and g.inertia == "task"
+    q = np.zeros(model.nq)
+    q[:2] = L_SHAPE
+    J, _ = end_effector_jacobians(model, q)
+    M = joint_inertia(model, L_SHAPE)
+    Mrr = task_inertia(model, L_SHAPE)
+    np.testing.assert_allclose(Mrr, np.linalg.inv(J).T @ M @ np.linalg.inv(J), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(J.T @ Mrr @ J, M, rtol=1e-12, atol=1e-14)     # eq. 36 identity
+    Kp_joint, Kd_joint = joint_stiffness(model, L_SHAPE, g)
+    np.testing.assert_allclose(Kp_joint, 16.0 * M, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(Kd_joint, 8.0 * M, rtol=1e-12, atol=1e-13)
+    poles = rigid_closed_loop_poles(model, L_SHAPE, g)
+    np.testing.assert_allclose(poles, -4.0, atol=1e-6)                      # (s + 4)^4
+    literal = mu_tip_gains(model, L_SHAPE, inertia="joint")
+    np.testing.assert_allclose(literal.Kp, 16.0 * M)
+    p = rigid_closed_loop_poles(model, L_SHAPE, literal)
+    assert np.all(p.real < 0) and np.max(p.real) > -0.6 and np.max(np.abs(p.imag)) > 1.0
+    Kp, Kd = g                                                              # unpacks
+    assert Kp.shape == Kd.shape == (2, 2)
+
+
+def test_gain_errors(damaren):
+    _, model = damaren
+    with pytest.raises(ModelError, match="singular"):
+        task_inertia(model, [0.3, 0.0])                                     # straight arm
+    with pytest.raises(OptionError, match="expected one of task, joint"):
+        mu_tip_gains(model, L_SHAPE, inertia="cartesian")
+    with pytest.raises(ModelError, match="2 finite joint angles"):
+        mu_tip_gains(model, [0.1])
+    one = build_model(ArmSpec(links=load_example("damaren1998").links[:1]))
+    with pytest.raises(ModelError, match="at least two joints"):
+        task_inertia(one, [0.2])
+
+
+def test_joint_pd_gains_poles(damaren):
+    _, model = damaren
+    g = joint_pd_gains(model, [0.3, 1.0], bandwidth_hz=0.5, zeta=0.7)
+    w = 2 * np.pi * 0.5
+    np.testing.assert_allclose(g.Kp, w * w * joint_inertia(model, [0.3, 1.0]), rtol=1e-14)
+    p = rigid_closed_loop_poles(model, [0.3, 1.0], g)
+    np.testing.assert_allclose(np.abs(p), w, rtol=1e-8)
+    np.testing.assert_allclose(-p.real / np.abs(p), 0.7, rtol=1e-8)
+    d = joint_pd_gains(model, [0.3, 1.0], 0.5, diagonal=True)
+    assert d.Kp[0, 1] == 0.0 and d.inertia == "joint-diagonal"
+
+
+# --------------------------------------------------------------------------------------------
+# controllers
+# --------------------------------------------------------------------------------------------
+def test_make_controller_kinds(damaren):
+    _, model = damaren
+    traj = cycloidal()
+    ff = make_controller(model, traj, "feedforward")
+    assert ff.feedback == "none" and ff.feedforward is not None
+    pd = make_controller(model, traj, "joint-pd", bandwidth_hz=0.8)
+    assert pd.feedback == "joint-pd" and not pd.gravity_compensation
+    np.testing.assert_allclose(pd.Kp, joint_pd_gains(model, L_SHAPE, 0.8).Kp)
+    mt = make_controller(model, traj, "mu-tip")
+    assert mt.feedback == "mu-tip" and mt.mu == 0.96
+    np.testing.assert_allclose(mt.Kp, mu_tip_gains(model, L_SHAPE).Kp)
+    np.testing.assert_array_equal(mt.feedforward[1], ff.feedforward[1])
+    custom = make_controller(model, traj, "mu-tip", kp=[10.0, 20.0], kd=np.eye(2), feedforward=False)
+    assert custom.feedforward is None and np.asarray(custom.Kp).shape == (2,)
+    np.testing.assert_allclose(gain_configuration(traj), L_SHAPE)
+    assert set(CONTROLLER_KINDS) == {"feedforward", "joint-pd", "mu-tip"}
+    with pytest.raises(OptionError, match="expected one of feedforward, joint-pd, mu-tip"):
+        make_controller(model, traj, "lqr")
+
+
+def test_joint_pd_recovers_from_an_initial_error_as_designed(damaren):
+    """Rigid arm holding the L shape under feedforward + joint PD (1 Hz, zeta = 1), started
+    (0.05, -0.05) rad off: the error decays like the designed (1 + w t) exp(-w t), w = 2 pi rad/s."""
+    spec, _ = damaren
+    rigid = rigid_model(spec)
+    hold = JointTrajectory("hold", L_SHAPE, L_SHAPE, 1.0)
+    controller = make_controller(rigid, hold, "joint-pd", bandwidth_hz=1.0, zeta=1.0)
+    e0 = np.array([0.05, -0.05])
+    r = simulate(rigid, hold, controller, t_end=3.0, dt_out=0.01, q0=L_SHAPE + e0, rtol=1e-10, atol=1e-13)
+    assert r.status == "ok"
+    w = 2 * np.pi
+    design = e0 * ((1 + w * r.t) * np.exp(-w * r.t))[:, None]
+    np.testing.assert_allclose(r.theta - L_SHAPE, design, atol=1e-2 * np.abs(e0).max())  # nonlinear: 0.05 rad (measured 2.6e-4 rad)
+
+
+# --------------------------------------------------------------------------------------------
+# Damaren 1998 section 5, Figs. 7-8
+# --------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def damaren_runs(damaren):
+    _, model = damaren
+    traj = cycloidal()
+    period = 1.0 / mode_frequencies(model, L_SHAPE)[0][0]
+    out = {}
+    for kind in ("feedforward", "mu-tip"):
+        r = simulate(model, traj, make_controller(model, traj, kind, mu=0.96), t_end=10.0,
+                     dt_out=0.002, rtol=1e-9, atol=1e-12)
+        assert r.status == "ok"
+        e = end_effector_errors(model, traj, r)
+        out[kind] = dict(
+            final=e[-1], peak=np.abs(e).max(axis=0), peak_move=np.abs(e[r.t <= 5.0]).max(axis=0),
+            vib_move=oscillation_amplitude(r.t, r.theta_rate, period, 0.0, 5.0),
+            vib_after=oscillation_amplitude(r.t, r.theta_rate, period, 5.0, 10.0),
+            vib_last=oscillation_amplitude(r.t, r.theta_rate, period, 8.0, 10.0),
+            rate_drift=r.theta_rate[r.t > 6.0].mean(axis=0), result=r, errors=e)
+    return model, traj, period, out
+
+
+def test_damaren_fig7_rigid_inverse_dynamics(damaren_runs):
+    """Open loop: the end effector tracks well during the move (|e| < 4 mm) but a steady rate
+    discrepancy makes the errors grow after T (final 6.9, -14.8 mm), and the joints vibrate
+    undamped (0.08-0.11 rad/s to the end)."""
+    _, _, period, runs = damaren_runs
+    assert period == pytest.approx(1 / 8.871, rel=1e-3)
+    ff = runs["feedforward"]
+    assert np.all(ff["peak_move"] < 4e-3)
+    np.testing.assert_allclose(ff["final"], [6.93e-3, -14.77e-3], atol=0.1e-3)
+    assert np.linalg.norm(ff["final"]) > 3 * np.linalg.norm(ff["peak_move"])      # growth after T
+    assert np.all(np.abs(ff["rate_drift"]) > 1e-3)                              # rate discrepancy
+    assert np.all(ff["vib_move"] > 0.15) and np.all(ff["vib_last"] > 0.07)
+    e = ff["errors"]
+    t = ff["result"].t
+    assert np.linalg.norm(e[t.searchsorted(9.0)]) > np.linalg.norm(e[t.searchsorted(7.0)])  # growing
+
+
+def test_damaren_fig8_mu_tip_pd(damaren_runs):
+    """With mu-tip PD: final error < 1e-6 x the open-loop one (0.2 nm against 16 mm), transient
+    a little larger (peak 5.3, 9.9 mm against 1.5, 3.4 mm during the move), joint-rate vibration
+    cut 20x during the move and gone by the end (3.7e-9 against 0.08-0.11 rad/s)."""
+    _, _, _, runs = damaren_runs
+    ff, mt = runs["feedforward"], runs["mu-tip"]
+    assert np.linalg.norm(mt["final"]) < 1e-6 * np.linalg.norm(ff["final"])
+    assert np.linalg.norm(mt["final"]) < 1e-8
+    assert np.all(mt["peak"] < 12e-3) and np.all(mt["peak"] < ff["peak"])
+    assert np.all(mt["peak_move"] > ff["peak_move"])                     # minor increase in transients
+    assert np.all(mt["vib_move"] < 0.06 * ff["vib_move"])
+    assert np.all(mt["vib_after"] < 0.06 * ff["vib_after"])
+    assert np.all(mt["vib_last"] < 1e-6)
+    np.testing.assert_allclose(mt["result"].theta[-1], L_SHAPE, atol=1e-8)
+
+
+def test_oscillation_amplitude_measures_a_sinusoid():
+    t = np.arange(0.0, 4.0, 1e-3)
+    x = 0.3 * np.sin(2 * np.pi * 5.0 * t) + 0.2 * t
+    assert oscillation_amplitude(t, x, 0.2, 0.0, 4.0) == pytest.approx(0.3, rel=2e-3)
+    with pytest.raises(OptionError, match="longer than two periods"):
+        oscillation_amplitude(t, x, 0.2, 1.0, 1.2)
