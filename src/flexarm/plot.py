@@ -53,10 +53,13 @@ def plot_run(result, path: str, title: str = "") -> None:
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     t = result.t
     n = result.n_links
+    # root strain needs a section; without one, the curvature it is proportional to
+    bending = (1e6 * result.root_strain, "root strain [micro]") if np.any(result.root_strain) \
+        else (result.root_curvature, "root curvature [1/m]")
     panels = [
         (axes[0, 0], np.degrees(result.theta), "joint angle [deg]", "theta"),
         (axes[0, 1], np.degrees(result.theta_rate), "joint rate [deg/s]", "dtheta"),
-        (axes[1, 0], 1e6 * result.root_strain, "root strain [micro]", "link"),
+        (axes[1, 0], *bending, "link"),
         (axes[1, 1], 1e3 * result.tip_deflection, "tip deflection [mm]", "link"),
     ]
     for ax, series, label, prefix in panels:

@@ -52,7 +52,8 @@ class Result:
     joint torques N m; work : (nt,) J done by the joint torques since t = 0; dissipated : (nt,) J
     taken by damping; kinetic, elastic, gravitational : (nt,) J; tip_xy, tip_rigid_xy :
     (nt, n, 2) m deflected and rigid positions of every link tip (the last is the end effector);
-    root_strain : (nt, n) bending strain at each link root; status : how the run ended; meta :
+    root_strain : (nt, n) bending strain at each link root (0 for links without a section);
+    root_curvature : (nt, n) bending curvature w''(0) at each link root (1/m); status : how the run ended; meta :
     JSON-able description (arm file text, options, timing).
     """
 
@@ -68,6 +69,7 @@ class Result:
     tip_xy: np.ndarray
     tip_rigid_xy: np.ndarray
     root_strain: np.ndarray
+    root_curvature: np.ndarray
     q_names: list = field(default_factory=list)
     status: str = "ok"
     meta: dict = field(default_factory=dict)

@@ -10,20 +10,19 @@ joints and the forward dynamics all run in machine code inside ``dopri5``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 
 from . import kinematics
-from .dynamics import energy, singular_mass_error
 from .errors import ModelError, OptionError
 from .integrators import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
                           advance, first_step, should_stop, stage_state)
 from .model import Model, make_data
 from .results import Result
-from .rnea import _cholesky_solve, bias_kernel, forward_dynamics_kernel, mass_matrix_kernel, \
-    rnea_kernel
+from .rnea import _cholesky_solve, bias_kernel, energy_kernel, forward_dynamics_kernel, \
+    mass_matrix_kernel, rnea_kernel
 from .trajectory import JointTrajectory, evaluate_reference
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS"]
@@ -92,8 +91,9 @@ def _interp_row(times, table, t, j):
 
 
 @njit(cache=True)
-def _tip_of_arm(ilink, flink, modal, q, v, deflected, out):
-    """End-effector position and velocity, out = (x, y, x', y'); rigid kinematics if not deflected."""
+def _link_tips(ilink, flink, modal, q, v, deflected, out):
+    """Every link tip's position and velocity, out[i] = (x, y, x', y') (the last row is the end
+    effector); rigid kinematics (q_e = 0) if not deflected."""
     nl = ilink.shape[0]
     px = 0.0; py = 0.0; vx = 0.0; vy = 0.0
     phi = 0.0; rate = 0.0
@@ -125,7 +125,7 @@ def _tip_of_arm(ilink, flink, modal, q, v, deflected, out):
         vy += rate * rx + s_ * ddx + c * ddy
         phi += alpha
         rate += alpha_rate
-    out[0] = px; out[1] = py; out[2] = vx; out[3] = vy
+        out[i, 0] = px; out[i, 1] = py; out[i, 2] = vx; out[i, 3] = vy
 
 
 @njit(cache=True)
@@ -167,21 +167,22 @@ def controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau):
                 tau[j] += gen[j]
     elif code == 2:
         # Damaren eq. 39: mu-tip from joint angles and the end-point measurement
-        _tip_of_arm(ilink, flink, modal, q, v, True, tips[0])
-        _tip_of_arm(ilink, flink, modal, q, v, False, tips[1])
-        _tip_of_arm(ilink, flink, modal, ref_th, ref_rate, False, tips[2])
+        _link_tips(ilink, flink, modal, q, v, True, tips[0])
+        _link_tips(ilink, flink, modal, q, v, False, tips[1])
+        _link_tips(ilink, flink, modal, ref_th, ref_rate, False, tips[2])
         _rigid_jacobian(flink, q[:n], J)
+        e = n - 1
         for r in range(2):
-            # tips[3] = (position error, rate error) of the mu-tip against the rigid reference
-            rho_mu = mu * tips[0, r] + (1.0 - mu) * tips[1, r]
-            rate_mu = mu * tips[0, 2 + r] + (1.0 - mu) * tips[1, 2 + r]
-            tips[3, r] = rho_mu - tips[2, r]
-            tips[3, 2 + r] = rate_mu - tips[2, 2 + r]
+            # tips[3, 0] = (position error, rate error) of the mu-tip against the rigid reference
+            rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
+            rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
+            tips[3, 0, r] = rho_mu - tips[2, e, r]
+            tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
         for j in range(n):
             for r in range(2):
                 force = 0.0
                 for c in range(2):
-                    force += Kd[r, c] * tips[3, 2 + c] + Kp[r, c] * tips[3, c]
+                    force += Kd[r, c] * tips[3, 0, 2 + c] + Kp[r, c] * tips[3, 0, c]
                 tau[j] -= J[r, j] * force
 
 
@@ -317,7 +318,7 @@ def _rhs_args(model: Model, controller: Controller, trajectory: JointTrajectory,
     if prescribed is not None:
         mask[list(prescribed)] = True
     scratch = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-               np.zeros((4, 4)), np.zeros((2, n)))
+               np.zeros((4, n, 4)), np.zeros((2, n)))
     reduced = np.zeros(2 * nq * nq + 2 * nq)
     return (model.kernel_args, data.work, controller.kernel_args(n), trajectory.kernel_args(),
             mask, bool(mask.any()), scratch, np.zeros(n), reduced, np.zeros(nq))
@@ -530,6 +531,19 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
             f"{model.q_names[worst]} = {last[worst]:.4g}")
 
 
+@njit(cache=True)
+def _along_the_run(kargs, x, energies, tips, rigid):
+    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) at every output row."""
+    ilink, flink, modal, glob = kargs
+    nq = (x.shape[1] - 2) // 2
+    for k in range(x.shape[0]):
+        q = x[k, :nq]
+        v = x[k, nq: 2 * nq]
+        energy_kernel(ilink, flink, modal, glob, q, v, energies[k])
+        _link_tips(ilink, flink, modal, q, v, True, tips[k])
+        _link_tips(ilink, flink, modal, q, v, False, rigid[k])
+
+
 def _torques(t, x, args, n) -> np.ndarray:
     out = np.zeros((t.size, n))
     _torques_along(t, x, args, out)
@@ -539,17 +553,16 @@ def _torques(t, x, args, n) -> np.ndarray:
 def _result(model: Model, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
-    data = make_data(model)
-    energies = np.array([[e.kinetic, e.elastic, e.gravitational]
-                         for e in (energy(model, data, qk, vk) for qk, vk in zip(q, v))]) \
-        if t.size else np.zeros((0, 3))
-    tips = np.array([kinematics.tip_positions(model, qk) for qk in q])
-    rigid = np.array([kinematics.tip_positions(model, qk, deflected=False) for qk in q])
+    energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
+    _along_the_run(model.kernel_args, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
-    strains = np.array([kinematics.root_curvature(model, qk) * y_max for qk in q])
+    curvatures = np.zeros((t.size, n))
+    for i, basis in enumerate(model.bases):
+        if basis.n:
+            curvatures[:, i] = q[:, model.elastic_slice(i)] @ basis.shapes([0.0], 2)[:, 0]
     return Result(t=t, q=q, v=v, tau=torques, work=x[:, 2 * nq], dissipated=x[:, 2 * nq + 1],
                   kinetic=energies[:, 0], elastic=energies[:, 1], gravitational=energies[:, 2],
-                  tip_xy=tips.reshape(t.size, n, 2), tip_rigid_xy=rigid.reshape(t.size, n, 2),
-                  root_strain=strains.reshape(t.size, n), q_names=list(model.q_names),
+                  tip_xy=tips[:, :, :2].copy(), tip_rigid_xy=rigid[:, :, :2].copy(),
+                  root_strain=curvatures * y_max, root_curvature=curvatures, q_names=list(model.q_names),
                   status=status, meta={"arm": model.spec.name})
