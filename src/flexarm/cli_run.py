@@ -456,8 +456,8 @@ def command_demo(args) -> int:
         except OSError as exc:
             raise OptionError("--out", out, f"cannot create the folder ({exc.strerror})") from None
     spec = load_example("damaren1998")
-    _out(f"flexarm demo: {spec.name} (Damaren 1998, Table 1): {spec.n_links} links, "
-         f"{', '.join(str(n) for n in spec.n_modes)} modes")
+    _out(f"flexarm demo: {spec.name}: {spec.n_links} links, "
+         f"{' + '.join(str(n) for n in spec.n_modes)} assumed modes, tip bodies and rotors")
     beam = beam_analysis(spec, 1)
     _out("\nlink 1 as a cantilever with its 1 kg tip body:")
     _out(format_table(["mode", "frequency [Hz]"],

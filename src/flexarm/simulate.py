@@ -502,6 +502,7 @@ def _warm_up(args, x0, rtol, atol) -> float:
     so that ``wall_s`` measures the run alone."""
     started = time.perf_counter()
     integrate_arm(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)))
+    _torques(np.zeros(1), x0[None, :], args, args[7].size)
     return time.perf_counter() - started
 
 
