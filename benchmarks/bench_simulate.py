@@ -14,17 +14,11 @@ import time
 
 import numpy as np
 
-from flexarm.dynamics import mass_matrix
+from flexarm.control import joint_inertia
 from flexarm.examples import load_example
-from flexarm.model import build_model, make_data
+from flexarm.model import build_model
 from flexarm.simulate import Controller, simulate
 from flexarm.trajectory import JointTrajectory
-
-
-def joint_inertia(model, theta):
-    q = np.zeros(model.nq)
-    q[: model.n_links] = theta
-    return mass_matrix(model, make_data(model), q)[: model.n_links, : model.n_links]
 
 
 def timed(model, trajectory, controller, repeats=5, **options):

@@ -130,3 +130,30 @@ def test_torque_table_with_wrong_columns(tmp_path):
 def test_help_teaches_with_examples(argv):
     out = run_ok(*argv)
     assert "examples:" in out and "flexarm " + argv[0] in out
+
+
+def test_simulate_straight_end_effector_line_reaches_the_goal():
+    # rigid inverse kinematics plus mu-tip PD: the flexible end effector ends on the goal
+    summary = json.loads(run_ok("simulate", "damaren1998", "--from", "0,90deg", "--to-xy",
+                                "0.2,0.7", "--duration", "3", "--t-end", "5", "--controller",
+                                "mu-tip", "--json"))
+    assert summary["status"] == "ok"
+    assert summary["final_tip_xy_m"] == pytest.approx([0.2, 0.7], abs=1e-4)
+    # the start (theta = 0, 90 deg) is the rigid point (0.5, 0.5): the line starts there
+    assert "out of reach" in run_fail("simulate", "damaren1998", "--from", "0,90deg",
+                                      "--to-xy", "3,0.7")
+    assert "not both" in run_fail("simulate", "damaren1998", "--to", "0,0", "--to-xy", "0.2,0.7")
+
+
+def test_modes_export_state_space(tmp_path):
+    import scipy.io
+
+    run_ok("modes", "damaren1998", "--theta", "0,90deg", "--export", str(tmp_path / "arm.mat"))
+    data = scipy.io.loadmat(str(tmp_path / "arm.mat"))
+    assert data["A"].shape == (12, 12) and data["B"].shape == (12, 2)
+    # the linear model's oscillatory poles are the unconstrained frequencies of `flexarm modes`
+    frequencies = json.loads(run_ok("modes", "damaren1998", "--theta", "0,90deg", "--json"))
+    poles = np.linalg.eigvals(data["A"])
+    measured = np.sort(np.abs(poles.imag[poles.imag > 1e-6])) / (2 * np.pi)
+    assert measured == pytest.approx(frequencies["frequencies_hz"], rel=1e-8)
+    assert "npz or .mat" in run_fail("modes", "damaren1998", "--export", str(tmp_path / "a.txt"))

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from flexarm.dynamics import mass_matrix
+from flexarm.control import joint_pd_gains
 from flexarm.errors import OptionError
 from flexarm.examples import load_example
-from flexarm.model import build_model, make_data
+from flexarm.model import build_model
 from flexarm.results import export_csv, load_result, save_result
 from flexarm.simulate import Controller, simulate
 from flexarm.spec import loads_arm
@@ -65,11 +65,8 @@ def test_halving_the_tolerance_halves_the_error(damaren):
 
 
 def _pd_controller(model, theta, bandwidth_hz=2.0, zeta=0.7):
-    q = np.zeros(model.nq)
-    q[: model.n_links] = theta
-    joint_inertia = mass_matrix(model, make_data(model), q)[: model.n_links, : model.n_links]
-    omega = 2 * np.pi * bandwidth_hz
-    return Controller("joint-pd", Kp=omega ** 2 * joint_inertia, Kd=2 * zeta * omega * joint_inertia)
+    kp, kd = joint_pd_gains(model, theta, bandwidth_hz, zeta)
+    return Controller("joint-pd", Kp=kp, Kd=kd)
 
 
 @pytest.mark.parametrize("profile, paper_rms_percent", [("quintic", 2.53e-4), ("step", 2.46e-3)])

@@ -17,7 +17,7 @@ TRAJECTORIES = ("quintic", "step", "cycloidal", "spinup", "hold")
 CONTROLLERS = ("none", "torque-table", "feedforward", "joint-pd", "mu-tip")
 SHAPERS = ("zv", "zvd", "ei")
 RUN_FILE_KEYS = {
-    "trajectory": {"profile", "to", "duration"},
+    "trajectory": {"profile", "from", "to", "to_xy", "duration"},
     "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
                    "gravity_compensation"},
     "integrator": {"rtol", "atol", "dt", "t_end", "method"},
@@ -31,8 +31,10 @@ examples:
   flexarm simulate bascetta_prototype --trajectory step --to 90,90deg --duration 1 --t-end 2 --json
   flexarm simulate damaren1998 --to 45,0deg --duration 2 --controller joint-pd --shaper zvd
   flexarm simulate my_arm.toml --run run.toml --out run.h5 --csv run.csv
+  flexarm simulate damaren1998 --from 0,90deg --to-xy 0.2,0.7 --duration 3 --t-end 5 --controller mu-tip
 
 The joints move from the file's initial_theta (zero if absent) to --to in --duration seconds
+(or, with --to-xy, the end effector moves along a straight line, two-link arms)
 along the profile (quintic: Bascetta PP; step: Bascetta ST, bang-bang acceleration;
 cycloidal: Damaren 1998 section 5), and the run lasts --t-end seconds.
 
@@ -56,6 +58,7 @@ examples:
   flexarm modes damaren1998 --theta 0,90deg --joints locked --json
   flexarm modes bascetta_prototype --theta 0,0 --motor-model approximate
   flexarm modes oakley_cannon --theta 0,90deg --modes-per-link 4 --plot modes.png
+  flexarm modes damaren1998 --theta 0,90deg --export arm.mat     # A, B, C, D for MATLAB
 
 Unconstrained modes (--joints free, Damaren eq. 5-7: the joints are free, the rigid modes at
 zero frequency are left out) or constrained modes (--joints locked). --json prints
@@ -81,7 +84,11 @@ def register(add, arm_args) -> None:
     _model_options(p)
     p.add_argument("--trajectory", choices=TRAJECTORIES, default=None,
                    help="reference profile (default quintic)")
+    p.add_argument("--from", dest="start", metavar="ANGLES",
+                   help="initial joint angles (default: the file's initial_theta, or zero)")
     p.add_argument("--to", metavar="ANGLES", help="target joint angles, e.g. 90,90deg")
+    p.add_argument("--to-xy", metavar="X,Y", help="two-link arms: move the end effector along a "
+                   "straight line to (X, Y) m (rigid inverse kinematics, elbow as at the start)")
     p.add_argument("--duration", metavar="T", help="manoeuvre duration in s (default 1)")
     p.add_argument("--t-end", metavar="S", help="simulated time in s (default 2 x duration)")
     p.add_argument("--controller", choices=CONTROLLERS, default=None, help="default joint-pd")
@@ -113,6 +120,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--joints", choices=("free", "locked"), default="free", help="default free")
     p.add_argument("--json", action="store_true", help="print the modes as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the mode shapes (Damaren Fig. 6)")
+    p.add_argument("--export", metavar="FILE.npz|.mat",
+                   help="save the linear state-space model (A, B, C, D and names) at theta")
 
     p = add("demo", "run flexarm on the bundled Damaren 1998 arm and write plots", DEMO_EPILOG,
             command_demo)
@@ -250,6 +259,8 @@ def plan_run(model, args, run: dict):
 
     n = model.n_links
     start = np.zeros(n) if model.spec.initial_theta is None else np.array(model.spec.initial_theta)
+    if _pick(args.start, run, "trajectory", "from") is not None:
+        start = _angles_option("--from", _pick(args.start, run, "trajectory", "from"), n)
     profile = _pick(args.trajectory, run, "trajectory", "profile", "quintic")
     if profile not in TRAJECTORIES:
         raise OptionError("--trajectory", profile, f"expected one of {', '.join(TRAJECTORIES)}")
@@ -259,7 +270,14 @@ def plan_run(model, args, run: dict):
                       open_low=True)
     t_end = _float("--t-end", _pick(args.t_end, run, "integrator", "t_end", 2 * duration), 0.0,
                    1e6, open_low=True)
-    trajectory = JointTrajectory(profile, start, target, duration)
+    to_xy = _pick(args.to_xy, run, "trajectory", "to_xy")
+    if to_xy is not None:
+        if to is not None:
+            raise OptionError("--to-xy", to_xy, "give either --to (joint angles) or --to-xy, not both")
+        trajectory = _line_to(model, start, to_xy, duration, profile)
+        target = trajectory.values[-1].copy()
+    else:
+        trajectory = JointTrajectory(profile, start, target, duration)
     kind = _pick(args.controller, run, "controller", "kind", "joint-pd")
     if kind not in CONTROLLERS:
         raise OptionError("--controller", kind, f"expected one of {', '.join(CONTROLLERS)}")
@@ -275,10 +293,28 @@ def plan_run(model, args, run: dict):
         atol=_float("--atol", _pick(args.atol, run, "integrator", "atol", 1e-12), 0.0, 0.1, True),
         dt_out=_float("--dt", _pick(args.dt, run, "integrator", "dt", min(1e-3, t_end)), 0.0,
                       t_end, True),
-        t_end=t_end, method=_pick(args.method, run, "integrator", "method", "dopri5"))
+        t_end=t_end, method=_pick(args.method, run, "integrator", "method", "dopri5"),
+        q0=np.concatenate([start, np.zeros(model.nq - n)]))
     prescribed = list(range(n)) if args.prescribe else None
     controller = _controller(model, trajectory, target, kind, args, run)
     return trajectory, controller, prescribed, settings
+
+
+def _line_to(model, start, to_xy, duration, profile):
+    """The straight end-effector line from the start configuration to (x, y)."""
+    from .control import end_effector_line
+    from .kinematics import end_effector
+
+    items = str(to_xy).split(",") if not isinstance(to_xy, (list, tuple)) else list(to_xy)
+    if len(items) != 2:
+        raise OptionError("--to-xy", to_xy, "expected two numbers X,Y in metres")
+    goal = [_float("--to-xy", item) for item in items]
+    if profile not in ("quintic", "step", "cycloidal"):
+        raise OptionError("--trajectory", profile, "a --to-xy line is timed by quintic, step or cycloidal")
+    q = np.zeros(model.nq)
+    q[: model.n_links] = start
+    return end_effector_line(model, end_effector(model, q, deflected=False), goal, duration,
+                             profile, elbow_up=model.n_links != 2 or start[1] >= 0)
 
 
 def _controller(model, trajectory, target, kind, args, run):
@@ -421,6 +457,8 @@ def command_modes(args) -> int:
     result = modes(model, theta, joints=args.joints)
     if args.plot:
         plot_mode_shapes(result, args.plot)
+    if args.export:
+        _export_state_space(model, result.theta_rad, args.export)
     summary = modes_summary(result)
     if args.json:
         _out(dumps_json(summary))
@@ -431,6 +469,17 @@ def command_modes(args) -> int:
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
     _out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))
     return 0
+
+
+def _export_state_space(model, theta, path) -> None:
+    """Joint torques in; joint angles and rates, end effector and tip deflections out."""
+    from .linear import linearize, save_mat, save_npz
+
+    _check_outputs_single("--export", path)
+    if not path.endswith((".npz", ".mat")):
+        raise OptionError("--export", path, "expected a file name ending in .npz or .mat")
+    lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
+    (save_npz if path.endswith(".npz") else save_mat)(lin, path)
 
 
 def _check_outputs_single(option, path) -> None:
@@ -470,7 +519,9 @@ def command_demo(args) -> int:
     _out(format_table(["mode", "frequency [Hz]", "J_alpha"],
                       [[k + 1, f, j] for k, (f, j) in enumerate(zip(modal.frequencies_hz,
                                                                     modal.j_alpha))]))
-    run_args = SimpleNamespace(trajectory="cycloidal", to="90,90deg", duration="5", t_end="10",
+    run_args = SimpleNamespace(trajectory="cycloidal", start=None, to="90,90deg", to_xy=None,
+                               duration="5",
+                               t_end="10",
                                controller="mu-tip", torque_table=None, kp=None, kd=None,
                                bandwidth=None, damping=None, mu="0.96", shaper=None, prescribe=False,
                                rtol=None, atol=None, dt="0.004", method=None)

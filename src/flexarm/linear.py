@@ -134,6 +134,17 @@ def _data(model: Model, data):
     return make_data(model) if data is None else data
 
 
+def _finite_mu(mu) -> float:
+    """mu as a float (OptionError when it is not a finite number)."""
+    try:
+        value = float(mu)
+    except (TypeError, ValueError):
+        raise OptionError("mu", repr(mu), "expected a finite number") from None
+    if not np.isfinite(value):
+        raise OptionError("mu", repr(mu), "expected a finite number")
+    return value
+
+
 def _has_gravity(model: Model) -> bool:
     return bool(np.any(np.asarray(model.gravity) != 0.0))
 
@@ -485,12 +496,7 @@ def linearize(model: Model, theta=None, equilibrium: str = "undeformed",
     outs = tuple(_ALIASES.get(o, o) for o in outputs)
     for o in outs:
         _choice("outputs", o, OUTPUTS)
-    try:
-        mu = float(mu)
-    except (TypeError, ValueError):
-        raise OptionError("mu", repr(mu), "expected a finite number") from None
-    if not np.isfinite(mu):
-        raise OptionError("mu", repr(mu), "expected a finite number")
+    mu = _finite_mu(mu)
     data = _data(model, data)
     q = operating_point(model, theta, equilibrium, data)
     n, nq = model.n_links, model.nq
@@ -1070,12 +1076,7 @@ def transfer_matrix(model: Model, theta=None, mu: float = 1.0, data=None,
     the square task Jacobian of :func:`task_jacobians`. Gravity (if the arm has any) and damping
     are left out, as in Damaren's eq. 1 and 4; use :func:`linearize` for those.
     """
-    try:
-        mu = float(mu)
-    except (TypeError, ValueError):
-        raise OptionError("mu", repr(mu), "expected a finite number") from None
-    if not np.isfinite(mu):
-        raise OptionError("mu", repr(mu), "expected a finite number")
+    mu = _finite_mu(mu)
     data = _data(model, data)
     q = operating_point(model, theta, "undeformed", data)
     n = model.n_links
