@@ -1,3 +1,32 @@
-"""flexarm: statics, vibration, nonlinear dynamics and control of robot arms with flexible links."""
+"""flexarm: statics, vibration, nonlinear dynamics and control of robot arms with flexible links.
+
+The main entry points (each documented in its module)::
+
+    spec = load_arm("arm.toml")                 # or load_example("damaren1998")
+    model = build_model(spec)                   # packed arrays for the compiled kernels
+    data = make_data(model)                     # workspace
+    M = mass_matrix(model, data, q); a = forward_dynamics(model, data, q, v, tau)
+    result = modes(model, theta)                # flexarm.linear
+    run = simulate(model, trajectory, controller, t_end=10.0)
+"""
 
 __version__ = "0.1.0"
+
+from .control import make_controller
+from .dynamics import bias_forces, energy, forward_dynamics, gravity_forces, mass_matrix, rnea
+from .errors import ArmFileError, FlexarmError, ModelError, OptionError
+from .examples import list_examples, load_example
+from .linear import linearize, modes
+from .model import build_model, make_data
+from .results import load_result, save_result
+from .simulate import Controller, simulate
+from .spec import ArmSpec, dump_arm, load_arm, loads_arm
+from .trajectory import JointTrajectory
+
+__all__ = [
+    "ArmSpec", "load_arm", "loads_arm", "dump_arm", "load_example", "list_examples",
+    "build_model", "make_data", "rnea", "mass_matrix", "bias_forces", "gravity_forces",
+    "forward_dynamics", "energy", "linearize", "modes", "JointTrajectory", "Controller",
+    "make_controller", "simulate", "save_result", "load_result",
+    "FlexarmError", "ArmFileError", "OptionError", "ModelError",
+]
