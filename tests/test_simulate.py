@@ -186,3 +186,42 @@ def test_python_controller_callback_runs_at_its_rate_with_zero_order_hold():
     assert np.max(np.abs(digital.theta - analog.theta)) < 0.02
     # the reported torque is the held one: at t = 0 the first command, 4 N m
     assert digital.tau[0, 0] == 4.0 and digital.tau[1, 0] == pytest.approx(tau1, rel=1e-9)
+
+
+def test_callback_runs_only_at_ticks_whatever_else_restarts_the_integrator():
+    # a quintic's breakpoint (T = 0.25 s) and the progress chunks must not resample the hold
+    model = build_model(loads_arm("[[link]]\nlength = 0.5\nEI = 1.0\nmass = 0.2\nmodes = 1\n"))
+    calls = []
+
+    def hold(t, q, v):
+        calls.append(t)
+        return np.array([0.01])
+
+    trajectory = JointTrajectory("quintic", np.zeros(1), np.ones(1), 0.25)
+    runs = [simulate(model, trajectory, t_end=0.5, dt_out=0.01, callback=hold, control_rate=10.0,
+                     progress=watch) for watch in (None, lambda fraction: None)]
+    assert calls == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4] * 2)
+    assert all(run.status == "ok" for run in runs)
+    assert np.array_equal(runs[0].q, runs[1].q)  # watching the progress changes nothing
+
+
+def test_restart_points_a_rounding_error_apart_are_merged():
+    # progress chunks at t_end k / 40 land within 1e-17 of the step profile's T/2 and T
+    model = build_model(load_example("damaren1998"))
+    trajectory = JointTrajectory("step", np.zeros(2), np.radians([10.0, 0.0]), 0.9)
+    run = simulate(model, trajectory, t_end=0.9, dt_out=0.01, progress=lambda fraction: None)
+    assert run.status == "ok" and run.t[-1] == pytest.approx(0.9)
+
+
+@pytest.mark.parametrize("kwargs, option", [
+    (dict(trajectory=JointTrajectory("quintic", np.zeros(3), np.ones(3), 1.0)), "trajectory"),
+    (dict(trajectory=JointTrajectory("quintic", np.zeros(1), np.ones(1), 1.0)), "trajectory"),
+    (dict(prescribed=[5]), "prescribed"),
+    (dict(v0=[0.0, 1.0]), "v0"),
+    (dict(controller=Controller(feedforward=([0.0, 1.0], [1.0, 2.0, 3.0]))), "feedforward"),
+    (dict(controller=Controller("joint-pd", Kp="abc")), "--kp"),
+    (dict(t_end=1e6, dt_out=1e-6), "--dt"),
+])
+def test_api_mistakes_are_flexarm_errors(damaren, kwargs, option):
+    with pytest.raises(OptionError, match=option):
+        simulate(damaren, **kwargs)

@@ -46,9 +46,9 @@ the task-space inertia at the target). --shaper zv|zvd|ei shapes the reference w
 first unconstrained mode at the target configuration. --prescribe drives the joints exactly
 along the reference instead (their torque is reported).
 
-A run file (--run FILE.toml) may hold [trajectory] profile/to/duration, [controller]
-kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table and [integrator] rtol/atol/dt/t_end;
-options on the command line win. --json prints t_end, steps, wall_s,
+A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
+[controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation and
+[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end, steps, wall_s,
 energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m and more.
 """
 
@@ -144,6 +144,8 @@ def _float(option: str, text, low: float = -np.inf, high: float = np.inf, open_l
         "expected a finite number"
     if high < np.inf:
         expected += f" and <= {high:g}"
+    if isinstance(text, bool):
+        raise OptionError(option, text, expected)
     try:
         value = float(text)
     except (TypeError, ValueError):
@@ -162,6 +164,12 @@ def _gains(option: str, text, size: int) -> np.ndarray:
     if len(values) != size:
         raise OptionError(option, text, f"expected {size} gains (or one for all)")
     return np.diag(values)
+
+
+def _boolean(key: str, value) -> bool:
+    if not isinstance(value, bool):
+        raise OptionError(f"controller.{key}", repr(value), "expected true or false")
+    return value
 
 
 def build_arm_model(spec: ArmSpec, args):
@@ -337,7 +345,8 @@ def _controller(model, trajectory, target, kind, args, run):
         bandwidth_hz=_float("--bandwidth", _pick(args.bandwidth, run, "controller", "bandwidth_hz",
                                                  2.0), 0.0, 1e4, True),
         zeta=_float("--damping", _pick(args.damping, run, "controller", "damping", 0.7), 0.0, 10.0),
-        gravity_compensation=bool(_pick(None, run, "controller", "gravity_compensation", False)))
+        gravity_compensation=_boolean("gravity_compensation",
+                                      _pick(None, run, "controller", "gravity_compensation", False)))
     if kind != "feedforward":
         options.update(kp=None if kp is None else _gains("--kp", kp, size),
                        kd=None if kd is None else _gains("--kd", kd, size))
@@ -380,12 +389,26 @@ def _shape_of(model):
     return shape
 
 
+OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5", ".nc"), "--csv": (".csv",),
+                   "--plot": (".png", ".pdf", ".svg"), "--snapshots": (".png", ".pdf", ".svg"),
+                   "--animate": (".gif", ".mp4")}
+
+
 def _check_outputs(args) -> None:
-    """Refuse unwritable output paths before the run, not after it."""
+    """Refuse unwritable output paths and wrong file kinds before the run, not after it."""
     for option, path in (("--out", args.out), ("--csv", args.csv), ("--plot", args.plot),
                          ("--snapshots", args.snapshots), ("--animate", args.animate)):
-        if path is not None and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-            raise OptionError(option, path, "expected a file in an existing folder")
+        if path is not None:
+            _check_output(option, path, OUTPUT_SUFFIXES[option])
+
+
+def _check_output(option: str, path: str, suffixes) -> None:
+    if not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        raise OptionError(option, path, "expected a file in an existing folder")
+    if os.path.isdir(path):
+        raise OptionError(option, path, "expected a file name, not a folder")
+    if not path.lower().endswith(suffixes):
+        raise OptionError(option, path, f"expected a name ending in {' or '.join(suffixes)}")
 
 
 def command_simulate(args) -> int:
@@ -451,7 +474,7 @@ def command_modes(args) -> int:
 
     spec = load_arm_arg(args.arm, args.example)
     if args.plot:
-        _check_outputs_single("--plot", args.plot)
+        _check_output("--plot", args.plot, OUTPUT_SUFFIXES["--plot"])
     model = build_arm_model(spec, args)
     theta = None if args.theta is None else _angles_option("--theta", args.theta, model.n_links)
     result = modes(model, theta, joints=args.joints)
@@ -475,16 +498,9 @@ def _export_state_space(model, theta, path) -> None:
     """Joint torques in; joint angles and rates, end effector and tip deflections out."""
     from .linear import linearize, save_mat, save_npz
 
-    _check_outputs_single("--export", path)
-    if not path.endswith((".npz", ".mat")):
-        raise OptionError("--export", path, "expected a file name ending in .npz or .mat")
+    _check_output("--export", path, (".npz", ".mat"))
     lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
     (save_npz if path.endswith(".npz") else save_mat)(lin, path)
-
-
-def _check_outputs_single(option, path) -> None:
-    if not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-        raise OptionError(option, path, "expected a file in an existing folder")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -112,10 +112,12 @@ class Result:
 _ARRAYS = [f.name for f in fields(Result) if f.name not in ("q_names", "status", "meta")]
 
 
-def _atomic_target(path: str) -> str:
+def _atomic_target(path: str, option: str = "--out") -> str:
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise OptionError("--out", path, f"expected a file in an existing folder ({folder} is not)")
+        raise OptionError(option, path, f"expected a file in an existing folder ({folder} is not)")
+    if os.path.isdir(path):
+        raise OptionError(option, path, "expected a file name, not a folder")
     return folder
 
 
@@ -168,9 +170,14 @@ def export_csv(result: Result, path: str) -> None:
     table = np.column_stack([result.t, result.q, result.v, result.tau, result.kinetic,
                              result.elastic, result.gravitational, result.work, result.dissipated,
                              result.end_effector_xy])
-    folder = _atomic_target(path)
+    folder = _atomic_target(path, "--csv")
     handle, tmp = tempfile.mkstemp(suffix=".tmp", dir=folder)
-    with os.fdopen(handle, "w") as out:
-        np.savetxt(out, table, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(handle, "w") as out:
+            np.savetxt(out, table, delimiter=",", header=",".join(columns), comments="",
+                       fmt="%.17g")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

@@ -29,6 +29,8 @@ __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS"]
 
 FEEDBACKS = ("none", "joint-pd", "mu-tip")
 METHODS = ("dopri5", "radau", "bdf")
+MAX_OUTPUT_ROWS = 10_000_000
+STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
 
 
 @dataclass(frozen=True)
@@ -56,22 +58,38 @@ class Controller:
 
     def kernel_args(self, n: int):
         size = 2 if self.feedback == "mu-tip" else n
-        gains = []
-        for name, gain in (("Kp", self.Kp), ("Kd", self.Kd)):
-            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
-            if gain.ndim == 1:
-                gain = np.diag(gain)
-            if gain.shape != (size, size) or not np.all(np.isfinite(gain)):
-                raise OptionError(f"--{name.lower()}", gain.tolist(),
-                                  f"expected {size} finite gains (or a {size}x{size} matrix)")
-            gains.append(gain)
+        gains = [self._gain(name, gain, size) for name, gain in (("Kp", self.Kp), ("Kd", self.Kd))]
         if self.feedforward is None:
             ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
         else:
-            ff_t = np.asarray(self.feedforward[0], float)
-            ff_tau = np.asarray(self.feedforward[1], float).reshape(ff_t.size, n)
+            ff_t, ff_tau = self._table(n)
         return (FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
                 bool(self.gravity_compensation), ff_t, ff_tau)
+
+    @staticmethod
+    def _gain(name: str, gain, size: int) -> np.ndarray:
+        expected = f"expected {size} finite gains (or a {size}x{size} matrix)"
+        try:
+            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
+        except (TypeError, ValueError):
+            raise OptionError(f"--{name.lower()}", repr(gain), expected) from None
+        if gain.ndim == 1 and gain.size == size:
+            gain = np.diag(gain)
+        if gain.shape != (size, size) or not np.all(np.isfinite(gain)):
+            raise OptionError(f"--{name.lower()}", gain.tolist(), expected)
+        return gain
+
+    def _table(self, n: int):
+        expected = f"expected (times (k,), torques (k, {n})) with finite values, times increasing"
+        try:
+            times = np.asarray(self.feedforward[0], float).reshape(-1)
+            torques = np.asarray(self.feedforward[1], float).reshape(times.size, n)
+        except (TypeError, ValueError, IndexError):
+            raise OptionError("feedforward", "table", expected) from None
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(torques))
+                and np.all(np.diff(times) > 0)):
+            raise OptionError("feedforward", "table", expected)
+        return times, torques
 
 
 # ---------------------------------------------------------------------------------------------
@@ -327,10 +345,17 @@ def _rhs_args(model: Model, controller: Controller, trajectory: JointTrajectory,
 def _segments(t_out, breakpoints):
     """Split the output grid at breakpoints (each segment restarts the integrator there).
 
-    Yields (grid, keep): the segment's integration grid (its start, the output times inside,
-    its end) and a mask of the grid points after the start that are output times."""
-    cuts = [b for b in sorted(set(breakpoints)) if t_out[0] < b < t_out[-1]]
-    edges = [t_out[0], *cuts, t_out[-1]]
+    Cuts closer than 1e-12 (relative) to one another or to the ends are merged, so no segment is
+    a rounding error long. Yields (grid, keep): the segment's integration grid (its start, the
+    output times inside, its end) and a mask of the grid points after the start that are
+    output times."""
+    t0, t1 = t_out[0], t_out[-1]
+    cuts = []
+    for b in sorted(breakpoints):
+        close = 1e-12 * max(1.0, abs(b))
+        if t0 + close < b < t1 - close and (not cuts or b - cuts[-1] > close):
+            cuts.append(b)
+    edges = [t0, *cuts, t1]
     for start, stop in zip(edges, edges[1:]):
         inside = t_out[(t_out > start) & (t_out <= stop)]
         grid = np.concatenate(([start], inside)) if inside.size and inside[-1] == stop else \
@@ -361,7 +386,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         compiled finite-difference Jacobian
     callback : optional Python controller ``callback(t, q, v) -> tau (n,)`` run at
         ``control_rate`` Hz with zero-order hold (a digital controller); its torque adds to the
-        controller's (the integrator restarts at every control tick)
+        controller's (the integrator restarts at every control tick); ``Result.tau`` at a
+        tick shows the torque held before it
 
     Returns
     -------
@@ -378,8 +404,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
     if method not in METHODS:
         raise OptionError("--method", method, f"expected one of {', '.join(METHODS)}")
+    if t_end / dt_out > MAX_OUTPUT_ROWS:
+        raise OptionError("--dt", dt_out, f"expected at most {MAX_OUTPUT_ROWS:.0e} output rows "
+                                          f"(t_end / dt = {t_end / dt_out:.3g}); raise the step")
     q0 = _initial_q(model, q0)
-    v0 = np.zeros(nq) if v0 is None else np.asarray(v0, float).reshape(nq)
+    v0 = _initial_vector(model, v0, "v0")
     controller = controller or Controller()
     if callback is not None:
         if not (np.isfinite(control_rate) and control_rate > 0):
@@ -389,6 +418,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                               "expected one of them: the callback's torque is held in the table")
         controller = replace(controller, feedforward=(np.zeros(1), np.zeros((1, n))))
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
+    _check_trajectory(trajectory, n)
+    prescribed = _check_prescribed(prescribed, n)
     args = _rhs_args(model, controller, trajectory, prescribed)
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
@@ -400,13 +431,18 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
     jit_s = _warm_up(args, x, rtol, atol)
     started = time.perf_counter()
-    # restart points: where the reference jumps, and 40 chunks to report progress between
-    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1]) if progress is not None else ()
+    # restart points: where the reference jumps, the control ticks, and 40 chunks to report
+    # progress between (always there, so that a run does not depend on who watches it)
+    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
     ticks = _control_ticks(t_end, control_rate) if callback is not None else ()
-    integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method)
+    next_tick = 0
+    failures: list = []
+    integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method, failures)
     for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
-        if callback is not None:
-            _hold_callback_torque(callback, grid[0], x, model, args)
+        if callback is not None and (next_tick == 0 or (
+                next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
+            _hold_callback_torque(callback, grid[0], x, model, args)   # at t = 0 and each tick
+            next_tick += 1
         if not torques:  # the torque at t = 0, under the controller's first output
             torques.append(_torques(grid[:1], x[None, :], args, n))
         x_seg = np.empty((grid.size, x.size))
@@ -425,8 +461,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     wall = time.perf_counter() - started
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
-    message = _status_message(model, status, reached, x_all)
+    message = _status_message(model, status, reached, x_all, failures)
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
+    # steps: accepted + rejected DP5 steps; for radau/bdf, right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.feedback,
                        trajectory=trajectory.profile)
@@ -448,8 +485,12 @@ def rhs_jacobian(t, x, args, f0, jac):
         probe[j] = x[j]
 
 
-def _implicit_integrator(method: str):
-    """An integrate_arm look-alike over scipy.integrate.solve_ivp ('radau' or 'bdf')."""
+def _implicit_integrator(method: str, failures: list):
+    """An integrate_arm look-alike over scipy.integrate.solve_ivp ('radau' or 'bdf').
+
+    Its step count is SciPy's number of right-hand-side evaluations (SciPy reports no step
+    count), and the budget ``max_steps`` is not enforced; a solver failure's message is appended
+    to ``failures``."""
     from scipy.integrate import solve_ivp
 
     def integrate(args, x0, grid, rtol, atol, max_steps, x_out):
@@ -466,17 +507,18 @@ def _implicit_integrator(method: str):
             rhs_jacobian(t, x, args, f0, jac)
             return jac
 
-        solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method=method.capitalize()
-                             if method == "radau" else "BDF", t_eval=grid, rtol=rtol,
-                             atol=atol, jac=jacobian)
+        solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method="Radau" if method == "radau"
+                             else "BDF", t_eval=grid, rtol=rtol, atol=atol, jac=jacobian)
         written = solution.y.shape[1]
         x_out[:written] = solution.y.T
         finite = np.all(np.isfinite(x_out[:written]), axis=1)
-        written = int(np.argmin(finite)) if not finite.all() else written
-        ok = solution.status == 0 and written == grid.size
-        reached = float(solution.t[-1]) if solution.t.size else float(grid[0])
-        return (STATUS_OK if ok else STATUS_NONFINITE), max(written, 1), int(solution.nfev), 0, \
-            reached
+        if not finite.all():
+            written = int(np.argmin(finite))
+        reached = float(grid[max(written, 1) - 1])
+        if solution.status == 0 and written == grid.size:
+            return STATUS_OK, written, int(solution.nfev), 0, reached
+        failures.append(solution.message if finite.all() else "the state became non-finite")
+        return STATUS_SOLVER_FAILED, max(written, 1), int(solution.nfev), 0, reached
 
     return integrate
 
@@ -506,21 +548,54 @@ def _warm_up(args, x0, rtol, atol) -> float:
     return time.perf_counter() - started
 
 
+def _initial_vector(model: Model, value, name: str) -> np.ndarray:
+    if value is None:
+        return np.zeros(model.nq)
+    try:
+        out = np.asarray(value, float).reshape(-1)
+    except (TypeError, ValueError):
+        raise OptionError(name, repr(value), f"expected {model.nq} numbers") from None
+    if out.size != model.nq:
+        raise OptionError(name, f"{out.size} values", f"expected {model.nq} (one per coordinate)")
+    return out
+
+
 def _initial_q(model: Model, q0) -> np.ndarray:
     if q0 is not None:
-        q0 = np.asarray(q0, float).reshape(-1)
-        if q0.size != model.nq:
-            raise OptionError("q0", q0.size, f"expected {model.nq} coordinates")
-        return q0
+        return _initial_vector(model, q0, "q0")
     q = np.zeros(model.nq)
     if model.spec.initial_theta is not None:
         q[: model.n_links] = model.spec.initial_theta
     return q
 
 
-def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray) -> str:
+def _check_trajectory(trajectory: JointTrajectory, n: int) -> None:
+    """The compiled loop writes one reference per joint: the sizes must agree."""
+    sizes = {trajectory.theta0.size, trajectory.theta1.size}
+    for table in (trajectory.values, trajectory.rates, trajectory.accels):
+        if table is not None:
+            sizes.add(np.shape(table)[1] if np.ndim(table) == 2 else -1)
+    if sizes != {n}:
+        raise OptionError("trajectory", f"{trajectory.theta0.size} joints",
+                          f"expected {n} (one reference per joint of the arm)")
+
+
+def _check_prescribed(prescribed, n: int):
+    if prescribed is None:
+        return None
+    joints = list(prescribed)
+    if not all(isinstance(j, (int, np.integer)) and not isinstance(j, bool) and 0 <= j < n
+               for j in joints):
+        raise OptionError("prescribed", joints, f"expected joint indices 0..{n - 1}")
+    return joints
+
+
+def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray,
+                    failures: list) -> str:
     if status == STATUS_OK:
         return "ok"
+    if status == STATUS_SOLVER_FAILED:
+        return f"stopped at t = {reached:.6g} s: the implicit solver failed: {failures[-1]}"
     if status == STATUS_MAX_STEPS:
         return f"stopped at t = {reached:.6g} s: step budget spent (the arm may be too stiff for " \
                f"the explicit integrator; loosen --rtol or use fewer modes)"

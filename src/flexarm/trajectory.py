@@ -148,11 +148,13 @@ class JointTrajectory:
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
-        """Times where the reference acceleration jumps (the integrator restarts there)."""
+        """Times where the reference acceleration or jerk jumps (the integrator restarts there)."""
         if self.profile == "step":
             return (0.5 * self.duration, self.duration)
-        if self.profile in ("quintic", "spinup"):
+        if self.profile in ("quintic", "cycloidal", "spinup"):
             return (self.duration,)
+        if self.profile == "table" and self.times is not None:
+            return (float(self.times[-1]),)
         return ()
 
     def kernel_args(self):
