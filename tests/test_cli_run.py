@@ -157,3 +157,15 @@ def test_modes_export_state_space(tmp_path):
     measured = np.sort(np.abs(poles.imag[poles.imag > 1e-6])) / (2 * np.pi)
     assert measured == pytest.approx(frequencies["frequencies_hz"], rel=1e-8)
     assert "npz or .mat" in run_fail("modes", "damaren1998", "--export", str(tmp_path / "a.txt"))
+
+
+def test_shaper_option_cuts_the_residual_vibration():
+    # feedforward-only rest-to-rest move of the Damaren arm: shaping the reference with the
+    # arm's first unconstrained mode at the target leaves far less vibration after the move
+    base = ["simulate", "damaren1998", "--to", "20,0deg", "--duration", "2", "--t-end", "6",
+            "--controller", "feedforward", "--json"]
+    plain = json.loads(run_ok(*base))["residual_tip_deflection_m"]
+    zv = json.loads(run_ok(*base, "--shaper", "zv"))["residual_tip_deflection_m"]
+    zvd = json.loads(run_ok(*base, "--shaper", "zvd"))["residual_tip_deflection_m"]
+    assert plain > 0.01
+    assert zv < 0.1 * plain and zvd < 0.1 * plain

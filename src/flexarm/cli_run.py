@@ -371,11 +371,18 @@ def run_summary(model, result) -> dict:
         "final_tip_xy_m": result.end_effector_xy[-1].tolist() if finite else None,
         "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
         "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
+        "residual_tip_deflection_m": _residual(result) if finite else None,
         "peak_torque_Nm": np.max(np.abs(result.tau), axis=0).tolist(),
         "work_J": float(result.work[-1]),
         "controller": result.meta["controller"],
         "trajectory": result.meta["trajectory"],
     }
+
+
+def _residual(result):
+    """Largest tip deflection after the reference has stopped (the residual vibration)."""
+    after = result.t > result.meta["move_end_s"]
+    return float(np.max(result.tip_deflection[after])) if np.any(after) else None
 
 
 def _shape_of(model):

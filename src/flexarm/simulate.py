@@ -466,7 +466,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     # steps: accepted + rejected DP5 steps; for radau/bdf, right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.feedback,
-                       trajectory=trajectory.profile)
+                       trajectory=trajectory.profile,
+                       move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result
 
 
