@@ -283,7 +283,6 @@ def plan_run(model, args, run: dict):
         if to is not None:
             raise OptionError("--to-xy", to_xy, "give either --to (joint angles) or --to-xy, not both")
         trajectory = _line_to(model, start, to_xy, duration, profile)
-        target = trajectory.values[-1].copy()
     else:
         trajectory = JointTrajectory(profile, start, target, duration)
     kind = _pick(args.controller, run, "controller", "kind", "joint-pd")
@@ -304,7 +303,7 @@ def plan_run(model, args, run: dict):
         t_end=t_end, method=_pick(args.method, run, "integrator", "method", "dopri5"),
         q0=np.concatenate([start, np.zeros(model.nq - n)]))
     prescribed = list(range(n)) if args.prescribe else None
-    controller = _controller(model, trajectory, target, kind, args, run)
+    controller = _controller(model, trajectory, kind, args, run)
     return trajectory, controller, prescribed, settings
 
 
@@ -325,7 +324,7 @@ def _line_to(model, start, to_xy, duration, profile):
                              profile, elbow_up=model.n_links != 2 or start[1] >= 0)
 
 
-def _controller(model, trajectory, target, kind, args, run):
+def _controller(model, trajectory, kind, args, run):
     from .simulate import Controller
 
     n = model.n_links
@@ -396,7 +395,7 @@ def _shape_of(model):
     return shape
 
 
-OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5", ".nc"), "--csv": (".csv",),
+OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),
                    "--plot": (".png", ".pdf", ".svg"), "--snapshots": (".png", ".pdf", ".svg"),
                    "--animate": (".gif", ".mp4")}
 
