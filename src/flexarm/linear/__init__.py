@@ -1,0 +1,61 @@
+"""Linearisation, modes, Damaren's endpoint-node measure, transfer matrix and passivity (issue #5)."""
+
+# Public API
+# ----------
+# - :func:`linearize` -> :class:`LinearModel` (A, B, C, D with state/input/output names, M, K_t, D);
+# - :func:`static_equilibrium`, :func:`stiffness_matrix`, :func:`damping_matrix`;
+# - :func:`modes` -> :class:`ModalResult` (unconstrained / constrained modes, physical shapes, J_alpha),
+#   :func:`plot_mode_shapes` (Damaren Fig. 6);
+# - :func:`endpoint_node_measure` (Damaren eq. 33), :func:`lemma1_residual` (Lemma 1),
+#   :func:`jalpha_sweep` (Damaren Figs. 2-5, vectorised), :func:`damaren_arm`;
+# - :func:`transfer_matrix` -> :class:`DamarenTransfer` (eq. 10-12), :func:`positive_real`,
+#   :func:`mu_threshold`;
+# - :func:`bode`, :func:`plot_bode`; :func:`to_control`, :func:`save_npz`, :func:`load_npz`,
+#   :func:`save_mat`.
+#
+# Modules: state_space (operating point, K_t, D, outputs, linearize), modal (modes), endpoint
+# (task Jacobians, J_alpha, Lemma 1, sweeps), transfer (G(s), positive realness, Bode), export
+# (python-control, .npz, .mat), _common (shared private helpers).
+
+from __future__ import annotations
+
+from .endpoint import (SWEEP_PARAMETERS, JAlphaSweep, _rigid_jacobians, damaren_arm, endpoint_node_measure,
+                       jalpha_sweep, lemma1_residual, task_jacobians)
+from .export import MissingDependencyError, load_npz, save_mat, save_npz, to_control
+from .modal import JOINTS, ModalResult, modes, plot_mode_shapes
+from .state_space import (EQUILIBRIA, OUTPUTS, LinearModel, damping_matrix, linearize, operating_point,
+                          static_equilibrium, stiffness_matrix)
+from .transfer import (BodeData, DamarenTransfer, PositiveRealResult, bode, mu_threshold, plot_bode,
+                       positive_real, transfer_matrix)
+
+__all__ = [
+    "OUTPUTS",
+    "MissingDependencyError",
+    "LinearModel",
+    "ModalResult",
+    "DamarenTransfer",
+    "PositiveRealResult",
+    "BodeData",
+    "JAlphaSweep",
+    "operating_point",
+    "static_equilibrium",
+    "stiffness_matrix",
+    "damping_matrix",
+    "linearize",
+    "modes",
+    "plot_mode_shapes",
+    "task_jacobians",
+    "endpoint_node_measure",
+    "lemma1_residual",
+    "damaren_arm",
+    "jalpha_sweep",
+    "transfer_matrix",
+    "positive_real",
+    "mu_threshold",
+    "bode",
+    "plot_bode",
+    "to_control",
+    "save_npz",
+    "load_npz",
+    "save_mat",
+]

@@ -1,0 +1,68 @@
+"""Helpers shared by the :mod:`flexarm.linear` modules: argument checks and the generalised
+symmetric eigenproblem."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ModelError, OptionError
+from ..model import Model, make_data
+
+
+def _theta(model: Model, theta) -> np.ndarray:
+    n = model.n_links
+    if theta is None:
+        init = model.spec.initial_theta
+        return np.zeros(n) if init is None else np.asarray(init, dtype=float).copy()
+    try:
+        arr = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise ModelError(f"theta: expected {n} joint angles (rad), got {type(theta).__name__}") from None
+    if arr.size != n:
+        raise ModelError(f"theta: expected {n} joint angles (rad), got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ModelError(f"theta[{k}] (theta{k + 1}) = {arr[k]!r}: expected a finite angle (rad)")
+    return arr
+
+
+def _choice(option: str, value, choices) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise OptionError(option, repr(value), "expected one of: " + ", ".join(repr(c) for c in choices))
+    return value
+
+
+def _data(model: Model, data):
+    return make_data(model) if data is None else data
+
+
+def _finite_mu(mu) -> float:
+    """mu as a float (OptionError when it is not a finite number)."""
+    try:
+        value = float(mu)
+    except (TypeError, ValueError):
+        raise OptionError("mu", repr(mu), "expected a finite number") from None
+    if not np.isfinite(value):
+        raise OptionError("mu", repr(mu), "expected a finite number")
+    return value
+
+
+def _has_gravity(model: Model) -> bool:
+    return bool(np.any(np.asarray(model.gravity) != 0.0))
+
+_SINGULAR_M = ("the mass matrix is not positive definite at this configuration: with mode_kind 'linear' "
+               "(phi = x) and no rotor inertia a joint angle and its root spring move the same body "
+               "(Damaren's Lemma 2 is the limit J_r -> 0+: give the motors a small rotor_inertia); "
+               "otherwise look for a massless link or free end")
+
+
+def _eig(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised symmetric eigenproblem, eigenvalues ascending, M-orthonormal vectors."""
+    if K.shape[0] == 0:
+        return np.zeros(0), np.zeros((0, 0))
+    try:
+        w, V = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
+    except np.linalg.LinAlgError:
+        raise ModelError(_SINGULAR_M) from None
+    return w, V

@@ -1,0 +1,286 @@
+"""Damaren's endpoint-node measure: task Jacobians, J_alpha (eq. 33), Lemma 1, the §5 arm
+(:func:`damaren_arm`) and vectorised J_alpha sweeps (Figs. 2-5)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from ..dynamics import mass_matrix
+from ..errors import ModelError, OptionError
+from ..kinematics import end_effector_jacobians, link_frames
+from ..model import Model, build_model, make_data
+from ..rnea import mass_matrix_kernel
+from ..spec import ArmSpec, Link, Motor, TipBody
+from ._common import _SINGULAR_M, _choice, _data, _eig, _theta
+from .state_space import operating_point
+
+SWEEP_PARAMETERS = ("mass_ratio", "tip_inertia_ratio", "rotor_inertia_ratio")
+
+
+def task_jacobians(model: Model, q, angle: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Damaren's task-space Jacobians ``(J_theta, J_e)`` at q (eq. 16-19), square when possible.
+
+    Two links: end-effector (x, y). Three links: (x, y, phi) (Damaren's three-link extension).
+    One link: the tip displacement normal to the link (a scalar: the SISO case). ``angle`` forces
+    the angle row on (True) or off (False) for n >= 2.
+    """
+    n = model.n_links
+    Jt, Je = end_effector_jacobians(model, q, angle=True)
+    if n == 1:
+        phi = link_frames(model, q).angles[0]
+        e = np.array([-np.sin(phi), np.cos(phi), 0.0])
+        return (e @ Jt).reshape(1, 1), (e @ Je).reshape(1, -1)
+    use_angle = (n >= 3) if angle is None else bool(angle)
+    rows = 3 if use_angle else 2
+    return Jt[:rows].copy(), Je[:rows].copy()
+
+
+def _jalpha(Jt: np.ndarray, Je: np.ndarray, V: np.ndarray, n: int) -> np.ndarray:
+    """``|J_theta theta_a + J_e q_ea| / |J_theta theta_a|`` for the columns of V (eq. 33)."""
+    b = Jt @ V[:n]
+    rho = b + Je @ V[n:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.linalg.norm(rho, axis=0) / np.linalg.norm(b, axis=0)
+
+
+# ============================================================================================
+# J_alpha (eq. 33) and Lemma 1
+# ============================================================================================
+def endpoint_node_measure(model: Model, theta=None, data=None, angle: bool | None = None) -> np.ndarray:
+    """Damaren's ``J_alpha = |J_theta theta_a + J_e q_ea| / |J_theta theta_a|`` (eq. 33) of every
+    unconstrained vibration mode at ``(theta, q_e = 0)``, ascending frequency."""
+    data = _data(model, data)
+    q = operating_point(model, theta, "undeformed", data)
+    n = model.n_links
+    M = mass_matrix(model, data, q)
+    w, V = _eig(np.asarray(model.K), M)
+    Jt, Je = task_jacobians(model, q, angle)
+    return _jalpha(Jt, Je, V[:, n:], n)
+
+
+def lemma1_residual(model: Model, theta=None, data=None, normalized: bool = False,
+                    angle: bool | None = None) -> np.ndarray:
+    """Lemma 1's ``M_thth J_theta^-1 J_e - M_thetae`` (n, N_e) at ``(theta, 0)``: zero iff every
+    unconstrained mode has a node at the end effector. ``normalized``: divided by ``|M_thetae|_F``.
+
+    Needs a square J_theta (two links: (x, y); three: (x, y, phi); one: the normal tip motion).
+    """
+    data = _data(model, data)
+    q = operating_point(model, theta, "undeformed", data)
+    n = model.n_links
+    M = mass_matrix(model, data, q)
+    Jt, Je = task_jacobians(model, q, angle)
+    if Jt.shape[0] != Jt.shape[1]:
+        raise ModelError(f"lemma1_residual: J_theta is {Jt.shape[0]}x{Jt.shape[1]}, not square")
+    try:
+        R = M[:n, :n] @ np.linalg.solve(Jt, Je) - M[:n, n:]
+    except np.linalg.LinAlgError:
+        raise ModelError("lemma1_residual: J_theta is singular at this configuration "
+                         "(fully extended or folded arm)") from None
+    if normalized:
+        R = R / max(float(np.linalg.norm(M[:n, n:])), 1e-300)
+    return R
+
+
+# ============================================================================================
+# Fast sweeps (Damaren Figs. 2-5)
+# ============================================================================================
+def damaren_arm(mass_ratio: float = 10.0, tip_inertia_ratio: float = 0.0, rotor_inertia_ratio: float = 0.0,
+                modes: int = 2, mode_kind: str = "clamped-free", length: float = 0.5,
+                link_mass: float = 0.1, EI: float = 1.0, theta2: float = np.pi / 2) -> ArmSpec:
+    """Damaren's §5 two-link arm: identical links (l = 0.5 m, m_l = 0.1 kg, EI = 1 N m^2),
+    tip masses ``m_t = mass_ratio m_l``, tip inertias ``J_t = tip_inertia_ratio m_t l^2`` and rotor
+    inertias ``J_r = rotor_inertia_ratio m_t l^2`` (gear ratio 1) on both links; theta = (0, theta2)."""
+    mt = float(mass_ratio) * link_mass
+    link = Link(length=length, EI=EI, mass=link_mass, modes=int(modes), mode_kind=mode_kind,
+                tip=TipBody(mass=mt, inertia=float(tip_inertia_ratio) * mt * length**2),
+                motor=Motor(rotor_inertia=float(rotor_inertia_ratio) * mt * length**2, gear_ratio=1.0))
+    return ArmSpec(links=(link, link), initial_theta=(0.0, float(theta2)),
+                   name=f"Damaren 1998 arm, m_t/m_l = {mass_ratio:g}")
+
+
+@dataclass(frozen=True, eq=False)
+class JAlphaSweep:
+    """J_alpha and frequencies of the unconstrained vibration modes along a sweep.
+
+    parameter : str; values : (B,); theta_rad : (B, n) the configurations; frequencies_hz,
+    j_alpha : (B, m) mode alpha sorted by frequency at each point; elapsed_s : wall time;
+    method : how M was obtained ('affine' in the parameter, 'kernel' per configuration, or
+    'rebuild' per value).
+    """
+
+    parameter: str
+    values: np.ndarray
+    theta_rad: np.ndarray
+    frequencies_hz: np.ndarray
+    j_alpha: np.ndarray
+    elapsed_s: float
+    method: str
+
+
+@njit(cache=True)
+def _mass_matrices(ilink, flink, modal, glob, work, Q, out):
+    for b in range(Q.shape[0]):
+        mass_matrix_kernel(ilink, flink, modal, glob, work, Q[b], out[b])
+
+
+def _batched_modes(M: np.ndarray, K: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``K v = w M v`` via Cholesky: M (B, nq, nq), K (nq, nq) -> w (B, nq), V (B, nq, nq)."""
+    L = np.linalg.cholesky(M)
+    Li = np.linalg.inv(L)
+    S = Li @ K @ np.swapaxes(Li, -1, -2)
+    w, Y = np.linalg.eigh(0.5 * (S + np.swapaxes(S, -1, -2)))
+    V = np.swapaxes(Li, -1, -2) @ Y
+    return w, V
+
+
+def _rigid_jacobians(model: Model, thetas: np.ndarray, angle: bool) -> tuple[np.ndarray, np.ndarray]:
+    """J_theta, J_e at (theta_b, q_e = 0) for a batch (B, n) of configurations (vectorised eq. 19)."""
+    Bn, n = thetas.shape
+    lengths = np.array([float(l.length) for l in model.spec.links])
+    phi = np.cumsum(thetas, axis=1)                                   # (B, n)
+    c, s = np.cos(phi), np.sin(phi)
+    origins = np.zeros((Bn, n + 1, 2))
+    origins[:, 1:, 0] = np.cumsum(lengths * c, axis=1)
+    origins[:, 1:, 1] = np.cumsum(lengths * s, axis=1)
+    end = origins[:, -1]
+    rows = 3 if angle else 2
+    Jt = np.zeros((Bn, rows, n))
+    rel = end[:, None, :] - origins[:, :n]                            # (B, n, 2)
+    Jt[:, 0] = -rel[..., 1]
+    Jt[:, 1] = rel[..., 0]
+    if angle:
+        Jt[:, 2] = 1.0
+    Je = np.zeros((Bn, rows, model.nq - n))
+    for i in range(n):
+        sl = model.elastic_slice(i)
+        if sl.stop == sl.start:
+            continue
+        cols = slice(sl.start - n, sl.stop - n)
+        pt, dpt = model.integrals[i].phi_tip, model.integrals[i].dphi_tip
+        r2 = end - origins[:, i + 1]                                  # (B, 2)
+        Je[:, 0, cols] = -s[:, i, None] * pt - r2[:, 1, None] * dpt
+        Je[:, 1, cols] = c[:, i, None] * pt + r2[:, 0, None] * dpt
+        if angle:
+            Je[:, 2, cols] = dpt
+    if n == 1:   # SISO: the tip motion normal to the link
+        e = np.stack([-s[:, 0], c[:, 0]], axis=1)
+        Jt = np.einsum("bk,bkn->bn", e, Jt[:, :2])[:, None, :]
+        Je = np.einsum("bk,bkn->bn", e, Je[:, :2])[:, None, :]
+    return Jt, Je
+
+
+def _sweep_spec(spec: ArmSpec, parameter: str, value: float) -> ArmSpec:
+    links = []
+    for link in spec.links:
+        tip = link.tip or TipBody()
+        motor = link.motor or Motor()
+        mt = tip.mass
+        if parameter == "mass_ratio":
+            tip = replace(tip, mass=float(value) * link.mass)
+        elif parameter == "tip_inertia_ratio":
+            tip = replace(tip, inertia=float(value) * mt * link.length**2)
+        else:
+            motor = replace(motor, rotor_inertia=float(value) * mt * link.length**2)
+        links.append(replace(link, tip=tip, motor=motor))
+    return replace(spec, links=tuple(links))
+
+
+def jalpha_sweep(spec: ArmSpec, parameter: str, values, theta=None, motor_model: str = "complete",
+                 geometric_stiffening: bool = True, angle: bool | None = None) -> JAlphaSweep:
+    """J_alpha (eq. 33) and unconstrained frequencies along a sweep, vectorised.
+
+    Parameters
+    ----------
+    spec : ArmSpec
+        The base arm (e.g. :func:`damaren_arm`).
+    parameter : str
+        ``'mass_ratio'``: every link's tip mass set to ``value x`` its link mass (Fig. 2);
+        ``'tip_inertia_ratio'``: tip inertias ``value x m_t l^2`` (Fig. 4);
+        ``'rotor_inertia_ratio'``: rotor inertias ``value x m_t l^2`` of each link's own motor,
+        m_t, l of that link (Fig. 5); ``'theta1'``, ``'theta2'``, ...: that joint angle in rad (Fig. 3).
+    values : array_like (B,)
+    theta : array_like (n,), optional
+        Configuration (default ``spec.initial_theta``); for a theta sweep, the other joints.
+
+    Notes
+    -----
+    The mass matrix at q_e = 0 is affine in tip masses, tip inertias and rotor inertias when the
+    mode shapes do not depend on them, so a parameter sweep builds the model twice (checked at
+    a third value) and forms ``M(p) = M(0) + p (M(1) - M(0))`` for all B values at once; a
+    'clamped-tip' basis depends on the tip body, so that sweep rebuilds per value (~2 ms each).
+    A theta sweep evaluates M with the compiled kernel per configuration. Then one batched
+    Cholesky + eigh solves every eigenproblem.
+    """
+    t0 = time.perf_counter()
+    values = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    if not np.all(np.isfinite(values)):
+        raise OptionError("values", "non-finite", "expected finite sweep values")
+    is_theta = isinstance(parameter, str) and parameter.startswith("theta") and parameter[5:].isdigit()
+    if not is_theta:
+        _choice("parameter", parameter, SWEEP_PARAMETERS + tuple(f"theta{k + 1}" for k in range(spec.n_links)))
+    base = build_model(spec, geometric_stiffening, motor_model)
+    n, nq = base.n_links, base.nq
+    th = _theta(base, theta)
+    use_angle = (n >= 3) if angle is None else bool(angle)
+    if is_theta:
+        k = int(parameter[5:]) - 1
+        if not 0 <= k < n:
+            raise OptionError("parameter", repr(parameter), f"expected theta1..theta{n}")
+        thetas = np.repeat(th[None], values.size, axis=0)
+        thetas[:, k] = values
+        Q = np.zeros((values.size, nq))
+        Q[:, :n] = thetas
+        Ms = np.empty((values.size, nq, nq))
+        _mass_matrices(*base.kernel_args, np.zeros(base.work_size), Q, Ms)
+        K = np.asarray(base.K)
+        method = "kernel"
+    else:
+        thetas = np.repeat(th[None], values.size, axis=0)
+        q = np.zeros(nq)
+        q[:n] = th
+        # a 'clamped-tip' basis is built for the tip body: M is then not affine in m_t, J_t
+        affine = not any(link.modes and link.mode_kind == "clamped-tip" for link in spec.links)
+        K = np.asarray(base.K)
+        if affine:
+            mods = [build_model(_sweep_spec(spec, parameter, p), geometric_stiffening, motor_model)
+                    for p in (0.0, 1.0, 0.5)]
+            Mp = [mass_matrix(m, make_data(m), q) for m in mods]
+            dM = Mp[1] - Mp[0]
+            if np.abs(Mp[0] + 0.5 * dM - Mp[2]).max() > 1e-10 * np.abs(Mp[1]).max():
+                affine = False
+        if affine:
+            Ms = Mp[0][None] + values[:, None, None] * dM[None]
+            method = "affine"
+        else:   # the basis (so K, J_e and M) changes with the parameter: one model per value
+            Ks = np.empty((values.size, nq, nq))
+            Ms = np.empty((values.size, nq, nq))
+            Jt = np.empty((values.size, 1 if n == 1 else 3 if use_angle else 2, n))
+            Je = np.empty(Jt.shape[:2] + (nq - n,))
+            for b, p in enumerate(values):
+                m = build_model(_sweep_spec(spec, parameter, p), geometric_stiffening, motor_model)
+                Ms[b] = mass_matrix(m, make_data(m), q)
+                Ks[b] = m.K
+                jt, je = _rigid_jacobians(m, th[None], use_angle)
+                Jt[b], Je[b] = jt[0], je[0]
+            K = Ks
+            method = "rebuild"
+    try:
+        w, V = _batched_modes(Ms, K, n)
+    except np.linalg.LinAlgError:
+        raise ModelError("jalpha_sweep: a mass matrix along the sweep is not positive definite; "
+                         + _SINGULAR_M) from None
+    if method != "rebuild":
+        Jt, Je = _rigid_jacobians(base, thetas, use_angle)
+    Vv = V[:, :, n:]
+    b = Jt @ Vv[:, :n]
+    rho = b + Je @ Vv[:, n:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ja = np.linalg.norm(rho, axis=1) / np.linalg.norm(b, axis=1)
+    freqs = np.sqrt(np.clip(w[:, n:], 0.0, None)) / (2 * np.pi)
+    return JAlphaSweep(parameter=parameter, values=values, theta_rad=thetas, frequencies_hz=freqs,
+                       j_alpha=ja, elapsed_s=time.perf_counter() - t0, method=method)
