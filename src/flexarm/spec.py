@@ -360,17 +360,21 @@ class _Reader:
                 self.fail(path, _MISSING, expect)
             return default
         value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(path, value, f"{expect}, not {_type_name(value)}")
-        try:
-            x = float(value)
-        except OverflowError:
-            x = math.inf
+        x = self._float(path, value, expect)
         if not math.isfinite(x) or x < lo or (positive and x <= lo):
             self.fail(path, value, expect)
         if x > hi:
             self.fail(path, value, f"expected a finite number <= {_g(hi)}{unit_text}; is it in SI units?")
         return x
+
+    def _float(self, path: str, value: Any, expect: str) -> float:
+        """A TOML number as a float (a huge integer becomes inf); anything else fails."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(path, value, f"{expect}, not {_type_name(value)}")
+        try:
+            return float(value)
+        except OverflowError:
+            return math.inf
 
     def ratio(self, table: dict, key: str, where: str, lo: float, hi: float, text: str, default: float) -> float:
         """A dimensionless number in [lo, hi) (damping) or (lo, hi] (shear factor), as ``text`` says."""
@@ -379,12 +383,7 @@ class _Reader:
             return default
         value = table[key]
         expect = f"expected a finite number {text}"
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(path, value, f"{expect}, not {_type_name(value)}")
-        try:
-            x = float(value)
-        except OverflowError:
-            x = math.inf
+        x = self._float(path, value, expect)
         ok = math.isfinite(x) and (lo <= x < hi if key == "damping_ratio" else lo < x <= hi)
         if not ok:
             self.fail(path, value, expect)
