@@ -5,9 +5,10 @@
 A 10 s run of the Damaren (1998) Table 1 arm (two links, two clamped-free modes each, motors,
 complete motor model, geometric stiffening) under rigid inverse dynamics + mu-tip PD (eq. 39,
 mu = 0.96, Damaren's gains in the task-space reading) along the section 5 manoeuvre (0 -> 90, 90
-deg in 5 s, cycloidal). Reported per tolerance: wall time of ``simulate`` (median of 5; the
-first call, which loads or compiles the Numba code, is timed separately), the integration alone
-(``result.meta['wall_s']``), times faster than real time, and accepted + rejected steps. Then
+deg in 5 s, cycloidal). Reported per integrator (dopri5, radau) and tolerance: wall time of
+``simulate`` (median of 5; the first call, which loads or compiles the Numba code, is timed
+separately), the integration alone (``result.meta['wall_s']``), times faster than real time,
+accepted + rejected steps and the end-effector error against a tight run (benchmarks/_timing.py). Then
 the closed loop's linearised poles at the target: the fastest one bounds the explicit
 Dormand-Prince step (stability interval about 3.3 / |lambda| on the negative real axis), i.e. a
 floor on the step count whatever the tolerance. Target of issue #6: 1000 x real time.
@@ -15,17 +16,17 @@ floor on the step count whatever the tolerance. Target of issue #6: 1000 x real 
 
 from __future__ import annotations
 
-import statistics
 import sys
-import time
 
 import numpy as np
 
 from flexarm.control import make_controller
 from flexarm.examples import load_example
 from flexarm.model import build_model
-from flexarm.simulate import _rhs_args, arm_rhs, simulate
+from flexarm.simulate import _rhs_args, arm_rhs
 from flexarm.trajectory import JointTrajectory
+
+from _timing import HEADER, print_rows
 
 T_END = 10.0
 DP5_REAL_STABILITY = 3.3  # |h lambda| limit of DP5 on the negative real axis (approx. 3.31)
@@ -64,28 +65,13 @@ def closed_loop_poles(model, trajectory, controller, t: float = T_END) -> np.nda
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     quick = "--quick" in argv
-    repeats = 3 if quick else 5
     model, trajectory, controller = setup()
     print(f"{model!r}\n10 s mu-tip run (mu = 0.96, task-space gains), Damaren section 5 manoeuvre")
-    started = time.perf_counter()
-    first = simulate(model, trajectory, controller, t_end=T_END, dt_out=0.01)
-    first_wall = time.perf_counter() - started
-    print(f"first call (Numba load/compile + run): {first_wall:.3f} s   [{first.status}]")
-    tolerances = (1e-9, 1e-6) if quick else (1e-9, 1e-7, 1e-6, 1e-5, 1e-4)
-    print(f"{'rtol':>7} {'atol':>7} {'steps':>7} {'simulate s':>11} {'x real':>8} {'integrate s':>12} "
-          f"{'x real':>8} {'us/step':>8}")
-    for rtol in tolerances:
-        atol = rtol * 1e-3
-        walls, integ, steps = [], [], 0
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            r = simulate(model, trajectory, controller, t_end=T_END, dt_out=0.01, rtol=rtol, atol=atol)
-            walls.append(time.perf_counter() - t0)
-            integ.append(r.meta["wall_s"])
-            steps = r.meta["steps"]
-        w, wi = statistics.median(walls), statistics.median(integ)
-        print(f"{rtol:7.0e} {atol:7.0e} {steps:7d} {w:11.4f} {T_END / w:8.0f} {wi:12.4f} {T_END / wi:8.0f} "
-              f"{1e6 * wi / steps:8.2f}")
+    tolerances = (1e-9, 1e-6, 1e-4) if quick else (1e-9, 1e-7, 1e-6, 1e-5, 1e-4)
+    cases = [(method, rtol) for method in ("dopri5", "radau") for rtol in tolerances]
+    print(HEADER)
+    first = print_rows(model, trajectory, controller, T_END, cases, 3 if quick else 5)
+    print(f"first call (Numba cache load + run): {first:.3f} s")
     poles = closed_loop_poles(model, trajectory, controller)
     print("closed-loop poles at the target (rad/s), fastest first: "
           + ", ".join(f"{p.real:.1f}{p.imag:+.1f}j" for p in poles[:6]))

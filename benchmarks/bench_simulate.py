@@ -1,15 +1,17 @@
 """Simulation speed and accuracy figures (prints; not a test).
 
 1. Damaren's L-shape manoeuvre (Table 1 arm, cycloidal, T = 5 s, 10 s simulated, two modes
-   per link) under joint PD: wall time (median of 5, JIT excluded and reported apart), times
-   faster than real time, integrator steps, for a few tolerances and PD gain levels.
+   per link) under joint PD: for the explicit (dopri5) and the implicit (radau) integrator at a
+   few tolerances and two PD gain levels, wall time (median of 5, JIT excluded and reported
+   apart), times faster than real time, steps and the end-effector error (benchmarks/_timing.py).
 2. Bascetta et al.'s PP and ST manoeuvres on the prototype: RMS energy-balance error beside
    their Table 3.
 
-Run: .venv/bin/python benchmarks/bench_simulate.py
+Run: .venv/bin/python benchmarks/bench_simulate.py [--quick]
 """
 
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -19,6 +21,8 @@ from flexarm.examples import load_example
 from flexarm.model import build_model
 from flexarm.simulate import Controller, simulate
 from flexarm.trajectory import JointTrajectory
+
+from _timing import HEADER, print_rows
 
 
 def timed(model, trajectory, controller, repeats=5, **options):
@@ -31,22 +35,21 @@ def timed(model, trajectory, controller, repeats=5, **options):
     return first, statistics.median(walls), first_call
 
 
-def damaren_l_shape():
+def damaren_l_shape(repeats: int):
     model = build_model(load_example("damaren1998"))
     target = np.radians([90.0, 90.0])
     trajectory = JointTrajectory("cycloidal", np.zeros(2), target, 5.0)
     inertia = joint_inertia(model, target)
     print("Damaren L-shape, 10 s simulated, joint PD Kp = w^2 M_thth(theta_d), Kd = 2 zeta w M_thth")
-    print(f"{'gains':>22} {'rtol':>7} {'steps':>7} {'wall ms':>8} {'x real time':>12} {'JIT s':>6}")
+    cases = [(method, rtol) for method in ("dopri5", "radau") for rtol in (1e-9, 1e-6, 1e-5, 1e-4)]
     for label, omega, zeta in (("Damaren (4, 8 rad/s)", 4.0, 1.0), ("2 Hz, zeta 0.7", 4 * np.pi, 0.7)):
         controller = Controller("joint-pd", Kp=omega ** 2 * inertia, Kd=2 * zeta * omega * inertia)
-        for rtol in (1e-9, 1e-6):
-            run, wall, first = timed(model, trajectory, controller, t_end=10.0, rtol=rtol,
-                                     atol=rtol * 1e-3, dt_out=1e-2)
-            print(f"{label:>22} {rtol:7.0e} {run.meta['steps']:7d} {1e3 * wall:8.1f} "
-                  f"{10.0 / wall:12.0f} {run.meta['jit_s']:6.2f}")
-    print("  (the collocated PD acting on a light rotor gives the closed loop a fast real pole, "
-          "~Kd / J_fast: it, not the 22 Hz top mode, sets DP5's stable step)")
+        print(f"gains {label}\n{HEADER}")
+        first = print_rows(model, trajectory, controller, 10.0, cases, repeats)
+        print(f"  first call (Numba cache load + run): {first:.2f} s")
+    print("  (the collocated PD acting on a light rotor gives the closed loop fast real poles, "
+          "~Kd / J_fast, -6900 and -1700 /s at Damaren's gains: they set DP5's stable step, "
+          "whatever the tolerance; L-stable Radau steps over them)")
 
 
 def bascetta_audit():
@@ -72,5 +75,5 @@ def bascetta_audit():
 
 
 if __name__ == "__main__":
-    damaren_l_shape()
+    damaren_l_shape(repeats=3 if "--quick" in sys.argv else 5)
     bascetta_audit()

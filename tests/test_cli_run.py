@@ -59,6 +59,30 @@ def test_simulate_constant_torque_on_a_rigid_link_matches_newton(arm_files):
     assert (arm_files / "run.csv").read_text().startswith("t,theta1,")
 
 
+def test_simulate_with_the_compiled_radau_matches_dopri5():
+    """--method radau on Damaren's stiff joint-PD L shape: same end point as DP5 (1e-8 m at
+    rtol 1e-7), in far fewer steps (the PD's -6900 /s pole caps DP5's step, not Radau's)."""
+    argv = ["simulate", "damaren1998", "--controller", "joint-pd", "--to", "90,90deg",
+            "--duration", "5", "--t-end", "6", "--rtol", "1e-7", "--json"]
+    implicit = json.loads(run_ok(*argv, "--method", "radau"))
+    explicit = json.loads(run_ok(*argv))
+    assert implicit["final_tip_xy_m"] == pytest.approx(explicit["final_tip_xy_m"], abs=1e-8)
+    assert 3 * implicit["steps"] < explicit["steps"]
+
+
+def test_simulate_warns_when_links_bend_beyond_small_deflections(tmp_path):
+    """Damaren's arm moved through 90 deg in 1 s: link 1's tip deflects ~115 % of its length
+    (|w(l)| / l from the modal coordinates); the run still completes, with a warning line."""
+    argv = ["simulate", "damaren1998", "--controller", "joint-pd", "--to", "90,90deg",
+            "--duration", "1", "--t-end", "1.5"]
+    summary = json.loads(run_ok(*argv, "--json"))
+    ratios = summary["max_link_deflection_ratio"]
+    assert ratios[0] > 1.0 and len(summary["warnings"]) == 2
+    assert "link 1's tip deflects up to" in summary["warnings"][0]
+    code, _, err = run(*argv)
+    assert code == 0 and err.count("flexarm: warning: link") == 2
+
+
 def test_simulate_table_output_and_figures(arm_files):
     out = run_ok("simulate", str(arm_files / "cantilever.toml"), "--controller", "none",
                  "--t-end", "0.2", "--plot", str(arm_files / "run.png"), "--snapshots",
@@ -169,3 +193,22 @@ def test_shaper_option_cuts_the_residual_vibration():
     zvd = json.loads(run_ok(*base, "--shaper", "zvd"))["residual_tip_deflection_m"]
     assert plain > 0.01
     assert zv < 0.1 * plain and zvd < 0.1 * plain
+
+
+def test_link_deflection_ratio_is_the_link_tip_offset_in_its_own_frame():
+    """|w_1(l)| / l from the modal coordinates against the kinematics' distance between the
+    deflected and the rigid link-1 tip (Damaren's 5 s mu-tip run, 7.5 cm at a 0.5 m link):
+    equal up to the foreshortening, 0.4 %."""
+    from flexarm.cli_run import link_deflection_ratios
+    from flexarm.control import make_controller
+    from flexarm.examples import load_example
+    from flexarm.model import build_model
+    from flexarm.simulate import simulate
+    from flexarm.trajectory import JointTrajectory
+
+    model = build_model(load_example("damaren1998"))
+    move = JointTrajectory("cycloidal", np.zeros(2), np.radians([90.0, 90.0]), 5.0)
+    result = simulate(model, move, make_controller(model, move, "mu-tip"), t_end=6.0, dt_out=0.01)
+    ratio = link_deflection_ratios(model, result)[0]
+    assert ratio * 0.5 == pytest.approx(result.tip_deflection[:, 0].max(), rel=1e-2)
+    assert 0.1 < ratio < 0.2

@@ -99,19 +99,23 @@ def test_rigid_inverse_dynamics_inverts_the_rigid_forward_dynamics(name, profile
 
 
 def test_rigid_inverse_dynamics_reproduces_the_trajectory_on_the_rigid_model(damaren):
-    """The rigid model driven open loop by the feedforward alone follows theta_d to < 1e-6 rad
-    (the 10 s Damaren run; the table's linear interpolation error scales as dt^2: measured
-    3.4e-8 rad with dt = 0.25 ms, 7.1e-7 rad with the default 1 ms)."""
+    """The rigid model driven open loop by the feedforward alone follows theta_d (the 10 s
+    Damaren run): to the integrator's tolerance when the inverse dynamics runs in the loop, and
+    to the table's linear-interpolation error, which scales as dt^2 (measured 3.4e-8 rad with
+    dt = 0.25 ms, 7.1e-7 rad with the default 1 ms), when sampled."""
     spec, _ = damaren
     rigid = rigid_model(spec)
     traj = cycloidal()
-    controller = make_controller(rigid, traj, "feedforward", dt=2.5e-4)
-    r = simulate(rigid, traj, controller, t_end=10.0, dt_out=0.01, rtol=1e-11, atol=1e-13)
-    assert r.status == "ok"
-    th, rate, _ = reference_samples(traj, r.t)
-    assert np.abs(r.theta - th).max() < 1e-6
-    assert np.abs(r.theta_rate - rate).max() < 1e-6
-    np.testing.assert_allclose(r.tau, rigid_inverse_dynamics(spec, traj, r.t).torques, atol=1e-9)
+    for feedforward, dt, bound in ((True, None, 1e-9), ("table", 2.5e-4, 1e-6)):
+        options = {} if dt is None else {"dt": dt}
+        controller = make_controller(rigid, traj, "feedforward", feedforward=feedforward, **options)
+        r = simulate(rigid, traj, controller, t_end=10.0, dt_out=0.01, rtol=1e-11, atol=1e-13)
+        assert r.status == "ok"
+        th, rate, _ = reference_samples(traj, r.t)
+        assert np.abs(r.theta - th).max() < bound
+        assert np.abs(r.theta_rate - rate).max() < bound
+        np.testing.assert_allclose(r.tau, rigid_inverse_dynamics(spec, traj, r.t).torques,
+                                   atol=1e-9)
 
 
 def test_end_effector_line_feedforward_draws_a_straight_line(damaren):
@@ -209,14 +213,18 @@ def test_make_controller_kinds(damaren):
     _, model = damaren
     traj = cycloidal()
     ff = make_controller(model, traj, "feedforward")
-    assert ff.feedback == "none" and ff.feedforward is not None
+    assert ff.feedback == "none" and ff.feedforward is None
+    assert ff.inverse_dynamics.nq == ff.inverse_dynamics.n_links == 2
+    table = make_controller(model, traj, "feedforward", feedforward="table", dt=0.01)
+    np.testing.assert_allclose(table.feedforward[1],
+                               rigid_inverse_dynamics(model, traj, table.feedforward[0]).torques)
     pd = make_controller(model, traj, "joint-pd", bandwidth_hz=0.8)
     assert pd.feedback == "joint-pd" and not pd.gravity_compensation
     np.testing.assert_allclose(pd.Kp, joint_pd_gains(model, L_SHAPE, 0.8).Kp)
     mt = make_controller(model, traj, "mu-tip")
     assert mt.feedback == "mu-tip" and mt.mu == 0.96
     np.testing.assert_allclose(mt.Kp, mu_tip_gains(model, L_SHAPE).Kp)
-    np.testing.assert_array_equal(mt.feedforward[1], ff.feedforward[1])
+    assert mt.inverse_dynamics is not None
     custom = make_controller(model, traj, "mu-tip", kp=[10.0, 20.0], kd=np.eye(2), feedforward=False)
     assert custom.feedforward is None and np.asarray(custom.Kp).shape == (2,)
     np.testing.assert_allclose(gain_configuration(traj), L_SHAPE)

@@ -48,8 +48,14 @@ along the reference instead (their torque is reported).
 
 A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
 [controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation and
-[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end, steps, wall_s,
-energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m and more.
+[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
+steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
+max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
+warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
+range, gives a warning line on stderr (in the JSON: "warnings").
+
+Stiff loops (a PD on a light rotor, many modes) hold the explicit default to tiny steps: use
+--method radau, fastest at loose tolerances (--rtol 1e-5 or 1e-4).
 """
 
 MODES_EPILOG = """\
@@ -101,7 +107,9 @@ def register(add, arm_args) -> None:
     p.add_argument("--shaper", choices=SHAPERS, help="input shaper on the first mode")
     p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
     p.add_argument("--method", choices=("dopri5", "radau", "bdf"), default=None,
-                   help="integrator: compiled Dormand-Prince 5(4) (default) or implicit Radau/BDF")
+                   help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
+                        "radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a light "
+                        "rotor, many modes), fastest at loose --rtol; bdf = SciPy's BDF")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
@@ -356,6 +364,7 @@ def run_summary(model, result) -> dict:
     """The JSON summary of a run (what ``flexarm simulate --json`` prints)."""
     audit = result.audit()
     finite = np.all(np.isfinite(result.tip_xy))
+    ratios = link_deflection_ratios(model, result) if finite else None
     return {
         "arm": model.spec.name,
         "status": result.status,
@@ -375,7 +384,35 @@ def run_summary(model, result) -> dict:
         "work_J": float(result.work[-1]),
         "controller": result.meta["controller"],
         "trajectory": result.meta["trajectory"],
+        "max_link_deflection_ratio": ratios if finite else None,
+        "warnings": _deflection_warnings(ratios) if finite else [],
     }
+
+
+# beyond this tip deflection (a fraction of the link's length) the small-deflection model's
+# error grows past a few percent: against the exact elastica its static sag is off by ~0.4 % at
+# 4 % and ~10 % at 35 % (tests/test_equilibrium.py); Damaren's section 5 run reaches 15 %
+SMALL_DEFLECTION_LIMIT = 0.2
+
+
+def link_deflection_ratios(model, result) -> list:
+    """max over the run of |w_i(l_i)| / l_i: each link's elastic tip deflection in its own frame
+    as a fraction of its length (0 for a rigid link)."""
+    ratios = []
+    for i, (basis, link) in enumerate(zip(model.bases, model.spec.links)):
+        if not basis.n:
+            ratios.append(0.0)
+            continue
+        tip = result.q[:, model.elastic_slice(i)] @ basis.shapes([link.length], 0)[:, 0]
+        ratios.append(float(np.max(np.abs(tip)) / link.length))
+    return ratios
+
+
+def _deflection_warnings(ratios) -> list:
+    return [f"link {i + 1}'s tip deflects up to {100 * r:.0f} % of its length, beyond the "
+            f"small-deflection model's range (against the exact elastica its error is ~0.4 % at "
+            f"4 %, ~10 % at 35 %): read this run as qualitative"
+            for i, r in enumerate(ratios) if r > SMALL_DEFLECTION_LIMIT]
 
 
 def _residual(result):
@@ -434,8 +471,10 @@ def command_simulate(args) -> int:
     if args.json:
         _out(dumps_json(summary))
     else:
-        rows = [[key, value] for key, value in summary.items()]
+        rows = [[key, value] for key, value in summary.items() if key != "warnings"]
         _out(format_table(["quantity", "value"], rows))
+        for warning in summary["warnings"]:
+            sys.stderr.write(f"flexarm: warning: {warning}\n")
     if result.status != "ok":
         raise FlexarmError(f"simulate: {result.status}"
                            + (f" (the run up to then is in {args.out})" if args.out else ""))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["dopri5", "stage_state", "advance", "first_step", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["dopri5", "stage_state", "advance", "first_step", "begin_run", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # the state or its derivative stopped being finite
@@ -96,14 +96,15 @@ def _dense_output(k, x, x_new, h, theta, out):
 
 
 @njit(cache=True)
-def first_step(k, x, rtol, atol, t_span, h_max):
-    """Starting step from |x| / |f| (HNW II.4, without the extra probe evaluation)."""
+def first_step(f, x, rtol, atol, t_span, h_max):
+    """Starting step from |x| / |f|, f = x' at the start (HNW II.4, without the extra probe
+    evaluation)."""
     d0 = 0.0
     d1 = 0.0
     for i in range(x.size):
         scale = atol + rtol * abs(x[i])
         d0 += (x[i] / scale) ** 2
-        d1 += (k[0, i] / scale) ** 2
+        d1 += (f[i] / scale) ** 2
     d0 = np.sqrt(d0 / x.size)
     d1 = np.sqrt(d1 / x.size)
     h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
@@ -136,6 +137,16 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
     if not _all_finite(x) or not _all_finite(k[0]):
         return STATUS_NONFINITE, t_new, h
     return STATUS_OK, t_new, min(h * min(5.0, 0.9 * max(error, 1e-10) ** -0.2), h_max)
+
+
+@njit(cache=True)
+def begin_run(x0, t_out, x_out):
+    """What every driver loop starts from: (x, stage, counters, t, t_end), with the first
+    output row written. counters = [written, accepted, rejected]."""
+    x_out[0, :] = x0
+    counters = np.zeros(3, dtype=np.int64)
+    counters[0] = 1
+    return x0.copy(), np.empty(x0.size), counters, t_out[0], t_out[-1]
 
 
 @njit(cache=True)
@@ -175,16 +186,11 @@ def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
     t_reached : time of the last accepted step
     """
     k = np.empty((7, x0.size))
-    x = x0.copy()
-    stage = np.empty(x0.size)
-    counters = np.zeros(3, dtype=np.int64)
-    x_out[0, :] = x0
-    counters[0] = 1
-    t, t_end = t_out[0], t_out[-1]
+    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
     rhs(t, x, args, k[0])
     if not _all_finite(k[0]):
         return STATUS_NONFINITE, 1, 0, 0, t
-    h = first_step(k, x, rtol, atol, t_end - t, h_max)
+    h = first_step(k[0], x, rtol, atol, t_end - t, h_max)
     status = STATUS_OK
     while t < t_end and status == STATUS_OK:
         status = should_stop(h, t, counters, max_steps)

@@ -3,8 +3,9 @@
 The state is ``x = (q, v, W, D)``: coordinates, rates, the work W done by the joint torques and
 the energy D dissipated by damping, so the energy audit (E(t) - E(0) = W - D) is integrated to
 the same accuracy as the motion. The right-hand side ``arm_rhs`` is one compiled function: the
-reference trajectory, the controller (feedforward table + joint PD or mu-tip PD), prescribed
-joints and the forward dynamics all run in machine code inside ``dopri5``.
+reference trajectory, the controller (in-loop rigid inverse dynamics and/or a feedforward table,
+joint PD or mu-tip PD), prescribed joints and the forward dynamics all run in machine code
+inside the compiled integrators (``integrate_arm``: Dormand-Prince; ``integrate_arm_radau``).
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from . import kinematics
+from . import kinematics, radau
 from .errors import ModelError, OptionError
 from .integrators import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
-                          advance, first_step, should_stop, stage_state)
+                          advance, begin_run, first_step, should_stop, stage_state)
 from .model import Model, make_data
 from .results import Result
 from .rnea import _cholesky_solve, bias_kernel, energy_kernel, forward_dynamics_kernel, \
@@ -38,6 +39,10 @@ class Controller:
     """Joint torques ``tau = tau_ff(t) + feedback``.
 
     feedforward : (times (k,), torques (k, n)) table, linearly interpolated (zero if None).
+    inverse_dynamics : a rigid Model (``flexarm.control.rigid_model``) whose inverse dynamics
+        along the reference, with gravity, is added to the torque (Damaren's ``tau_inv``),
+        evaluated in the compiled loop: exact and as smooth as the reference (a sampled table
+        is only piecewise linear, which costs high-order integrators steps at tight tolerance).
     feedback : 'none', 'joint-pd' (``Kp (theta_d - theta) + Kd (theta_d' - theta')`` plus the
         gravity torque of the undeformed arm when ``gravity_compensation``), or 'mu-tip'
         (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
@@ -51,10 +56,15 @@ class Controller:
     mu: float = 1.0
     gravity_compensation: bool = True
     feedforward: tuple | None = None
+    inverse_dynamics: Model | None = None
 
     def __post_init__(self):
         if self.feedback not in FEEDBACKS:
             raise OptionError("--controller", self.feedback, f"expected one of {', '.join(FEEDBACKS)}")
+        rigid = self.inverse_dynamics
+        if rigid is not None and not (isinstance(rigid, Model) and rigid.nq == rigid.n_links):
+            raise OptionError("inverse_dynamics", type(rigid).__name__,
+                              "expected a rigid Model (flexarm.control.rigid_model)")
 
     def kernel_args(self, n: int):
         size = 2 if self.feedback == "mu-tip" else n
@@ -63,8 +73,14 @@ class Controller:
             ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
         else:
             ff_t, ff_tau = self._table(n)
+        rigid = self.inverse_dynamics
+        if rigid is not None and rigid.n_links != n:
+            raise OptionError("inverse_dynamics", f"{rigid.n_links} joints", f"expected {n}")
+        # without inverse dynamics a placeholder of the same types keeps one compiled loop
+        id_args = (np.zeros((0, 1), np.int64), np.zeros((0, 1)), np.zeros(0), np.zeros(2),
+                   np.zeros(0)) if rigid is None else (*rigid.kernel_args, make_data(rigid).work)
         return (FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
-                bool(self.gravity_compensation), ff_t, ff_tau)
+                bool(self.gravity_compensation), ff_t, ff_tau, rigid is not None, id_args)
 
     @staticmethod
     def _gain(name: str, gain, size: int) -> np.ndarray:
@@ -166,17 +182,24 @@ def _rigid_jacobian(flink, theta, J):
 def controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau):
     """The joint torques (n,) of the controller at time t and state (q, v), written into tau."""
     ilink, flink, modal, glob = kargs
-    code, Kp, Kd, mu, gcomp, ff_t, ff_tau = ctrl
+    code, Kp, Kd, mu, gcomp, ff_t, ff_tau, with_id, id_args = ctrl
     n = ilink.shape[0]
     ref_th, ref_rate, ref_acc, qs, zeros, gen, tips, J = scratch
     evaluate_reference(*traj, t, ref_th, ref_rate, ref_acc)
     for j in range(n):
         tau[j] = _interp_row(ff_t, ff_tau, t, j)
+    if with_id:
+        # rigid inverse dynamics along the reference (Damaren's tau_inv)
+        r_ilink, r_flink, r_modal, r_glob, r_work = id_args
+        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, ref_th, ref_rate, ref_acc, True,
+                    gen)
+        for j in range(n):
+            tau[j] += gen[j]
     if code == 1:
         for j in range(n):
             for k in range(n):
                 tau[j] += Kp[j, k] * (ref_th[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
-        if gcomp:
+        if gcomp and (glob[0] != 0.0 or glob[1] != 0.0):
             # gravity torque of the undeformed arm at the measured joint angles
             for i in range(qs.size):
                 qs[i] = q[i] if i < n else 0.0
@@ -299,31 +322,106 @@ def _torques_along(t_out, x_out, args, torques):
 
 
 @njit(cache=True)
-def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out):
+def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
     """:func:`flexarm.integrators.dopri5` for ``arm_rhs`` (its driver loop, repeated here for a
-    named rhs so that Numba caches the whole run on disk). Same arguments and returns."""
+    named rhs so that Numba caches the whole run on disk). Same arguments and returns, and
+    ``carry`` (:func:`integrator_carry`): the step proposed at the end of the previous segment,
+    so that a restart where nothing jumps does not start again from a tiny step."""
     k = np.empty((7, x0.size))
-    x = x0.copy()
-    stage = np.empty(x0.size)
-    counters = np.zeros(3, dtype=np.int64)
-    x_out[0, :] = x0
-    counters[0] = 1
-    t, t_end = t_out[0], t_out[-1]
+    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
     arm_rhs(t, x, args, k[0])
     if not _all_finite(k[0]):
         return STATUS_NONFINITE, 1, 0, 0, t
-    h = first_step(k, x, rtol, atol, t_end - t, np.inf)
+    h = carry[0] if carry[0] > 0.0 else first_step(k[0], x, rtol, atol, t_end - t, np.inf)
     status = STATUS_OK
     while t < t_end and status == STATUS_OK:
         status = should_stop(h, t, counters, max_steps)
         if status != STATUS_OK:
             break
+        carry[0] = h
         h = min(h, t_end - t)
         for s in range(1, 7):
             stage_state(k, x, h, s, stage)
             arm_rhs(t + STAGE_C[s] * h, stage, args, k[s])
         status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, np.inf)
+        carry[0] = max(h, carry[0]) if t >= t_end else h
     return status, counters[0], counters[1], counters[2], t
+
+
+@njit(cache=True)
+def rhs_jacobian(t, x, args, f0, jac):
+    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x).
+
+    The last two columns (the work and dissipation integrals, which nothing depends on) are
+    zero without an evaluation."""
+    nx = x.size
+    probe = x.copy()
+    column = np.empty(nx)
+    for j in range(nx - 2):
+        step = 1.5e-8 * max(1.0, abs(x[j]))
+        probe[j] = x[j] + step
+        arm_rhs(t, probe, args, column)
+        for i in range(nx):
+            jac[i, j] = (column[i] - f0[i]) / step
+        probe[j] = x[j]
+    for i in range(nx):
+        jac[i, nx - 2] = 0.0
+        jac[i, nx - 1] = 0.0
+
+
+@njit(cache=True)
+def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """:func:`flexarm.radau.radau5` for ``arm_rhs`` and ``rhs_jacobian`` (its driver loop,
+    repeated here so that Numba caches it). Same arguments and returns as integrate_arm; the
+    carry ``ws`` is the Radau workspace, whose step, Jacobian and last collocation polynomial
+    go on into the next segment."""
+    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
+    f0, stage_f = ws[radau.F0], ws[radau.F]
+    arm_rhs(t, x, args, f0)
+    if not _all_finite(f0):
+        return STATUS_NONFINITE, 1, 0, 0, t
+    h, need_jacobian = radau.radau_resume(ws)
+    if h <= 0.0:
+        h = first_step(f0, x, rtol, atol, t_end - t, np.inf)
+    tolerance = radau.newton_tolerance(rtol)
+    status = STATUS_OK
+    while t < t_end and status == STATUS_OK:
+        status = should_stop(h, t, counters, max_steps)
+        if status != STATUS_OK:
+            break
+        h = radau.radau_clip_step(ws, h, t_end - t)
+        if need_jacobian:
+            rhs_jacobian(t, x, args, f0, ws[radau.JAC])
+        radau.radau_begin_step(ws, x, h, rtol, atol, need_jacobian)
+        newton = radau.NEWTON_CONTINUE
+        while newton == radau.NEWTON_CONTINUE:
+            for s in range(3):
+                radau.radau_stage(ws, x, s, stage)
+                arm_rhs(t + radau.NODES[s] * h, stage, args, stage_f[s])
+            newton = radau.radau_newton(ws, h, tolerance)
+        error = np.inf
+        if newton == radau.NEWTON_CONVERGED:
+            error = radau.radau_error(ws, x, h, rtol, atol)
+            if error > 1.0 and (counters[1] == 0 or ws[radau.INTS][radau.REJECTED]):
+                radau.radau_error_probe(ws, x, stage)
+                arm_rhs(t, stage, args, stage_f[0])
+                error = radau.radau_refine_error(ws, x, stage_f[0], h, rtol, atol)
+        status, t, h, need_jacobian, accepted = radau.radau_advance(
+            ws, newton, error, x, h, t, t_out, x_out, counters, np.inf)
+        if accepted and status == STATUS_OK:
+            arm_rhs(t, x, args, f0)
+            if not _all_finite(f0):
+                status = STATUS_NONFINITE
+    return status, counters[0], counters[1], counters[2], t
+
+
+COMPILED = {"dopri5": integrate_arm, "radau": integrate_arm_radau}
+
+
+def integrator_carry(method: str, nx: int):
+    """What one segment's integrator hands the next: the proposed step (dopri5, and a placeholder
+    for SciPy's bdf) or the whole Radau workspace."""
+    return radau.radau_workspace(nx) if method == "radau" else np.zeros(1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -357,10 +455,12 @@ def _segments(t_out, breakpoints):
             cuts.append(b)
     edges = [t0, *cuts, t1]
     for start, stop in zip(edges, edges[1:]):
-        inside = t_out[(t_out > start) & (t_out <= stop)]
-        grid = np.concatenate(([start], inside)) if inside.size and inside[-1] == stop else \
-            np.concatenate(([start], inside, [stop]))
-        yield grid, np.isin(grid[1:], t_out)
+        inside = t_out[np.searchsorted(t_out, start, "right"): np.searchsorted(t_out, stop, "right")]
+        ends_on_output = inside.size > 0 and inside[-1] == stop
+        grid = np.concatenate(([start], inside) if ends_on_output else ([start], inside, [stop]))
+        keep = np.ones(grid.size - 1, dtype=np.bool_)
+        keep[-1] = ends_on_output
+        yield grid, keep
 
 
 def simulate(model: Model, trajectory: JointTrajectory | None = None,
@@ -380,10 +480,10 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
         beam); the torque they need is reported in ``Result.tau``
     progress : optional callable ``progress(fraction)`` called between segments
-    method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default) or an implicit method
-        for stiff arms (many modes, stiff feedback): 'radau' (order 5) or 'bdf' from SciPy's
-        solve_ivp, driven from Python per step but with the compiled right-hand side and a
-        compiled finite-difference Jacobian
+    method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default), 'radau' (compiled
+        implicit Radau IIA of order 5, :mod:`flexarm.radau`, for stiff arms: many modes, stiff
+        feedback) or 'bdf' (SciPy's solve_ivp, driven from Python per step with the compiled
+        right-hand side and finite-difference Jacobian)
     callback : optional Python controller ``callback(t, q, v) -> tau (n,)`` run at
         ``control_rate`` Hz with zero-order hold (a digital controller); its torque adds to the
         controller's (the integrator restarts at every control tick); ``Result.tau`` at a
@@ -429,7 +529,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
-    jit_s = _warm_up(args, x, rtol, atol)
+    jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol)
+    carry = integrator_carry(method, x.size)
     started = time.perf_counter()
     # restart points: where the reference jumps, the control ticks, and 40 chunks to report
     # progress between (always there, so that a run does not depend on who watches it)
@@ -437,22 +538,22 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     ticks = _control_ticks(t_end, control_rate) if callback is not None else ()
     next_tick = 0
     failures: list = []
-    integrate = integrate_arm if method == "dopri5" else _implicit_integrator(method, failures)
+    integrate = COMPILED.get(method) or _bdf_integrator(failures)
     for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
         if callback is not None and (next_tick == 0 or (
                 next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
             _hold_callback_torque(callback, grid[0], x, model, args)   # at t = 0 and each tick
             next_tick += 1
-        if not torques:  # the torque at t = 0, under the controller's first output
+        if callback is not None and not torques:  # at t = 0, under the callback's first output
             torques.append(_torques(grid[:1], x[None, :], args, n))
         x_seg = np.empty((grid.size, x.size))
         status, written, accepted, rejected, reached = integrate(
-            args, x, grid, rtol, atol, max_steps - steps, x_seg)
+            args, x, grid, rtol, atol, max_steps - steps, x_seg, carry)
         steps += accepted + rejected
         kept = keep[: written - 1]
         rows.append(x_seg[1:written][kept])
-        # torques now, while a callback's held value is the one this segment ran with
-        torques.append(_torques(grid[1:written][kept], rows[-1], args, n))
+        if callback is not None:  # torques now, while the held value is this segment's
+            torques.append(_torques(grid[1:written][kept], rows[-1], args, n))
         if status != STATUS_OK:
             break
         x = x_seg[written - 1]
@@ -461,9 +562,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     wall = time.perf_counter() - started
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
-    message = _status_message(model, status, reached, x_all, failures)
+    if callback is None:
+        torques = [_torques(t_all, x_all, args, n)]
+    message = _status_message(model, status, reached, x_all, failures, method)
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
-    # steps: accepted + rejected DP5 steps; for radau/bdf, right-hand-side evaluations
+    # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.feedback,
                        trajectory=trajectory.profile,
@@ -471,30 +574,15 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     return result
 
 
-@njit(cache=True)
-def rhs_jacobian(t, x, args, f0, jac):
-    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x)."""
-    nx = x.size
-    probe = x.copy()
-    column = np.empty(nx)
-    for j in range(nx):
-        step = 1.5e-8 * max(1.0, abs(x[j]))
-        probe[j] = x[j] + step
-        arm_rhs(t, probe, args, column)
-        for i in range(nx):
-            jac[i, j] = (column[i] - f0[i]) / step
-        probe[j] = x[j]
-
-
-def _implicit_integrator(method: str, failures: list):
-    """An integrate_arm look-alike over scipy.integrate.solve_ivp ('radau' or 'bdf').
+def _bdf_integrator(failures: list):
+    """An integrate_arm look-alike over scipy.integrate.solve_ivp's BDF.
 
     Its step count is SciPy's number of right-hand-side evaluations (SciPy reports no step
     count), and the budget ``max_steps`` is not enforced; a solver failure's message is appended
     to ``failures``."""
     from scipy.integrate import solve_ivp
 
-    def integrate(args, x0, grid, rtol, atol, max_steps, x_out):
+    def integrate(args, x0, grid, rtol, atol, max_steps, x_out, carry):
         f0 = np.empty(x0.size)
         jac = np.empty((x0.size, x0.size))
 
@@ -508,8 +596,8 @@ def _implicit_integrator(method: str, failures: list):
             rhs_jacobian(t, x, args, f0, jac)
             return jac
 
-        solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method="Radau" if method == "radau"
-                             else "BDF", t_eval=grid, rtol=rtol, atol=atol, jac=jacobian)
+        solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method="BDF", t_eval=grid, rtol=rtol,
+                             atol=atol, jac=jacobian)
         written = solution.y.shape[1]
         x_out[:written] = solution.y.T
         finite = np.all(np.isfinite(x_out[:written]), axis=1)
@@ -540,11 +628,12 @@ def _hold_callback_torque(callback, t: float, x: np.ndarray, model: Model, args)
     hold[0, :] = tau
 
 
-def _warm_up(args, x0, rtol, atol) -> float:
+def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
     """Compile (or load from the disk cache) the integrator with one step; returns its seconds,
     so that ``wall_s`` measures the run alone."""
     started = time.perf_counter()
-    integrate_arm(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)))
+    integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
+              integrator_carry(method, x0.size))
     _torques(np.zeros(1), x0[None, :], args, args[7].size)
     return time.perf_counter() - started
 
@@ -592,14 +681,16 @@ def _check_prescribed(prescribed, n: int):
 
 
 def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray,
-                    failures: list) -> str:
+                    failures: list, method: str) -> str:
     if status == STATUS_OK:
         return "ok"
     if status == STATUS_SOLVER_FAILED:
         return f"stopped at t = {reached:.6g} s: the implicit solver failed: {failures[-1]}"
     if status == STATUS_MAX_STEPS:
-        return f"stopped at t = {reached:.6g} s: step budget spent (the arm may be too stiff for " \
-               f"the explicit integrator; loosen --rtol or use fewer modes)"
+        advice = "the arm may be too stiff for the explicit integrator: try --method radau, " \
+            "loosen --rtol or use fewer modes" if method == "dopri5" else \
+            "loosen --rtol or use fewer modes"
+        return f"stopped at t = {reached:.6g} s: step budget spent ({advice})"
     last = x_all[-1]
     nq = model.nq
     worst = int(np.argmax(np.abs(last[:nq] / (1.0 + np.abs(x_all[0, :nq])))))

@@ -65,15 +65,19 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia) or
         :func:`joint_pd_gains` (bandwidth_hz, zeta) at ``theta_gains`` (default
         :func:`gain_configuration`: the reference's final angles).
-    feedforward : True (default: :func:`rigid_inverse_dynamics` of the trajectory, sampled every
-        ``dt``), a FeedforwardTable to use instead (e.g. from :func:`shape_torque`), or
-        False/None for none.
+    feedforward : True (default: Damaren's rigid inverse dynamics along the trajectory, computed
+        in the compiled loop, ``Controller.inverse_dynamics``), 'table' (the same sampled every
+        ``dt`` by :func:`rigid_inverse_dynamics` and interpolated linearly), a FeedforwardTable
+        to use instead (e.g. from :func:`shape_torque`), or False/None for none.
     gravity_compensation : joint PD only: add the gravity torque of the undeformed arm at the
         measured angles (off by default: the feedforward already carries gravity along theta_d).
     """
     if kind not in CONTROLLER_KINDS:
         raise OptionError("kind", repr(kind), f"expected one of {', '.join(CONTROLLER_KINDS)}")
+    rigid = None
     if feedforward is True:
+        rigid, table = rigid_model(model), None
+    elif isinstance(feedforward, str) and feedforward == "table":
         table = rigid_inverse_dynamics(model, trajectory, dt=dt)
     elif feedforward is None or feedforward is False:
         table = None
@@ -84,8 +88,11 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
     ff = None if table is None else table.as_tuple()
     if table is not None and table.n_joints != model.n_links:
         raise OptionError("feedforward", f"{table.n_joints} joints", f"expected {model.n_links}")
+    if trajectory.theta0.size != model.n_links:
+        raise OptionError("trajectory", f"{trajectory.theta0.size} joints",
+                          f"expected {model.n_links} joints")
     if kind == "feedforward":
-        return Controller("none", feedforward=ff)
+        return Controller("none", feedforward=ff, inverse_dynamics=rigid)
     theta_g = gain_configuration(trajectory) if theta_gains is None else np.asarray(theta_gains, float)
     if kind == "joint-pd":
         if kp is None or kd is None:
@@ -93,7 +100,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
             kp = g.Kp if kp is None else kp
             kd = g.Kd if kd is None else kd
         return Controller("joint-pd", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float),
-                          gravity_compensation=bool(gravity_compensation), feedforward=ff)
+                          gravity_compensation=bool(gravity_compensation), feedforward=ff,
+                          inverse_dynamics=rigid)
     if not np.isfinite(mu):
         raise OptionError("mu", mu, "expected a finite mu (Damaren: 0.96)")
     if kp is None or kd is None:
@@ -101,4 +109,4 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         kp = g.Kp if kp is None else kp
         kd = g.Kd if kd is None else kd
     return Controller("mu-tip", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float), mu=float(mu),
-                      feedforward=ff)
+                      feedforward=ff, inverse_dynamics=rigid)
