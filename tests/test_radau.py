@@ -227,3 +227,25 @@ def test_bdf_path_still_runs(damaren_l_shape):
                      atol=1e-13, method="radau")
     # SciPy's BDF (order <= 5, variable order) at rtol 1e-6: tip within 2.9e-7 m of Radau at 1e-10
     assert run_.status == "ok" and np.abs(run_.tip_xy - tight.tip_xy).max() < 1e-6
+
+
+def test_prescribed_spin_up_and_divergence_with_radau():
+    """The spin-up beam (a prescribed joint) by Radau: the same 0.58 m peak as DP5 (tips within
+    3e-11 m); the linear model without stiffening still stops at its overflow (t ~ 85 s) with a
+    message, keeping the finite rows."""
+    from test_simulate import SPIN_UP_BEAM
+
+    from flexarm.spec import loads_arm
+
+    spec = loads_arm(SPIN_UP_BEAM)
+    spin = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    options = dict(t_end=20.0, dt_out=0.05, prescribed=[0])
+    explicit = simulate(build_model(spec), spin, **options)
+    implicit = simulate(build_model(spec), spin, method="radau", **options)
+    assert implicit.status == "ok"
+    assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 1e-9
+    assert implicit.audit().rms_percent < 1e-9
+    soft = build_model(spec, geometric_stiffening=False)
+    run_ = simulate(soft, spin, t_end=300.0, dt_out=0.5, prescribed=[0], method="radau")
+    assert run_.status.startswith("stopped at t = ") and "q1." in run_.status
+    assert 20.0 < run_.t[-1] < 300.0 and np.all(np.isfinite(run_.q))
