@@ -173,6 +173,9 @@ def test_single_link_with_tip_body_at_rest():
             assert M[1 + j, 1 + k] == pytest.approx(expected, rel=1e-11, abs=1e-13)
 
 
+# M12 and K01 integrate products of orthogonal modes (~0): quad cannot reach a relative
+# tolerance there and says so; the assertions bound them absolutely
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 def test_single_link_deformed_mass_matrix_and_stiffness_by_nested_quad():
     """At a deformed state with foreshortening: M entries, K and the tip position by quad."""
     spec, arm = _single(modes=2)
