@@ -11,7 +11,8 @@ from scipy.linalg import expm
 from flexarm import radau as R
 from flexarm.control import joint_inertia, make_controller
 from flexarm.examples import load_example
-from flexarm.integrators import STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL
+from flexarm.integrators import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
+                                 STATUS_STEP_TOO_SMALL)
 from flexarm.model import build_model
 from flexarm.simulate import Controller, simulate
 from flexarm.trajectory import JointTrajectory
@@ -54,6 +55,16 @@ def blow_up(t, x, args, out):
 @njit(cache=True)
 def blow_up_jacobian(t, x, args, f0, out):
     out[0, 0] = 2.0 * x[0]
+
+
+@njit(cache=True)
+def switching(t, x, args, out):
+    out[0] = -0.5 if t < 1.0 else -1000.0 * x[0] ** 3
+
+
+@njit(cache=True)
+def switching_jacobian(t, x, args, f0, out):
+    out[0, 0] = 0.0 if t < 1.0 else -3000.0 * x[0] ** 2
 
 
 def run(rhs, jacobian, args, x0, t, rtol, atol, max_steps=10**6):
@@ -167,6 +178,24 @@ def test_van_der_pol_mu_1000_against_scipy_radau():
         assert np.abs(x - ref).max() < bound
 
 
+def test_a_jump_in_the_right_hand_side_does_not_collapse_the_step():
+    """x' = -1/2, then -1000 x^3 from t = 1 (exact: 1 - t/2, then (4 + 2000 (t - 1))^-1/2): a
+    jump in f inside a step, after steps whose error is ~1e-18 (Radau is exact on the line)."""
+    t = np.linspace(0.0, 2.0, 21)
+    exact = np.where(t < 1.0, 1.0 - 0.5 * t, 1.0 / np.sqrt(4.0 + 2000.0 * np.maximum(t - 1.0, 0)))
+    for rtol in (1e-6, 1e-8):
+        status, x, accepted, reached = run(switching, switching_jacobian, 0, [1.0], t, rtol,
+                                           rtol * 1e-3)
+        assert status == STATUS_OK and reached == 2.0 and accepted < 500
+        assert np.abs(x[:, 0] - exact).max() < 20 * rtol
+
+
+def test_step_budget_is_reported():
+    status, _, accepted, reached = run(van_der_pol, van_der_pol_jacobian, 1e3, [2.0, 0.0],
+                                       np.array([0.0, 2.0]), 1e-8, 1e-8, max_steps=40)
+    assert status == STATUS_MAX_STEPS and accepted <= 40 and reached < 2.0
+
+
 def test_blow_up_stops_with_a_status_and_keeps_what_it_had():
     t = np.linspace(0.0, 2.0, 20)  # x = 1 / (1 - t): the pole between t[9] and t[10]
     status, x, _, reached = run(blow_up, blow_up_jacobian, 0, [1.0], t, 1e-8, 1e-8)
@@ -189,7 +218,7 @@ def damaren_l_shape():
 def test_stiff_joint_pd_run_agrees_with_dopri5(damaren_l_shape):
     """Damaren's L shape under joint PD (closed-loop poles down to -6900 /s): the compiled
     Radau run matches a tight DP5 run (tip: 7.8e-9 m at rtol 1e-6, 4.6e-12 m at 1e-9), in a
-    seventeenth of DP5's steps at rtol = 1e-6 (1206 against 20520)."""
+    seventeenth of DP5's steps at rtol = 1e-6 (1210 against 20520)."""
     model, trajectory, inertia = damaren_l_shape
     controller = Controller("joint-pd", Kp=16 * inertia, Kd=8 * inertia)
     options = dict(t_end=10.0, dt_out=0.01)
@@ -204,6 +233,23 @@ def test_stiff_joint_pd_run_agrees_with_dopri5(damaren_l_shape):
     coarse = simulate(model, trajectory, controller, rtol=1e-6, atol=1e-9, method="radau",
                       **options)
     assert coarse.meta["steps"] * 10 < explicit.meta["steps"]
+
+
+def test_a_torque_step_does_not_collapse_the_step(damaren_l_shape):
+    """Joint PD holding the arm, a feedforward torque stepping (5, -3) N m within 1 ns at 0.3 s:
+    before the error after a near-zero one was floored and the step factor bounded below (as in
+    RADAU5), the predictive controller cut the step to ~1e-15 at the jump and the run stopped
+    (found in review). Now it runs, and matches DP5 (2e-10 m)."""
+    model, _, inertia = damaren_l_shape
+    hold = JointTrajectory("hold", np.zeros(2), np.zeros(2), 1.0)
+    table = (np.array([0.0, 0.3, 0.3 + 1e-9, 2.0]),
+             np.array([[0.0, 0.0], [0.0, 0.0], [5.0, -3.0], [5.0, -3.0]]))
+    controller = Controller("joint-pd", Kp=16 * inertia, Kd=8 * inertia, feedforward=table)
+    options = dict(t_end=1.0, dt_out=0.01, rtol=1e-6, atol=1e-9)
+    implicit = simulate(model, hold, controller, method="radau", **options)
+    explicit = simulate(model, hold, controller, **options)
+    assert implicit.status == "ok"
+    assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 2e-9
 
 
 def test_radau_energy_audit_of_a_mu_tip_run(damaren_l_shape):

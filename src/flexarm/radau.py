@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .integrators import (STATUS_NONFINITE, STATUS_OK, _all_finite, begin_run, first_step,
-                          should_stop)
+from .integrators import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
+                          begin_run, first_step, should_stop)
 
 __all__ = ["radau5", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
@@ -92,7 +92,7 @@ def lu_factor(a, pivots):
                 largest = abs(a[i, k])
                 p = i
         pivots[k] = p
-        if largest == 0.0:
+        if not largest > 0.0:   # zero, or NaN from a non-finite Jacobian
             return False
         if p != k:
             for j in range(n):
@@ -142,9 +142,10 @@ Z, W, F, F0, JAC, LU_REAL, PIV_REAL, LU_COMPLEX, PIV_COMPLEX, DENSE_Q, SCALE, ER
 H_LU, H_OLD, ERROR_OLD, RATE, DW_OLD, H_DENSE, CONTRACTION, H_NEXT, H_UNCLIPPED = range(9)
 # INTS: Jacobian current (taken at this step's start), dense polynomial usable as a guess,
 # Newton iterations of the last step, last step rejected, LU singular, a Jacobian was taken,
-# the next step needs a fresh one; totals: Jacobians, factorisations, Newton iterations
-JAC_CURRENT, DENSE_VALID, ITERATIONS, REJECTED, SINGULAR, HAVE_JAC, NEED_JAC, N_JAC, N_LU, \
-    N_NEWTON = range(10)
+# the next step needs a fresh one, the last Newton failure met a non-finite stage derivative;
+# totals: Jacobians, factorisations, Newton iterations
+JAC_CURRENT, DENSE_VALID, ITERATIONS, REJECTED, SINGULAR, HAVE_JAC, NEED_JAC, NONFINITE_STAGE, \
+    N_JAC, N_LU, N_NEWTON = range(11)
 
 
 @njit(cache=True)
@@ -154,7 +155,7 @@ def radau_workspace(nx):
             np.zeros((nx, nx)), np.zeros((nx, nx)), np.zeros(nx, np.int64),
             np.zeros((nx, nx), np.complex128), np.zeros(nx, np.int64), np.zeros((3, nx)),
             np.zeros(nx), np.zeros(nx), np.zeros(nx, np.complex128),
-            np.array([0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0, 0.0, 0.0]), np.zeros(10, np.int64))
+            np.array([0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0, 0.0, 0.0]), np.zeros(11, np.int64))
 
 
 @njit(cache=True)
@@ -243,7 +244,11 @@ def radau_newton(ws, h, tolerance):
     fl, it = ws[FLOATS], ws[INTS]
     Fs, Ws, Zs, scale, rhs_c = ws[F], ws[W], ws[Z], ws[SCALE], ws[RHS_COMPLEX]
     n = scale.size
-    if it[SINGULAR] or not (_all_finite(Fs[0]) and _all_finite(Fs[1]) and _all_finite(Fs[2])):
+    it[NONFINITE_STAGE] = 0
+    if it[SINGULAR]:
+        return NEWTON_FAILED
+    if not (_all_finite(Fs[0]) and _all_finite(Fs[1]) and _all_finite(Fs[2])):
+        it[NONFINITE_STAGE] = 1
         return NEWTON_FAILED
     k = it[ITERATIONS]
     it[ITERATIONS] = k + 1
@@ -355,10 +360,12 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
     if newton != NEWTON_CONVERGED or not np.isfinite(error):
         counters[2] += 1
         it[DENSE_VALID] = 0
+        it[REJECTED] = 1
         if not it[JAC_CURRENT]:
             return STATUS_OK, t, h, True, False
         if h * 0.5 < 1e-12 * max(1.0, abs(t)):
-            return STATUS_NONFINITE, t, h, False, False
+            nonfinite = it[NONFINITE_STAGE] or not np.isfinite(error)
+            return STATUS_NONFINITE if nonfinite else STATUS_STEP_TOO_SMALL, t, h, False, False
         return STATUS_OK, t, h * 0.5, False, False
     if error > 1.0:
         counters[2] += 1
@@ -383,9 +390,13 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
     fl[H_DENSE] = h
     it[DENSE_VALID] = 1
     need_jacobian = it[ITERATIONS] > 2 and fl[RATE] > JACOBIAN_RATE
-    factor = min(MAX_FACTOR, _step_factor(ws, h, error))
+    factor = min(MAX_FACTOR, max(MIN_FACTOR, _step_factor(ws, h, error)))
+    if it[REJECTED]:
+        factor = min(factor, 1.0)   # no growth right after a rejection (HNW's RADAU5)
     fl[H_OLD] = h
-    fl[ERROR_OLD] = error
+    # floored as RADAU5's ERRACC: a near-zero error (just before a jump in f) must not make
+    # the predictive controller cut the next accepted step by orders of magnitude
+    fl[ERROR_OLD] = max(error, 1e-2)
     it[REJECTED] = 0
     it[JAC_CURRENT] = 0
     if not _all_finite(x):
@@ -393,9 +404,10 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
     if not need_jacobian and 1.0 <= factor < 1.2:
         factor = 1.0   # keep h and the factorisation
     h_new = min(h * factor, h_max)
-    # a step clipped to the end of the span hands on the larger of its proposal and the
-    # step it was clipped from
-    fl[H_NEXT] = max(h_new, min(fl[H_UNCLIPPED], h_max)) if fl[H_UNCLIPPED] > h else h_new
+    # a step clipped to the end of the span whose error asked for no smaller step hands on the
+    # step it was clipped from, if larger
+    clipped = fl[H_UNCLIPPED] > h
+    fl[H_NEXT] = max(h_new, min(fl[H_UNCLIPPED], h_max)) if clipped and h_new >= h else h_new
     it[NEED_JAC] = 1 if need_jacobian else 0
     return STATUS_OK, t_new, h_new, need_jacobian, True
 

@@ -338,13 +338,15 @@ def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
         status = should_stop(h, t, counters, max_steps)
         if status != STATUS_OK:
             break
-        carry[0] = h
-        h = min(h, t_end - t)
+        unclipped, h = h, min(h, t_end - t)
         for s in range(1, 7):
             stage_state(k, x, h, s, stage)
             arm_rhs(t + STAGE_C[s] * h, stage, args, k[s])
+        taken = h
         status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, np.inf)
-        carry[0] = max(h, carry[0]) if t >= t_end else h
+        # a final step clipped to the end whose error asked for no smaller step hands on the
+        # step it was clipped from, if larger
+        carry[0] = max(h, unclipped) if t >= t_end and unclipped > taken and h >= taken else h
     return status, counters[0], counters[1], counters[2], t
 
 
