@@ -224,7 +224,7 @@ def test_make_controller_kinds(damaren):
     mt = make_controller(model, traj, "mu-tip")
     assert mt.feedback == "mu-tip" and mt.mu == 0.96
     np.testing.assert_allclose(mt.Kp, mu_tip_gains(model, L_SHAPE).Kp)
-    assert mt.inverse_dynamics is not None
+    assert mt.inverse_dynamics.spec == ff.inverse_dynamics.spec   # the same rigid arm
     custom = make_controller(model, traj, "mu-tip", kp=[10.0, 20.0], kd=np.eye(2), feedforward=False)
     assert custom.feedforward is None and np.asarray(custom.Kp).shape == (2,)
     np.testing.assert_allclose(gain_configuration(traj), L_SHAPE)

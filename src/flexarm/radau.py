@@ -254,7 +254,7 @@ def radau_newton(ws, h, tolerance):
     it[ITERATIONS] = k + 1
     it[N_NEWTON] += 1
     # right-hand sides -Lambda W / h + T^-1 F of the real and the complex system
-    dw = ws[ERR]
+    dw = ws[ERR]   # the error slot is free until the step has converged
     sig = complex(SIGMA_RE, SIGMA_IM)
     for i in range(n):
         g0 = T_INVERSE[0, 0] * Fs[0, i] + T_INVERSE[0, 1] * Fs[1, i] + T_INVERSE[0, 2] * Fs[2, i]
