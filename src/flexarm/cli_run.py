@@ -384,8 +384,8 @@ def run_summary(model, result) -> dict:
         "work_J": float(result.work[-1]),
         "controller": result.meta["controller"],
         "trajectory": result.meta["trajectory"],
-        "max_link_deflection_ratio": ratios if finite else None,
-        "warnings": _deflection_warnings(ratios) if finite else [],
+        "max_link_deflection_ratio": ratios,
+        "warnings": _deflection_warnings(ratios or []),
     }
 
 
