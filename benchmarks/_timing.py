@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from flexarm.simulate import simulate
+from flexarm.sim.simulate import simulate
 
 HEADER = (f"{'method':>7} {'rtol':>7} {'steps':>7} {'simulate ms':>12} {'x real':>7} "
           f"{'integrate ms':>13} {'x real':>7} {'us/step':>8} {'tip err m':>10}")

@@ -21,10 +21,10 @@ import sys
 import numpy as np
 
 from flexarm.control import make_controller
-from flexarm.examples import load_example
-from flexarm.model import build_model
-from flexarm.simulate import _rhs_args, arm_rhs
-from flexarm.trajectory import JointTrajectory
+from flexarm.arm.examples import load_example
+from flexarm.engine.model import build_model
+from flexarm.sim.simulate import _rhs_args, arm_rhs
+from flexarm.sim.trajectory import JointTrajectory
 
 from _timing import HEADER, print_rows
 

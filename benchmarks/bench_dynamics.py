@@ -18,10 +18,10 @@ import time
 import numpy as np
 from numba import njit
 
-from flexarm.dynamics import forward_dynamics, mass_matrix, rnea
-from flexarm.model import build_model, make_data
-from flexarm.rnea import forward_dynamics_kernel, mass_matrix_kernel, rnea_kernel
-from flexarm.spec import ArmSpec, Link, Motor, TipBody
+from flexarm.engine.dynamics import forward_dynamics, mass_matrix, rnea
+from flexarm.engine.model import build_model, make_data
+from flexarm.engine.rnea import forward_dynamics_kernel, mass_matrix_kernel, rnea_kernel
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
 
 
 @njit(cache=True)

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from flexarm import linear as fl
-from flexarm.model import build_model
+from flexarm.engine.model import build_model
 
 
 def _best(fn, repeat=3):

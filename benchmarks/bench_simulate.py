@@ -17,10 +17,10 @@ import time
 import numpy as np
 
 from flexarm.control import joint_inertia
-from flexarm.examples import load_example
-from flexarm.model import build_model
-from flexarm.simulate import Controller, simulate
-from flexarm.trajectory import JointTrajectory
+from flexarm.arm.examples import load_example
+from flexarm.engine.model import build_model
+from flexarm.sim.simulate import Controller, simulate
+from flexarm.sim.trajectory import JointTrajectory
 
 from _timing import HEADER, print_rows
 

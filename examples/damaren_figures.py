@@ -25,8 +25,8 @@ import sys
 import numpy as np
 
 from flexarm import linear as fl
-from flexarm.model import build_model
-from flexarm.plot import _pyplot, save_figure
+from flexarm.engine.model import build_model
+from flexarm.sim.plot import _pyplot, save_figure
 
 
 def _sweep_plot(plt, x, sweep, xlabel, title, path, logx=True):

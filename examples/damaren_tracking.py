@@ -27,11 +27,11 @@ import numpy as np
 
 from flexarm.control import (end_effector_errors, make_controller, mode_frequencies,
                              mu_tip_gains, oscillation_amplitude, rigid_closed_loop_poles)
-from flexarm.examples import load_example
-from flexarm.model import build_model
-from flexarm.plot import save_figure
-from flexarm.simulate import simulate
-from flexarm.trajectory import JointTrajectory
+from flexarm.arm.examples import load_example
+from flexarm.engine.model import build_model
+from flexarm.sim.plot import save_figure
+from flexarm.sim.simulate import simulate
+from flexarm.sim.trajectory import JointTrajectory
 
 T_MOVE = 5.0
 T_END = 10.0

@@ -39,10 +39,10 @@ import scipy.optimize
 
 from flexarm.control import Shaper, residual_vibration, zv
 from flexarm.linear import modes
-from flexarm.dynamics import mass_matrix
-from flexarm.model import build_model, make_data
-from flexarm.simulate import simulate
-from flexarm.spec import ArmSpec, Link, TipBody
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.engine.model import build_model, make_data
+from flexarm.sim.simulate import simulate
+from flexarm.arm.spec import ArmSpec, Link, TipBody
 
 
 def _pyplot():
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
           f"(tip RMS {100 * zv_rms / base_rms:.2f} %: the higher modes, which the impulses also excite)")
 
     if args.out:
-        from flexarm.plot import save_figure
+        from flexarm.sim.plot import save_figure
 
         os.makedirs(args.out, exist_ok=True)
         plt = _pyplot()

@@ -1,4 +1,4 @@
-"""Tests of flexarm.beam: roots, mode shapes, boundary conditions, orthogonality, modal integrals.
+"""Tests of flexarm.link.beam: roots, mode shapes, boundary conditions, orthogonality, modal integrals.
 
 Independent references used here: REFERENCES.md tables, the textbook cantilever formula (for low
 modes, where it is still accurate), a Hermite-cubic finite-element beam with a tip body,
@@ -16,7 +16,7 @@ import pytest
 import scipy.linalg
 from scipy.integrate import quad
 
-from flexarm.beam import (
+from flexarm.link.beam import (
     ModalBasis,
     clamped_free_roots,
     make_basis,

@@ -9,9 +9,9 @@ import math
 
 import pytest
 
-from flexarm.cli import dumps_json, format_table, int_option, main, parse_angles
+from flexarm.cli.main import dumps_json, format_table, int_option, main, parse_angles
 from flexarm.errors import ModelError, OptionError
-from flexarm.examples import example_path
+from flexarm.arm.examples import example_path
 
 
 def run(*argv: str) -> tuple[int, str, str]:

@@ -23,8 +23,8 @@ import tomllib
 
 import pytest
 
-from flexarm.cli import main
-from flexarm.examples import example_path, list_examples
+from flexarm.cli.main import main
+from flexarm.arm.examples import example_path, list_examples
 
 SEED = 20240611
 RICH = """\
@@ -349,7 +349,7 @@ def test_bad_options():
 
 
 def test_bad_angle_strings():
-    from flexarm.cli import parse_angles
+    from flexarm.cli.main import parse_angles
     from flexarm.errors import OptionError
 
     rng = random.Random(SEED + 2)
@@ -373,7 +373,7 @@ def test_bad_angle_strings():
 ])
 def test_console_script_exit_status(tmp_path, argv, status):
     exe = os.path.join(os.path.dirname(sys.executable), "flexarm")
-    command = [exe] if os.path.exists(exe) else [sys.executable, "-m", "flexarm.cli"]
+    command = [exe] if os.path.exists(exe) else [sys.executable, "-m", "flexarm.cli.main"]
     argv = [a.replace("{bad}", str(tmp_path / "bad.toml")) for a in argv]
     (tmp_path / "bad.toml").write_text("[[link]]\nlength = -1\n")
     proc = subprocess.run(command + argv, capture_output=True, text=True, timeout=60)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_cli import run, run_fail, run_ok
 
-from flexarm.results import load_result
+from flexarm.sim.results import load_result
 
 # one rigid link with a tip body on a free joint: theta'' = tau / J, J = m l^2/3 + m_t l^2 + J_t
 RIGID_LINK = """
@@ -199,12 +199,12 @@ def test_link_deflection_ratio_is_the_link_tip_offset_in_its_own_frame():
     """|w_1(l)| / l from the modal coordinates against the kinematics' distance between the
     deflected and the rigid link-1 tip (Damaren's 5 s mu-tip run, 7.5 cm at a 0.5 m link):
     equal up to the foreshortening, 0.4 %."""
-    from flexarm.cli_run import link_deflection_ratios
+    from flexarm.cli.run import link_deflection_ratios
     from flexarm.control import make_controller
-    from flexarm.examples import load_example
-    from flexarm.model import build_model
-    from flexarm.simulate import simulate
-    from flexarm.trajectory import JointTrajectory
+    from flexarm.arm.examples import load_example
+    from flexarm.engine.model import build_model
+    from flexarm.sim.simulate import simulate
+    from flexarm.sim.trajectory import JointTrajectory
 
     model = build_model(load_example("damaren1998"))
     move = JointTrajectory("cycloidal", np.zeros(2), np.radians([90.0, 90.0]), 5.0)

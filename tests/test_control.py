@@ -31,14 +31,14 @@ from flexarm.control import (CONTROLLER_KINDS, FeedforwardTable, default_times, 
                              oscillation_amplitude, reference_samples, rigid_closed_loop_poles,
                              rigid_end_effector, rigid_inverse_dynamics, rigid_model, rigid_spec,
                              task_inertia)
-from flexarm.dynamics import forward_dynamics, gravity_forces, mass_matrix
+from flexarm.engine.dynamics import forward_dynamics, gravity_forces, mass_matrix
 from flexarm.errors import ModelError, OptionError
-from flexarm.examples import load_example
-from flexarm.kinematics import end_effector_jacobians
-from flexarm.model import build_model, make_data
-from flexarm.simulate import Controller, simulate
-from flexarm.spec import ArmSpec
-from flexarm.trajectory import JointTrajectory
+from flexarm.arm.examples import load_example
+from flexarm.engine.kinematics import end_effector_jacobians
+from flexarm.engine.model import build_model, make_data
+from flexarm.sim.simulate import Controller, simulate
+from flexarm.arm.spec import ArmSpec
+from flexarm.sim.trajectory import JointTrajectory
 
 L_SHAPE = np.array([np.pi / 2, np.pi / 2])
 

@@ -1,5 +1,5 @@
 """The fast recursive engine (model / rnea / dynamics) held to account by the independent
-Lagrangian reference (flexarm.lagrange), which shares only docs/conventions.md and the mode
+Lagrangian reference (reference.lagrange), which shares only docs/conventions.md and the mode
 shapes with it.
 
 A seeded, representative set of arms (1..5 links, 0..10 modes per link, mixed mode kinds, with
@@ -15,11 +15,11 @@ import inspect
 import numpy as np
 import pytest
 
-from flexarm.lagrange import LagrangianArm
-from flexarm.spec import ArmSpec, Link, Motor, Payload, TipBody
+from reference.lagrange import LagrangianArm
+from flexarm.arm.spec import ArmSpec, Link, Motor, Payload, TipBody
 
-model_mod = pytest.importorskip("flexarm.model")
-dynamics = pytest.importorskip("flexarm.dynamics")
+model_mod = pytest.importorskip("flexarm.engine.model")
+dynamics = pytest.importorskip("flexarm.engine.dynamics")
 
 TOL = 1e-10          # relative to the norm of the quantity
 N_CONFIGS = 22       # 0..19: clamped-free / clamped-tip; 20, 21: also pinned-free and linear
@@ -43,7 +43,7 @@ def make_config(seed: int):
         2: dict(n=2, modes=[0, 0]),
         3: dict(n=5, modes=[10, 10, 10, 10, 10]),
         4: dict(n=3, modes=[1, 0, 2]),
-        # the other two bases of flexarm.beam, mixed with the cantilever ones
+        # the other two bases of flexarm.link.beam, mixed with the cantilever ones
         20: dict(n=4, modes=[3, 1, 4, 1], kinds=["pinned-free", "linear", "clamped-tip"]),
         21: dict(n=3, modes=[1, 5, 2], kinds=["linear", "pinned-free", "clamped-free"]),
     }
@@ -207,10 +207,10 @@ def _energy_parts(e) -> dict:
 
 
 # ------------------------------------------------------------------------------------------
-# Kinematics (flexarm.kinematics against the reference's own chain of frames)
+# Kinematics (flexarm.engine.kinematics against the reference's own chain of frames)
 # ------------------------------------------------------------------------------------------
 def test_kinematics_agree(pair):
-    kin = pytest.importorskip("flexarm.kinematics")
+    kin = pytest.importorskip("flexarm.engine.kinematics")
     spec, ref, eng = pair
     model = eng.model
     rng = np.random.default_rng(spec.nq + 3)

@@ -1,4 +1,4 @@
-"""The recursive dynamics engine (flexarm.model / rnea / dynamics) on its own.
+"""The recursive dynamics engine (flexarm.engine.model / rnea / dynamics) on its own.
 
 Checks: mass-matrix structure, FD(ID(a)) = a, M = d rnea / d a, v.M.v = 2T from the independent
 energy routine, exact energy conservation along the flow (complex-step time derivative of the
@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 from numba import njit
 
-from flexarm.dynamics import (Energy, bias_forces, damping_power, energy, forward_dynamics,
+from flexarm.engine.dynamics import (Energy, bias_forces, damping_power, energy, forward_dynamics,
                               gravity_forces, joint_power, mass_matrix, rnea)
 from flexarm.errors import ModelError
-from flexarm.model import build_model, make_data
-from flexarm.rnea import energy_kernel, forward_dynamics_kernel, rnea_kernel
-from flexarm.spec import ArmSpec, Link, Motor, Payload, TipBody
+from flexarm.engine.model import build_model, make_data
+from flexarm.engine.rnea import energy_kernel, forward_dynamics_kernel, rnea_kernel
+from flexarm.arm.spec import ArmSpec, Link, Motor, Payload, TipBody
 
 EPS = np.finfo(float).eps
 
@@ -313,7 +313,7 @@ def test_damaren_momentum_imbalance_of_eq25_28_31(th2):
     rotary inertias, [[m1 l1/3 Psi1 - H1 + Jt1 (Psi1/l1 - Phi1) + Jr1 Psi1/l1,
     m2 l2/3 Psi2 - H2 + l1 c2 (m2/2 Psi2 - P2) + Jt2 (Psi2/l2 - Phi2) + Jr2 Psi2/l2],
     [0, m2 l2/3 Psi2 - H2 + Jt2 (Psi2/l2 - Phi2) + Jr2 Psi2/l2]]."""
-    from flexarm.kinematics import end_effector_jacobians
+    from flexarm.engine.kinematics import end_effector_jacobians
     model = build_model(damaren_spec())
     q = np.array([0.2, th2, 0, 0, 0, 0])
     M = mass_matrix(model, make_data(model), q)
@@ -332,7 +332,7 @@ def test_damaren_momentum_imbalance_of_eq25_28_31(th2):
 def test_damaren_lemma2_momentum_balance_with_linear_shapes():
     """Lemma 2: one linear shape per link and J_r = 0 give M_tt J_t^-1 J_e = M_te (any m_t,
     J_t, theta_2 in (0, pi)) - checks M and the kinematic Jacobians together."""
-    from flexarm.kinematics import end_effector_jacobians
+    from flexarm.engine.kinematics import end_effector_jacobians
     spec = damaren_spec(mode_kind="linear", modes=1, J_r=0.0, J_t=0.003, m_t=0.7)
     model = build_model(spec)
     data = make_data(model)
@@ -567,8 +567,8 @@ def test_same_results_with_numba_disabled():
         import numba
         assert numba.config.DISABLE_JIT
         from test_dynamics import make_arm
-        from flexarm.model import build_model, make_data
-        from flexarm.dynamics import forward_dynamics, rnea, mass_matrix, energy
+        from flexarm.engine.model import build_model, make_data
+        from flexarm.engine.dynamics import forward_dynamics, rnea, mass_matrix, energy
         m = build_model(make_arm((2, 1), seed=5)); d = make_data(m)
         q = np.array({q.tolist()}); v = np.array({v.tolist()}); tau = np.array({tau.tolist()})
         r = np.concatenate([forward_dynamics(m, d, q, v, tau), rnea(m, d, q, v, v),

@@ -10,11 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flexarm.examples import load_example
-from flexarm.kinematics import tip_positions
+from flexarm.arm.examples import load_example
+from flexarm.engine.kinematics import tip_positions
 from flexarm.linear import static_equilibrium
-from flexarm.model import build_model
-from flexarm.statics import morris_arm_statics
+from flexarm.engine.model import build_model
+from flexarm.link.statics import morris_arm_statics
 
 
 def _engine_link1_tip(gravity, modes):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from flexarm.integrators import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
+from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
                                  STATUS_STEP_TOO_SMALL, dopri5)
 
 

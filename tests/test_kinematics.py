@@ -1,4 +1,4 @@
-"""Kinematics of the flexible chain (flexarm.kinematics): closed forms, Damaren (1998) eq. 16-19,
+"""Kinematics of the flexible chain (flexarm.engine.kinematics): closed forms, Damaren (1998) eq. 16-19,
 numerical Jacobians, the mu-tip (eq. 3), foreshortening and root strain."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from flexarm import kinematics as kin
+from flexarm.engine import kinematics as kin
 from flexarm.errors import ModelError
-from flexarm.model import build_model
-from flexarm.spec import ArmSpec, Link, Section, TipBody
+from flexarm.engine.model import build_model
+from flexarm.arm.spec import ArmSpec, Link, Section, TipBody
 
 
 def arm(modes=(2, 2), kind="clamped-free", lengths=None, section=None):

@@ -1,4 +1,4 @@
-"""The Lagrangian reference (flexarm.lagrange) alone, against physics independent of it.
+"""The Lagrangian reference (reference.lagrange) alone, against physics independent of it.
 
 Every expected value here is computed in the test from first principles: textbook rigid-arm
 formulas, scipy.integrate.quad of the mode shapes, energy balance of a simulation, and a
@@ -12,10 +12,10 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.linalg import eigh
 
-from flexarm.beam import make_basis
+from flexarm.link.beam import make_basis
 from flexarm.errors import ModelError
-from flexarm.lagrange import Jet, LagrangianArm, seed_jet
-from flexarm.spec import ArmSpec, Link, Motor, Payload, TipBody
+from reference.lagrange import Jet, LagrangianArm, seed_jet
+from flexarm.arm.spec import ArmSpec, Link, Motor, Payload, TipBody
 
 G0 = 9.81
 

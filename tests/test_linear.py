@@ -1,7 +1,7 @@
 """flexarm.linear: linearisation, modes, Damaren's J_alpha / Lemmas / transfer matrix, export.
 
 Reference values: Damaren (1998) §5 and the large-tip-mass limit of REFERENCES.md (pinned-pinned
-links, 14.0496 / 56.1985 Hz), the independent finite-element frame of tests/fe_frame.py, the
+links, 14.0496 / 56.1985 Hz), the independent finite-element frame of tests/reference/fe_frame.py, the
 nonlinear forward dynamics (small-amplitude agreement), a rigid pendulum and cantilever statics.
 """
 
@@ -18,15 +18,15 @@ import scipy.io
 from scipy.integrate import solve_ivp
 
 from flexarm import linear as fl
-from flexarm.dynamics import forward_dynamics
+from flexarm.engine.dynamics import forward_dynamics
 from flexarm.errors import FlexarmError, ModelError, OptionError
-from flexarm.examples import load_example
-from flexarm.kinematics import end_effector, end_effector_jacobians
-from flexarm.model import build_model, make_data
-from flexarm.spec import ArmSpec, Link, Motor, TipBody
+from flexarm.arm.examples import load_example
+from flexarm.engine.kinematics import end_effector, end_effector_jacobians
+from flexarm.engine.model import build_model, make_data
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
 
 sys.path.insert(0, os.path.dirname(__file__))
-from fe_frame import arm_frequencies_hz  # noqa: E402
+from reference.fe_frame import arm_frequencies_hz  # noqa: E402
 
 PINNED_PINNED_HZ = np.array([1, 1, 4, 4]) * np.pi / (2 * 0.5**2) * np.sqrt(1.0 / 0.2)  # 14.0496, 56.1985
 

@@ -8,14 +8,14 @@ from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from flexarm import radau as R
+from flexarm.sim import radau as R
 from flexarm.control import joint_inertia, make_controller
-from flexarm.examples import load_example
-from flexarm.integrators import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
+from flexarm.arm.examples import load_example
+from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
                                  STATUS_STEP_TOO_SMALL)
-from flexarm.model import build_model
-from flexarm.simulate import Controller, simulate
-from flexarm.trajectory import JointTrajectory
+from flexarm.engine.model import build_model
+from flexarm.sim.simulate import Controller, simulate
+from flexarm.sim.trajectory import JointTrajectory
 
 S6 = np.sqrt(6.0)
 
@@ -281,7 +281,7 @@ def test_prescribed_spin_up_and_divergence_with_radau():
     message, keeping the finite rows."""
     from test_simulate import SPIN_UP_BEAM
 
-    from flexarm.spec import loads_arm
+    from flexarm.arm.spec import loads_arm
 
     spec = loads_arm(SPIN_UP_BEAM)
     spin = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)

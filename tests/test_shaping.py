@@ -17,12 +17,12 @@ from flexarm.control import (FeedforwardTable, Shaper, arm_shaper, convolve, ei,
                              shape_trajectory, shaper, zv, zvd)
 from flexarm.control.shaping import _own_modes
 from flexarm.errors import OptionError
-from flexarm.examples import load_example
+from flexarm.arm.examples import load_example
 from flexarm.linear import modes
-from flexarm.model import build_model
-from flexarm.simulate import simulate
-from flexarm.spec import ArmSpec, Link, Motor, TipBody
-from flexarm.trajectory import JointTrajectory
+from flexarm.engine.model import build_model
+from flexarm.sim.simulate import simulate
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
+from flexarm.sim.trajectory import JointTrajectory
 
 ZETAS = (0.0, 0.01, 0.05, 0.1, 0.3)
 

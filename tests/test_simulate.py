@@ -5,12 +5,12 @@ import pytest
 
 from flexarm.control import joint_pd_gains
 from flexarm.errors import OptionError
-from flexarm.examples import load_example
-from flexarm.model import build_model
-from flexarm.results import export_csv, load_result, save_result
-from flexarm.simulate import Controller, simulate
-from flexarm.spec import loads_arm
-from flexarm.trajectory import JointTrajectory
+from flexarm.arm.examples import load_example
+from flexarm.engine.model import build_model
+from flexarm.sim.results import export_csv, load_result, save_result
+from flexarm.sim.simulate import Controller, simulate
+from flexarm.arm.spec import loads_arm
+from flexarm.sim.trajectory import JointTrajectory
 
 # Kane, Ryan & Banerjee's spin-up beam (REFERENCES.md): l = 10 m, EI = 1.4e4 N m^2, rho A = 1.2
 SPIN_UP_BEAM = """

@@ -9,8 +9,8 @@ import re
 import pytest
 
 from flexarm.errors import ArmFileError
-from flexarm.examples import example_path, list_examples, load_example
-from flexarm.spec import (CONSISTENCY_RTOL, MAX_MODES, ArmSpec, Link, Motor, Payload, Section, TipBody,
+from flexarm.arm.examples import example_path, list_examples, load_example
+from flexarm.arm.spec import (CONSISTENCY_RTOL, MAX_MODES, ArmSpec, Link, Motor, Payload, Section, TipBody,
                           default_shear_factor, dump_arm, load_arm, loads_arm, save_arm, validate_arm)
 
 EXAMPLES = ["bascetta_prototype", "damaren1998", "morris_madani", "oakley_cannon"]
@@ -130,7 +130,7 @@ def test_morris_madani_masses_and_chosen_stiffness():
     assert (l1.length, l1.EI) == (0.976, 11.5)
     # the choice reproduces the paper's link-1 tip (0.9, -0.34) m in the exact statics of the
     # whole arm (docs/statics.md); held here with an independent elastica of the lumped link
-    from flexarm.statics import morris_arm_statics
+    from flexarm.link.statics import morris_arm_statics
     tip = morris_arm_statics(l1.length, l1.EI, next_link="elastic", method="exact").tip
     assert tip == pytest.approx((0.9, -0.34), abs=0.003)
     assert "docs/statics.md" in example_path("morris_madani").read_text()
@@ -167,7 +167,7 @@ def test_derived_material_numbers_and_defaults():
 
 
 def test_default_shear_factor_agrees_with_vibration_module():
-    from flexarm.vibration import shear_coefficient
+    from flexarm.link.vibration import shear_coefficient
 
     for section in (Section("rectangle", 0.04, 0.005), Section("circle", diameter=0.02),
                     Section("tube", diameter=0.02, inner_diameter=0.015)):

@@ -1,4 +1,4 @@
-"""Statics of one link (flexarm.statics) held against closed forms, Bisshopp & Drucker's table and
+"""Statics of one link (flexarm.link.statics) held against closed forms, Bisshopp & Drucker's table and
 independent solvers written here (moment integration, elliptic-integral identities, solve_bvp)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from scipy.integrate import quad, solve_bvp
 from scipy.optimize import brentq
 
 from flexarm.errors import FlexarmError, ModelError, OptionError
-from flexarm.statics import (
+from flexarm.link.statics import (
     corrected_deflection,
     elastica_deflection,
     gravity_in_link_frame,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from flexarm.errors import OptionError
-from flexarm.trajectory import JointTrajectory, cartesian_line, planar_two_link_ik
+from flexarm.sim.trajectory import JointTrajectory, cartesian_line, planar_two_link_ik
 
 
 @pytest.mark.parametrize("profile", ["quintic", "step", "cycloidal"])

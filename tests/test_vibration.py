@@ -1,4 +1,4 @@
-"""Tests of flexarm.vibration: natural frequencies (Morris & Madani eq. 16), free response by modal
+"""Tests of flexarm.link.vibration: natural frequencies (Morris & Madani eq. 16), free response by modal
 projection (eq. 17-22), shear factors (eq. 23-24), eq. 29 and the exact Timoshenko cantilever.
 
 Independent references: REFERENCES.md, the static tip-load deflection, energy balance, a
@@ -13,10 +13,10 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from flexarm.beam import clamped_free_roots, gauss_points, make_basis, modal_integrals
+from flexarm.link.beam import clamped_free_roots, gauss_points, make_basis, modal_integrals
 from flexarm.errors import ModelError
-from flexarm.spec import Section
-from flexarm.vibration import (
+from flexarm.arm.spec import Section
+from flexarm.link.vibration import (
     free_response,
     modal_initial_conditions,
     morris_numerical_factor,

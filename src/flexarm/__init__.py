@@ -13,56 +13,34 @@ The main entry points (each documented in its module)::
 __version__ = "0.1.0"
 
 
-def _key_numba_cache_to_the_source() -> None:
-    """Point Numba's disk cache at a folder named by a hash of the whole package's source.
+from importlib import import_module
 
-    Numba stamps a cached function with its own file only, but it compiles the functions it
-    calls (in other files) into it: after an edit to ``radau.py`` alone, ``simulate.py``'s
-    cached loop would still run the old Radau code. One folder per source version makes any
-    edit recompile everything once; older folders are removed. A user's own NUMBA_CACHE_DIR
-    wins."""
-    import hashlib
-    import os
-    import shutil
-    from pathlib import Path
+# name -> module; resolved on first use (PEP 562) so that ``import flexarm`` stays light
+_ENTRY_POINTS = {
+    "ArmSpec": "flexarm.arm.spec", "load_arm": "flexarm.arm.spec", "loads_arm": "flexarm.arm.spec",
+    "dump_arm": "flexarm.arm.spec", "load_example": "flexarm.arm.examples",
+    "list_examples": "flexarm.arm.examples", "build_model": "flexarm.engine.model",
+    "make_data": "flexarm.engine.model", "rnea": "flexarm.engine.dynamics",
+    "mass_matrix": "flexarm.engine.dynamics", "bias_forces": "flexarm.engine.dynamics",
+    "gravity_forces": "flexarm.engine.dynamics", "forward_dynamics": "flexarm.engine.dynamics",
+    "energy": "flexarm.engine.dynamics", "linearize": "flexarm.linear", "modes": "flexarm.linear",
+    "JointTrajectory": "flexarm.sim.trajectory", "Controller": "flexarm.sim.simulate",
+    "simulate": "flexarm.sim.simulate", "save_result": "flexarm.sim.results",
+    "load_result": "flexarm.sim.results", "make_controller": "flexarm.control",
+    "FlexarmError": "flexarm.errors", "ArmFileError": "flexarm.errors",
+    "OptionError": "flexarm.errors", "ModelError": "flexarm.errors",
+}
 
-    import numba
-
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
-    caches = root / "__pycache__"
-    current = caches / f"numba-{digest.hexdigest()[:16]}"
-    try:
-        current.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return  # a read-only install: Numba's own fallback locations apply
-    numba.config.CACHE_DIR = str(current)
-    for old in caches.glob("numba-*"):
-        if old != current:
-            shutil.rmtree(old, ignore_errors=True)
+__all__ = list(_ENTRY_POINTS)
 
 
-_key_numba_cache_to_the_source()
+def __getattr__(name: str):
+    if name in _ENTRY_POINTS:
+        value = getattr(import_module(_ENTRY_POINTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
 
-from .control import make_controller
-from .dynamics import bias_forces, energy, forward_dynamics, gravity_forces, mass_matrix, rnea
-from .errors import ArmFileError, FlexarmError, ModelError, OptionError
-from .examples import list_examples, load_example
-from .linear import linearize, modes
-from .model import build_model, make_data
-from .results import load_result, save_result
-from .simulate import Controller, simulate
-from .spec import ArmSpec, dump_arm, load_arm, loads_arm
-from .trajectory import JointTrajectory
 
-__all__ = [
-    "ArmSpec", "load_arm", "loads_arm", "dump_arm", "load_example", "list_examples",
-    "build_model", "make_data", "rnea", "mass_matrix", "bias_forces", "gravity_forces",
-    "forward_dynamics", "energy", "linearize", "modes", "JointTrajectory", "Controller",
-    "make_controller", "simulate", "save_result", "load_result",
-    "FlexarmError", "ArmFileError", "OptionError", "ModelError",
-]
+def __dir__():
+    return sorted(list(globals()) + __all__)

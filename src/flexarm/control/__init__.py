@@ -5,7 +5,7 @@ and input shaping (ZV, ZVD, EI). See docs/control.md.
 >>> controller = make_controller(model, trajectory, kind="mu-tip", mu=0.96)
 >>> result = simulate(model, trajectory, controller, t_end=10.0)
 
-The controllers are :class:`flexarm.simulate.Controller` objects: the torque is the rigid
+The controllers are :class:`flexarm.sim.simulate.Controller` objects: the torque is the rigid
 inverse dynamics table (interpolated linearly) plus the feedback, all evaluated inside the
 compiled closed loop.
 """
@@ -14,16 +14,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import OptionError
-from ..model import Model
-from ..simulate import Controller
-from ..trajectory import JointTrajectory
-from .feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
+from flexarm.errors import OptionError
+from flexarm.engine.model import Model
+from flexarm.sim.simulate import Controller
+from flexarm.sim.trajectory import JointTrajectory
+from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
                           oscillation_amplitude, reference_samples, rigid_end_effector,
                           rigid_inverse_dynamics, rigid_model, rigid_spec)
-from .gains import (INERTIAS, Gains, joint_inertia, joint_pd_gains, joint_stiffness, mu_tip_gains,
+from flexarm.control.gains import (INERTIAS, Gains, joint_inertia, joint_pd_gains, joint_stiffness, mu_tip_gains,
                     rigid_closed_loop_poles, task_inertia)
-from .shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
+from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
                       shape_torque, shape_trajectory, shaper, zv, zvd)
 
 __all__ = [
@@ -56,7 +56,7 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                     bandwidth_hz: float = 1.0, zeta: float = 1.0,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
                     gravity_compensation: bool = False) -> Controller:
-    """A :class:`flexarm.simulate.Controller` for ``simulate(model, trajectory, controller, ...)``.
+    """A :class:`flexarm.sim.simulate.Controller` for ``simulate(model, trajectory, controller, ...)``.
 
     kind : 'feedforward' (rigid inverse dynamics only, Damaren Fig. 7), 'joint-pd' (plus
         ``Kp (theta_d - theta) + Kd (theta_d' - theta')``) or 'mu-tip' (plus Damaren eq. 39 with

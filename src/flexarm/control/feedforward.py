@@ -3,9 +3,9 @@
 The feedforward of every controller in :mod:`flexarm.control` is the torque the *rigid* arm
 needs to follow the joint reference exactly: the same spec with its links made rigid
 (``modes = 0``; tip bodies, motors, payload and gravity kept), through the engine's recursive
-Newton-Euler inverse dynamics :func:`flexarm.dynamics.rnea` along ``(theta_d, theta_d',
+Newton-Euler inverse dynamics :func:`flexarm.engine.dynamics.rnea` along ``(theta_d, theta_d',
 theta_d'')``. The result is a :class:`FeedforwardTable` ``(times, torques)`` that
-:class:`flexarm.simulate.Controller` interpolates linearly (``feedforward=table.as_tuple()``).
+:class:`flexarm.sim.simulate.Controller` interpolates linearly (``feedforward=table.as_tuple()``).
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..dynamics import rnea
-from ..errors import ModelError, OptionError
-from ..kinematics import end_effector, end_effector_jacobians
-from ..model import Model, build_model, make_data
-from ..spec import ArmSpec
-from ..trajectory import JointTrajectory, cartesian_line, evaluate_reference
+from flexarm.engine.dynamics import rnea
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.kinematics import end_effector, end_effector_jacobians
+from flexarm.engine.model import Model, build_model, make_data
+from flexarm.arm.spec import ArmSpec
+from flexarm.sim.trajectory import JointTrajectory, cartesian_line, evaluate_reference
 
 __all__ = ["FeedforwardTable", "rigid_spec", "rigid_model", "rigid_inverse_dynamics",
            "default_times", "reference_samples", "rigid_end_effector", "end_effector_line",
@@ -215,7 +215,7 @@ def rigid_end_effector(model: Model, trajectory: JointTrajectory, times) -> tupl
 def end_effector_line(spec_or_model, start_xy, end_xy, duration: float, profile: str = "quintic",
                       samples: int = 401, elbow_up: bool = True) -> JointTrajectory:
     """A straight end-effector line of a two-link arm as a joint 'table' reference
-    (:func:`flexarm.trajectory.cartesian_line` with the arm's link lengths)."""
+    (:func:`flexarm.sim.trajectory.cartesian_line` with the arm's link lengths)."""
     spec = spec_or_model.spec if isinstance(spec_or_model, Model) else spec_or_model
     if spec.n_links != 2:
         raise OptionError("arm", f"{spec.n_links} links", "a straight end-effector line needs a two-link arm")

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import mass_matrix
-from ..errors import ModelError, OptionError
-from ..kinematics import end_effector_jacobians
-from ..model import Model, make_data
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.kinematics import end_effector_jacobians
+from flexarm.engine.model import Model, make_data
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
            "joint_stiffness", "rigid_closed_loop_poles"]

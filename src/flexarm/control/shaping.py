@@ -28,11 +28,11 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ..dynamics import mass_matrix
-from ..errors import ModelError, OptionError
-from ..model import Model, make_data
-from ..trajectory import JointTrajectory
-from .feedforward import _EDGE, FeedforwardTable, _span, reference_samples
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.model import Model, make_data
+from flexarm.sim.trajectory import JointTrajectory
+from flexarm.control.feedforward import _EDGE, FeedforwardTable, _span, reference_samples
 
 __all__ = ["Shaper", "SHAPER_KINDS", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode",
            "residual_vibration", "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper"]
@@ -337,7 +337,7 @@ def mode_frequencies(model: Model, theta=None, joints: str = "free",
     if joints not in ("free", "locked"):
         raise OptionError("joints", repr(joints), "expected 'free' or 'locked'")
     try:
-        from ..linear import modes
+        from flexarm.linear import modes
     except ImportError:  # pragma: no cover - linear.py is part of the package
         th = np.zeros(model.n_links) if theta is None else np.asarray(theta, float)
         return _own_modes(model, th, joints)

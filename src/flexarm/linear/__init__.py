@@ -19,13 +19,13 @@
 
 from __future__ import annotations
 
-from .endpoint import (SWEEP_PARAMETERS, JAlphaSweep, _rigid_jacobians, damaren_arm, endpoint_node_measure,
+from flexarm.linear.endpoint import (SWEEP_PARAMETERS, JAlphaSweep, _rigid_jacobians, damaren_arm, endpoint_node_measure,
                        jalpha_sweep, lemma1_residual, task_jacobians)
-from .export import MissingDependencyError, load_npz, save_mat, save_npz, to_control
-from .modal import JOINTS, ModalResult, modes, plot_mode_shapes
-from .state_space import (EQUILIBRIA, OUTPUTS, LinearModel, damping_matrix, linearize, operating_point,
+from flexarm.linear.export import MissingDependencyError, load_npz, save_mat, save_npz, to_control
+from flexarm.linear.modal import JOINTS, ModalResult, modes, plot_mode_shapes
+from flexarm.linear.state_space import (EQUILIBRIA, OUTPUTS, LinearModel, damping_matrix, linearize, operating_point,
                           static_equilibrium, stiffness_matrix)
-from .transfer import (BodeData, DamarenTransfer, PositiveRealResult, bode, mu_threshold, plot_bode,
+from flexarm.linear.transfer import (BodeData, DamarenTransfer, PositiveRealResult, bode, mu_threshold, plot_bode,
                        positive_real, transfer_matrix)
 
 __all__ = [

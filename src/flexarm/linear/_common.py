@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..errors import ModelError, OptionError
-from ..model import Model, make_data
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.model import Model, make_data
 
 
 def _theta(model: Model, theta) -> np.ndarray:

@@ -7,16 +7,16 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
-from ..dynamics import mass_matrix
-from ..errors import ModelError, OptionError
-from ..kinematics import end_effector_jacobians, link_frames
-from ..model import Model, build_model, make_data
-from ..rnea import mass_matrix_kernel
-from ..spec import ArmSpec, Link, Motor, TipBody
-from ._common import _SINGULAR_M, _choice, _data, _eig, _theta
-from .state_space import operating_point
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.kinematics import end_effector_jacobians, link_frames
+from flexarm.engine.model import Model, build_model, make_data
+from flexarm.engine.rnea import mass_matrix_kernel
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
+from flexarm.linear._common import _SINGULAR_M, _choice, _data, _eig, _theta
+from flexarm.linear.state_space import operating_point
 
 SWEEP_PARAMETERS = ("mass_ratio", "tip_inertia_ratio", "rotor_inertia_ratio")
 

@@ -9,10 +9,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import FlexarmError, OptionError
+from flexarm.errors import FlexarmError, OptionError
 
 if TYPE_CHECKING:
-    from .state_space import LinearModel
+    from flexarm.linear.state_space import LinearModel
 
 
 class MissingDependencyError(FlexarmError, ImportError):
@@ -84,7 +84,7 @@ def save_npz(lin: LinearModel, path) -> None:
 
 def load_npz(path) -> LinearModel:
     """Read a :func:`save_npz` file back into a LinearModel."""
-    from .state_space import LinearModel  # deferred: state_space imports this module
+    from flexarm.linear.state_space import LinearModel  # deferred: state_space imports this module
 
     with np.load(os.fspath(path), allow_pickle=False) as f:
         kw = {k: np.array(f[k]) for k in _ARRAYS}

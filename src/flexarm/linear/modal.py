@@ -8,13 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import mass_matrix
-from ..errors import ModelError, OptionError
-from ..kinematics import point_jacobian, point_position
-from ..model import Model
-from ._common import _choice, _data, _eig, _has_gravity
-from .endpoint import _jalpha, task_jacobians
-from .state_space import EQUILIBRIA, operating_point, stiffness_matrix
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.kinematics import point_jacobian, point_position
+from flexarm.engine.model import Model
+from flexarm.linear._common import _choice, _data, _eig, _has_gravity
+from flexarm.linear.endpoint import _jalpha, task_jacobians
+from flexarm.linear.state_space import EQUILIBRIA, operating_point, stiffness_matrix
 
 JOINTS = ("free", "locked")
 
@@ -174,7 +174,7 @@ def plot_mode_shapes(result: ModalResult, path, count: int | None = None, scale:
     ``count``: modes to draw (default all, at most 12); ``scale``: displacement magnification
     (default: the largest displacement drawn as 15 % of the arm's reach).
     """
-    from ..plot import _pyplot, save_figure
+    from flexarm.sim.plot import _pyplot, save_figure
 
     plt = _pyplot()
     m = result.n_modes if count is None else min(int(count), result.n_modes)

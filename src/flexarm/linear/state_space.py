@@ -1,8 +1,8 @@
 """Operating point, static equilibrium, stiffness and damping matrices, output maps and
 :func:`linearize` -> :class:`LinearModel`.
 
-Everything here is built on the public engine (:mod:`flexarm.model`, :mod:`flexarm.dynamics`,
-:mod:`flexarm.kinematics`); equations and paper numbers are in docs/linear.md.
+Everything here is built on the public engine (:mod:`flexarm.engine.model`, :mod:`flexarm.engine.dynamics`,
+:mod:`flexarm.engine.kinematics`); equations and paper numbers are in docs/linear.md.
 
 About an operating point ``q_bar = (theta_bar, q_e_bar)``, ``v = 0`` (``q_e_bar = 0``, or the static
 equilibrium under gravity at fixed joint angles), the equation of motion
@@ -24,12 +24,12 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg
 
-from ..dynamics import gravity_forces, mass_matrix, rnea
-from ..errors import ModelError, OptionError
-from ..kinematics import end_effector_jacobians, link_frames
-from ..model import Model
-from ._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity, _theta
-from .export import save_mat, save_npz, to_control
+from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.kinematics import end_effector_jacobians, link_frames
+from flexarm.engine.model import Model
+from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity, _theta
+from flexarm.linear.export import save_mat, save_npz, to_control
 
 OUTPUTS = ("theta", "theta_dot", "q", "v", "end_effector", "end_effector_dot", "end_effector_angle",
            "mu_tip", "mu_tip_rate", "tip_deflection", "root_strain")
@@ -65,7 +65,7 @@ def stiffness_matrix(model: Model, q, data=None, step: float = 1e-4) -> tuple[np
     """Tangent stiffness at rest: ``K_t = d(rnea(q, 0, 0, gravity=True))/dq = K + dg/dq``.
 
     ``K`` is the engine's elastic stiffness (``model.K``); the gravity part ``dg/dq`` (``g`` =
-    :func:`flexarm.dynamics.gravity_forces`) is taken by a fourth-order central difference with
+    :func:`flexarm.engine.dynamics.gravity_forces`) is taken by a fourth-order central difference with
     step ``step`` x (1 rad for joints, the link length for elastic coordinates) and symmetrised
     (it is the Hessian of the gravitational potential). Without gravity it is exactly zero.
 
@@ -93,7 +93,7 @@ def damping_matrix(model: Model, q=None, data=None, check: bool = False) -> np.n
 
     The velocity terms of the equation of motion are ``c(q, v) + D v`` with ``c`` quadratic in v,
     so ``d/dv`` at ``v = 0`` is exactly ``D``. ``check=True`` recomputes it by central differences
-    of :func:`flexarm.dynamics.rnea` in v (step 1: exact for a quadratic) at ``q`` and raises
+    of :func:`flexarm.engine.dynamics.rnea` in v (step 1: exact for a quadratic) at ``q`` and raises
     ModelError if the two disagree (a safeguard should the engine grow other velocity terms).
     """
     D = np.asarray(model.D).copy()
@@ -210,7 +210,7 @@ def _output_rows(model: Model, q: np.ndarray, name: str, mu: float, y_max) -> tu
     if name in ("tip_deflection", "root_strain"):
         C = np.zeros((n, nq))
         if name == "root_strain":
-            from ..kinematics import section_y_max
+            from flexarm.engine.kinematics import section_y_max
 
             ym = section_y_max(model) if y_max is None else np.broadcast_to(
                 np.asarray(y_max, dtype=float), (n,)).copy()

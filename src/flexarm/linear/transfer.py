@@ -8,12 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import mass_matrix
-from ..errors import ModelError, OptionError
-from ..model import Model
-from ._common import _data, _eig, _finite_mu, _has_gravity
-from .endpoint import task_jacobians
-from .state_space import operating_point
+from flexarm.engine.dynamics import mass_matrix
+from flexarm.errors import ModelError, OptionError
+from flexarm.engine.model import Model
+from flexarm.linear._common import _data, _eig, _finite_mu, _has_gravity
+from flexarm.linear.endpoint import task_jacobians
+from flexarm.linear.state_space import operating_point
 
 
 # ============================================================================================
@@ -265,7 +265,7 @@ def bode(system, omega=None, points: int = 1000) -> BodeData:
 
 def plot_bode(data: BodeData, path, pairs=None, title: str = "") -> None:
     """Magnitude and phase of the chosen (output, input) index pairs (default: all, at most 6)."""
-    from ..plot import _pyplot, save_figure
+    from flexarm.sim.plot import _pyplot, save_figure
 
     plt = _pyplot()
     ny, nu = data.response.shape[1:]

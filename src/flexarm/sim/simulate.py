@@ -14,17 +14,18 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
-from . import kinematics, radau
-from .errors import ModelError, OptionError
-from .integrators import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
+from flexarm.engine import kinematics
+from flexarm.sim import radau
+from flexarm.errors import ModelError, OptionError
+from flexarm.sim.dopri5 import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
                           advance, begin_run, first_step, should_stop, stage_state)
-from .model import Model, make_data
-from .results import Result
-from .rnea import _cholesky_solve, bias_kernel, energy_kernel, forward_dynamics_kernel, \
+from flexarm.engine.model import Model, make_data
+from flexarm.sim.results import Result
+from flexarm.engine.rnea import _cholesky_solve, bias_kernel, energy_kernel, forward_dynamics_kernel, \
     mass_matrix_kernel, rnea_kernel
-from .trajectory import JointTrajectory, evaluate_reference
+from flexarm.sim.trajectory import JointTrajectory, evaluate_reference
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS"]
 
@@ -323,7 +324,7 @@ def _torques_along(t_out, x_out, args, torques):
 
 @njit(cache=True)
 def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """:func:`flexarm.integrators.dopri5` for ``arm_rhs`` (its driver loop, repeated here for a
+    """:func:`flexarm.sim.dopri5.dopri5` for ``arm_rhs`` (its driver loop, repeated here for a
     named rhs so that Numba caches the whole run on disk). Same arguments and returns, and
     ``carry`` (:func:`integrator_carry`): the step proposed at the end of the previous segment,
     so that a restart where nothing jumps does not start again from a tiny step."""
@@ -373,7 +374,7 @@ def rhs_jacobian(t, x, args, f0, jac):
 
 @njit(cache=True)
 def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
-    """:func:`flexarm.radau.radau5` for ``arm_rhs`` and ``rhs_jacobian`` (its driver loop,
+    """:func:`flexarm.sim.radau.radau5` for ``arm_rhs`` and ``rhs_jacobian`` (its driver loop,
     repeated here so that Numba caches it). Same arguments and returns as integrate_arm; the
     carry ``ws`` is the Radau workspace, whose step, Jacobian and last collocation polynomial
     go on into the next segment."""
@@ -483,7 +484,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         beam); the torque they need is reported in ``Result.tau``
     progress : optional callable ``progress(fraction)`` called between segments
     method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default), 'radau' (compiled
-        implicit Radau IIA of order 5, :mod:`flexarm.radau`, for stiff arms: many modes, stiff
+        implicit Radau IIA of order 5, :mod:`flexarm.sim.radau`, for stiff arms: many modes, stiff
         feedback) or 'bdf' (SciPy's solve_ivp, driven from Python per step with the compiled
         right-hand side and finite-difference Jacobian)
     callback : optional Python controller ``callback(t, q, v) -> tau (n,)`` run at

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .errors import FlexarmError, OptionError
+from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["Result", "save_result", "load_result", "export_csv", "energy_audit", "EnergyAudit"]
 

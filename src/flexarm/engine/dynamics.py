@@ -1,4 +1,4 @@
-"""Public dynamics algorithms (thin Python wrappers over the compiled kernels of flexarm.rnea).
+"""Public dynamics algorithms (thin Python wrappers over the compiled kernels of flexarm.engine.rnea).
 
 Every function validates its inputs (shape, finiteness) and raises :class:`ModelError` with a
 one-line message; the arithmetic happens in ``@njit(cache=True)`` kernels on ``model.kernel_args``
@@ -16,11 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
-from .errors import ModelError
-from .model import Data, Model
-from .rnea import (bias_kernel, energy_kernel, forward_dynamics_kernel, mass_matrix_kernel,
+from flexarm.errors import ModelError
+from flexarm.engine.model import Data, Model
+from flexarm.engine.rnea import (bias_kernel, energy_kernel, forward_dynamics_kernel, mass_matrix_kernel,
                    rnea_kernel)
 
 __all__ = [

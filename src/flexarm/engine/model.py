@@ -2,8 +2,8 @@
 a Data workspace of preallocated arrays per thread of use.
 
 ``build_model(spec)`` evaluates each link's assumed-mode basis and modal integrals
-(:mod:`flexarm.beam`), sums the bodies at every link tip, and packs everything into the flat
-arrays the compiled kernels of :mod:`flexarm.rnea` read (layout in that module's docstring and in
+(:mod:`flexarm.link.beam`), sums the bodies at every link tip, and packs everything into the flat
+arrays the compiled kernels of :mod:`flexarm.engine.rnea` read (layout in that module's docstring and in
 docs/dynamics.md). ``make_data(model)`` allocates the work arrays. Coordinates:
 ``q = (theta_1..theta_n, q_e of link 1, ..., q_e of link n)`` (docs/conventions.md).
 """
@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .beam import make_basis, modal_integrals
-from .errors import ModelError
-from .rnea import modal_block_size, work_block_size
-from .spec import ArmSpec
+from flexarm.link.beam import make_basis, modal_integrals
+from flexarm.errors import ModelError
+from flexarm.engine.rnea import modal_block_size, work_block_size
+from flexarm.arm.spec import ArmSpec
 
 __all__ = ["Model", "Data", "build_model", "make_data", "MOTOR_MODELS"]
 
@@ -65,7 +65,7 @@ class Model:
     K, D : ndarray (nq, nq)
         Stiffness and modal damping matrices (zero rows/columns for the joint angles).
     ilink, flink, modal, glob : ndarray
-        The packed kernel arrays (see :mod:`flexarm.rnea`); ``kernel_args`` is the tuple of them.
+        The packed kernel arrays (see :mod:`flexarm.engine.rnea`); ``kernel_args`` is the tuple of them.
     work_size : int
         Length of the float64 work array every kernel needs.
     """
@@ -122,11 +122,11 @@ class Data:
     work : ndarray (model.work_size,)
         The kernels' scratch space.
     M : ndarray (nq, nq)
-        Mass matrix output of :func:`flexarm.dynamics.mass_matrix`.
+        Mass matrix output of :func:`flexarm.engine.dynamics.mass_matrix`.
     tau, acc, zeros : ndarray (nq,)
         Output vectors of rnea / forward dynamics, and a zero vector.
     energy : ndarray (3,)
-        Kinetic, elastic, gravitational energy from the last :func:`flexarm.dynamics.energy`.
+        Kinetic, elastic, gravitational energy from the last :func:`flexarm.engine.dynamics.energy`.
     """
 
     def __init__(self, model: Model):

@@ -10,8 +10,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from .errors import ArmFileError, FlexarmError, OptionError
-from .spec import MAX_MODES, ArmSpec, validate_arm
+from flexarm.errors import ArmFileError, FlexarmError, OptionError
+from flexarm.arm.spec import MAX_MODES, ArmSpec, validate_arm
 
 TRAJECTORIES = ("quintic", "step", "cycloidal", "spinup", "hold")
 CONTROLLERS = ("none", "torque-table", "feedforward", "joint-pd", "mu-tip")
@@ -182,8 +182,8 @@ def _boolean(key: str, value) -> bool:
 
 def build_arm_model(spec: ArmSpec, args):
     """The dynamics model with the command line's --modes-per-link, --motor-model, --no-stiffening."""
-    from .cli import int_option
-    from .model import build_model
+    from flexarm.cli.main import int_option
+    from flexarm.engine.model import build_model
 
     if args.modes_per_link is not None:
         n = int_option("--modes-per-link", args.modes_per_link, 0, MAX_MODES)
@@ -223,7 +223,7 @@ def _pick(cli_value, run: dict, section: str, key: str, default=None):
 
 
 def _angles_option(option: str, value, count: int) -> np.ndarray:
-    from .cli import parse_angles
+    from flexarm.cli.main import parse_angles
 
     if isinstance(value, (list, tuple)):
         return np.array([_float(option, v) for v in value]) if len(value) == count else \
@@ -271,7 +271,7 @@ def _progress_printer():
 
 def plan_run(model, args, run: dict):
     """Trajectory, controller and integrator settings from the options (and run file)."""
-    from .trajectory import JointTrajectory
+    from flexarm.sim.trajectory import JointTrajectory
 
     n = model.n_links
     start = np.zeros(n) if model.spec.initial_theta is None else np.array(model.spec.initial_theta)
@@ -300,7 +300,7 @@ def plan_run(model, args, run: dict):
     if shaper is not None:
         if shaper not in SHAPERS:
             raise OptionError("--shaper", shaper, f"expected one of {', '.join(SHAPERS)}")
-        from .control import arm_shaper, shape_trajectory
+        from flexarm.control import arm_shaper, shape_trajectory
 
         trajectory = shape_trajectory(trajectory, arm_shaper(model, shaper, trajectory, at="target"))
     settings = dict(
@@ -317,8 +317,8 @@ def plan_run(model, args, run: dict):
 
 def _line_to(model, start, to_xy, duration, profile):
     """The straight end-effector line from the start configuration to (x, y)."""
-    from .control import end_effector_line
-    from .kinematics import end_effector
+    from flexarm.control import end_effector_line
+    from flexarm.engine.kinematics import end_effector
 
     items = str(to_xy).split(",") if not isinstance(to_xy, (list, tuple)) else list(to_xy)
     if len(items) != 2:
@@ -333,7 +333,7 @@ def _line_to(model, start, to_xy, duration, profile):
 
 
 def _controller(model, trajectory, kind, args, run):
-    from .simulate import Controller
+    from flexarm.sim.simulate import Controller
 
     n = model.n_links
     if kind == "none":
@@ -343,7 +343,7 @@ def _controller(model, trajectory, kind, args, run):
         if path is None:
             raise OptionError("--torque-table", "(missing)", "expected a CSV file for --controller torque-table")
         return Controller(feedforward=_read_torque_table(path, n))
-    from .control import make_controller
+    from flexarm.control import make_controller
 
     kp, kd = _pick(args.kp, run, "controller", "kp"), _pick(args.kd, run, "controller", "kd")
     mu = _float("--mu", _pick(args.mu, run, "controller", "mu", 0.96), 0.0, 1.0)
@@ -422,7 +422,7 @@ def _residual(result):
 
 
 def _shape_of(model):
-    from .kinematics import point_position
+    from flexarm.engine.kinematics import point_position
 
     stations = [np.linspace(0.0, link.length, 25) for link in model.spec.links]
 
@@ -455,8 +455,8 @@ def _check_output(option: str, path: str, suffixes) -> None:
 
 
 def command_simulate(args) -> int:
-    from .cli import _out, dumps_json, format_table, load_arm_arg
-    from .simulate import simulate
+    from flexarm.cli.main import _out, dumps_json, format_table, load_arm_arg
+    from flexarm.sim.simulate import simulate
 
     spec = load_arm_arg(args.arm, args.example)
     run = _read_run_file(args.run) if args.run else {}
@@ -482,8 +482,8 @@ def command_simulate(args) -> int:
 
 
 def write_run_outputs(model, result, args) -> None:
-    from .plot import animate_run, plot_run, plot_snapshots
-    from .results import export_csv, save_result
+    from flexarm.sim.plot import animate_run, plot_run, plot_snapshots
+    from flexarm.sim.results import export_csv, save_result
 
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
     if args.out:
@@ -514,8 +514,8 @@ def modes_summary(result) -> dict:
 
 
 def command_modes(args) -> int:
-    from .cli import _out, dumps_json, format_table, load_arm_arg
-    from .linear import modes, plot_mode_shapes
+    from flexarm.cli.main import _out, dumps_json, format_table, load_arm_arg
+    from flexarm.linear import modes, plot_mode_shapes
 
     spec = load_arm_arg(args.arm, args.example)
     if args.plot:
@@ -541,7 +541,7 @@ def command_modes(args) -> int:
 
 def _export_state_space(model, theta, path) -> None:
     """Joint torques in; joint angles and rates, end effector and tip deflections out."""
-    from .linear import linearize, save_mat, save_npz
+    from flexarm.linear import linearize, save_mat, save_npz
 
     _check_output("--export", path, (".npz", ".mat"))
     lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
@@ -554,10 +554,10 @@ def _export_state_space(model, theta, path) -> None:
 def command_demo(args) -> int:
     from types import SimpleNamespace
 
-    from .cli import _out, beam_analysis, format_table
-    from .examples import load_example
-    from .linear import modes, plot_mode_shapes
-    from .simulate import simulate
+    from flexarm.cli.main import _out, beam_analysis, format_table
+    from flexarm.arm.examples import load_example
+    from flexarm.linear import modes, plot_mode_shapes
+    from flexarm.sim.simulate import simulate
 
     out = args.out
     if not os.path.isdir(out):
@@ -594,7 +594,7 @@ def command_demo(args) -> int:
                             animate=os.path.join(out, "run.gif"))
     write_run_outputs(model, result, files)
     summary = run_summary(model, result)
-    from .kinematics import end_effector
+    from flexarm.engine.kinematics import end_effector
 
     target = np.zeros(model.nq)
     target[: model.n_links] = np.radians([90.0, 90.0])

@@ -17,10 +17,10 @@ import os
 import sys
 from typing import Any, Callable, Sequence
 
-from . import __version__
-from .errors import ArmFileError, FlexarmError, ModelError, OptionError
-from .examples import example_path, is_example, list_examples
-from .spec import MAX_MODES, ArmSpec, load_arm
+from flexarm import __version__
+from flexarm.errors import ArmFileError, FlexarmError, ModelError, OptionError
+from flexarm.arm.examples import example_path, is_example, list_examples
+from flexarm.arm.spec import MAX_MODES, ArmSpec, load_arm
 
 __all__ = ["main", "build_parser", "parse_angles", "format_table", "dumps_json", "load_arm_arg",
            "int_option", "UsageError"]
@@ -382,8 +382,8 @@ def beam_analysis(spec: ArmSpec, k: int, modes: int | None = None, sections: int
     Returns the JSON-ready dict that ``flexarm beam --json`` prints (see its --help); the
     sampled shapes for a plot are under the private key ``"_curves"``.
     """
-    from . import beam as fb
-    from . import statics as st
+    from flexarm.link import beam as fb
+    from flexarm.link import statics as st
 
     link = spec.links[k - 1]
     n = modes if modes is not None else (link.modes or 3)
@@ -442,7 +442,7 @@ def beam_analysis(spec: ArmSpec, k: int, modes: int | None = None, sections: int
 
 
 def _shear_frequencies(link, n, mu, iota, beta_tip, freqs) -> dict:
-    """Shear-corrected (Morris & Madani eq. 29) and Timoshenko frequencies (Hz), via flexarm.vibration.
+    """Shear-corrected (Morris & Madani eq. 29) and Timoshenko frequencies (Hz), via flexarm.link.vibration.
 
     Both None when the link has no shear modulus or no section (A and kappa unknown). The
     shear correction is applied to the tip-body modes of ``frequencies_hz``; the exact
@@ -454,7 +454,7 @@ def _shear_frequencies(link, n, mu, iota, beta_tip, freqs) -> dict:
         return {"corrected": None, "timoshenko": None, "info": info}
     import numpy as np
 
-    from . import vibration
+    from flexarm.link import vibration
 
     area, moment = link.section.area, link.section.area_moment
     kappa = link.shear_factor
@@ -486,7 +486,7 @@ def _plot_beam(result: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plot import save_figure   # atomic: temporary file in the same folder, then os.replace
+    from flexarm.sim.plot import save_figure   # atomic: temporary file in the same folder, then os.replace
     fb, n, mu, iota = result["_curves"]["basis"]
     l = result["length_m"]
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7))
@@ -678,7 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
             _cmd_examples)
     p.add_argument("--json", action="store_true", help="print the list as JSON")
 
-    from .cli_run import register
+    from flexarm.cli.run import register
 
     register(add, arm_args)
     parser._flexarm_commands = commands  # type: ignore[attr-defined]

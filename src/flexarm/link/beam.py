@@ -22,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import ModelError
+from flexarm.errors import ModelError
 
 __all__ = [
     "ModalBasis",

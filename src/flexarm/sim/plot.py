@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .errors import OptionError
+from flexarm.errors import OptionError
 
 __all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure"]
 

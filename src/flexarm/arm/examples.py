@@ -1,6 +1,6 @@
 """The arm files bundled with flexarm (the seed papers' arms), by name.
 
-The files live in the package, ``src/flexarm/arms/*.toml`` (the one source of truth; they are
+The files live in the package, ``src/flexarm/arm/bundled/*.toml`` (the one source of truth; they are
 package data, so they ship in the wheel). ``examples/arms/README.md`` points there.
 
 >>> list_examples()
@@ -14,14 +14,14 @@ import difflib
 from importlib import resources
 from pathlib import Path
 
-from .errors import OptionError
-from .spec import ArmSpec, load_arm
+from flexarm.errors import OptionError
+from flexarm.arm.spec import ArmSpec, load_arm
 
 __all__ = ["list_examples", "example_path", "load_example", "is_example"]
 
 
 def _folder() -> Path:
-    return Path(str(resources.files("flexarm") / "arms"))
+    return Path(str(resources.files("flexarm.arm") / "bundled"))
 
 
 def list_examples() -> list[str]:

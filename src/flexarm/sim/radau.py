@@ -16,16 +16,16 @@ All tableau constants are derived below from the Radau nodes (collocation integr
 decomposition of A^-1, embedded weights), not typed in; ``tests/test_radau.py`` checks them
 against the closed forms in HNW.
 
-The step comes in pieces, as :mod:`flexarm.integrators` does for DP5, so that a driver loop for
+The step comes in pieces, as :mod:`flexarm.sim.dopri5` does for DP5, so that a driver loop for
 one named right-hand side is cached by Numba; :func:`radau5` is the reference driver.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
-from .integrators import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
+from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
                           begin_run, first_step, should_stop)
 
 __all__ = ["radau5", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
@@ -424,7 +424,7 @@ def radau5(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
 
     The reference driver of the pieces above, for any compiled ``rhs(t, x, args, out)`` and
     ``jacobian(t, x, args, f0, out)`` (f0 = rhs at (t, x)); arguments and returns as
-    :func:`flexarm.integrators.dopri5`, steps counted as accepted + rejected."""
+    :func:`flexarm.sim.dopri5.dopri5`, steps counted as accepted + rejected."""
     ws = radau_workspace(x0.size)
     x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
     f0 = ws[F0]

@@ -7,7 +7,7 @@ The integrator is an ``@njit`` function that takes the right-hand side as a comp
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
 __all__ = ["dopri5", "stage_state", "advance", "first_step", "begin_run", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
 
@@ -165,7 +165,7 @@ def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
 
     The reference driver of the pieces above, for any compiled ``rhs``. (Numba does not cache a
     function that takes another as an argument, so hot loops such as
-    :func:`flexarm.simulate.integrate_arm` repeat these few lines for their own named rhs.)
+    :func:`flexarm.sim.simulate.integrate_arm` repeat these few lines for their own named rhs.)
 
     Parameters
     ----------

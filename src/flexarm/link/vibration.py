@@ -15,9 +15,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
-from .beam import ModalBasis, gauss_points, make_basis
-from .errors import ModelError
-from .spec import Section
+from flexarm.link.beam import ModalBasis, gauss_points, make_basis
+from flexarm.errors import ModelError
+from flexarm.arm.spec import Section
 
 __all__ = [
     "natural_frequencies",

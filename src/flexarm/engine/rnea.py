@@ -1,6 +1,6 @@
 """Compiled kernels: recursive Newton-Euler inverse dynamics, mass matrix, forward dynamics, energy.
 
-Everything here is ``@njit(cache=True)`` on the flat arrays packed by :func:`flexarm.model.build_model`
+Everything here is ``@njit(cache=True)`` on the flat arrays packed by :func:`flexarm.engine.model.build_model`
 and allocates nothing (the caller passes ``work``, of size ``model.work_size``). The equations are
 written out in docs/dynamics.md; this module's comments refer to its section numbers.
 
@@ -32,7 +32,7 @@ n^4). With geometric stiffening off S_tip and G1..G4 are stored as zeros.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
 __all__ = [
     "rnea_kernel",

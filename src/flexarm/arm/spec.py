@@ -18,7 +18,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from typing import Any, NoReturn
 
-from .errors import ArmFileError
+from flexarm.errors import ArmFileError
 
 __all__ = [
     "MODE_KINDS", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",

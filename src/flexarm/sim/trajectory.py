@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from flexarm.jit import njit
 
-from .errors import OptionError
+from flexarm.errors import OptionError
 
 __all__ = ["PROFILES", "JointTrajectory", "evaluate_reference", "planar_two_link_ik",
            "cartesian_line"]

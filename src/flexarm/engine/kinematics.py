@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .beam import foreshortening_matrix
-from .errors import ModelError
-from .model import Model
+from flexarm.link.beam import foreshortening_matrix
+from flexarm.errors import ModelError
+from flexarm.engine.model import Model
 
 __all__ = [
     "Frames",

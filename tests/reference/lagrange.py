@@ -2,7 +2,7 @@
 
 This module exists to hold the fast recursive engine (``model``/``rnea``/``dynamics``) to
 account. It shares nothing with it except the physics definition of docs/conventions.md and
-the mode shapes of :func:`flexarm.beam.make_basis` (``ModalBasis.shapes`` only: no modal
+the mode shapes of :func:`flexarm.link.beam.make_basis` (``ModalBasis.shapes`` only: no modal
 integrals, no foreshortening helper).
 
 Method
@@ -34,7 +34,7 @@ d'Alembert / Lagrange for a system of particles and rigid rotations then gives
   ``V_g = -sum m g . p``,
 
 with ``K = blockdiag(EI int phi'' phi''^T)`` (for the 'linear' basis ``phi = x``, where this
-vanishes, the lumped root spring ``3 EI / l`` of flexarm.beam) and the modal damping
+vanishes, the lumped root spring ``3 EI / l`` of flexarm.link.beam) and the modal damping
 ``D = diag(2 zeta sqrt(K_jj Mee_jj))``, ``Mee_jj = int rho phi_j^2`` (own quadrature).
 
 Bodies (docs/conventions.md): at each link tip a point mass with rotary inertia about the
@@ -53,9 +53,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .beam import make_basis
-from .errors import ModelError
-from .spec import ArmSpec
+from flexarm.link.beam import make_basis
+from flexarm.errors import ModelError
+from flexarm.arm.spec import ArmSpec
 
 __all__ = ["Jet", "LagrangianArm", "LagrangeEnergy", "seed_jet"]
 
@@ -260,7 +260,7 @@ def _auto_points(beta_l: np.ndarray) -> int:
 
 
 class LagrangianArm:
-    """Reference dynamics of an :class:`~flexarm.spec.ArmSpec` by direct Lagrangian assembly.
+    """Reference dynamics of an :class:`~flexarm.arm.spec.ArmSpec` by direct Lagrangian assembly.
 
     Parameters
     ----------
@@ -323,7 +323,7 @@ class LagrangianArm:
                 if link.mode_kind == "linear":
                     # phi = x has phi'' = 0: the link is rigid on a lumped root spring chosen to
                     # give the cantilever's static tip stiffness, F = 3 EI w(l) / l^3 with
-                    # w(l) = l q, i.e. K = 3 EI / l (flexarm.beam's definition of the basis).
+                    # w(l) = l q, i.e. K = 3 EI / l (flexarm.link.beam's definition of the basis).
                     Kl = np.full((nm, nm), 3.0 * link.EI / l)
                 else:
                     ddphi = basis.shapes(x, 2)

@@ -1,0 +1,49 @@
+"""The one door to Numba: ``from flexarm.jit import njit``.
+
+Importing this module keys Numba's disk cache to the package's source before any kernel is
+decorated (a cached kernel inlines the functions it calls from other files, so any edit must
+recompile everything once). Only the compiled wings (engine, sim, linear) import it, so commands
+that need no kernel (``flexarm check``) never load Numba.
+"""
+
+from __future__ import annotations
+
+import numba
+from numba import njit
+
+__all__ = ["njit"]
+
+
+def _key_numba_cache_to_the_source() -> None:
+    """Point Numba's disk cache at a folder named by a hash of the whole package's source.
+
+    Numba stamps a cached function with its own file only, but it compiles the functions it
+    calls (in other files) into it: after an edit to ``radau.py`` alone, ``simulate.py``'s
+    cached loop would still run the old Radau code. One folder per source version makes any
+    edit recompile everything once; older folders are removed. A user's own NUMBA_CACHE_DIR
+    wins."""
+    import hashlib
+    import os
+    import shutil
+    from pathlib import Path
+
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
+    caches = root / "__pycache__"
+    current = caches / f"numba-{digest.hexdigest()[:16]}"
+    try:
+        current.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # a read-only install: Numba's own fallback locations apply
+    numba.config.CACHE_DIR = str(current)
+    for old in caches.glob("numba-*"):
+        if old != current:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+
+_key_numba_cache_to_the_source()
