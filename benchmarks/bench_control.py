@@ -23,7 +23,8 @@ import numpy as np
 from flexarm.control import make_controller
 from flexarm.arm.examples import load_example
 from flexarm.engine.model import build_model
-from flexarm.sim.simulate import _rhs_args, arm_rhs
+from flexarm.sim.closed_loop import arm_rhs
+from flexarm.sim.simulate import loop_args
 from flexarm.sim.trajectory import JointTrajectory
 
 from _timing import HEADER, print_rows
@@ -44,7 +45,7 @@ def setup():
 def closed_loop_poles(model, trajectory, controller, t: float = T_END) -> np.ndarray:
     """Eigenvalues of the closed loop's Jacobian d(q', v')/d(q, v) at the target, at rest
     (central differences of the compiled right-hand side)."""
-    args = _rhs_args(model, controller, trajectory, None)
+    args = loop_args(model, controller, trajectory)
     nq = model.nq
     x0 = np.zeros(2 * nq + 2)
     x0[: model.n_links] = trajectory.theta1

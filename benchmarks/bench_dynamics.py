@@ -20,7 +20,9 @@ from numba import njit
 
 from flexarm.engine.dynamics import forward_dynamics, mass_matrix, rnea
 from flexarm.engine.model import build_model, make_data
-from flexarm.engine.rnea import forward_dynamics_kernel, mass_matrix_kernel, rnea_kernel
+from flexarm.engine.forward_dynamics import forward_dynamics_kernel
+from flexarm.engine.mass_matrix import mass_matrix_kernel
+from flexarm.engine.rnea import rnea_kernel
 from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
 
 

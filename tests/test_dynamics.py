@@ -23,7 +23,9 @@ from flexarm.engine.dynamics import (Energy, bias_forces, damping_power, energy,
                               gravity_forces, joint_power, mass_matrix, rnea)
 from flexarm.errors import ModelError
 from flexarm.engine.model import build_model, make_data
-from flexarm.engine.rnea import energy_kernel, forward_dynamics_kernel, rnea_kernel
+from flexarm.engine.energy import energy_kernel
+from flexarm.engine.forward_dynamics import forward_dynamics_kernel
+from flexarm.engine.rnea import rnea_kernel
 from flexarm.arm.spec import ArmSpec, Link, Motor, Payload, TipBody
 
 EPS = np.finfo(float).eps

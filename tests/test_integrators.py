@@ -5,7 +5,7 @@ import pytest
 from numba import njit
 
 from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,
-                                 STATUS_STEP_TOO_SMALL, dopri5)
+                                STATUS_STEP_TOO_SMALL, dopri5_loop)
 
 
 @njit(cache=True)
@@ -27,10 +27,30 @@ def blow_up(t, x, args, out):
     out[0] = x[0] * x[0]  # x = 1 / (1 - t) for x(0) = 1: infinite at t = 1
 
 
+# each problem gets its driver the way production does (flexarm.sim.closed_loop.integrate_arm):
+# a compiled function that names its right-hand side and inlines the one dopri5_loop
+@njit
+def integrate_oscillator(args, x0, t, rtol, atol, max_steps, x_out, carry):
+    return dopri5_loop(oscillator, args, x0, t, rtol, atol, max_steps, np.inf, x_out, carry)
+
+
+@njit
+def integrate_kepler(args, x0, t, rtol, atol, max_steps, x_out, carry):
+    return dopri5_loop(kepler, args, x0, t, rtol, atol, max_steps, np.inf, x_out, carry)
+
+
+@njit
+def integrate_blow_up(args, x0, t, rtol, atol, max_steps, x_out, carry):
+    return dopri5_loop(blow_up, args, x0, t, rtol, atol, max_steps, np.inf, x_out, carry)
+
+
+DRIVERS = {oscillator: integrate_oscillator, kepler: integrate_kepler, blow_up: integrate_blow_up}
+
+
 def run(rhs, args, x0, t, rtol, atol, max_steps=10**6):
     x_out = np.empty((t.size, x0.size))
-    status, written, accepted, rejected, reached = dopri5(rhs, args, x0, t, rtol, atol, max_steps,
-                                                          np.inf, x_out)
+    status, written, accepted, rejected, reached = DRIVERS[rhs](args, x0, t, rtol, atol, max_steps,
+                                                                x_out, np.zeros(1))
     return status, x_out[:written], accepted, reached
 
 

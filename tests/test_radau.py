@@ -67,11 +67,37 @@ def switching_jacobian(t, x, args, f0, out):
     out[0, 0] = 0.0 if t < 1.0 else -3000.0 * x[0] ** 2
 
 
+# each problem gets its driver the way production does (flexarm.sim.closed_loop.integrate_arm_radau):
+# a compiled function that names its right-hand side and inlines the one radau5_loop
+@njit
+def integrate_linear_rhs(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(linear_rhs, linear_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
+@njit
+def integrate_van_der_pol(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(van_der_pol, van_der_pol_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
+@njit
+def integrate_switching(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(switching, switching_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
+@njit
+def integrate_blow_up(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(blow_up, blow_up_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
+DRIVERS = {linear_rhs: integrate_linear_rhs, van_der_pol: integrate_van_der_pol,
+           switching: integrate_switching, blow_up: integrate_blow_up}
+
+
 def run(rhs, jacobian, args, x0, t, rtol, atol, max_steps=10**6):
     x0 = np.asarray(x0, float)
     x_out = np.empty((t.size, x0.size))
-    status, written, accepted, rejected, reached = R.radau5(
-        rhs, jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out)
+    status, written, accepted, rejected, reached = DRIVERS[rhs](
+        args, x0, t, rtol, atol, max_steps, x_out, R.radau_workspace(x0.size))
     return status, x_out[:written], accepted, reached
 
 

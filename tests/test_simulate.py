@@ -149,12 +149,14 @@ def test_result_file_round_trip_is_lossless(tmp_path, damaren):
 
 
 @pytest.mark.parametrize("kwargs, option", [
-    (dict(t_end=-1.0), "--t-end"), (dict(t_end=float("nan")), "--t-end"),
-    (dict(dt_out=0.0), "--dt"), (dict(rtol=2.0), "--rtol"),
+    (dict(t_end=-1.0), "^t_end "), (dict(t_end=float("nan")), "^t_end "),
+    (dict(dt_out=0.0), "^dt_out "), (dict(rtol=2.0), "^rtol "),
 ])
 def test_bad_run_options_are_clear_errors(damaren, kwargs, option):
-    with pytest.raises(OptionError, match=option):
+    # the library names its own parameters (the CLI maps them to flags), as a ValueError
+    with pytest.raises(OptionError, match=option) as error:
         simulate(damaren, **kwargs)
+    assert isinstance(error.value, ValueError) and "--" not in str(error.value)
 
 
 def test_python_controller_callback_runs_at_its_rate_with_zero_order_hold():
@@ -219,8 +221,8 @@ def test_restart_points_a_rounding_error_apart_are_merged():
     (dict(prescribed=[5]), "prescribed"),
     (dict(v0=[0.0, 1.0]), "v0"),
     (dict(controller=Controller(feedforward=([0.0, 1.0], [1.0, 2.0, 3.0]))), "feedforward"),
-    (dict(controller=Controller("joint-pd", Kp="abc")), "--kp"),
-    (dict(t_end=1e6, dt_out=1e-6), "--dt"),
+    (dict(controller=Controller("joint-pd", Kp="abc")), "^Kp "),
+    (dict(t_end=1e6, dt_out=1e-6), "^dt_out "),
 ])
 def test_api_mistakes_are_flexarm_errors(damaren, kwargs, option):
     with pytest.raises(OptionError, match=option):

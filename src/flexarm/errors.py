@@ -15,7 +15,7 @@ class FlexarmError(Exception):
         return " ".join(str(self).split())
 
 
-class ArmFileError(FlexarmError):
+class ArmFileError(FlexarmError, ValueError):
     """A problem in an arm file: ``ArmFileError(path, key_path, message)``.
 
     Prints as ``arm.toml: link[2].tip.mass = -1.0: expected a finite number >= 0``.
@@ -27,12 +27,21 @@ class ArmFileError(FlexarmError):
         super().__init__(f"{where}: {message}" if where else message)
 
 
-class OptionError(FlexarmError):
-    """A bad command-line option or request argument: ``OptionError('--link', '7', 'expected 1..2')``."""
+class OptionError(FlexarmError, ValueError):
+    """A bad argument: ``OptionError('t_end', -1.0, 'expected a finite end time > 0 s')``.
+
+    The library names its Python parameter; the command line shows the flag it came from
+    (:mod:`flexarm.cli.flags`), so ``t_end`` reaches a shell user as ``--t-end``."""
 
     def __init__(self, option: str, value: object, expected: str):
         self.option, self.value, self.expected = option, value, expected
         super().__init__(f"{option} {value!s}: {expected}")
+
+    def renamed(self, option: str) -> "OptionError":
+        """The same error under another name for its parameter (a flag, a file key)."""
+        error = OptionError(option, self.value, self.expected)
+        error.__cause__ = self.__cause__
+        return error
 
 
 class ModelError(FlexarmError):

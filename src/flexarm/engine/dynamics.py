@@ -20,8 +20,10 @@ from flexarm.jit import njit
 
 from flexarm.errors import ModelError
 from flexarm.engine.model import Data, Model
-from flexarm.engine.rnea import (bias_kernel, energy_kernel, forward_dynamics_kernel, mass_matrix_kernel,
-                   rnea_kernel)
+from flexarm.engine.energy import energy_kernel
+from flexarm.engine.forward_dynamics import forward_dynamics_kernel
+from flexarm.engine.mass_matrix import mass_matrix_kernel
+from flexarm.engine.rnea import bias_kernel, rnea_kernel
 
 __all__ = [
     "rnea",

@@ -3,7 +3,7 @@ a Data workspace of preallocated arrays per thread of use.
 
 ``build_model(spec)`` evaluates each link's assumed-mode basis and modal integrals
 (:mod:`flexarm.link.beam`), sums the bodies at every link tip, and packs everything into the flat
-arrays the compiled kernels of :mod:`flexarm.engine.rnea` read (layout in that module's docstring and in
+arrays the compiled kernels read (layout: :mod:`flexarm.engine.layout`, and
 docs/dynamics.md). ``make_data(model)`` allocates the work arrays. Coordinates:
 ``q = (theta_1..theta_n, q_e of link 1, ..., q_e of link n)`` (docs/conventions.md).
 """
@@ -16,7 +16,7 @@ import numpy as np
 
 from flexarm.link.beam import make_basis, modal_integrals
 from flexarm.errors import ModelError
-from flexarm.engine.rnea import modal_block_size, work_block_size
+from flexarm.engine import layout as L
 from flexarm.arm.spec import ArmSpec
 
 __all__ = ["Model", "Data", "build_model", "make_data", "MOTOR_MODELS"]
@@ -65,7 +65,7 @@ class Model:
     K, D : ndarray (nq, nq)
         Stiffness and modal damping matrices (zero rows/columns for the joint angles).
     ilink, flink, modal, glob : ndarray
-        The packed kernel arrays (see :mod:`flexarm.engine.rnea`); ``kernel_args`` is the tuple of them.
+        The packed kernel arrays (columns and offsets: :mod:`flexarm.engine.layout`); ``kernel_args`` is the tuple of them.
     work_size : int
         Length of the float64 work array every kernel needs.
     """
@@ -201,8 +201,8 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         q_names += [f"q{i + 1}.{j + 1}" for j in range(nm)]
         off += nm
 
-    ilink = np.zeros((nl, 4), dtype=np.int64)
-    flink = np.zeros((nl, 8))
+    ilink, modal_size, work_size = L.link_offsets(n_modes, q_offsets, nq)
+    flink = np.zeros((nl, L.FLINK_COLUMNS))
     modal_parts = []
     bases, integrals = [], []
     K = np.zeros((nq, nq))
@@ -211,8 +211,6 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
     tip_J = np.zeros(nl)
     rotor_J = np.zeros(nl)
     ratio = np.ones(nl)
-    moff = 0
-    woff = nq * nq
     for i, link in enumerate(spec.links):
         l, mass, EI, nm = float(link.length), float(link.mass), float(link.EI), n_modes[i]
         name = f"link {i + 1}"
@@ -262,18 +260,16 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
                  G3 if keep else np.zeros((nm,) * 3),
                  G4 if keep else np.zeros((nm,) * 4)]
         flat = np.concatenate([np.ravel(b) for b in block]) if nm else np.zeros(0)
-        assert flat.size == modal_block_size(nm)
+        assert flat.size == L.modal_block_size(nm)
         if not np.all(np.isfinite(flat)):
             raise ModelError(f"{name}: modal integrals are not finite")
         modal_parts.append(flat)
-        ilink[i] = (nm, qo, moff, woff)
-        flink[i] = (l, mass, float(mi.first_moment), float(mi.second_moment), mt, Jt,
-                    rotor_J[i], ratio[i])
-        moff += flat.size
-        woff += work_block_size(nm)
-    modal = np.concatenate(modal_parts) if moff else np.zeros(1)
-    glob = np.array([gravity[0], gravity[1], 1.0 if geometric_stiffening else 0.0,
-                     1.0 if motor_model == "complete" else 0.0])
+        flink[i, L.LENGTH], flink[i, L.MASS] = l, mass
+        flink[i, L.FIRST_MOMENT], flink[i, L.SECOND_MOMENT] = mi.first_moment, mi.second_moment
+        flink[i, L.TIP_MASS], flink[i, L.TIP_INERTIA] = mt, Jt
+        flink[i, L.ROTOR_INERTIA], flink[i, L.GEAR_RATIO] = rotor_J[i], ratio[i]
+    modal = np.concatenate(modal_parts) if modal_size else np.zeros(1)
+    glob = L.pack_glob(gravity, geometric_stiffening, motor_model == "complete")
     ilink, flink, modal, glob = (_readonly(a) for a in (ilink, flink, modal, glob))
     return Model(
         spec=spec, geometric_stiffening=bool(geometric_stiffening), motor_model=motor_model,
@@ -281,7 +277,7 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         bases=tuple(bases), integrals=tuple(integrals),
         tip_mass=_readonly(tip_m), tip_inertia=_readonly(tip_J), rotor_inertia=_readonly(rotor_J),
         gear_ratio=_readonly(ratio), gravity=_readonly(gravity.copy()), K=_readonly(K), D=_readonly(D),
-        ilink=ilink, flink=flink, modal=modal, glob=glob, work_size=int(woff),
+        ilink=ilink, flink=flink, modal=modal, glob=glob, work_size=int(work_size),
         kernel_args=(ilink, flink, modal, glob),
     )
 

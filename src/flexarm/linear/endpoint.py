@@ -13,7 +13,7 @@ from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians, link_frames
 from flexarm.engine.model import Model, build_model, make_data
-from flexarm.engine.rnea import mass_matrix_kernel
+from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
 from flexarm.linear._common import _SINGULAR_M, _choice, _data, _eig, _theta
 from flexarm.linear.state_space import operating_point

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from flexarm.jit import njit
 
-__all__ = ["dopri5", "stage_state", "advance", "first_step", "begin_run", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["dopri5_loop", "stage_state", "advance", "first_step", "begin_run", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # the state or its derivative stopped being finite
@@ -159,24 +159,27 @@ def should_stop(h, t, counters, max_steps):
     return STATUS_OK
 
 
-@njit
-def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
+@njit(inline="always")
+def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry):
     """Integrate ``x' = rhs(t, x)`` from ``t_out[0]`` and write the state at every ``t_out``.
 
-    The reference driver of the pieces above, for any compiled ``rhs``. (Numba does not cache a
-    function that takes another as an argument, so hot loops such as
-    :func:`flexarm.sim.simulate.integrate_arm` repeat these few lines for their own named rhs.)
+    The one Dormand-Prince driver. It is inlined into each caller (``inline="always"``), so that
+    a caller that names its right-hand side, such as :func:`flexarm.sim.closed_loop.integrate_arm`,
+    is compiled and cached on disk as one function (Numba does not cache a function that takes
+    another as an argument).
 
     Parameters
     ----------
     rhs : compiled function ``rhs(t, x, args, xdot_out)``
-    args : tuple passed through to ``rhs``
+    args : passed through to ``rhs``
     x0 : (nx,) state at ``t_out[0]``
     t_out : (nt,) increasing output times
     rtol, atol : relative and absolute tolerances (error per step, RMS norm)
     max_steps : step budget (accepted + rejected)
     h_max : largest step allowed (``inf`` for none)
     x_out : (nt, nx) written in place
+    carry : (1,) the step proposed at the end of the previous segment (0 for a fresh start),
+        updated, so that a restart where nothing jumps does not start again from a tiny step
 
     Returns
     -------
@@ -190,15 +193,19 @@ def dopri5(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
     rhs(t, x, args, k[0])
     if not _all_finite(k[0]):
         return STATUS_NONFINITE, 1, 0, 0, t
-    h = first_step(k[0], x, rtol, atol, t_end - t, h_max)
+    h = min(carry[0], h_max) if carry[0] > 0.0 else first_step(k[0], x, rtol, atol, t_end - t, h_max)
     status = STATUS_OK
     while t < t_end and status == STATUS_OK:
         status = should_stop(h, t, counters, max_steps)
         if status != STATUS_OK:
             break
-        h = min(h, t_end - t)
+        unclipped, h = h, min(h, t_end - t)
         for s in range(1, 7):
             stage_state(k, x, h, s, stage)
             rhs(t + STAGE_C[s] * h, stage, args, k[s])
+        taken = h
         status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, h_max)
+        # a final step clipped to the end whose error asked for no smaller step hands on the
+        # step it was clipped from, if larger
+        carry[0] = max(h, unclipped) if t >= t_end and unclipped > taken and h >= taken else h
     return status, counters[0], counters[1], counters[2], t

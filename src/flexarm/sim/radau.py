@@ -17,7 +17,7 @@ decomposition of A^-1, embedded weights), not typed in; ``tests/test_radau.py`` 
 against the closed forms in HNW.
 
 The step comes in pieces, as :mod:`flexarm.sim.dopri5` does for DP5, so that a driver loop for
-one named right-hand side is cached by Numba; :func:`radau5` is the reference driver.
+one named right-hand side is cached by Numba; :func:`radau5_loop` is the one driver, inlined into each caller.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from flexarm.jit import njit
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
                           begin_run, first_step, should_stop)
 
-__all__ = ["radau5", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
+__all__ = ["radau5_loop", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
            "NODES", "NEWTON_CONTINUE", "NEWTON_CONVERGED", "NEWTON_FAILED"]
 
@@ -418,22 +418,26 @@ def newton_tolerance(rtol):
     return max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, rtol ** 0.5))
 
 
-@njit
-def radau5(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
+@njit(inline="always")
+def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, ws):
     """Integrate ``x' = rhs(t, x)`` from ``t_out[0]`` and write the state at every ``t_out``.
 
-    The reference driver of the pieces above, for any compiled ``rhs(t, x, args, out)`` and
-    ``jacobian(t, x, args, f0, out)`` (f0 = rhs at (t, x)); arguments and returns as
-    :func:`flexarm.sim.dopri5.dopri5`, steps counted as accepted + rejected."""
-    ws = radau_workspace(x0.size)
+    The one Radau IIA driver, inlined into each caller like
+    :func:`flexarm.sim.dopri5.dopri5_loop` (same arguments and returns; steps counted as
+    accepted + rejected), for a compiled ``rhs(t, x, args, out)`` and
+    ``jacobian(t, x, args, f0, out)`` (f0 = rhs at (t, x)). ``ws`` is the workspace of
+    :func:`radau_workspace`: fresh for a new run, or the previous segment's, whose step,
+    Jacobian and last collocation polynomial go on into this one.
+    """
     x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
-    f0 = ws[F0]
+    f0, stage_f = ws[F0], ws[F]
     rhs(t, x, args, f0)
     if not _all_finite(f0):
         return STATUS_NONFINITE, 1, 0, 0, t
-    h = first_step(f0, x, rtol, atol, t_end - t, h_max)
+    h, need_jacobian = radau_resume(ws)
+    h = min(h, h_max) if h > 0.0 else first_step(f0, x, rtol, atol, t_end - t, h_max)
     tolerance = newton_tolerance(rtol)
-    need_jacobian, status = True, STATUS_OK
+    status = STATUS_OK
     while t < t_end and status == STATUS_OK:
         status = should_stop(h, t, counters, max_steps)
         if status != STATUS_OK:
@@ -446,15 +450,15 @@ def radau5(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out):
         while newton == NEWTON_CONTINUE:
             for s in range(3):
                 radau_stage(ws, x, s, stage)
-                rhs(t + NODES[s] * h, stage, args, ws[F][s])
+                rhs(t + NODES[s] * h, stage, args, stage_f[s])
             newton = radau_newton(ws, h, tolerance)
         error = np.inf
         if newton == NEWTON_CONVERGED:
             error = radau_error(ws, x, h, rtol, atol)
             if error > 1.0 and (counters[1] == 0 or ws[INTS][REJECTED]):
                 radau_error_probe(ws, x, stage)
-                rhs(t, stage, args, ws[F][0])
-                error = radau_refine_error(ws, x, ws[F][0], h, rtol, atol)
+                rhs(t, stage, args, stage_f[0])
+                error = radau_refine_error(ws, x, stage_f[0], h, rtol, atol)
         status, t, h, need_jacobian, accepted = radau_advance(
             ws, newton, error, x, h, t, t_out, x_out, counters, h_max)
         if accepted and status == STATUS_OK:

@@ -1,421 +1,35 @@
-"""Time simulation of flexible arms: compiled closed loop, integrators, results.
+"""Time simulation of flexible arms: the Python driver over the compiled closed loop.
 
-The state is ``x = (q, v, W, D)``: coordinates, rates, the work W done by the joint torques and
-the energy D dissipated by damping, so the energy audit (E(t) - E(0) = W - D) is integrated to
-the same accuracy as the motion. The right-hand side ``arm_rhs`` is one compiled function: the
-reference trajectory, the controller (in-loop rigid inverse dynamics and/or a feedforward table,
-joint PD or mu-tip PD), prescribed joints and the forward dynamics all run in machine code
-inside the compiled integrators (``integrate_arm``: Dormand-Prince; ``integrate_arm_radau``).
+:func:`simulate` checks its arguments, packs the arm, controller and reference into the named
+tuples of :mod:`flexarm.sim.closed_loop`, runs the compiled integrator segment by segment
+(restarting where the reference jumps, at control ticks and at progress points) and returns a
+:class:`flexarm.sim.results.Result`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
-from flexarm.jit import njit
 
 from flexarm.engine import kinematics
-from flexarm.sim import radau
-from flexarm.errors import ModelError, OptionError
-from flexarm.sim.dopri5 import (STAGE_C, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, _all_finite,
-                          advance, begin_run, first_step, should_stop, stage_state)
 from flexarm.engine.model import Model, make_data
+from flexarm.errors import ModelError, OptionError
+from flexarm.sim import radau
+from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
+                                     integrate_arm, integrate_arm_radau, make_scratch,
+                                     rhs_jacobian, torques_along)
+from flexarm.sim.controller import FEEDBACKS, Controller
+from flexarm.sim.dopri5 import STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK
 from flexarm.sim.results import Result
-from flexarm.engine.rnea import _cholesky_solve, bias_kernel, energy_kernel, forward_dynamics_kernel, \
-    mass_matrix_kernel, rnea_kernel
-from flexarm.sim.trajectory import JointTrajectory, evaluate_reference
+from flexarm.sim.trajectory import JointTrajectory
 
-__all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS"]
+__all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args"]
 
-FEEDBACKS = ("none", "joint-pd", "mu-tip")
 METHODS = ("dopri5", "radau", "bdf")
 MAX_OUTPUT_ROWS = 10_000_000
 STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
-
-
-@dataclass(frozen=True)
-class Controller:
-    """Joint torques ``tau = tau_ff(t) + feedback``.
-
-    feedforward : (times (k,), torques (k, n)) table, linearly interpolated (zero if None).
-    inverse_dynamics : a rigid Model (``flexarm.control.rigid_model``) whose inverse dynamics
-        along the reference, with gravity, is added to the torque (Damaren's ``tau_inv``),
-        evaluated in the compiled loop: exact and as smooth as the reference (a sampled table
-        is only piecewise linear, which costs high-order integrators steps at tight tolerance).
-    feedback : 'none', 'joint-pd' (``Kp (theta_d - theta) + Kd (theta_d' - theta')`` plus the
-        gravity torque of the undeformed arm when ``gravity_compensation``), or 'mu-tip'
-        (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
-        with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``).
-    Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
-    """
-
-    feedback: str = "none"
-    Kp: np.ndarray | None = None
-    Kd: np.ndarray | None = None
-    mu: float = 1.0
-    gravity_compensation: bool = True
-    feedforward: tuple | None = None
-    inverse_dynamics: Model | None = None
-
-    def __post_init__(self):
-        if self.feedback not in FEEDBACKS:
-            raise OptionError("--controller", self.feedback, f"expected one of {', '.join(FEEDBACKS)}")
-        rigid = self.inverse_dynamics
-        if rigid is not None and not (isinstance(rigid, Model) and rigid.nq == rigid.n_links):
-            raise OptionError("inverse_dynamics", type(rigid).__name__,
-                              "expected a rigid Model (flexarm.control.rigid_model)")
-
-    def kernel_args(self, n: int):
-        size = 2 if self.feedback == "mu-tip" else n
-        gains = [self._gain(name, gain, size) for name, gain in (("Kp", self.Kp), ("Kd", self.Kd))]
-        if self.feedforward is None:
-            ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
-        else:
-            ff_t, ff_tau = self._table(n)
-        rigid = self.inverse_dynamics
-        if rigid is not None and rigid.n_links != n:
-            raise OptionError("inverse_dynamics", f"{rigid.n_links} joints", f"expected {n}")
-        # without inverse dynamics a placeholder of the same types keeps one compiled loop
-        id_args = (np.zeros((0, 1), np.int64), np.zeros((0, 1)), np.zeros(0), np.zeros(2),
-                   np.zeros(0)) if rigid is None else (*rigid.kernel_args, make_data(rigid).work)
-        return (FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
-                bool(self.gravity_compensation), ff_t, ff_tau, rigid is not None, id_args)
-
-    @staticmethod
-    def _gain(name: str, gain, size: int) -> np.ndarray:
-        expected = f"expected {size} finite gains (or a {size}x{size} matrix)"
-        try:
-            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
-        except (TypeError, ValueError):
-            raise OptionError(f"--{name.lower()}", repr(gain), expected) from None
-        if gain.ndim == 1 and gain.size == size:
-            gain = np.diag(gain)
-        if gain.shape != (size, size) or not np.all(np.isfinite(gain)):
-            raise OptionError(f"--{name.lower()}", gain.tolist(), expected)
-        return gain
-
-    def _table(self, n: int):
-        expected = f"expected (times (k,), torques (k, {n})) with finite values, times increasing"
-        try:
-            times = np.asarray(self.feedforward[0], float).reshape(-1)
-            torques = np.asarray(self.feedforward[1], float).reshape(times.size, n)
-        except (TypeError, ValueError, IndexError):
-            raise OptionError("feedforward", "table", expected) from None
-        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(torques))
-                and np.all(np.diff(times) > 0)):
-            raise OptionError("feedforward", "table", expected)
-        return times, torques
-
-
-# ---------------------------------------------------------------------------------------------
-# compiled pieces
-# ---------------------------------------------------------------------------------------------
-@njit(cache=True)
-def _interp_row(times, table, t, j):
-    """Linear interpolation of column j of ``table`` at t (held constant outside the table)."""
-    k = times.size
-    if k == 1 or t <= times[0]:
-        return table[0, j]
-    if t >= times[k - 1]:
-        return table[k - 1, j]
-    i = np.searchsorted(times, t) - 1
-    u = (t - times[i]) / (times[i + 1] - times[i])
-    return (1.0 - u) * table[i, j] + u * table[i + 1, j]
-
-
-@njit(cache=True)
-def _link_tips(ilink, flink, modal, q, v, deflected, out):
-    """Every link tip's position and velocity, out[i] = (x, y, x', y') (the last row is the end
-    effector); rigid kinematics (q_e = 0) if not deflected."""
-    nl = ilink.shape[0]
-    px = 0.0; py = 0.0; vx = 0.0; vy = 0.0
-    phi = 0.0; rate = 0.0
-    for i in range(nl):
-        n = ilink[i, 0] if deflected else 0
-        qo = ilink[i, 1]
-        mo = ilink[i, 2]
-        phi += q[i]
-        rate += v[i]
-        dx = flink[i, 0]; dy = 0.0; ddx = 0.0; ddy = 0.0
-        alpha = 0.0; alpha_rate = 0.0
-        o_tip = mo + 2 * n
-        o_slope = mo + 3 * n
-        o_st = mo + 5 * n + 2 * n * n
-        for j in range(n):
-            dy += modal[o_tip + j] * q[qo + j]
-            ddy += modal[o_tip + j] * v[qo + j]
-            alpha += modal[o_slope + j] * q[qo + j]
-            alpha_rate += modal[o_slope + j] * v[qo + j]
-            for k in range(n):
-                s = modal[o_st + j * n + k]
-                dx -= 0.5 * s * q[qo + j] * q[qo + k]
-                ddx -= s * q[qo + j] * v[qo + k]
-        c = np.cos(phi); s_ = np.sin(phi)
-        rx = c * dx - s_ * dy
-        ry = s_ * dx + c * dy
-        px += rx; py += ry
-        vx += -rate * ry + c * ddx - s_ * ddy
-        vy += rate * rx + s_ * ddx + c * ddy
-        phi += alpha
-        rate += alpha_rate
-        out[i, 0] = px; out[i, 1] = py; out[i, 2] = vx; out[i, 3] = vy
-
-
-@njit(cache=True)
-def _rigid_jacobian(flink, theta, J):
-    """J_theta(theta, 0) (2, n) of the rigid planar chain."""
-    n = theta.size
-    phi = 0.0
-    for j in range(n):
-        J[0, j] = 0.0; J[1, j] = 0.0
-    for i in range(n):
-        phi += theta[i]
-        lx = -flink[i, 0] * np.sin(phi)
-        ly = flink[i, 0] * np.cos(phi)
-        for j in range(i + 1):
-            J[0, j] += lx
-            J[1, j] += ly
-
-
-@njit(cache=True)
-def controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau):
-    """The joint torques (n,) of the controller at time t and state (q, v), written into tau."""
-    ilink, flink, modal, glob = kargs
-    code, Kp, Kd, mu, gcomp, ff_t, ff_tau, with_id, id_args = ctrl
-    n = ilink.shape[0]
-    ref_th, ref_rate, ref_acc, qs, zeros, gen, tips, J = scratch
-    evaluate_reference(*traj, t, ref_th, ref_rate, ref_acc)
-    for j in range(n):
-        tau[j] = _interp_row(ff_t, ff_tau, t, j)
-    if with_id:
-        # rigid inverse dynamics along the reference (Damaren's tau_inv)
-        r_ilink, r_flink, r_modal, r_glob, r_work = id_args
-        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, ref_th, ref_rate, ref_acc, True,
-                    gen)
-        for j in range(n):
-            tau[j] += gen[j]
-    if code == 1:
-        for j in range(n):
-            for k in range(n):
-                tau[j] += Kp[j, k] * (ref_th[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
-        if gcomp and (glob[0] != 0.0 or glob[1] != 0.0):
-            # gravity torque of the undeformed arm at the measured joint angles
-            for i in range(qs.size):
-                qs[i] = q[i] if i < n else 0.0
-            rnea_kernel(ilink, flink, modal, glob, work, qs, zeros, zeros, True, gen)
-            for j in range(n):
-                tau[j] += gen[j]
-    elif code == 2:
-        # Damaren eq. 39: mu-tip from joint angles and the end-point measurement
-        _link_tips(ilink, flink, modal, q, v, True, tips[0])
-        _link_tips(ilink, flink, modal, q, v, False, tips[1])
-        _link_tips(ilink, flink, modal, ref_th, ref_rate, False, tips[2])
-        _rigid_jacobian(flink, q[:n], J)
-        e = n - 1
-        for r in range(2):
-            # tips[3, 0] = (position error, rate error) of the mu-tip against the rigid reference
-            rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
-            rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
-            tips[3, 0, r] = rho_mu - tips[2, e, r]
-            tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
-        for j in range(n):
-            for r in range(2):
-                force = 0.0
-                for c in range(2):
-                    force += Kd[r, c] * tips[3, 0, 2 + c] + Kp[r, c] * tips[3, 0, c]
-                tau[j] -= J[r, j] * force
-
-
-@njit(cache=True)
-def _prescribed_accelerations(kargs, work, q, v, tau, prescribed, ref_acc, reduced, out):
-    """Accelerations with the joints where prescribed[j] is set driven along ref_acc[j]; the
-    torque those joints need is written into tau[j]. Returns 0 or a Cholesky failure code."""
-    ilink, flink, modal, glob = kargs
-    nq = q.size
-    M = reduced[: nq * nq].reshape(nq, nq)
-    mass_matrix_kernel(ilink, flink, modal, glob, work, q, M)
-    bias_kernel(ilink, flink, modal, glob, work, q, v, out)
-    free = reduced[nq * nq: nq * nq + nq]
-    rhs = reduced[nq * nq + nq: nq * nq + 2 * nq]
-    nf = 0
-    for i in range(nq):
-        driven = i < prescribed.size and prescribed[i]
-        if not driven:
-            free[nf] = i
-            nf += 1
-    A = reduced[nq * nq + 2 * nq:]
-    for a in range(nf):
-        i = int(free[a])
-        total = -out[i] + (tau[i] if i < tau.size else 0.0)
-        for j in range(prescribed.size):
-            if prescribed[j]:
-                total -= M[i, j] * ref_acc[j]
-        rhs[a] = total
-        for b in range(nf):
-            A[a * nf + b] = M[i, int(free[b])]
-    status = _cholesky_solve(A, nf, rhs)
-    bias = out.copy()
-    for j in range(prescribed.size):
-        if prescribed[j]:
-            out[j] = ref_acc[j]
-    for a in range(nf):
-        out[int(free[a])] = rhs[a]
-    for j in range(prescribed.size):
-        if prescribed[j]:
-            total = bias[j]
-            for k in range(nq):
-                total += M[j, k] * out[k]
-            tau[j] = total
-    return status
-
-
-@njit(cache=True)
-def arm_rhs(t, x, args, xdot):
-    """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
-    kargs, work, ctrl, traj, prescribed, any_prescribed, scratch, tau, reduced, acc = args
-    modal = kargs[2]
-    ilink = kargs[0]
-    nq = (x.size - 2) // 2
-    q = x[:nq]
-    v = x[nq: 2 * nq]
-    controller_torque(t, q, v, kargs, work, ctrl, traj, scratch, tau)
-    if any_prescribed:
-        status = _prescribed_accelerations(kargs, work, q, v, tau, prescribed, scratch[2], reduced,
-                                           acc)
-    else:
-        status = forward_dynamics_kernel(kargs[0], kargs[1], kargs[2], kargs[3], work, q, v, tau,
-                                         acc)
-    if status != 0:
-        for i in range(x.size):
-            xdot[i] = np.nan
-        return
-    power = 0.0
-    for j in range(tau.size):
-        power += tau[j] * v[j]
-    dissipation = 0.0
-    for i in range(ilink.shape[0]):
-        n = ilink[i, 0]
-        qo = ilink[i, 1]
-        o_damp = ilink[i, 2] + 4 * n
-        for j in range(n):
-            dissipation += modal[o_damp + j] * v[qo + j] ** 2
-    for i in range(nq):
-        xdot[i] = v[i]
-        xdot[nq + i] = acc[i]
-    xdot[2 * nq] = power
-    xdot[2 * nq + 1] = dissipation
-
-
-@njit(cache=True)
-def _torques_along(t_out, x_out, args, torques):
-    """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
-    kargs, work, ctrl, traj, prescribed, any_prescribed, scratch, tau, reduced, acc = args
-    nq = (x_out.shape[1] - 2) // 2
-    for k in range(t_out.size):
-        q = x_out[k, :nq]
-        v = x_out[k, nq: 2 * nq]
-        controller_torque(t_out[k], q, v, kargs, work, ctrl, traj, scratch, tau)
-        if any_prescribed:
-            _prescribed_accelerations(kargs, work, q, v, tau, prescribed, scratch[2], reduced, acc)
-        torques[k, :] = tau
-
-
-@njit(cache=True)
-def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """:func:`flexarm.sim.dopri5.dopri5` for ``arm_rhs`` (its driver loop, repeated here for a
-    named rhs so that Numba caches the whole run on disk). Same arguments and returns, and
-    ``carry`` (:func:`integrator_carry`): the step proposed at the end of the previous segment,
-    so that a restart where nothing jumps does not start again from a tiny step."""
-    k = np.empty((7, x0.size))
-    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
-    arm_rhs(t, x, args, k[0])
-    if not _all_finite(k[0]):
-        return STATUS_NONFINITE, 1, 0, 0, t
-    h = carry[0] if carry[0] > 0.0 else first_step(k[0], x, rtol, atol, t_end - t, np.inf)
-    status = STATUS_OK
-    while t < t_end and status == STATUS_OK:
-        status = should_stop(h, t, counters, max_steps)
-        if status != STATUS_OK:
-            break
-        unclipped, h = h, min(h, t_end - t)
-        for s in range(1, 7):
-            stage_state(k, x, h, s, stage)
-            arm_rhs(t + STAGE_C[s] * h, stage, args, k[s])
-        taken = h
-        status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, np.inf)
-        # a final step clipped to the end whose error asked for no smaller step hands on the
-        # step it was clipped from, if larger
-        carry[0] = max(h, unclipped) if t >= t_end and unclipped > taken and h >= taken else h
-    return status, counters[0], counters[1], counters[2], t
-
-
-@njit(cache=True)
-def rhs_jacobian(t, x, args, f0, jac):
-    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x).
-
-    The last two columns (the work and dissipation integrals, which nothing depends on) are
-    zero without an evaluation."""
-    nx = x.size
-    probe = x.copy()
-    column = np.empty(nx)
-    for j in range(nx - 2):
-        step = 1.5e-8 * max(1.0, abs(x[j]))
-        probe[j] = x[j] + step
-        arm_rhs(t, probe, args, column)
-        for i in range(nx):
-            jac[i, j] = (column[i] - f0[i]) / step
-        probe[j] = x[j]
-    for i in range(nx):
-        jac[i, nx - 2] = 0.0
-        jac[i, nx - 1] = 0.0
-
-
-@njit(cache=True)
-def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
-    """:func:`flexarm.sim.radau.radau5` for ``arm_rhs`` and ``rhs_jacobian`` (its driver loop,
-    repeated here so that Numba caches it). Same arguments and returns as integrate_arm; the
-    carry ``ws`` is the Radau workspace, whose step, Jacobian and last collocation polynomial
-    go on into the next segment."""
-    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
-    f0, stage_f = ws[radau.F0], ws[radau.F]
-    arm_rhs(t, x, args, f0)
-    if not _all_finite(f0):
-        return STATUS_NONFINITE, 1, 0, 0, t
-    h, need_jacobian = radau.radau_resume(ws)
-    if h <= 0.0:
-        h = first_step(f0, x, rtol, atol, t_end - t, np.inf)
-    tolerance = radau.newton_tolerance(rtol)
-    status = STATUS_OK
-    while t < t_end and status == STATUS_OK:
-        status = should_stop(h, t, counters, max_steps)
-        if status != STATUS_OK:
-            break
-        h = radau.radau_clip_step(ws, h, t_end - t)
-        if need_jacobian:
-            rhs_jacobian(t, x, args, f0, ws[radau.JAC])
-        radau.radau_begin_step(ws, x, h, rtol, atol, need_jacobian)
-        newton = radau.NEWTON_CONTINUE
-        while newton == radau.NEWTON_CONTINUE:
-            for s in range(3):
-                radau.radau_stage(ws, x, s, stage)
-                arm_rhs(t + radau.NODES[s] * h, stage, args, stage_f[s])
-            newton = radau.radau_newton(ws, h, tolerance)
-        error = np.inf
-        if newton == radau.NEWTON_CONVERGED:
-            error = radau.radau_error(ws, x, h, rtol, atol)
-            if error > 1.0 and (counters[1] == 0 or ws[radau.INTS][radau.REJECTED]):
-                radau.radau_error_probe(ws, x, stage)
-                arm_rhs(t, stage, args, stage_f[0])
-                error = radau.radau_refine_error(ws, x, stage_f[0], h, rtol, atol)
-        status, t, h, need_jacobian, accepted = radau.radau_advance(
-            ws, newton, error, x, h, t, t_out, x_out, counters, np.inf)
-        if accepted and status == STATUS_OK:
-            arm_rhs(t, x, args, f0)
-            if not _all_finite(f0):
-                status = STATUS_NONFINITE
-    return status, counters[0], counters[1], counters[2], t
 
 
 COMPILED = {"dopri5": integrate_arm, "radau": integrate_arm_radau}
@@ -430,17 +44,16 @@ def integrator_carry(method: str, nx: int):
 # ---------------------------------------------------------------------------------------------
 # the Python driver
 # ---------------------------------------------------------------------------------------------
-def _rhs_args(model: Model, controller: Controller, trajectory: JointTrajectory, prescribed):
+def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
+              prescribed=None) -> LoopArgs:
+    """Everything the compiled closed loop reads, packed (``prescribed``: joint indices)."""
     n, nq = model.n_links, model.nq
-    data = make_data(model)
     mask = np.zeros(n, dtype=np.bool_)
     if prescribed is not None:
         mask[list(prescribed)] = True
-    scratch = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-               np.zeros((4, n, 4)), np.zeros((2, n)))
-    reduced = np.zeros(2 * nq * nq + 2 * nq)
-    return (model.kernel_args, data.work, controller.kernel_args(n), trajectory.kernel_args(),
-            mask, bool(mask.any()), scratch, np.zeros(n), reduced, np.zeros(nq))
+    return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
+                    ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
+                    make_scratch(n, nq))
 
 
 def _segments(t_out, breakpoints):
@@ -499,16 +112,16 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     """
     n, nq = model.n_links, model.nq
     if not (np.isfinite(t_end) and t_end > 0):
-        raise OptionError("--t-end", t_end, "expected a finite end time > 0 s")
+        raise OptionError("t_end", t_end, "expected a finite end time > 0 s")
     if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
-        raise OptionError("--dt", dt_out, f"expected an output step in (0, {t_end}] s")
-    for name, tol in (("--rtol", rtol), ("--atol", atol)):
+        raise OptionError("dt_out", dt_out, f"expected an output step in (0, {t_end}] s")
+    for name, tol in (("rtol", rtol), ("atol", atol)):
         if not (np.isfinite(tol) and 0 < tol < 1):
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
     if method not in METHODS:
-        raise OptionError("--method", method, f"expected one of {', '.join(METHODS)}")
+        raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
     if t_end / dt_out > MAX_OUTPUT_ROWS:
-        raise OptionError("--dt", dt_out, f"expected at most {MAX_OUTPUT_ROWS:.0e} output rows "
+        raise OptionError("dt_out", dt_out, f"expected at most {MAX_OUTPUT_ROWS:.0e} output rows "
                                           f"(t_end / dt = {t_end / dt_out:.3g}); raise the step")
     q0 = _initial_q(model, q0)
     v0 = _initial_vector(model, v0, "v0")
@@ -523,7 +136,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     _check_trajectory(trajectory, n)
     prescribed = _check_prescribed(prescribed, n)
-    args = _rhs_args(model, controller, trajectory, prescribed)
+    args = loop_args(model, controller, trajectory, prescribed)
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
     if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end
@@ -627,8 +240,7 @@ def _hold_callback_torque(callback, t: float, x: np.ndarray, model: Model, args)
     if tau.shape != (n,) or not np.all(np.isfinite(tau)):
         raise ModelError(f"controller callback at t = {t:.6g} s returned {tau.tolist()!r}: "
                          f"expected {n} finite joint torques")
-    hold = args[2][6]          # the controller's feedforward torque table (1, n)
-    hold[0, :] = tau
+    args.control.ff_torques[0, :] = tau   # held in the feedforward table (1, n)
 
 
 def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
@@ -637,7 +249,7 @@ def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
     started = time.perf_counter()
     integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
               integrator_carry(method, x0.size))
-    _torques(np.zeros(1), x0[None, :], args, args[7].size)
+    _torques(np.zeros(1), x0[None, :], args, args.scratch.tau.size)
     return time.perf_counter() - started
 
 
@@ -690,9 +302,8 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
     if status == STATUS_SOLVER_FAILED:
         return f"stopped at t = {reached:.6g} s: the implicit solver failed: {failures[-1]}"
     if status == STATUS_MAX_STEPS:
-        advice = "the arm may be too stiff for the explicit integrator: try --method radau, " \
-            "loosen --rtol or use fewer modes" if method == "dopri5" else \
-            "loosen --rtol or use fewer modes"
+        advice = "the arm may be too stiff for the explicit integrator: try method 'radau', " \
+            "a looser rtol or fewer modes" if method == "dopri5" else "try a looser rtol or fewer modes"
         return f"stopped at t = {reached:.6g} s: step budget spent ({advice})"
     last = x_all[-1]
     nq = model.nq
@@ -702,22 +313,9 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
             f"{model.q_names[worst]} = {last[worst]:.4g}")
 
 
-@njit(cache=True)
-def _along_the_run(kargs, x, energies, tips, rigid):
-    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) at every output row."""
-    ilink, flink, modal, glob = kargs
-    nq = (x.shape[1] - 2) // 2
-    for k in range(x.shape[0]):
-        q = x[k, :nq]
-        v = x[k, nq: 2 * nq]
-        energy_kernel(ilink, flink, modal, glob, q, v, energies[k])
-        _link_tips(ilink, flink, modal, q, v, True, tips[k])
-        _link_tips(ilink, flink, modal, q, v, False, rigid[k])
-
-
 def _torques(t, x, args, n) -> np.ndarray:
     out = np.zeros((t.size, n))
-    _torques_along(t, x, args, out)
+    torques_along(t, x, args, out)
     return out
 
 
@@ -725,7 +323,7 @@ def _result(model: Model, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
     energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
-    _along_the_run(model.kernel_args, x, energies, tips, rigid)
+    along_the_run(*model.kernel_args, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
     curvatures = np.zeros((t.size, n))

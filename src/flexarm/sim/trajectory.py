@@ -131,14 +131,14 @@ class JointTrajectory:
 
     def __post_init__(self):
         if self.profile not in PROFILES:
-            raise OptionError("--trajectory", self.profile, f"expected one of {', '.join(PROFILES)}")
+            raise OptionError("profile", self.profile, f"expected one of {', '.join(PROFILES)}")
         if not (np.isfinite(self.duration) and self.duration > 0):
-            raise OptionError("--duration", self.duration, "expected a finite duration > 0 s")
+            raise OptionError("duration", self.duration, "expected a finite duration > 0 s")
         theta0 = np.asarray(self.theta0, float)
         theta1 = np.asarray(self.theta1, float)
         if theta0.shape != theta1.shape or not np.all(np.isfinite(theta0)) or \
                 not np.all(np.isfinite(theta1)):
-            raise OptionError("--to", list(theta1), f"expected {theta0.size} finite joint angles")
+            raise OptionError("theta1", list(theta1), f"expected {theta0.size} finite joint angles")
         object.__setattr__(self, "theta0", theta0)
         object.__setattr__(self, "theta1", theta1)
 

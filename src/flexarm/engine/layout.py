@@ -1,0 +1,119 @@
+"""The packed layout of a Model: the one module that knows where every number sits.
+
+:func:`flexarm.engine.model.build_model` packs an arm into four flat arrays that every compiled
+kernel reads (MuJoCo style: each address is computed once, here, when the model is built; kernels
+read named columns and never do offset arithmetic):
+
+``ilink`` int64 (n_links, ILINK_COLUMNS)
+    per link: ``N_MODES``, ``Q0`` (index in q of its first elastic coordinate), the offsets in
+    ``modal`` of its blocks (``OFF_P`` ... ``OFF_G4``) and the offsets in ``work`` of its scratch
+    (``OFF_WORK`` for the scalar slots ``W_*``, then ``OFF_SQ`` ... ``OFF_G3Q``).
+``flink`` float64 (n_links, FLINK_COLUMNS)
+    per link: ``LENGTH``, ``MASS``, ``FIRST_MOMENT``, ``SECOND_MOMENT``, ``TIP_MASS``,
+    ``TIP_INERTIA`` (the totals at the tip: tip body + next stator + payload on the last link),
+    ``ROTOR_INERTIA``, ``GEAR_RATIO`` (of the motor at the link's own joint; 0 and 1 without).
+``modal`` float64
+    per link, at its offsets: ``P, H, phi_tip, dphi_tip, D (diagonal damping), Mee, Kee, S_tip,
+    G1, G2, G3, G4`` in C order (sizes n, n, n, n, n, n^2 x 5, n^3, n^4); with geometric stiffening
+    off, S_tip and G1..G4 are zeros.
+``glob`` float64 (GLOB_SIZE,)
+    ``GRAVITY_X``, ``GRAVITY_Y``, and the switches ``STIFFENING`` and ``COMPLETE_MOTOR`` (1.0 on, 0.0 off;
+    kernels test ``glob[STIFFENING] > 0.5``).
+``work`` float64 (work_size,)
+    ``MASS_MATRIX_HEAD``: the first nq^2 entries hold the mass matrix that forward dynamics
+    factors; then one scratch block per link (its scalars ``W_*`` and its modal vectors).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ILINK_COLUMNS", "FLINK_COLUMNS", "GLOB_SIZE", "WORK_SCALARS", "MASS_MATRIX_HEAD",
+           "modal_block_size", "work_block_size", "link_offsets", "pack_glob"]
+
+# ---- ilink columns --------------------------------------------------------------------------
+N_MODES, Q0 = 0, 1
+# offsets of the link's blocks in modal
+OFF_P, OFF_H, OFF_PHI_TIP, OFF_DPHI_TIP, OFF_DAMPING, OFF_MEE, OFF_KEE = 2, 3, 4, 5, 6, 7, 8
+OFF_S_TIP, OFF_G1, OFF_G2, OFF_G3, OFF_G4 = 9, 10, 11, 12, 13
+# offsets of the link's scratch in work: scalars, S q, G1 q, Hq, Jg, Meff, E, G3q
+OFF_WORK, OFF_SQ, OFF_G1Q, OFF_HQ, OFF_JG, OFF_MEFF, OFF_E, OFF_G3Q = 14, 15, 16, 17, 18, 19, 20, 21
+ILINK_COLUMNS = 22
+
+# ---- flink columns --------------------------------------------------------------------------
+LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = 0, 1, 2, 3
+TIP_MASS, TIP_INERTIA, ROTOR_INERTIA, GEAR_RATIO = 4, 5, 6, 7
+FLINK_COLUMNS = 8
+
+# ---- glob -----------------------------------------------------------------------------------
+GRAVITY_X, GRAVITY_Y, STIFFENING, COMPLETE_MOTOR = 0, 1, 2, 3
+GLOB_SIZE = 4
+
+# ---- per-link scalar slots in work (at ilink[i, OFF_WORK]) --------------------------------
+W_C, W_S = 0, 1            # cos, sin of the absolute link angle phi_i
+W_DX, W_DY = 2, 3          # tip vector d in the link frame
+W_SX, W_SY = 4, 5          # first moment s (link frame)
+W_J = 6                    # int rho r.r
+W_PHI, W_ALPHA = 7, 8      # absolute link angle, tip rotation alpha
+W_WD, W_WDD = 9, 10        # phi_i', phi_i''
+W_AX, W_AY = 11, 12        # world acceleration of the link origin
+W_ALD, W_ALDD = 13, 14     # alpha', alpha''
+W_FX, W_FY = 15, 16        # the link's own resultant inertial force (world)
+W_N = 17                   # the link's own inertial moment about its origin
+W_PSIDD = 18               # rotor acceleration psi'' of this link's joint
+W_TAX, W_TAY = 19, 20      # world acceleration of the tip point
+WORK_SCALARS = 24
+
+MASS_MATRIX_HEAD = 0
+"""Offset in ``work`` of the nq x nq mass matrix forward dynamics factors in place."""
+
+# order of the blocks in modal and their sizes for n modes
+_MODAL_BLOCKS = ((OFF_P, 1), (OFF_H, 1), (OFF_PHI_TIP, 1), (OFF_DPHI_TIP, 1), (OFF_DAMPING, 1),
+                 (OFF_MEE, 2), (OFF_KEE, 2), (OFF_S_TIP, 2), (OFF_G1, 2), (OFF_G2, 2),
+                 (OFF_G3, 3), (OFF_G4, 4))
+_WORK_BLOCKS = ((OFF_SQ, 1), (OFF_G1Q, 1), (OFF_HQ, 1), (OFF_JG, 1), (OFF_MEFF, 2), (OFF_E, 2),
+                (OFF_G3Q, 2))
+
+
+def modal_block_size(n: int) -> int:
+    """Length of one link's block in ``modal`` for n modes."""
+    return sum(n**power for _, power in _MODAL_BLOCKS)
+
+
+def work_block_size(n: int) -> int:
+    """Length of one link's block in ``work`` for n modes."""
+    return WORK_SCALARS + sum(n**power for _, power in _WORK_BLOCKS)
+
+
+def link_offsets(n_modes, q_offsets, nq: int) -> tuple[np.ndarray, int, int]:
+    """The ``ilink`` table of a chain, and the total sizes of ``modal`` and ``work``.
+
+    Parameters
+    ----------
+    n_modes, q_offsets : sequences (n_links,) of modes per link and the index in q of each
+        link's first elastic coordinate.
+    nq : number of coordinates (the mass matrix at the head of work is nq x nq).
+    """
+    ilink = np.zeros((len(n_modes), ILINK_COLUMNS), dtype=np.int64)
+    modal_at, work_at = 0, MASS_MATRIX_HEAD + nq * nq
+    for i, n in enumerate(n_modes):
+        ilink[i, N_MODES], ilink[i, Q0] = n, q_offsets[i]
+        for column, power in _MODAL_BLOCKS:
+            ilink[i, column] = modal_at
+            modal_at += n**power
+        ilink[i, OFF_WORK] = work_at
+        work_at += WORK_SCALARS
+        for column, power in _WORK_BLOCKS:
+            ilink[i, column] = work_at
+            work_at += n**power
+    return ilink, modal_at, work_at
+
+
+def pack_glob(gravity, geometric_stiffening: bool, complete_motor: bool) -> np.ndarray:
+    """The ``glob`` array: gravity (2,) and the two switches."""
+    glob = np.zeros(GLOB_SIZE)
+    glob[GRAVITY_X], glob[GRAVITY_Y] = gravity
+    glob[STIFFENING] = 1.0 if geometric_stiffening else 0.0
+    glob[COMPLETE_MOTOR] = 1.0 if complete_motor else 0.0
+    return glob
+

@@ -1,0 +1,345 @@
+"""The compiled closed loop: controller law, prescribed joints, forward dynamics and the two
+integrator drivers that run it, all in machine code.
+
+The state is ``x = (q, v, W, D)``: coordinates, rates, the work W done by the joint torques and the
+energy D dissipated by damping, so the energy audit (E(t) - E(0) = W - D) is integrated to the
+same accuracy as the motion. Every compiled function takes its arguments by name, in the named
+tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional unpacking)::
+
+    LoopArgs(ilink, flink, modal, glob, work,        the arm (flexarm.engine.layout) + workspace
+             control=ControlArgs(...),               the controller law
+             reference=ReferenceArgs(...),           the joint reference
+             prescribed, any_prescribed,             joints driven along the reference
+             scratch=Scratch(...))                   preallocated vectors
+
+``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
+driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from flexarm.engine.energy import energy_kernel
+from flexarm.engine.forward_dynamics import cholesky_solve, forward_dynamics_kernel
+from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0
+from flexarm.engine.mass_matrix import mass_matrix_kernel
+from flexarm.engine.rnea import bias_kernel, rnea_kernel
+from flexarm.engine.tips import link_tips, rigid_jacobian
+from flexarm.jit import njit
+from flexarm.sim import radau
+from flexarm.sim.dopri5 import dopri5_loop
+from flexarm.sim.trajectory import evaluate_reference
+
+__all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
+           "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
+           "integrate_arm", "integrate_arm_radau", "along_the_run"]
+
+FEEDBACKS = ("none", "joint-pd", "mu-tip")
+"""The compiled feedback laws; ``ControlArgs.feedback`` is the index in this tuple."""
+JOINT_PD, MU_TIP = FEEDBACKS.index("joint-pd"), FEEDBACKS.index("mu-tip")
+
+
+class ReferenceArgs(NamedTuple):
+    """The arguments of :func:`flexarm.sim.trajectory.evaluate_reference` (after the time)."""
+    code: int
+    theta0: np.ndarray
+    theta1: np.ndarray
+    duration: float
+    times: np.ndarray
+    values: np.ndarray
+    rates: np.ndarray
+    accels: np.ndarray
+
+
+class RigidArm(NamedTuple):
+    """A rigid model's packed arrays and its workspace, for in-loop inverse dynamics."""
+    ilink: np.ndarray
+    flink: np.ndarray
+    modal: np.ndarray
+    glob: np.ndarray
+    work: np.ndarray
+
+
+class ControlArgs(NamedTuple):
+    """The controller law (:class:`flexarm.sim.controller.Controller`), packed."""
+    feedback: int                 # index in FEEDBACKS
+    Kp: np.ndarray                # (n, n) joint or (2, 2) Cartesian gains
+    Kd: np.ndarray
+    mu: float                     # Damaren's mu-tip parameter
+    gravity_compensation: bool    # joint PD: add the undeformed arm's gravity torque
+    ff_times: np.ndarray          # (k,) feedforward table, linearly interpolated
+    ff_torques: np.ndarray        # (k, n)
+    inverse_dynamics: bool        # add the rigid inverse dynamics along the reference
+    rigid: RigidArm
+
+
+class Scratch(NamedTuple):
+    """Preallocated vectors of the closed loop (n joints, nq coordinates)."""
+    ref_theta: np.ndarray         # (n,) reference angle, rate, acceleration
+    ref_rate: np.ndarray
+    ref_accel: np.ndarray
+    q_rigid: np.ndarray           # (nq,) the measured joints with q_e = 0
+    zeros: np.ndarray             # (nq,)
+    generalized: np.ndarray       # (nq,) inverse-dynamics output
+    tips: np.ndarray              # (4, n, 4) deflected, rigid, reference tips; mu-tip errors
+    jacobian: np.ndarray          # (2, n) rigid Jacobian
+    tau: np.ndarray               # (n,) joint torques
+    acc: np.ndarray               # (nq,) accelerations
+    mass: np.ndarray              # (nq, nq) mass matrix (prescribed joints)
+    free: np.ndarray              # (nq,) int64 indices of the free coordinates
+    reduced_rhs: np.ndarray       # (nq,) right-hand side of the free coordinates
+    reduced_mass: np.ndarray      # (nq * nq,) their mass matrix, factored in place
+    bias: np.ndarray              # (nq,) bias forces
+
+
+class LoopArgs(NamedTuple):
+    """Everything :func:`arm_rhs` reads."""
+    ilink: np.ndarray
+    flink: np.ndarray
+    modal: np.ndarray
+    glob: np.ndarray
+    work: np.ndarray
+    control: ControlArgs
+    reference: ReferenceArgs
+    prescribed: np.ndarray        # (n,) bool
+    any_prescribed: bool
+    scratch: Scratch
+
+
+def make_scratch(n: int, nq: int) -> Scratch:
+    """Fresh scratch vectors for an arm of n joints and nq coordinates."""
+    return Scratch(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+                   np.zeros((4, n, 4)), np.zeros((2, n)), np.zeros(n), np.zeros(nq),
+                   np.zeros((nq, nq)), np.zeros(nq, dtype=np.int64), np.zeros(nq),
+                   np.zeros(nq * nq), np.zeros(nq))
+
+
+# ---------------------------------------------------------------------------------------------
+# controller law
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _interp_row(times, table, t, j):
+    """Linear interpolation of column j of ``table`` at t (held constant outside the table)."""
+    k = times.size
+    if k == 1 or t <= times[0]:
+        return table[0, j]
+    if t >= times[k - 1]:
+        return table[k - 1, j]
+    i = np.searchsorted(times, t) - 1
+    u = (t - times[i]) / (times[i + 1] - times[i])
+    return (1.0 - u) * table[i, j] + u * table[i + 1, j]
+
+
+@njit(cache=True)
+def _joint_pd(args, q, v, tau):
+    """Joint PD ``Kp (theta_d - theta) + Kd (theta_d' - theta')`` (+ the undeformed arm's gravity
+    torque at the measured angles)."""
+    ctrl, s = args.control, args.scratch
+    n = tau.size
+    for j in range(n):
+        for k in range(n):
+            tau[j] += (ctrl.Kp[j, k] * (s.ref_theta[k] - q[k])
+                       + ctrl.Kd[j, k] * (s.ref_rate[k] - v[k]))
+    if ctrl.gravity_compensation and (args.glob[GRAVITY_X] != 0.0 or args.glob[GRAVITY_Y] != 0.0):
+        for i in range(s.q_rigid.size):
+            s.q_rigid[i] = q[i] if i < n else 0.0
+        rnea_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, s.q_rigid, s.zeros,
+                    s.zeros, True, s.generalized)
+        for j in range(n):
+            tau[j] += s.generalized[j]
+
+
+@njit(cache=True)
+def _mu_tip_pd(args, q, v, tau):
+    """Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
+    with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``, from joint angles and the end point."""
+    ctrl, s = args.control, args.scratch
+    n = tau.size
+    tips = s.tips
+    link_tips(args.ilink, args.flink, args.modal, q, v, True, tips[0])
+    link_tips(args.ilink, args.flink, args.modal, q, v, False, tips[1])
+    link_tips(args.ilink, args.flink, args.modal, s.ref_theta, s.ref_rate, False, tips[2])
+    rigid_jacobian(args.flink, q[:n], s.jacobian)
+    e = n - 1
+    mu = ctrl.mu
+    for r in range(2):
+        # tips[3, 0] = (position error, rate error) of the mu-tip against the rigid reference
+        rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
+        rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
+        tips[3, 0, r] = rho_mu - tips[2, e, r]
+        tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
+    for j in range(n):
+        for r in range(2):
+            force = 0.0
+            for c in range(2):
+                force += ctrl.Kd[r, c] * tips[3, 0, 2 + c] + ctrl.Kp[r, c] * tips[3, 0, c]
+            tau[j] -= s.jacobian[r, j] * force
+
+
+@njit(cache=True)
+def controller_torque(t, q, v, args, tau):
+    """The joint torques (n,) of the controller at time t and state (q, v), written into tau:
+    feedforward table + rigid inverse dynamics along the reference + feedback."""
+    ctrl, s = args.control, args.scratch
+    n = tau.size
+    r = args.reference
+    evaluate_reference(r.code, r.theta0, r.theta1, r.duration, r.times, r.values, r.rates, r.accels,
+                       t, s.ref_theta, s.ref_rate, s.ref_accel)
+    for j in range(n):
+        tau[j] = _interp_row(ctrl.ff_times, ctrl.ff_torques, t, j)
+    if ctrl.inverse_dynamics:
+        # rigid inverse dynamics along the reference (Damaren's tau_inv)
+        arm = ctrl.rigid
+        rnea_kernel(arm.ilink, arm.flink, arm.modal, arm.glob, arm.work, s.ref_theta, s.ref_rate,
+                    s.ref_accel, True, s.generalized)
+        for j in range(n):
+            tau[j] += s.generalized[j]
+    if ctrl.feedback == JOINT_PD:
+        _joint_pd(args, q, v, tau)
+    elif ctrl.feedback == MU_TIP:
+        _mu_tip_pd(args, q, v, tau)
+
+
+# ---------------------------------------------------------------------------------------------
+# dynamics with prescribed joints, the right-hand side and its Jacobian
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _prescribed_accelerations(args, q, v, tau, out):
+    """Accelerations with the joints where ``args.prescribed[j]`` is set driven along the
+    reference acceleration; the torque those joints need is written into tau[j]. Returns 0 or a
+    Cholesky failure code."""
+    s = args.scratch
+    nq = q.size
+    prescribed, ref_acc, M = args.prescribed, s.ref_accel, s.mass
+    mass_matrix_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, M)
+    bias_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, v, s.bias)
+    nf = 0
+    for i in range(nq):
+        if not (i < prescribed.size and prescribed[i]):
+            s.free[nf] = i
+            nf += 1
+    for a in range(nf):
+        i = s.free[a]
+        total = -s.bias[i] + (tau[i] if i < tau.size else 0.0)
+        for j in range(prescribed.size):
+            if prescribed[j]:
+                total -= M[i, j] * ref_acc[j]
+        s.reduced_rhs[a] = total
+        for b in range(nf):
+            s.reduced_mass[a * nf + b] = M[i, s.free[b]]
+    status = cholesky_solve(s.reduced_mass, nf, s.reduced_rhs)
+    for j in range(prescribed.size):
+        if prescribed[j]:
+            out[j] = ref_acc[j]
+    for a in range(nf):
+        out[s.free[a]] = s.reduced_rhs[a]
+    for j in range(prescribed.size):
+        if prescribed[j]:
+            total = s.bias[j]
+            for k in range(nq):
+                total += M[j, k] * out[k]
+            tau[j] = total
+    return status
+
+
+@njit(cache=True)
+def _torques_and_accelerations(t, q, v, args):
+    """Controller torques into scratch.tau and accelerations into scratch.acc; returns 0 or a
+    Cholesky failure code."""
+    s = args.scratch
+    controller_torque(t, q, v, args, s.tau)
+    if args.any_prescribed:
+        return _prescribed_accelerations(args, q, v, s.tau, s.acc)
+    return forward_dynamics_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, v,
+                                   s.tau, s.acc)
+
+
+@njit(cache=True)
+def arm_rhs(t, x, args, xdot):
+    """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
+    nq = (x.size - 2) // 2
+    q = x[:nq]
+    v = x[nq: 2 * nq]
+    if _torques_and_accelerations(t, q, v, args) != 0:
+        for i in range(x.size):
+            xdot[i] = np.nan
+        return
+    tau, acc = args.scratch.tau, args.scratch.acc
+    power = 0.0
+    for j in range(tau.size):
+        power += tau[j] * v[j]
+    dissipation = 0.0
+    for i in range(args.ilink.shape[0]):
+        qo = args.ilink[i, Q0]
+        damping = args.ilink[i, OFF_DAMPING]
+        for j in range(args.ilink[i, N_MODES]):
+            dissipation += args.modal[damping + j] * v[qo + j] ** 2
+    for i in range(nq):
+        xdot[i] = v[i]
+        xdot[nq + i] = acc[i]
+    xdot[2 * nq] = power
+    xdot[2 * nq + 1] = dissipation
+
+
+@njit(cache=True)
+def rhs_jacobian(t, x, args, f0, jac):
+    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x).
+
+    The last two columns (the work and dissipation integrals, which nothing depends on) are
+    zero without an evaluation."""
+    nx = x.size
+    probe = x.copy()
+    column = np.empty(nx)
+    for j in range(nx - 2):
+        step = 1.5e-8 * max(1.0, abs(x[j]))
+        probe[j] = x[j] + step
+        arm_rhs(t, probe, args, column)
+        for i in range(nx):
+            jac[i, j] = (column[i] - f0[i]) / step
+        probe[j] = x[j]
+    for i in range(nx):
+        jac[i, nx - 2] = 0.0
+        jac[i, nx - 1] = 0.0
+
+
+@njit(cache=True)
+def torques_along(t_out, x_out, args, torques):
+    """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
+    nq = (x_out.shape[1] - 2) // 2
+    for k in range(t_out.size):
+        _torques_and_accelerations(t_out[k], x_out[k, :nq], x_out[k, nq: 2 * nq], args)
+        torques[k, :] = args.scratch.tau
+
+
+# ---------------------------------------------------------------------------------------------
+# the integrators, one driver loop each, named for arm_rhs so that Numba caches them
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
+    """Dormand-Prince 5(4) on ``arm_rhs`` (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
+    return dopri5_loop(arm_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, carry)
+
+
+@njit(cache=True)
+def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` (:func:`flexarm.sim.radau.radau5_loop`)."""
+    return radau.radau5_loop(arm_rhs, rhs_jacobian, args, x0, t_out, rtol, atol, max_steps, np.inf,
+                             x_out, ws)
+
+
+# ---------------------------------------------------------------------------------------------
+# post-processing
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def along_the_run(ilink, flink, modal, glob, x, energies, tips, rigid):
+    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) at every output row."""
+    nq = (x.shape[1] - 2) // 2
+    for k in range(x.shape[0]):
+        q = x[k, :nq]
+        v = x[k, nq: 2 * nq]
+        energy_kernel(ilink, flink, modal, glob, q, v, energies[k])
+        link_tips(ilink, flink, modal, q, v, True, tips[k])
+        link_tips(ilink, flink, modal, q, v, False, rigid[k])

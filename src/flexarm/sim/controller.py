@@ -1,0 +1,91 @@
+"""The controller of a simulation: feedforward, in-loop rigid inverse dynamics and one feedback
+law, as a frozen description that :meth:`Controller.pack` hands to the compiled loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexarm.engine.layout import FLINK_COLUMNS, GLOB_SIZE, ILINK_COLUMNS
+from flexarm.engine.model import Model, make_data
+from flexarm.errors import OptionError
+from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm
+
+__all__ = ["Controller", "FEEDBACKS"]
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Joint torques ``tau = tau_ff(t) + feedback``.
+
+    feedforward : (times (k,), torques (k, n)) table, linearly interpolated (zero if None).
+    inverse_dynamics : a rigid Model (``flexarm.control.rigid_model``) whose inverse dynamics
+        along the reference, with gravity, is added to the torque (Damaren's ``tau_inv``),
+        evaluated in the compiled loop: exact and as smooth as the reference (a sampled table
+        is only piecewise linear, which costs high-order integrators steps at tight tolerance).
+    feedback : 'none', 'joint-pd' (``Kp (theta_d - theta) + Kd (theta_d' - theta')`` plus the
+        gravity torque of the undeformed arm when ``gravity_compensation``), or 'mu-tip'
+        (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
+        with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``).
+    Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
+    """
+
+    feedback: str = "none"
+    Kp: np.ndarray | None = None
+    Kd: np.ndarray | None = None
+    mu: float = 1.0
+    gravity_compensation: bool = True
+    feedforward: tuple | None = None
+    inverse_dynamics: Model | None = None
+
+    def __post_init__(self):
+        if self.feedback not in FEEDBACKS:
+            raise OptionError("feedback", self.feedback, f"expected one of {', '.join(FEEDBACKS)}")
+        rigid = self.inverse_dynamics
+        if rigid is not None and not (isinstance(rigid, Model) and rigid.nq == rigid.n_links):
+            raise OptionError("inverse_dynamics", type(rigid).__name__,
+                              "expected a rigid Model (flexarm.control.rigid_model)")
+
+    def pack(self, n: int) -> ControlArgs:
+        """The law as the compiled loop reads it, for an arm of n joints."""
+        size = 2 if self.feedback == "mu-tip" else n
+        gains = [self._gain(name, gain, size) for name, gain in (("Kp", self.Kp), ("Kd", self.Kd))]
+        if self.feedforward is None:
+            ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
+        else:
+            ff_t, ff_tau = self._table(n)
+        rigid = self.inverse_dynamics
+        if rigid is not None and rigid.n_links != n:
+            raise OptionError("inverse_dynamics", f"{rigid.n_links} joints", f"expected {n}")
+        # without inverse dynamics a placeholder of the same types keeps one compiled loop
+        arm = RigidArm(np.zeros((0, ILINK_COLUMNS), np.int64), np.zeros((0, FLINK_COLUMNS)),
+                       np.zeros(0), np.zeros(GLOB_SIZE), np.zeros(0)) if rigid is None else \
+            RigidArm(*rigid.kernel_args, make_data(rigid).work)
+        return ControlArgs(FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
+                           bool(self.gravity_compensation), ff_t, ff_tau, rigid is not None, arm)
+
+    @staticmethod
+    def _gain(name: str, gain, size: int) -> np.ndarray:
+        expected = f"expected {size} finite gains (or a {size}x{size} matrix)"
+        try:
+            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
+        except (TypeError, ValueError):
+            raise OptionError(name, repr(gain), expected) from None
+        if gain.ndim == 1 and gain.size == size:
+            gain = np.diag(gain)
+        if gain.shape != (size, size) or not np.all(np.isfinite(gain)):
+            raise OptionError(name, gain.tolist(), expected)
+        return gain
+
+    def _table(self, n: int):
+        expected = f"expected (times (k,), torques (k, {n})) with finite values, times increasing"
+        try:
+            times = np.asarray(self.feedforward[0], float).reshape(-1)
+            torques = np.asarray(self.feedforward[1], float).reshape(times.size, n)
+        except (TypeError, ValueError, IndexError):
+            raise OptionError("feedforward", "table", expected) from None
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(torques))
+                and np.all(np.diff(times) > 0)):
+            raise OptionError("feedforward", "table", expected)
+        return times, torques
