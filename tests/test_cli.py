@@ -9,7 +9,8 @@ import math
 
 import pytest
 
-from flexarm.cli.main import dumps_json, format_table, int_option, main, parse_angles
+from flexarm.cli.main import main
+from flexarm.cli.text import dumps_json, format_table, int_option, parse_angles
 from flexarm.errors import ModelError, OptionError
 from flexarm.arm.examples import example_path
 

@@ -349,7 +349,7 @@ def test_bad_options():
 
 
 def test_bad_angle_strings():
-    from flexarm.cli.main import parse_angles
+    from flexarm.cli.text import parse_angles
     from flexarm.errors import OptionError
 
     rng = random.Random(SEED + 2)

@@ -199,7 +199,7 @@ def test_link_deflection_ratio_is_the_link_tip_offset_in_its_own_frame():
     """|w_1(l)| / l from the modal coordinates against the kinematics' distance between the
     deflected and the rigid link-1 tip (Damaren's 5 s mu-tip run, 7.5 cm at a 0.5 m link):
     equal up to the foreshortening, 0.4 %."""
-    from flexarm.cli.run import link_deflection_ratios
+    from flexarm.sim.summary import link_deflection_ratios
     from flexarm.control import make_controller
     from flexarm.arm.examples import load_example
     from flexarm.engine.model import build_model

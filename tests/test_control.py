@@ -228,9 +228,17 @@ def test_make_controller_kinds(damaren):
     custom = make_controller(model, traj, "mu-tip", kp=[10.0, 20.0], kd=np.eye(2), feedforward=False)
     assert custom.feedforward is None and np.asarray(custom.Kp).shape == (2,)
     np.testing.assert_allclose(gain_configuration(traj), L_SHAPE)
-    assert set(CONTROLLER_KINDS) == {"feedforward", "joint-pd", "mu-tip"}
-    with pytest.raises(OptionError, match="expected one of feedforward, joint-pd, mu-tip"):
+    assert set(CONTROLLER_KINDS) == {"none", "torque-table", "feedforward", "joint-pd", "mu-tip"}
+    none = make_controller(model, traj, "none")
+    assert (none.feedback, none.feedforward, none.inverse_dynamics, none.name) == ("none", None, None, "none")
+    held = make_controller(model, traj, "torque-table", torque_table=([0.0, 1.0], [[1.0, 2.0], [3.0, 4.0]]))
+    assert held.name == "torque-table" and held.feedforward_kind == "table"
+    assert (ff.name, ff.feedforward_kind, pd.name, mt.name) == (
+        "feedforward", "rigid-inverse-dynamics", "joint-pd", "mu-tip")
+    with pytest.raises(OptionError, match="expected one of none, torque-table, feedforward, joint-pd, mu-tip"):
         make_controller(model, traj, "lqr")
+    with pytest.raises(OptionError, match="^mu 2.0: expected a mu in \\[0, 1\\]"):
+        make_controller(model, traj, "mu-tip", mu=2.0)
 
 
 def test_joint_pd_recovers_from_an_initial_error_as_designed(damaren):

@@ -18,6 +18,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from typing import Any, NoReturn
 
+from flexarm.choices import MODE_KINDS
 from flexarm.errors import ArmFileError
 
 __all__ = [
@@ -26,7 +27,6 @@ __all__ = [
     "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
 ]
 
-MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 SECTION_SHAPES = ("rectangle", "circle", "tube")
 
 

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexarm.choices import CONTROLLER_KINDS
 from flexarm.errors import OptionError
 from flexarm.engine.model import Model
-from flexarm.sim.simulate import Controller
+from flexarm.sim.controller import Controller
 from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
                           oscillation_amplitude, reference_samples, rigid_end_effector,
@@ -37,7 +38,6 @@ __all__ = [
     "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper",
 ]
 
-CONTROLLER_KINDS = ("feedforward", "joint-pd", "mu-tip")
 
 
 def gain_configuration(trajectory: JointTrajectory) -> np.ndarray:
@@ -55,10 +55,12 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                     kp_rate: float = 4.0, kd_rate: float = 8.0, inertia: str = "task",
                     bandwidth_hz: float = 1.0, zeta: float = 1.0,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
-                    gravity_compensation: bool = False) -> Controller:
+                    gravity_compensation: bool = False, torque_table=None) -> Controller:
     """A :class:`flexarm.sim.simulate.Controller` for ``simulate(model, trajectory, controller, ...)``.
 
-    kind : 'feedforward' (rigid inverse dynamics only, Damaren Fig. 7), 'joint-pd' (plus
+    kind : 'none' (no torque), 'torque-table' (the joint torques of ``torque_table`` = (times
+        (k,), torques (k, n)), linearly interpolated), 'feedforward' (rigid inverse dynamics
+        only, Damaren Fig. 7), 'joint-pd' (plus
         ``Kp (theta_d - theta) + Kd (theta_d' - theta')``) or 'mu-tip' (plus Damaren eq. 39 with
         ``mu``, Fig. 8).
     kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', n x n for 'joint-pd'; a vector means a
@@ -74,6 +76,12 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
     """
     if kind not in CONTROLLER_KINDS:
         raise OptionError("kind", repr(kind), f"expected one of {', '.join(CONTROLLER_KINDS)}")
+    if kind == "none":
+        return Controller(kind="none")
+    if kind == "torque-table":
+        if torque_table is None:
+            raise OptionError("torque_table", "(missing)", "expected (times, torques) for kind 'torque-table'")
+        return Controller(feedforward=tuple(torque_table), kind="torque-table")
     rigid = None
     if feedforward is True:
         rigid, table = rigid_model(model), None
@@ -92,7 +100,7 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         raise OptionError("trajectory", f"{trajectory.theta0.size} joints",
                           f"expected {model.n_links} joints")
     if kind == "feedforward":
-        return Controller("none", feedforward=ff, inverse_dynamics=rigid)
+        return Controller("none", feedforward=ff, inverse_dynamics=rigid, kind="feedforward")
     theta_g = gain_configuration(trajectory) if theta_gains is None else np.asarray(theta_gains, float)
     if kind == "joint-pd":
         if kp is None or kd is None:
@@ -101,12 +109,12 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
             kd = g.Kd if kd is None else kd
         return Controller("joint-pd", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float),
                           gravity_compensation=bool(gravity_compensation), feedforward=ff,
-                          inverse_dynamics=rigid)
-    if not np.isfinite(mu):
-        raise OptionError("mu", mu, "expected a finite mu (Damaren: 0.96)")
+                          inverse_dynamics=rigid, kind="joint-pd")
+    if not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
+        raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
     if kp is None or kd is None:
         g = mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia)
         kp = g.Kp if kp is None else kp
         kd = g.Kd if kd is None else kd
     return Controller("mu-tip", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float), mu=float(mu),
-                      feedforward=ff, inverse_dynamics=rigid)
+                      feedforward=ff, inverse_dynamics=rigid, kind="mu-tip")

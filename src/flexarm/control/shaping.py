@@ -28,6 +28,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from flexarm.choices import SHAPER_KINDS
 from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.model import Model, make_data
@@ -37,7 +38,6 @@ from flexarm.control.feedforward import _EDGE, FeedforwardTable, _span, referenc
 __all__ = ["Shaper", "SHAPER_KINDS", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode",
            "residual_vibration", "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper"]
 
-SHAPER_KINDS = ("zv", "zvd", "ei")
 _MERGE = 1e-12
 
 

@@ -36,7 +36,6 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
     for i in range(nl):
         n = ilink[i, N_MODES]
         qo = ilink[i, Q0]
-        n2 = n * n
         oP = ilink[i, OFF_P]
         oH = ilink[i, OFF_H]
         oPt = ilink[i, OFF_PHI_TIP]

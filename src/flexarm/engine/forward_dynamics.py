@@ -62,7 +62,6 @@ def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
     (M not positive definite); ``out`` is then undefined.
     """
     nq = q.size
-    nl = ilink.shape[0]
     position_pass(ilink, flink, modal, glob, q, work)
     rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, -glob[GRAVITY_X], -glob[GRAVITY_Y], True, out)
     for i in range(nq):

@@ -6,7 +6,6 @@ section 7), sharing the backward step of :mod:`flexarm.engine.rnea`.
 
 from __future__ import annotations
 
-import numpy as np
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
@@ -34,7 +33,6 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
                 n = ilink[i, N_MODES]
                 qo = ilink[i, Q0]
                 wo = ilink[i, OFF_WORK]
-                n2 = n * n
                 oP = ilink[i, OFF_P]
                 oPt = ilink[i, OFF_PHI_TIP]
                 oDt = ilink[i, OFF_DPHI_TIP]

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm.choices import MOTOR_MODELS
 from flexarm.link.beam import make_basis, modal_integrals
 from flexarm.errors import ModelError
 from flexarm.engine import layout as L
@@ -21,7 +22,6 @@ from flexarm.arm.spec import ArmSpec
 
 __all__ = ["Model", "Data", "build_model", "make_data", "MOTOR_MODELS"]
 
-MOTOR_MODELS = ("complete", "approximate")
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

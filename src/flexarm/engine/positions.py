@@ -29,7 +29,6 @@ def position_pass(ilink, flink, modal, glob, q, work):
         oH = ilink[i, OFF_H]
         oPt = ilink[i, OFF_PHI_TIP]
         oDt = ilink[i, OFF_DPHI_TIP]
-        n2 = n * n
         oM = ilink[i, OFF_MEE]
         oSt = ilink[i, OFF_S_TIP]
         oG1 = ilink[i, OFF_G1]

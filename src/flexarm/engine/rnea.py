@@ -7,7 +7,6 @@ packed arrays of :mod:`flexarm.engine.layout`; allocates nothing (the caller pas
 
 from __future__ import annotations
 
-import numpy as np
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
@@ -73,7 +72,6 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         oPt = ilink[i, OFF_PHI_TIP]
         oDt = ilink[i, OFF_DPHI_TIP]
         oD = ilink[i, OFF_DAMPING]
-        oM = ilink[i, OFF_MEE]
         oK = ilink[i, OFF_KEE]
         oSt = ilink[i, OFF_S_TIP]
         oG1 = ilink[i, OFF_G1]

@@ -22,7 +22,7 @@ from __future__ import annotations
 from flexarm.linear.endpoint import (SWEEP_PARAMETERS, JAlphaSweep, _rigid_jacobians, damaren_arm, endpoint_node_measure,
                        jalpha_sweep, lemma1_residual, task_jacobians)
 from flexarm.linear.export import MissingDependencyError, load_npz, save_mat, save_npz, to_control
-from flexarm.linear.modal import JOINTS, ModalResult, modes, plot_mode_shapes
+from flexarm.linear.modal import JOINTS, ModalResult, modal_summary, modes, plot_mode_shapes
 from flexarm.linear.state_space import (EQUILIBRIA, OUTPUTS, LinearModel, damping_matrix, linearize, operating_point,
                           static_equilibrium, stiffness_matrix)
 from flexarm.linear.transfer import (BodeData, DamarenTransfer, PositiveRealResult, bode, mu_threshold, plot_bode,
@@ -33,6 +33,7 @@ __all__ = [
     "MissingDependencyError",
     "LinearModel",
     "ModalResult",
+    "modal_summary",
     "DamarenTransfer",
     "PositiveRealResult",
     "BodeData",

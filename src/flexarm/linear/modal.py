@@ -211,3 +211,16 @@ def plot_mode_shapes(result: ModalResult, path, count: int | None = None, scale:
                  f"theta = {np.round(np.degrees(result.theta_rad), 1).tolist()} deg", fontsize=10)
     fig.tight_layout()
     save_figure(fig, os.fspath(path), option="path")
+
+
+def modal_summary(result: "ModalResult") -> dict:
+    """The JSON-ready summary of a modal analysis (what ``flexarm modes --json`` prints)."""
+    return {
+        "arm": result.name,
+        "joints": result.joints,
+        "theta_rad": result.theta_rad.tolist(),
+        "frequencies_hz": result.frequencies_hz.tolist(),
+        "damping_ratios": [None if not np.isfinite(z) else float(z) for z in result.damping_ratios],
+        "j_alpha": [None if not np.isfinite(j) else float(j) for j in result.j_alpha],
+        "rigid_frequencies_hz": result.rigid_frequencies_hz.tolist(),
+    }

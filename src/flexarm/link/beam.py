@@ -22,6 +22,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
+from flexarm.choices import MODE_KINDS
 from flexarm.errors import ModelError
 
 __all__ = [
@@ -38,7 +39,6 @@ __all__ = [
     "linear_root_stiffness",
 ]
 
-BASIS_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 _ROOT_XTOL = 1e-14
 
 
@@ -321,8 +321,8 @@ def make_basis(kind: str, n: int, length: float, tip_mass_ratio: float = 0.0,
     -------
     ModalBasis
     """
-    if kind not in BASIS_KINDS:
-        raise ModelError(f"mode kind {kind!r}: expected one of {', '.join(BASIS_KINDS)}")
+    if kind not in MODE_KINDS:
+        raise ModelError(f"mode kind {kind!r}: expected one of {', '.join(MODE_KINDS)}")
     if n < 0 or int(n) != n:
         raise ModelError(f"number of modes {n!r}: expected an integer >= 0")
     if not length > 0:

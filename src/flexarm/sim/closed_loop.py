@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flexarm.choices import FEEDBACKS
 from flexarm.engine.energy import energy_kernel
 from flexarm.engine.forward_dynamics import cholesky_solve, forward_dynamics_kernel
 from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0
@@ -37,8 +38,6 @@ __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "
            "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
 
-FEEDBACKS = ("none", "joint-pd", "mu-tip")
-"""The compiled feedback laws; ``ControlArgs.feedback`` is the index in this tuple."""
 JOINT_PD, MU_TIP = FEEDBACKS.index("joint-pd"), FEEDBACKS.index("mu-tip")
 
 

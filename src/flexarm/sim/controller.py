@@ -29,6 +29,8 @@ class Controller:
         (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
         with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``).
     Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
+    kind : the name of the controller this is (what :func:`flexarm.control.make_controller`
+        built: 'none', 'torque-table', 'feedforward', 'joint-pd', 'mu-tip'), for the records.
     """
 
     feedback: str = "none"
@@ -38,6 +40,26 @@ class Controller:
     gravity_compensation: bool = True
     feedforward: tuple | None = None
     inverse_dynamics: Model | None = None
+    kind: str = ""
+
+    @property
+    def name(self) -> str:
+        """The controller's kind as the user chose it (``kind``; else the feedback law, or
+        'feedforward' / 'torque-table' for an open loop with torques)."""
+        if self.kind:
+            return self.kind
+        if self.feedback != "none":
+            return self.feedback
+        if self.inverse_dynamics is not None:
+            return "feedforward"
+        return "torque-table" if self.feedforward is not None else "none"
+
+    @property
+    def feedforward_kind(self) -> str:
+        """'rigid-inverse-dynamics' (in the loop), 'table' (interpolated) or 'none'."""
+        if self.inverse_dynamics is not None:
+            return "rigid-inverse-dynamics" + (" + table" if self.feedforward is not None else "")
+        return "table" if self.feedforward is not None else "none"
 
     def __post_init__(self):
         if self.feedback not in FEEDBACKS:

@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from flexarm.choices import METHODS
 from flexarm.engine import kinematics
 from flexarm.engine.model import Model, make_data
 from flexarm.errors import ModelError, OptionError
@@ -27,7 +28,6 @@ from flexarm.sim.trajectory import JointTrajectory
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args"]
 
-METHODS = ("dopri5", "radau", "bdf")
 MAX_OUTPUT_ROWS = 10_000_000
 STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
 
@@ -110,7 +110,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     Result with status 'ok' or a message naming the time and what diverged (the rows up to
     that time are kept).
     """
-    n, nq = model.n_links, model.nq
+    n = model.n_links
     if not (np.isfinite(t_end) and t_end > 0):
         raise OptionError("t_end", t_end, "expected a finite end time > 0 s")
     if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
@@ -184,7 +184,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
-                       t_end=float(t_end), method=method, controller=controller.feedback,
+                       t_end=float(t_end), method=method, controller=controller.name,
+                       feedback=controller.feedback, feedforward=controller.feedforward_kind,
                        trajectory=trajectory.profile,
                        move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from flexarm.choices import PROFILES
 from flexarm.jit import njit
 
 from flexarm.errors import OptionError
@@ -17,7 +18,6 @@ from flexarm.errors import OptionError
 __all__ = ["PROFILES", "JointTrajectory", "evaluate_reference", "planar_two_link_ik",
            "cartesian_line"]
 
-PROFILES = ("quintic", "step", "cycloidal", "spinup", "table", "hold")
 _CODE = {name: code for code, name in enumerate(PROFILES)}
 
 

@@ -1,0 +1,28 @@
+"""Every closed list of choices flexarm accepts, in one place, importable without loading the
+engine (so the command line can offer them in ``--help`` and still start fast)."""
+
+from __future__ import annotations
+
+__all__ = ["MODE_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS",
+           "SHAPER_KINDS"]
+
+MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
+"""Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
+
+MOTOR_MODELS = ("complete", "approximate")
+"""Rotor models: gyroscopic coupling kept (complete) or Bascetta's approximation."""
+
+PROFILES = ("quintic", "step", "cycloidal", "spinup", "table", "hold")
+"""Joint reference profiles (:class:`flexarm.sim.trajectory.JointTrajectory`)."""
+
+METHODS = ("dopri5", "radau", "bdf")
+"""Integrators of :func:`flexarm.sim.simulate.simulate`."""
+
+FEEDBACKS = ("none", "joint-pd", "mu-tip")
+"""Feedback laws compiled into the closed loop (:mod:`flexarm.sim.closed_loop`)."""
+
+CONTROLLER_KINDS = ("none", "torque-table", "feedforward", "joint-pd", "mu-tip")
+"""Controllers :func:`flexarm.control.make_controller` builds."""
+
+SHAPER_KINDS = ("zv", "zvd", "ei")
+"""Input shapers (:mod:`flexarm.control.shaping`)."""

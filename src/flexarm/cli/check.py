@@ -1,0 +1,137 @@
+"""``flexarm check`` and ``flexarm examples``: validate an arm file, list the bundled arms.
+Loads only the arm wing (no Numba, no SciPy): it starts in a fraction of a second."""
+
+from __future__ import annotations
+
+from flexarm.arm.examples import example_path, list_examples
+from flexarm.arm.spec import load_arm
+from flexarm.arm.spec import ArmSpec
+from flexarm.cli.text import check_finite, dumps_json, fmt, format_table, load_arm_arg, out
+
+__all__ = ["register"]
+
+CHECK_EPILOG = """\
+examples:
+  flexarm check damaren1998
+  flexarm check --example oakley_cannon --json
+  flexarm check my_arm.toml
+
+Prints the links (length, EI, mass, modes and kind, damping), materials, tip bodies,
+motors (the stator of joint k rides on link k-1's tip), payload, gravity, total mass,
+reach (sum of lengths) and nq (joint angles + modal coordinates). Every problem in the
+file is reported as one line: FILE: KEY.PATH = VALUE: expected ...
+"""
+
+
+# --------------------------------------------------------------------------------------------
+# flexarm check
+# --------------------------------------------------------------------------------------------
+def arm_summary(spec: ArmSpec) -> dict:
+    """Everything ``flexarm check`` reports, as a JSON-ready dict (SI units, arm-file key names)."""
+    links = []
+    for i, link in enumerate(spec.links, start=1):
+        links.append({
+            "index": i, "length": link.length, "EI": link.EI, "mass": link.mass,
+            "modes": link.modes, "mode_kind": link.mode_kind, "damping_ratio": link.damping_ratio,
+            "E": link.E, "density": link.density, "shear_modulus": link.shear_modulus,
+            "shear_factor": link.shear_factor,
+            "section": None if link.section is None else {
+                "shape": link.section.shape, **{k: getattr(link.section, k) for k in
+                                                ("width", "height", "diameter", "inner_diameter")
+                                                if getattr(link.section, k)},
+                "area": link.section.area, "area_moment": link.section.area_moment},
+            "tip": None if link.tip is None else vars(link.tip).copy(),
+            "motor": None if link.motor is None else vars(link.motor).copy(),
+        })
+    base = spec.links[0].motor.stator_mass if spec.links[0].motor else 0.0
+    moving = (sum(l.mass for l in spec.links) + sum(l.tip.mass for l in spec.links if l.tip)
+              + sum(l.motor.stator_mass for l in spec.links[1:] if l.motor) + spec.payload.mass)
+    return {
+        "name": spec.name, "source": spec.source, "n_links": spec.n_links,
+        "n_modes": list(spec.n_modes), "nq": spec.nq,
+        "gravity": list(spec.gravity),
+        "initial_theta": None if spec.initial_theta is None else list(spec.initial_theta),
+        "links": links, "payload": vars(spec.payload).copy(),
+        "moving_mass_kg": moving, "total_mass_kg": moving + base,
+        "reach_m": sum(l.length for l in spec.links),
+    }
+
+
+def _cmd_check(args) -> int:
+    spec = load_arm_arg(args.arm, args.example)
+    summary = arm_summary(spec)
+    if args.json:
+        out(dumps_json(summary))
+        return 0
+    check_finite(summary)
+    out(f"{spec.name or '(unnamed arm)'}: valid arm file ({spec.source})")
+    out()
+    out("links")
+    out(format_table(
+        ["link", "length [m]", "EI [N m^2]", "mass [kg]", "modes", "mode kind", "damping", "section"],
+        [[i, l.length, l.EI, l.mass, l.modes, l.mode_kind, l.damping_ratio,
+          "-" if l.section is None else _section_text(l.section)] for i, l in enumerate(spec.links, 1)]))
+    if any(l.E is not None or l.shear_modulus is not None for l in spec.links):
+        out()
+        out("materials")
+        out(format_table(["link", "E [Pa]", "density [kg/m^3]", "G [Pa]", "shear factor"],
+                          [[i, l.E, l.density, l.shear_modulus, l.shear_factor] for i, l in enumerate(spec.links, 1)]))
+    out()
+    tips = [(i, l.tip) for i, l in enumerate(spec.links, 1) if l.tip is not None]
+    out("tip bodies" + ("" if tips else ": none"))
+    if tips:
+        out(format_table(["link", "mass [kg]", "inertia [kg m^2]", "radius [m]"],
+                          [[i, t.mass, t.inertia, t.radius] for i, t in tips]))
+    out()
+    motors = [(i, l.motor) for i, l in enumerate(spec.links, 1) if l.motor is not None]
+    out("motors" + ("" if motors else ": none"))
+    if motors:
+        out(format_table(["joint", "rotor inertia [kg m^2]", "gear ratio", "stator mass [kg]",
+                           "stator inertia [kg m^2]", "stator on"],
+                          [[i, m.rotor_inertia, m.gear_ratio, m.stator_mass, m.stator_inertia,
+                            "base" if i == 1 else f"link {i - 1} tip"] for i, m in motors]))
+    out()
+    p = spec.payload
+    out(f"payload: mass {fmt(p.mass)} kg, inertia {fmt(p.inertia)} kg m^2, radius {fmt(p.radius)} m")
+    out(f"gravity: [{fmt(spec.gravity[0])}, {fmt(spec.gravity[1])}] m/s^2")
+    if spec.initial_theta is not None:
+        out(f"initial theta: [{', '.join(fmt(t) for t in spec.initial_theta)}] rad")
+    out(f"total mass: {fmt(summary['total_mass_kg'])} kg (moving: {fmt(summary['moving_mass_kg'])} kg, "
+         "without the base motor's stator)")
+    out(f"reach: {fmt(summary['reach_m'])} m (sum of link lengths)")
+    out(f"nq: {spec.nq} ({spec.n_links} joint angles + {sum(spec.n_modes)} modal coordinates)")
+    return 0
+
+
+def _section_text(section) -> str:
+    if section.shape == "rectangle":
+        return f"rectangle {section.width:g} x {section.height:g}"
+    if section.shape == "circle":
+        return f"circle d {section.diameter:g}"
+    return f"tube d {section.diameter:g} / {section.inner_diameter:g}"
+
+
+# --------------------------------------------------------------------------------------------
+# flexarm examples
+# --------------------------------------------------------------------------------------------
+def _cmd_examples(args) -> int:
+    rows = []
+    for name in list_examples():
+        spec = load_arm(example_path(name))
+        rows.append([name, spec.n_links, spec.nq, spec.name])
+    if args.json:
+        out(dumps_json([{"name": r[0], "n_links": r[1], "nq": r[2], "title": r[3],
+                          "path": str(example_path(r[0]))} for r in rows]))
+        return 0
+    out(format_table(["name", "links", "nq", "arm"], rows, indent=""))
+    return 0
+
+
+def register(add, arm_args) -> None:
+    """Add ``check`` and ``examples`` to the parser."""
+    p = add("check", "validate an arm file and print a summary", CHECK_EPILOG, _cmd_check)
+    arm_args(p)
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p = add("examples", "list the bundled arm files",
+            "examples:\n  flexarm examples\n  flexarm examples --json\n", _cmd_examples)
+    p.add_argument("--json", action="store_true", help="print the list as JSON")

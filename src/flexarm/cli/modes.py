@@ -1,0 +1,72 @@
+"""``flexarm modes``: the arm's vibration modes at a configuration, J_alpha, and the linear model's
+export (:mod:`flexarm.linear`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexarm.cli.options import angles, build_arm_model, check_output, model_options
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+
+__all__ = ["register"]
+
+MODES_EPILOG = """\
+examples:
+  flexarm modes damaren1998 --theta 0,90deg
+  flexarm modes damaren1998 --theta 0,90deg --joints locked --json
+  flexarm modes bascetta_prototype --theta 0,0 --motor-model approximate
+  flexarm modes oakley_cannon --theta 0,90deg --modes-per-link 4 --plot modes.png
+  flexarm modes damaren1998 --theta 0,90deg --export arm.mat     # A, B, C, D for MATLAB
+
+Unconstrained modes (--joints free, Damaren eq. 5-7: the joints are free, the rigid modes at
+zero frequency are left out) or constrained modes (--joints locked). --json prints
+frequencies_hz (vibration modes, ascending), theta_rad, damping ratios and J_alpha, the
+endpoint-node measure of Damaren eq. 33 (free joints).
+"""
+
+
+def register(add, arm_args) -> None:
+    """Add ``modes`` to the parser."""
+    p = add("modes", "vibration modes of the arm at a configuration", MODES_EPILOG, command_modes)
+    arm_args(p)
+    model_options(p)
+    p.add_argument("--theta", metavar="ANGLES", default=None, help="joint angles (default: initial_theta)")
+    p.add_argument("--joints", choices=("free", "locked"), default="free", help="default free")
+    p.add_argument("--json", action="store_true", help="print the modes as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the mode shapes (Damaren Fig. 6)")
+    p.add_argument("--export", metavar="FILE.npz|.mat",
+                   help="save the linear state-space model (A, B, C, D and names) at theta")
+
+
+def command_modes(args) -> int:
+    from flexarm.linear import modal_summary, modes, plot_mode_shapes
+
+    spec = load_arm_arg(args.arm, args.example)
+    if args.plot:
+        check_output("--plot", args.plot)
+    model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
+    theta = None if args.theta is None else angles("--theta", args.theta, model.n_links)
+    result = modes(model, theta, joints=args.joints)
+    if args.plot:
+        plot_mode_shapes(result, args.plot)
+    if args.export:
+        _export_state_space(model, result.theta_rad, args.export)
+    summary = modal_summary(result)
+    if args.json:
+        out(dumps_json(summary))
+        return 0
+    degrees = ", ".join(f"{np.degrees(t):.1f}" for t in result.theta_rad)
+    out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({degrees}) deg, nq = {model.nq}")
+    rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
+        summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
+    out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))
+    return 0
+
+
+def _export_state_space(model, theta, path) -> None:
+    """Joint torques in; joint angles and rates, end effector and tip deflections out."""
+    from flexarm.linear import linearize, save_mat, save_npz
+
+    check_output("--export", path)
+    lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
+    (save_npz if path.endswith(".npz") else save_mat)(lin, path)

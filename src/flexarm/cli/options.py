@@ -1,0 +1,171 @@
+"""Options shared by the commands that build a model or run one: the model flags, number and gain
+parsing, the run file, and output paths checked before any work is done.
+
+A value may come from the command line or from a run file (``--run FILE.toml``); an
+:class:`Options` remembers where each one came from, so a bad value is reported under the name
+the user wrote (``--kp`` or ``run.toml: controller.kp``).
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import replace
+
+import numpy as np
+
+from flexarm.arm.spec import MAX_MODES, ArmSpec, validate_arm
+from flexarm.choices import MOTOR_MODELS
+from flexarm.cli.flags import flag_for
+from flexarm.cli.text import int_option, parse_angles
+from flexarm.errors import ArmFileError, OptionError
+
+__all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "number", "gains",
+           "angles", "check_output", "OUTPUT_SUFFIXES"]
+
+RUN_FILE_KEYS = {
+    "trajectory": {"profile", "from", "to", "to_xy", "duration"},
+    "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
+                   "gravity_compensation"},
+    "integrator": {"rtol", "atol", "dt", "t_end", "method"},
+}
+MAX_RUN_FILE_BYTES = 1_000_000
+OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),
+                   "--plot": (".png", ".pdf", ".svg"), "--snapshots": (".png", ".pdf", ".svg"),
+                   "--animate": (".gif", ".mp4"), "--export": (".npz", ".mat")}
+
+
+def model_options(p) -> None:
+    """--modes-per-link, --motor-model, --no-stiffening."""
+    p.add_argument("--modes-per-link", metavar="N", help="override every link's number of modes")
+    p.add_argument("--motor-model", choices=MOTOR_MODELS, default="complete",
+                   help="rotors with their gyroscopic coupling (complete) or Bascetta's approximation")
+    p.add_argument("--no-stiffening", action="store_true",
+                   help="leave out geometric stiffening (as the seed papers' models do)")
+
+
+def build_arm_model(spec: ArmSpec, modes_per_link=None, motor_model: str = "complete",
+                    stiffening: bool = True):
+    """The dynamics model, with every link's modes overridden by ``modes_per_link`` if given."""
+    from flexarm.engine.model import build_model
+
+    if modes_per_link is not None:
+        n = int_option("--modes-per-link", modes_per_link, 0, MAX_MODES)
+        spec = validate_arm(replace(spec, links=tuple(
+            replace(link, modes=min(n, 1) if link.mode_kind == "linear" else n)
+            for link in spec.links)))
+    return build_model(spec, geometric_stiffening=stiffening, motor_model=motor_model)
+
+
+# ---------------------------------------------------------------------------------------------
+# numbers, gains and angles from text (or from a run file's TOML values)
+# ---------------------------------------------------------------------------------------------
+def number(option: str, text, low: float = -np.inf, high: float = np.inf, open_low=False) -> float:
+    """A finite number in [low, high] (or (low, high] with ``open_low``)."""
+    expected = f"expected a number {'>' if open_low else '>='} {low:g}" if low > -np.inf else \
+        "expected a finite number"
+    if high < np.inf:
+        expected += f" and <= {high:g}"
+    if isinstance(text, bool):
+        raise OptionError(option, text, expected)
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise OptionError(option, text, expected) from None
+    if not np.isfinite(value) or value < low or (open_low and value == low) or value > high:
+        raise OptionError(option, text, expected)
+    return value
+
+
+def gains(option: str, text, size: int) -> np.ndarray:
+    """A gain list ``"20,10"`` (diagonal) or a single number for every entry."""
+    items = str(text).split(",") if not isinstance(text, (list, tuple)) else list(text)
+    values = [number(option, item, 0.0) for item in items]
+    if len(values) == 1:
+        values *= size
+    if len(values) != size:
+        raise OptionError(option, text, f"expected {size} gains (or one for all)")
+    return np.diag(values)
+
+
+def angles(option: str, value, count: int) -> np.ndarray:
+    """Joint angles from ``"0,90deg"`` or a run file's list (numbers in rad, or strings with a
+    unit: ``["0", "90deg"]``)."""
+    text = ",".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+    return np.array(parse_angles(text, option, count))
+
+
+# ---------------------------------------------------------------------------------------------
+# the run file and where each value came from
+# ---------------------------------------------------------------------------------------------
+def read_run_file(path: str) -> dict:
+    """The sections of a run file, checked for unknown sections and keys."""
+    if not os.path.isfile(path):
+        raise ArmFileError(path, None, "no such run file" if not os.path.exists(path)
+                           else "expected a regular file")
+    if os.path.getsize(path) > MAX_RUN_FILE_BYTES:
+        raise ArmFileError(path, None, f"expected a run file of at most {MAX_RUN_FILE_BYTES} bytes")
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ArmFileError(path, None, f"cannot read the run file ({exc.__class__.__name__})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ArmFileError(path, None, f"TOML syntax error: {exc}") from None
+    for section, value in data.items():
+        if section not in RUN_FILE_KEYS or not isinstance(value, dict):
+            raise ArmFileError(path, section, f"expected one of the sections "
+                                              f"{', '.join(f'[{s}]' for s in RUN_FILE_KEYS)}")
+        for key in value:
+            if key not in RUN_FILE_KEYS[section]:
+                raise ArmFileError(path, f"{section}.{key}", "unknown key; expected one of "
+                                   + ", ".join(sorted(RUN_FILE_KEYS[section])))
+    return data
+
+
+class Options:
+    """Values from the command line (which wins) or the run file, with their origins.
+
+    ``get(flag, section, key, default)`` returns the value and records where it came from;
+    ``origin(flag)`` is then ``'--kp'`` or ``'run.toml: controller.kp'``."""
+
+    def __init__(self, args, run: dict, run_path: str | None = None):
+        self.args, self.run, self.run_path = args, run, run_path
+        self._origins: dict[str, str] = {}
+
+    DESTS = {"--from": "start"}   # flags whose argparse destination is not their own name
+
+    def get(self, flag: str, section: str | None = None, key: str | None = None, default=None):
+        dest = self.DESTS.get(flag, flag.lstrip("-").replace("-", "_"))
+        value = getattr(self.args, dest, None)
+        if value is not None or section is None:
+            self._origins[flag] = flag
+            return value if value is not None else default
+        if key in self.run.get(section, {}):
+            self._origins[flag] = f"{self.run_path}: {section}.{key}"
+            return self.run[section][key]
+        self._origins[flag] = flag
+        return default
+
+    def origin(self, flag: str) -> str:
+        return self._origins.get(flag, flag)
+
+    def renamed(self, error: OptionError) -> OptionError:
+        """An error from the library or a parser, under the name the user wrote."""
+        flag = flag_for(error.option)
+        where = self.origin(flag)
+        return error if where == error.option else error.renamed(where)
+
+
+def check_output(option: str, path: str, suffixes=None) -> None:
+    """Refuse an output path that cannot be written, or of the wrong kind, before any work."""
+    suffixes = OUTPUT_SUFFIXES.get(option, ()) if suffixes is None else suffixes
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OptionError(option, path, "expected a file in an existing folder")
+    if os.path.isdir(path):
+        raise OptionError(option, path, "expected a file name, not a folder")
+    if suffixes and not path.lower().endswith(suffixes):
+        raise OptionError(option, path, f"expected a name ending in {' or '.join(suffixes)}")
+    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise OptionError(option, path, "expected a file this user can write")

@@ -1,0 +1,245 @@
+"""``flexarm simulate``: a manoeuvre of the arm (:func:`flexarm.control.plan.plan_run` then
+:func:`flexarm.sim.simulate.simulate`), its summary, files, plots and animation."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
+from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
+                                 model_options, number, read_run_file)
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.errors import FlexarmError, OptionError
+
+__all__ = ["register", "write_run_outputs", "shape_of"]
+
+
+SIMULATE_EPILOG = """\
+examples:
+  flexarm simulate damaren1998 --trajectory cycloidal --to 90,90deg --duration 5 --t-end 10
+  flexarm simulate damaren1998 --trajectory cycloidal --to 90,90deg --duration 5 --t-end 10 \\
+      --controller mu-tip --mu 0.96 --plot run.png --animate run.gif
+  flexarm simulate bascetta_prototype --trajectory step --to 90,90deg --duration 1 --t-end 2 --json
+  flexarm simulate damaren1998 --to 45,0deg --duration 2 --controller joint-pd --shaper zvd
+  flexarm simulate my_arm.toml --run run.toml --out run.h5 --csv run.csv
+  flexarm simulate damaren1998 --from 0,90deg --to-xy 0.2,0.7 --duration 3 --t-end 5 --controller mu-tip
+
+The joints move from the file's initial_theta (zero if absent) to --to in --duration seconds
+(or, with --to-xy, the end effector moves along a straight line, two-link arms)
+along the profile (quintic: Bascetta PP; step: Bascetta ST, bang-bang acceleration;
+cycloidal: Damaren 1998 section 5), and the run lasts --t-end seconds.
+
+Controllers: none (no torque), torque-table (--torque-table FILE.csv with columns
+t,tau1..tauN), feedforward (rigid inverse dynamics), joint-pd (feedforward + joint PD; gains
+--kp/--kd or a --bandwidth with --damping, scaled by the joint inertia at the target),
+mu-tip (feedforward + Damaren eq. 39 with --mu; default gains (4 rad/s)^2 and 8 rad/s times
+the task-space inertia at the target). --shaper zv|zvd|ei shapes the reference with the arm's
+first unconstrained mode at the target configuration. --prescribe drives the joints exactly
+along the reference instead (their torque is reported).
+
+A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
+[controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation and
+[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
+steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
+max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
+warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
+range, gives a warning line on stderr (in the JSON: "warnings").
+
+Stiff loops (a PD on a light rotor, many modes) hold the explicit default to tiny steps: use
+--method radau, fastest at loose tolerances (--rtol 1e-5 or 1e-4).
+"""
+
+
+def register(add, arm_args) -> None:
+    """Add ``simulate`` to the parser."""
+    p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate)
+    arm_args(p)
+    model_options(p)
+    p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
+                   help="reference profile (default quintic)")
+    p.add_argument("--from", dest="start", metavar="ANGLES",
+                   help="initial joint angles (default: the file's initial_theta, or zero)")
+    p.add_argument("--to", metavar="ANGLES", help="target joint angles, e.g. 90,90deg")
+    p.add_argument("--to-xy", metavar="X,Y", help="two-link arms: move the end effector along a "
+                   "straight line to (X, Y) m (rigid inverse kinematics, elbow as at the start)")
+    p.add_argument("--duration", metavar="T", help="manoeuvre duration in s (default 1)")
+    p.add_argument("--t-end", metavar="S", help="simulated time in s (default 2 x duration)")
+    p.add_argument("--controller", choices=CONTROLLER_KINDS, default=None, help="default joint-pd")
+    p.add_argument("--torque-table", metavar="FILE.csv", help="t,tau1..tauN table (torque-table)")
+    p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
+    p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
+    p.add_argument("--bandwidth", metavar="HZ", help="joint-pd default gains: bandwidth (2 Hz)")
+    p.add_argument("--damping", metavar="ZETA", help="joint-pd default gains: damping ratio (0.7)")
+    p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
+    p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
+    p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
+    p.add_argument("--method", choices=METHODS, default=None,
+                   help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
+                        "radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a light "
+                        "rotor, many modes), fastest at loose --rtol; bdf = SciPy's BDF")
+    p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
+    p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
+    p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
+    p.add_argument("--run", metavar="FILE.toml", help="run file with [trajectory], [controller], [integrator]")
+    p.add_argument("--out", metavar="FILE.h5", help="save the run (HDF5, loads back losslessly)")
+    p.add_argument("--csv", metavar="FILE.csv", help="export the run as CSV")
+    p.add_argument("--plot", metavar="FILE.png", help="joint angles, rates, root strains, tip deflections")
+    p.add_argument("--snapshots", metavar="FILE.png", help="the deformed arm at 8 instants")
+    p.add_argument("--animate", metavar="FILE.gif", help="animation (GIF; MP4 where ffmpeg exists)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _read_torque_table(option: str, path: str, n: int):
+    """(times, torques) from a CSV file of rows t,tau1..tauN."""
+    try:
+        table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except FileNotFoundError:
+        raise OptionError(option, path, "no such file") from None
+    except (OSError, ValueError) as exc:
+        raise OptionError(option, path, f"expected numeric CSV rows t,tau1..tau{n} "
+                                                  f"({str(exc).splitlines()[0]})") from None
+    if table.shape[1] != n + 1 or table.shape[0] < 1:
+        raise OptionError(option, path, f"expected {n + 1} columns t,tau1..tau{n}, "
+                                                  f"got {table.shape[1]}")
+    if not np.all(np.isfinite(table)) or np.any(np.diff(table[:, 0]) <= 0):
+        raise OptionError(option, path, "expected finite values and increasing times")
+    return table[:, 0], table[:, 1:]
+
+
+def _progress_printer():
+    """A text progress bar on stderr (a terminal) for runs that take more than about two seconds."""
+    started = time.perf_counter()
+    shown = [False]
+
+    def show(fraction: float) -> None:
+        elapsed = time.perf_counter() - started
+        if elapsed < 2.0 and not shown[0]:
+            return
+        shown[0] = True
+        bar = "#" * int(30 * fraction)
+        sys.stderr.write(f"\r  simulating [{bar:<30}] {100 * fraction:5.1f} %  {elapsed:6.1f} s")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def run_options(model, options: Options) -> dict:
+    """The keyword arguments of :func:`flexarm.control.plan.plan_run` from the command line and
+    the run file, parsed (a bad value names the flag or the run-file key it came from)."""
+    n = model.n_links
+    o = options.origin
+    get = options.get
+    kind = get("--controller", "controller", "kind", "joint-pd")
+    size = 2 if kind == "mu-tip" else n
+    duration = number(o("--duration"), get("--duration", "trajectory", "duration", 1.0), 0.0,
+                      open_low=True)
+    t_end = number(o("--t-end"), get("--t-end", "integrator", "t_end", 2 * duration), 0.0, 1e6,
+                   open_low=True)
+    start, to, to_xy = (get("--from", "trajectory", "from"), get("--to", "trajectory", "to"),
+                        get("--to-xy", "trajectory", "to_xy"))
+    kp, kd = get("--kp", "controller", "kp"), get("--kd", "controller", "kd")
+    table = get("--torque-table", "controller", "torque_table")
+    compensate = get("--gravity-compensation", "controller", "gravity_compensation", False)
+    if not isinstance(compensate, bool):
+        raise OptionError(o("--gravity-compensation"), repr(compensate), "expected true or false")
+    dt = get("--dt", "integrator", "dt")
+    return dict(
+        profile=get("--trajectory", "trajectory", "profile", "quintic"),
+        start=None if start is None else angles(o("--from"), start, n),
+        to=None if to is None else angles(o("--to"), to, n),
+        to_xy=None if to_xy is None else _point(o("--to-xy"), to_xy),
+        duration=duration, t_end=t_end, controller=kind,
+        mu=number(o("--mu"), get("--mu", "controller", "mu", 0.96), 0.0, 1.0),
+        kp=None if kp is None else gains(o("--kp"), kp, size),
+        kd=None if kd is None else gains(o("--kd"), kd, size),
+        bandwidth_hz=number(o("--bandwidth"), get("--bandwidth", "controller", "bandwidth_hz", 2.0),
+                            0.0, 1e4, True),
+        zeta=number(o("--damping"), get("--damping", "controller", "damping", 0.7), 0.0, 10.0),
+        gravity_compensation=compensate, shaper=get("--shaper", "controller", "shaper"),
+        torque_table=None if table is None else _read_torque_table(o("--torque-table"), table, n),
+        prescribe=bool(get("--prescribe")),
+        rtol=number(o("--rtol"), get("--rtol", "integrator", "rtol", 1e-9), 0.0, 0.1, True),
+        atol=number(o("--atol"), get("--atol", "integrator", "atol", 1e-12), 0.0, 0.1, True),
+        dt_out=None if dt is None else number(o("--dt"), dt, 0.0, t_end, True),
+        method=get("--method", "integrator", "method", "dopri5"))
+
+
+def _point(option: str, value) -> list:
+    items = str(value).split(",") if not isinstance(value, (list, tuple)) else list(value)
+    if len(items) != 2:
+        raise OptionError(option, value, "expected two numbers X,Y in metres")
+    return [number(option, item) for item in items]
+
+
+def _check_outputs(args) -> None:
+    """Refuse unwritable output paths and wrong file kinds before the run, not after it."""
+    for option in ("--out", "--csv", "--plot", "--snapshots", "--animate"):
+        path = getattr(args, option.lstrip("-"))
+        if path is not None:
+            check_output(option, path)
+
+
+def command_simulate(args) -> int:
+    from flexarm.control.plan import plan_run
+    from flexarm.sim.simulate import simulate
+    from flexarm.sim.summary import run_summary
+
+    spec = load_arm_arg(args.arm, args.example)
+    options = Options(args, read_run_file(args.run) if args.run else {}, args.run)
+    _check_outputs(args)
+    model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
+    try:
+        plan = plan_run(model, **run_options(model, options))
+    except OptionError as error:
+        raise options.renamed(error) from None
+    progress = _progress_printer() if sys.stderr.isatty() and not args.json else None
+    result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
+                      progress=progress, **plan.settings)
+    write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
+    summary = run_summary(model, result)
+    if args.json:
+        out(dumps_json(summary))
+    else:
+        rows = [[key, value] for key, value in summary.items() if key != "warnings"]
+        out(format_table(["quantity", "value"], rows))
+        for warning in summary["warnings"]:
+            sys.stderr.write(f"flexarm: warning: {warning}\n")
+    if result.status != "ok":
+        raise FlexarmError(f"simulate: {result.status}"
+                           + (f" (the run up to then is in {args.out})" if args.out else ""))
+    return 0
+
+
+def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file=None,
+                      snapshots_file=None, animation_file=None) -> None:
+    """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given."""
+    from flexarm.sim.plot import animate_run, plot_run, plot_snapshots
+    from flexarm.sim.results import export_csv, save_result
+
+    title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
+    if results_file:
+        save_result(result, results_file)
+    if csv_file:
+        export_csv(result, csv_file)
+    if plot_file:
+        plot_run(result, plot_file, title)
+    if snapshots_file:
+        plot_snapshots(result, shape_of(model), snapshots_file, title=title)
+    if animation_file:
+        animate_run(result, shape_of(model), animation_file)
+
+
+def shape_of(model):
+    from flexarm.engine.kinematics import point_position
+
+    stations = [np.linspace(0.0, link.length, 25) for link in model.spec.links]
+
+    def shape(q):
+        return [point_position(model, q, i, x) for i, x in enumerate(stations)]
+
+    return shape

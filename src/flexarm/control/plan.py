@@ -1,0 +1,123 @@
+"""A run from choices a person makes: the reference (profile, start, target or end-effector line,
+duration), the controller (kind, gains, mu, shaper) and the integrator settings, as the arguments
+of :func:`flexarm.sim.simulate.simulate`.
+
+``plan_run`` is what ``flexarm simulate`` and ``flexarm demo`` call; its parameters are the
+library's names (``t_end``, ``dt_out``, ``bandwidth_hz``), and a bad value raises an
+:class:`flexarm.errors.OptionError` naming that parameter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
+from flexarm.control import end_effector_line, make_controller
+from flexarm.control.shaping import arm_shaper, shape_trajectory
+from flexarm.engine.kinematics import end_effector
+from flexarm.engine.model import Model
+from flexarm.errors import OptionError
+from flexarm.sim.controller import Controller
+from flexarm.sim.trajectory import JointTrajectory
+
+__all__ = ["RunPlan", "plan_run", "LINE_PROFILES"]
+
+LINE_PROFILES = ("quintic", "step", "cycloidal")
+"""Profiles that can time a straight end-effector line."""
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What :func:`flexarm.sim.simulate.simulate` needs: ``simulate(model, plan.trajectory,
+    plan.controller, prescribed=plan.prescribed, **plan.settings)``."""
+    trajectory: JointTrajectory
+    controller: Controller
+    prescribed: list | None
+    settings: dict = field(default_factory=dict)
+
+
+def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_xy=None,
+             duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
+             mu: float = 0.96, kp=None, kd=None, bandwidth_hz: float = 2.0, zeta: float = 0.7,
+             gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
+             prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
+             dt_out: float | None = None, method: str = "dopri5") -> RunPlan:
+    """Plan a run of ``model``.
+
+    Parameters
+    ----------
+    profile : one of ``PROFILES`` (quintic: Bascetta PP; step: Bascetta ST; cycloidal: Damaren
+        section 5)
+    start, to : (n,) joint angles (rad; default: the file's initial_theta, and no motion)
+    to_xy : (2,) end-effector goal (m) of a straight line instead of ``to`` (two-link arms)
+    duration, t_end : manoeuvre and simulated time (s; ``t_end`` defaults to 2 x duration)
+    controller : one of ``CONTROLLER_KINDS``; its options ``mu``, ``kp``, ``kd`` (matrices),
+        ``bandwidth_hz``, ``zeta``, ``gravity_compensation``, ``torque_table`` ((times, torques))
+    shaper : an input shaper (``SHAPER_KINDS``) on the arm's first mode at the target
+    prescribe : drive every joint exactly along the reference
+    rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))
+    """
+    n = model.n_links
+    start = _initial_angles(model) if start is None else _angles("start", start, n)
+    t_end = 2.0 * duration if t_end is None else t_end
+    trajectory = _reference(model, profile, start, to, to_xy, duration)
+    if shaper is not None:
+        if shaper not in SHAPER_KINDS:
+            raise OptionError("shaper", shaper, f"expected one of {', '.join(SHAPER_KINDS)}")
+        trajectory = shape_trajectory(trajectory, arm_shaper(model, shaper, trajectory, at="target"))
+    if method not in METHODS:
+        raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
+    settings = dict(rtol=rtol, atol=atol, t_end=t_end, method=method,
+                    dt_out=min(1e-3, t_end) if dt_out is None else dt_out,
+                    q0=np.concatenate([start, np.zeros(model.nq - n)]))
+    law = _controller(model, trajectory, controller, mu=mu, kp=kp, kd=kd,
+                      bandwidth_hz=bandwidth_hz, zeta=zeta, torque_table=torque_table,
+                      gravity_compensation=gravity_compensation)
+    return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
+
+
+def _initial_angles(model: Model) -> np.ndarray:
+    theta = model.spec.initial_theta
+    return np.zeros(model.n_links) if theta is None else np.array(theta, float)
+
+
+def _angles(name: str, value, n: int) -> np.ndarray:
+    angles = np.asarray(value, float).reshape(-1)
+    if angles.size != n or not np.all(np.isfinite(angles)):
+        raise OptionError(name, list(np.ravel(value)), f"expected {n} finite joint angles (rad)")
+    return angles
+
+
+def _reference(model: Model, profile: str, start, to, to_xy, duration) -> JointTrajectory:
+    """The joint reference: start -> to, or the straight end-effector line to to_xy."""
+    if profile not in PROFILES:
+        raise OptionError("profile", profile, f"expected one of {', '.join(PROFILES)}")
+    if to_xy is None:
+        target = start.copy() if to is None else _angles("to", to, model.n_links)
+        return JointTrajectory(profile, start, target, duration)
+    if to is not None:
+        raise OptionError("to_xy", list(to_xy), "give either to (joint angles) or to_xy, not both")
+    goal = np.asarray(to_xy, float).reshape(-1)
+    if goal.size != 2 or not np.all(np.isfinite(goal)):
+        raise OptionError("to_xy", list(np.ravel(to_xy)), "expected two numbers x, y in metres")
+    if profile not in LINE_PROFILES:
+        raise OptionError("profile", profile,
+                          f"an end-effector line is timed by {', '.join(LINE_PROFILES)}")
+    q = np.zeros(model.nq)
+    q[: model.n_links] = start
+    return end_effector_line(model, end_effector(model, q, deflected=False), goal, duration,
+                             profile, elbow_up=model.n_links != 2 or start[1] >= 0)
+
+
+def _controller(model: Model, trajectory: JointTrajectory, kind: str, *, mu, kp, kd,
+                bandwidth_hz, zeta, torque_table, gravity_compensation) -> Controller:
+    if kind not in CONTROLLER_KINDS:
+        raise OptionError("controller", kind, f"expected one of {', '.join(CONTROLLER_KINDS)}")
+    if torque_table is not None and kind != "torque-table":
+        raise OptionError("torque_table", "given", f"a torque table is the 'torque-table' "
+                          f"controller's input; expected controller 'torque-table', not {kind!r}")
+    return make_controller(model, trajectory, kind, mu=mu, kp=kp, kd=kd, bandwidth_hz=bandwidth_hz,
+                           zeta=zeta, gravity_compensation=gravity_compensation,
+                           torque_table=torque_table)

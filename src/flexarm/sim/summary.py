@@ -1,0 +1,71 @@
+"""The summary of a run: the figures ``flexarm simulate --json`` prints, each link's largest
+deflection against its length, and the warnings past the small-deflection model's range."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["run_summary", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
+
+
+def run_summary(model, result) -> dict:
+    """The JSON summary of a run (what ``flexarm simulate --json`` prints)."""
+    audit = result.audit()
+    finite = np.all(np.isfinite(result.tip_xy))
+    ratios = link_deflection_ratios(model, result) if finite else None
+    return {
+        "arm": model.spec.name,
+        "status": result.status,
+        "t_end": float(result.t[-1]),
+        "steps": int(result.meta["steps"]),
+        "wall_s": float(result.meta["wall_s"]),
+        "jit_s": float(result.meta["jit_s"]),
+        "realtime_factor": float(result.t[-1] / max(result.meta["wall_s"], 1e-12)),
+        "energy_error_rms_percent": float(audit.rms_percent),
+        "energy_error_max_percent": float(audit.max_percent),
+        "final_theta_rad": result.theta[-1].tolist(),
+        "final_tip_xy_m": result.end_effector_xy[-1].tolist() if finite else None,
+        "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
+        "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
+        "residual_tip_deflection_m": residual_deflection(result) if finite else None,
+        "peak_torque_Nm": np.max(np.abs(result.tau), axis=0).tolist(),
+        "work_J": float(result.work[-1]),
+        "controller": result.meta["controller"],
+        "feedback": result.meta.get("feedback"),
+        "feedforward": result.meta.get("feedforward"),
+        "trajectory": result.meta["trajectory"],
+        "max_link_deflection_ratio": ratios,
+        "warnings": deflection_warnings(ratios or []),
+    }
+
+
+# beyond this tip deflection (a fraction of the link's length) the small-deflection model's
+# error grows past a few percent: against the exact elastica its static sag is off by ~0.4 % at
+# 4 % and ~10 % at 35 % (tests/test_equilibrium.py); Damaren's section 5 run reaches 15 %
+SMALL_DEFLECTION_LIMIT = 0.2
+
+
+def link_deflection_ratios(model, result) -> list:
+    """max over the run of |w_i(l_i)| / l_i: each link's elastic tip deflection in its own frame
+    as a fraction of its length (0 for a rigid link)."""
+    ratios = []
+    for i, (basis, link) in enumerate(zip(model.bases, model.spec.links)):
+        if not basis.n:
+            ratios.append(0.0)
+            continue
+        tip = result.q[:, model.elastic_slice(i)] @ basis.shapes([link.length], 0)[:, 0]
+        ratios.append(float(np.max(np.abs(tip)) / link.length))
+    return ratios
+
+
+def deflection_warnings(ratios) -> list:
+    return [f"link {i + 1}'s tip deflects up to {100 * r:.0f} % of its length, beyond the "
+            f"small-deflection model's range (against the exact elastica its error is ~0.4 % at "
+            f"4 %, ~10 % at 35 %): read this run as qualitative"
+            for i, r in enumerate(ratios) if r > SMALL_DEFLECTION_LIMIT]
+
+
+def residual_deflection(result):
+    """Largest tip deflection after the reference has stopped (the residual vibration)."""
+    after = result.t > result.meta["move_end_s"]
+    return float(np.max(result.tip_deflection[after])) if np.any(after) else None
