@@ -1,5 +1,5 @@
 """Every closed list of choices flexarm accepts, in one place, importable without loading the
-engine (so the command line can offer them in ``--help`` and still start fast)."""
+engine (so the command line can offer them in its help and still start fast)."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ class OptionError(FlexarmError, ValueError):
     """A bad argument: ``OptionError('t_end', -1.0, 'expected a finite end time > 0 s')``.
 
     The library names its Python parameter; the command line shows the flag it came from
-    (:mod:`flexarm.cli.flags`), so ``t_end`` reaches a shell user as ``--t-end``."""
+    (:mod:`flexarm.cli.flags`), so ``t_end`` reaches a shell user as the flag ``t-end``."""
 
     def __init__(self, option: str, value: object, expected: str):
         self.option, self.value, self.expected = option, value, expected

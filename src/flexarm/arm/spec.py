@@ -13,13 +13,13 @@ import json
 import math
 import os
 import re
-import tempfile
 import tomllib
 from dataclasses import dataclass, field, replace
 from typing import Any, NoReturn
 
 from flexarm.choices import MODE_KINDS
-from flexarm.errors import ArmFileError
+from flexarm.errors import ArmFileError, OptionError
+from flexarm.files import atomic_write
 
 __all__ = [
     "MODE_KINDS", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
@@ -749,19 +749,13 @@ def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:
     """Write ``dump_arm(spec)`` to ``path`` atomically (temporary file in the same folder, then
     ``os.replace``). Raises ArmFileError when the folder does not exist or is not writable."""
     name = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(name))
-    if not os.path.isdir(folder):
-        raise ArmFileError(name, None, f"folder {folder} does not exist")
     text = dump_arm(spec)
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as handle:
+            handle.write(text)
+
     try:
-        fd, tmp = tempfile.mkstemp(prefix=".flexarm-", suffix=".toml.tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as handle:
-                handle.write(text)
-            os.replace(tmp, name)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-    except OSError as exc:
-        raise ArmFileError(name, None, f"cannot write the arm file: {exc.strerror or exc}") from None
+        atomic_write(name, write)
+    except OptionError as error:
+        raise ArmFileError(name, None, f"cannot write the arm file: {error.expected}") from None

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexarm.cli.options import angles, build_arm_model, check_output, model_options
+from flexarm.cli.options import angles, build_arm_model, check_output, model_options, writing
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 
 __all__ = ["register"]
@@ -48,7 +48,8 @@ def command_modes(args) -> int:
     theta = None if args.theta is None else angles("--theta", args.theta, model.n_links)
     result = modes(model, theta, joints=args.joints)
     if args.plot:
-        plot_mode_shapes(result, args.plot)
+        with writing("--plot"):
+            plot_mode_shapes(result, args.plot)
     if args.export:
         _export_state_space(model, result.theta_rad, args.export)
     summary = modal_summary(result)
@@ -69,4 +70,5 @@ def _export_state_space(model, theta, path) -> None:
 
     check_output("--export", path)
     lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
-    (save_npz if path.endswith(".npz") else save_mat)(lin, path)
+    with writing("--export"):
+        (save_npz if path.endswith(".npz") else save_mat)(lin, path)

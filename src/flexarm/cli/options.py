@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import tomllib
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -21,7 +22,7 @@ from flexarm.cli.text import int_option, parse_angles
 from flexarm.errors import ArmFileError, OptionError
 
 __all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "number", "gains",
-           "angles", "check_output", "OUTPUT_SUFFIXES"]
+           "angles", "check_output", "writing", "OUTPUT_SUFFIXES"]
 
 RUN_FILE_KEYS = {
     "trajectory": {"profile", "from", "to", "to_xy", "duration"},
@@ -159,13 +160,15 @@ class Options:
 
 def check_output(option: str, path: str, suffixes=None) -> None:
     """Refuse an output path that cannot be written, or of the wrong kind, before any work."""
-    suffixes = OUTPUT_SUFFIXES.get(option, ()) if suffixes is None else suffixes
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise OptionError(option, path, "expected a file in an existing folder")
-    if os.path.isdir(path):
-        raise OptionError(option, path, "expected a file name, not a folder")
-    if suffixes and not path.lower().endswith(suffixes):
-        raise OptionError(option, path, f"expected a name ending in {' or '.join(suffixes)}")
-    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise OptionError(option, path, "expected a file this user can write")
+    from flexarm.files import check_writable
+
+    check_writable(path, option, OUTPUT_SUFFIXES.get(option, ()) if suffixes is None else suffixes)
+
+
+@contextmanager
+def writing(option: str):
+    """Report a library writer's failure (its parameter ``path``) under the output's flag."""
+    try:
+        yield
+    except OptionError as error:
+        raise (error.renamed(option) if error.option == "path" else error) from None

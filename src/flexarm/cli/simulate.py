@@ -10,7 +10,7 @@ import numpy as np
 
 from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
 from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
-                                 model_options, number, read_run_file)
+                                 model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 from flexarm.errors import FlexarmError, OptionError
 
@@ -222,16 +222,16 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
     from flexarm.sim.results import export_csv, save_result
 
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
-    if results_file:
-        save_result(result, results_file)
-    if csv_file:
-        export_csv(result, csv_file)
-    if plot_file:
-        plot_run(result, plot_file, title)
-    if snapshots_file:
-        plot_snapshots(result, shape_of(model), snapshots_file, title=title)
-    if animation_file:
-        animate_run(result, shape_of(model), animation_file)
+    writers = (("--out", results_file, lambda path: save_result(result, path)),
+               ("--csv", csv_file, lambda path: export_csv(result, path)),
+               ("--plot", plot_file, lambda path: plot_run(result, path, title)),
+               ("--snapshots", snapshots_file,
+                lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
+               ("--animate", animation_file, lambda path: animate_run(result, shape_of(model), path)))
+    for option, path, write in writers:
+        if path:
+            with writing(option):
+                write(path)
 
 
 def shape_of(model):

@@ -12,7 +12,7 @@ from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
 from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, MASS,
                                    N_MODES, OFF_DAMPING, OFF_DPHI_TIP, OFF_E, OFF_G1, OFF_G1Q,
-                                   OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEE, OFF_MEFF,
+                                   OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF,
                                    OFF_P, OFF_PHI_TIP, OFF_SQ, OFF_S_TIP, OFF_WORK, Q0,
                                    ROTOR_INERTIA, STIFFENING, TIP_INERTIA, TIP_MASS, W_ALD,
                                    W_ALDD, W_AX, W_AY, W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N,

@@ -4,12 +4,12 @@ MATLAB ``.mat`` (written atomically)."""
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flexarm.errors import FlexarmError, OptionError
+from flexarm.files import atomic_write
+from flexarm.errors import FlexarmError
 
 if TYPE_CHECKING:
     from flexarm.linear.state_space import LinearModel
@@ -18,24 +18,6 @@ if TYPE_CHECKING:
 class MissingDependencyError(FlexarmError, ImportError):
     """An optional package (python-control) is needed for this call but is not installed."""
 
-
-def _atomic(path, suffix: str, write) -> None:
-    """Write a file through ``write(tmp_path)`` into a temporary file, then ``os.replace``."""
-    name = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(name))
-    if not os.path.isdir(folder):
-        raise OptionError("path", name, f"expected a file in an existing folder ({folder} is not)")
-    fd, tmp = tempfile.mkstemp(prefix=".flexarm-", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)      # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, name)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 def to_control(lin: LinearModel):
     """The model as a python-control ``StateSpace`` with state/input/output names.
@@ -70,16 +52,13 @@ def _export_dict(lin: LinearModel) -> dict:
 
 def save_npz(lin: LinearModel, path) -> None:
     """Write A, B, C, D, the names (string arrays) and the operating point to ``.npz``, atomically."""
-    name = os.fspath(path)
-    if not name.endswith(".npz"):
-        raise OptionError("path", name, "expected a file name ending in .npz")
     payload = _export_dict(lin)
 
     def write(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, **payload)
 
-    _atomic(name, ".npz", write)
+    atomic_write(path, write, "path", (".npz",))
 
 
 def load_npz(path) -> LinearModel:
@@ -99,9 +78,6 @@ def save_mat(lin: LinearModel, path) -> None:
     strings (state_names, input_names, output_names, ...) and the operating point, atomically."""
     import scipy.io
 
-    name = os.fspath(path)
-    if not name.endswith(".mat"):
-        raise OptionError("path", name, "expected a file name ending in .mat")
     payload = {k: np.asarray(getattr(lin, k), dtype=float) for k in _ARRAYS}
     for k in _NAMES:
         cell = np.empty((len(getattr(lin, k)), 1), dtype=object)
@@ -115,4 +91,4 @@ def save_mat(lin: LinearModel, path) -> None:
         with open(tmp, "wb") as fh:
             scipy.io.savemat(fh, payload, oned_as="column")
 
-    _atomic(name, ".mat", write)
+    atomic_write(path, write, "path", (".mat",))

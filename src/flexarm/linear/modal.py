@@ -214,7 +214,7 @@ def plot_mode_shapes(result: ModalResult, path, count: int | None = None, scale:
 
 
 def modal_summary(result: "ModalResult") -> dict:
-    """The JSON-ready summary of a modal analysis (what ``flexarm modes --json`` prints)."""
+    """The JSON-ready summary of a modal analysis (what ``flexarm modes`` prints as JSON)."""
     return {
         "arm": result.name,
         "joints": result.joints,

@@ -48,7 +48,7 @@ def beam_analysis(spec: ArmSpec, k: int, modes: int | None = None, sections: int
                   tip: str = "own", gravity: float | None = None, samples: int = 101) -> dict:
     """Link k (1-based) of ``spec`` as a cantilever: frequencies and static deflection.
 
-    Returns the JSON-ready dict that ``flexarm beam --json`` prints (see its --help); the
+    Returns the JSON-ready dict that ``flexarm beam`` prints (see its help); the
     sampled shapes for a plot are under the private key ``"_curves"``.
     """
     from flexarm.link import beam as fb

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import shutil
-import tempfile
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
 from flexarm.errors import OptionError
+from flexarm.files import atomic_write, check_writable
+
+ANIMATION_SUFFIXES = (".gif", ".mp4")
 
 __all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure"]
 
@@ -23,27 +24,14 @@ def _pyplot():
     return plt
 
 
-def _check_target(path: str, suffixes: Sequence[str], option: str) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise OptionError(option, path, f"expected a file in an existing folder ({folder} is not)")
-    if not path.lower().endswith(tuple(suffixes)):
-        raise OptionError(option, path, f"expected a file name ending in {' or '.join(suffixes)}")
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
-def save_figure(fig, path: str, option: str = "--plot") -> None:
-    """Save a Matplotlib figure atomically (temporary file in the same folder, then rename)."""
-    _check_target(path, (".png", ".pdf", ".svg"), option)
-    suffix = os.path.splitext(path)[1]
-    handle, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(path)))
-    os.close(handle)
+def save_figure(fig, path: str, option: str = "path") -> None:
+    """Save a Matplotlib figure atomically (:func:`flexarm.files.atomic_write`) and close it."""
     try:
-        fig.savefig(tmp, dpi=120)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120), option, FIGURE_SUFFIXES)
     finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
         _pyplot().close(fig)
 
 
@@ -106,9 +94,9 @@ def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: 
 
     plt = _pyplot()
     wants_mp4 = path.lower().endswith(".mp4")
-    _check_target(path, (".gif", ".mp4"), "--animate")
+    check_writable(path, "path", ANIMATION_SUFFIXES)
     if wants_mp4 and shutil.which("ffmpeg") is None:
-        raise OptionError("--animate", path, "expected a .gif name: ffmpeg is not installed")
+        raise OptionError("path", path, "expected a .gif name: ffmpeg is not installed")
     frames = np.unique(np.searchsorted(result.t, np.arange(result.t[0], result.t[-1], 1.0 / fps)))
     reach = np.max(np.abs(result.tip_xy)) * 1.1 + 1e-9
     fig, ax = plt.subplots(figsize=(5, 5))
@@ -127,15 +115,8 @@ def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: 
 
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=True)
     writer = animation.FFMpegWriter(fps=fps) if wants_mp4 else animation.PillowWriter(fps=fps)
-    suffix = os.path.splitext(path)[1]
-    handle, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(path)))
-    os.close(handle)
     try:
-        anim.save(tmp, writer=writer)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: anim.save(tmp, writer=writer), "path", ANIMATION_SUFFIXES)
     finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
         plt.close(fig)
     return path

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from flexarm.errors import FlexarmError, OptionError
+from flexarm.files import atomic_write
+from flexarm.errors import FlexarmError
 
 __all__ = ["Result", "save_result", "load_result", "export_csv", "energy_audit", "EnergyAudit"]
 
@@ -112,23 +111,11 @@ class Result:
 _ARRAYS = [f.name for f in fields(Result) if f.name not in ("q_names", "status", "meta")]
 
 
-def _atomic_target(path: str, option: str = "--out") -> str:
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise OptionError(option, path, f"expected a file in an existing folder ({folder} is not)")
-    if os.path.isdir(path):
-        raise OptionError(option, path, "expected a file name, not a folder")
-    return folder
-
-
 def save_result(result: Result, path: str) -> None:
     """Write ``result`` to an HDF5 file atomically (temporary file in the same folder, then rename)."""
     import h5py
 
-    folder = _atomic_target(path)
-    handle, tmp = tempfile.mkstemp(suffix=".tmp", dir=folder)
-    os.close(handle)
-    try:
+    def write(tmp):
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
@@ -137,11 +124,8 @@ def save_result(result: Result, path: str) -> None:
             f.attrs["meta"] = json.dumps(result.meta)
             for name in _ARRAYS:
                 f.create_dataset(name, data=np.asarray(getattr(result, name)))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+
+    atomic_write(path, write, "path", (".h5", ".hdf5"))
 
 
 def load_result(path: str) -> Result:
@@ -170,14 +154,8 @@ def export_csv(result: Result, path: str) -> None:
     table = np.column_stack([result.t, result.q, result.v, result.tau, result.kinetic,
                              result.elastic, result.gravitational, result.work, result.dissipated,
                              result.end_effector_xy])
-    folder = _atomic_target(path, "--csv")
-    handle, tmp = tempfile.mkstemp(suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(handle, "w") as out:
-            np.savetxt(out, table, delimiter=",", header=",".join(columns), comments="",
-                       fmt="%.17g")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+
+    def write(tmp):
+        np.savetxt(tmp, table, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+
+    atomic_write(path, write, "path", (".csv",))

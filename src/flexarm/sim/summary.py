@@ -1,4 +1,4 @@
-"""The summary of a run: the figures ``flexarm simulate --json`` prints, each link's largest
+"""The summary of a run: the figures ``flexarm simulate`` prints (as a table or JSON), each link's largest
 deflection against its length, and the warnings past the small-deflection model's range."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ __all__ = ["run_summary", "link_deflection_ratios", "deflection_warnings", "SMAL
 
 
 def run_summary(model, result) -> dict:
-    """The JSON summary of a run (what ``flexarm simulate --json`` prints)."""
+    """The JSON summary of a run (what ``flexarm simulate`` prints)."""
     audit = result.audit()
     finite = np.all(np.isfinite(result.tip_xy))
     ratios = link_deflection_ratios(model, result) if finite else None
