@@ -16,6 +16,7 @@ import numpy as np
 from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
 from flexarm.control import end_effector_line, make_controller
 from flexarm.control.shaping import arm_shaper, shape_trajectory
+from flexarm.engine.inputs import joint_angles
 from flexarm.engine.kinematics import end_effector
 from flexarm.engine.model import Model
 from flexarm.errors import OptionError
@@ -60,7 +61,7 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))
     """
     n = model.n_links
-    start = _initial_angles(model) if start is None else _angles("start", start, n)
+    start = joint_angles(model, start, "start")
     t_end = 2.0 * duration if t_end is None else t_end
     trajectory = _reference(model, profile, start, to, to_xy, duration)
     if shaper is not None:
@@ -78,24 +79,12 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
 
 
-def _initial_angles(model: Model) -> np.ndarray:
-    theta = model.spec.initial_theta
-    return np.zeros(model.n_links) if theta is None else np.array(theta, float)
-
-
-def _angles(name: str, value, n: int) -> np.ndarray:
-    angles = np.asarray(value, float).reshape(-1)
-    if angles.size != n or not np.all(np.isfinite(angles)):
-        raise OptionError(name, list(np.ravel(value)), f"expected {n} finite joint angles (rad)")
-    return angles
-
-
 def _reference(model: Model, profile: str, start, to, to_xy, duration) -> JointTrajectory:
     """The joint reference: start -> to, or the straight end-effector line to to_xy."""
     if profile not in PROFILES:
         raise OptionError("profile", profile, f"expected one of {', '.join(PROFILES)}")
     if to_xy is None:
-        target = start.copy() if to is None else _angles("to", to, model.n_links)
+        target = start.copy() if to is None else joint_angles(model, to, "to")
         return JointTrajectory(profile, start, target, duration)
     if to is not None:
         raise OptionError("to_xy", list(to_xy), "give either to (joint angles) or to_xy, not both")

@@ -16,9 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from flexarm.jit import njit
 
 from flexarm.errors import ModelError
+from flexarm.engine.inputs import vector
 from flexarm.engine.model import Data, Model
 from flexarm.engine.energy import energy_kernel
 from flexarm.engine.forward_dynamics import forward_dynamics_kernel
@@ -56,32 +56,6 @@ class Energy:
         return self.elastic + self.gravitational
 
 
-@njit(cache=True)
-def _first_nonfinite(x) -> int:
-    """Index of the first nan/inf entry of x, -1 if all are finite (compiled: ~10x faster than
-    np.isfinite for the short vectors here)."""
-    for i in range(x.size):
-        if not np.isfinite(x[i]):
-            return i
-    return -1
-
-
-def _vector(model: Model, x, name: str, size: int | None = None) -> np.ndarray:
-    """x as a C-contiguous float64 vector of the right size, all finite, else ModelError."""
-    size = model.nq if size is None else size
-    try:
-        arr = np.ascontiguousarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name}: expected {size} numbers, got {type(x).__name__}") from None
-    if arr.ndim != 1 or arr.size != size:
-        raise ModelError(f"{name}: expected shape ({size},), got {arr.shape}")
-    k = _first_nonfinite(arr)
-    if k >= 0:
-        label = model.q_names[k] if size == model.nq else f"theta{k + 1}"
-        raise ModelError(f"{name}[{k}] ({label!r}) = {float(arr[k])!r}: expected a finite number")
-    return arr
-
-
 def _check_data(model: Model, data: Data) -> None:
     if (not isinstance(data, Data) or data.work.size != model.work_size
             or data.M.shape != (model.nq, model.nq)):
@@ -98,7 +72,7 @@ def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
         the elastic entries are 0 for a physically possible motion. A new array.
     """
     _check_data(model, data)
-    q, v, a = _vector(model, q, "q"), _vector(model, v, "v"), _vector(model, a, "a")
+    q, v, a = vector(model, q, "q"), vector(model, v, "v"), vector(model, a, "a")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, v, a, bool(gravity), out)
     return out
@@ -110,7 +84,7 @@ inverse_dynamics = rnea
 def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
     """The symmetric mass matrix M(q), shape (nq, nq) (a new array; ``data.M`` holds a copy)."""
     _check_data(model, data)
-    q = _vector(model, q, "q")
+    q = vector(model, q, "q")
     mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
     return data.M.copy()
 
@@ -118,7 +92,7 @@ def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
 def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
     """``rnea(q, v, 0)``: Coriolis/centrifugal + K q + D v + gravity, shape (nq,)."""
     _check_data(model, data)
-    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    q, v = vector(model, q, "q"), vector(model, v, "v")
     out = np.empty(model.nq)
     bias_kernel(*model.kernel_args, data.work, q, v, out)
     return out
@@ -128,7 +102,7 @@ def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
     """The gravity term ``g(q) = dV_g/dq = rnea(q, 0, 0, gravity=True) - K q``, shape (nq,)
     (the generalised force the actuators and the elasticity must balance at rest)."""
     _check_data(model, data)
-    q = _vector(model, q, "q")
+    q = vector(model, q, "q")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, data.zeros, data.zeros, True, out)
     return out - model.K @ q
@@ -146,9 +120,9 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
         Non-finite input, or M not positive definite (naming the coordinate and link).
     """
     _check_data(model, data)
-    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    q, v = vector(model, q, "q"), vector(model, v, "v")
     tau_size = np.size(tau)
-    tau = _vector(model, tau, "tau", model.nq if tau_size == model.nq and model.nq != model.n_links
+    tau = vector(model, tau, "tau", model.nq if tau_size == model.nq and model.nq != model.n_links
                   else model.n_links)
     out = np.empty(model.nq)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
@@ -171,7 +145,7 @@ def energy(model: Model, data: Data, q, v) -> Energy:
     """Kinetic, elastic and gravitational energy at (q, v), computed from the point velocities
     (independently of the mass-matrix recursion)."""
     _check_data(model, data)
-    q, v = _vector(model, q, "q"), _vector(model, v, "v")
+    q, v = vector(model, q, "q"), vector(model, v, "v")
     energy_kernel(*model.kernel_args, q, v, data.energy)
     return Energy(float(data.energy[0]), float(data.energy[1]), float(data.energy[2]))
 
@@ -185,5 +159,5 @@ def joint_power(tau, v) -> float:
 
 def damping_power(model: Model, v) -> float:
     """Power dissipated by the modal damping: ``v . D v`` (>= 0)."""
-    v = _vector(model, v, "v")
+    v = vector(model, v, "v")
     return float(v @ (model.D @ v))

@@ -17,6 +17,7 @@ import numpy as np
 
 from flexarm.link.beam import foreshortening_matrix
 from flexarm.errors import ModelError
+from flexarm.engine.inputs import vector
 from flexarm.engine.model import Model
 
 __all__ = [
@@ -60,13 +61,7 @@ class Frames:
 # helpers
 # --------------------------------------------------------------------------------------------
 def _q(model: Model, q, name: str = "q") -> np.ndarray:
-    arr = np.asarray(q, dtype=float)
-    if arr.shape != (model.nq,):
-        raise ModelError(f"{name}: expected shape ({model.nq},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        k = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise ModelError(f"{name}[{k}] ({model.q_names[k]!r}) = {float(arr[k])!r}: expected a finite number")
-    return arr
+    return vector(model, q, name)
 
 
 def _undeformed(model: Model, q: np.ndarray) -> np.ndarray:

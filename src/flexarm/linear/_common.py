@@ -10,23 +10,6 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.engine.model import Model, make_data
 
 
-def _theta(model: Model, theta) -> np.ndarray:
-    n = model.n_links
-    if theta is None:
-        init = model.spec.initial_theta
-        return np.zeros(n) if init is None else np.asarray(init, dtype=float).copy()
-    try:
-        arr = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
-    except (TypeError, ValueError):
-        raise ModelError(f"theta: expected {n} joint angles (rad), got {type(theta).__name__}") from None
-    if arr.size != n:
-        raise ModelError(f"theta: expected {n} joint angles (rad), got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        k = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise ModelError(f"theta[{k}] (theta{k + 1}) = {arr[k]!r}: expected a finite angle (rad)")
-    return arr
-
-
 def _choice(option: str, value, choices) -> str:
     if not isinstance(value, str) or value not in choices:
         raise OptionError(option, repr(value), "expected one of: " + ", ".join(repr(c) for c in choices))

@@ -12,10 +12,11 @@ from flexarm.jit import njit
 from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians, link_frames
+from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model, build_model, make_data
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
-from flexarm.linear._common import _SINGULAR_M, _choice, _data, _eig, _theta
+from flexarm.linear._common import _SINGULAR_M, _choice, _data, _eig
 from flexarm.linear.state_space import operating_point
 
 SWEEP_PARAMETERS = ("mass_ratio", "tip_inertia_ratio", "rotor_inertia_ratio")
@@ -225,7 +226,7 @@ def jalpha_sweep(spec: ArmSpec, parameter: str, values, theta=None, motor_model:
         _choice("parameter", parameter, SWEEP_PARAMETERS + tuple(f"theta{k + 1}" for k in range(spec.n_links)))
     base = build_model(spec, geometric_stiffening, motor_model)
     n, nq = base.n_links, base.nq
-    th = _theta(base, theta)
+    th = joint_angles(base, theta)
     use_angle = (n >= 3) if angle is None else bool(angle)
     if is_theta:
         k = int(parameter[5:]) - 1

@@ -27,8 +27,9 @@ import scipy.linalg
 from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians, link_frames
+from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model
-from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity, _theta
+from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity
 from flexarm.linear.export import save_mat, save_npz, to_control
 
 OUTPUTS = ("theta", "theta_dot", "q", "v", "end_effector", "end_effector_dot", "end_effector_angle",
@@ -125,7 +126,7 @@ def static_equilibrium(model: Model, theta=None, data=None, tol: float = 1e-12,
         No convergence (the links buckle or are too soft for gravity).
     """
     data = _data(model, data)
-    th = _theta(model, theta)
+    th = joint_angles(model, theta)
     n, nq = model.n_links, model.nq
     q = np.zeros(nq)
     q[:n] = th
@@ -165,7 +166,7 @@ def static_equilibrium(model: Model, theta=None, data=None, tol: float = 1e-12,
 def operating_point(model: Model, theta=None, equilibrium: str = "undeformed", data=None) -> np.ndarray:
     """``q_bar``: ``(theta, 0)`` for ``'undeformed'``, ``(theta, q_e*)`` for ``'gravity'``."""
     _choice("equilibrium", equilibrium, EQUILIBRIA)
-    th = _theta(model, theta)
+    th = joint_angles(model, theta)
     if equilibrium == "gravity":
         return static_equilibrium(model, th, data)
     q = np.zeros(model.nq)

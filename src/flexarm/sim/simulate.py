@@ -15,6 +15,7 @@ import numpy as np
 
 from flexarm.choices import METHODS
 from flexarm.engine import kinematics
+from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
 from flexarm.errors import ModelError, OptionError
 from flexarm.sim import radau
@@ -255,24 +256,13 @@ def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
 
 
 def _initial_vector(model: Model, value, name: str) -> np.ndarray:
-    if value is None:
-        return np.zeros(model.nq)
-    try:
-        out = np.asarray(value, float).reshape(-1)
-    except (TypeError, ValueError):
-        raise OptionError(name, repr(value), f"expected {model.nq} numbers") from None
-    if out.size != model.nq:
-        raise OptionError(name, f"{out.size} values", f"expected {model.nq} (one per coordinate)")
-    return out
+    return np.zeros(model.nq) if value is None else vector(model, value, name).copy()
 
 
 def _initial_q(model: Model, q0) -> np.ndarray:
     if q0 is not None:
         return _initial_vector(model, q0, "q0")
-    q = np.zeros(model.nq)
-    if model.spec.initial_theta is not None:
-        q[: model.n_links] = model.spec.initial_theta
-    return q
+    return np.concatenate([joint_angles(model, None), np.zeros(model.nq - model.n_links)])
 
 
 def _check_trajectory(trajectory: JointTrajectory, n: int) -> None:
