@@ -136,3 +136,20 @@ def test_link2_under_link1s_torque_sets_cancels_at_sets_3_and_9():
     minima = [k + 1 for k in range(1, 10) if sets.residual[k] < min(sets.residual[k - 1], sets.residual[k + 1])]
     assert minima == [3, 9]
     assert sets.period / (10 * step) == pytest.approx(0.577, abs=0.002)
+
+
+def test_engine_double_impulse_cancels_at_the_free_joint_half_period():
+    # the moved example logic (flexarm.studies.double_impulse) on the nonlinear engine: undamped,
+    # equal impulses half a free-joint period apart leave < 2 % of mode 1 (the higher modes and
+    # the small nonlinearity take the rest)
+    from flexarm.linear import modes
+    from flexarm.model import build_model
+    from flexarm.studies.double_impulse import double_impulse, morris_link
+
+    model = build_model(morris_link(0.0, modes=2, which=2))
+    res = modes(model, [0.0], joints="free", n_points=2)
+    mode = (res.vectors[:, 0], float(res.omega[0]), 0.0)
+    period = 2 * math.pi / float(res.omega[0])
+    _, _, _, single = double_impulse(model, 0.0, 0.005, 0.2 * period, mode, dt=2e-3)
+    _, _, _, pair = double_impulse(model, period / 2, 0.005, 0.2 * period, mode, dt=2e-3)
+    assert pair / single < 0.02
