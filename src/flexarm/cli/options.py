@@ -22,7 +22,7 @@ from flexarm.cli.text import int_option, parse_angles
 from flexarm.errors import ArmFileError, OptionError
 
 __all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "number", "gains",
-           "angles", "check_output", "writing", "OUTPUT_SUFFIXES"]
+           "angles", "check_output", "writing", "two_link_arm", "OUTPUT_SUFFIXES"]
 
 RUN_FILE_KEYS = {
     "trajectory": {"profile", "from", "to", "to_xy", "duration"},
@@ -172,3 +172,9 @@ def writing(option: str):
         yield
     except OptionError as error:
         raise (error.renamed(option) if error.option == "path" else error) from None
+
+
+def two_link_arm(spec) -> None:
+    """Refuse an arm that is not a two-link arm (the Morris & Madani studies)."""
+    if spec.n_links != 2:
+        raise OptionError("ARM", spec.source or spec.name, f"expected a two-link arm, got {spec.n_links} links")
