@@ -212,3 +212,45 @@ def test_link_deflection_ratio_is_the_link_tip_offset_in_its_own_frame():
     ratio = link_deflection_ratios(model, result)[0]
     assert ratio * 0.5 == pytest.approx(result.tip_deflection[:, 0].max(), rel=1e-2)
     assert 0.1 < ratio < 0.2
+
+
+def test_an_arm_at_rest_in_its_static_equilibrium_stays_at_rest():
+    # Morris & Madani's arm sags under gravity (Fig. 9); started from its static equilibrium with
+    # the flexible holding torques in the feedforward, nothing may move: the end effector stays
+    # within 1 um (Radau at rtol 1e-6 keeps the test cheap; dopri5 holds it to 1e-16 m too)
+
+    from flexarm.arm.examples import load_example
+    from flexarm.engine.kinematics import end_effector
+    from flexarm.engine.model import build_model
+    from flexarm.linear import static_equilibrium
+
+    rest = json.loads(run_ok("simulate", "morris_madani", "--controller", "joint-pd", "--to", "0,0",
+                             "--t-end", "5", "--method", "radau", "--rtol", "1e-6", "--json"))
+    assert math.dist(rest["initial_tip_xy_m"], rest["final_tip_xy_m"]) < 1e-6
+    model = build_model(load_example("morris_madani"))
+    sag = end_effector(model, static_equilibrium(model, [0.0, 0.0]))
+    assert rest["initial_tip_xy_m"] == pytest.approx(list(sag), abs=1e-12)
+    assert sag[1] < -0.5                                  # a large sag: the test is not trivial
+    # from straight links the same arm falls into its sag: far from where it started
+    fall = json.loads(run_ok("simulate", "morris_madani", "--controller", "joint-pd", "--to", "0,0",
+                             "--t-end", "5", "--method", "radau", "--rtol", "1e-6", "--json",
+                             "--start", "undeformed"))
+    assert math.dist(fall["initial_tip_xy_m"], fall["final_tip_xy_m"]) > 0.1
+
+
+def test_flexible_holding_torques_balance_the_sagged_arm():
+    # the joint torques the plan adds hold the flexible equilibrium: with them as the only torque
+    # (controller none + the same table) the rates stay ~0 over a second
+    from flexarm.arm.examples import load_example
+    from flexarm.control.plan import holding_torques, plan_run
+    from flexarm.engine.model import build_model
+    from flexarm.sim.simulate import simulate
+
+    model = build_model(load_example("morris_madani"))
+    flexible, rigid = holding_torques(model, np.zeros(2))
+    assert abs(flexible[0] - rigid[0]) > 0.05 * abs(rigid[0])   # the sag moves the weight inward
+    plan = plan_run(model, controller="feedforward", to=[0.0, 0.0], duration=1.0, t_end=1.0,
+                    method="radau", rtol=1e-8)
+    run = simulate(model, plan.trajectory, plan.controller, **plan.settings)
+    np.testing.assert_allclose(run.tau[-1], flexible, rtol=1e-9)
+    assert np.max(np.abs(run.v)) < 1e-6

@@ -4,7 +4,7 @@ engine (so the command line can offer them in its help and still start fast)."""
 from __future__ import annotations
 
 __all__ = ["MODE_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS",
-           "SHAPER_KINDS"]
+           "SHAPER_KINDS", "START_STATES"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -26,3 +26,6 @@ CONTROLLER_KINDS = ("none", "torque-table", "feedforward", "joint-pd", "mu-tip")
 
 SHAPER_KINDS = ("zv", "zvd", "ei")
 """Input shapers (:mod:`flexarm.control.shaping`)."""
+
+START_STATES = ("equilibrium", "undeformed")
+"""Where a simulated arm starts: its static equilibrium under gravity, or undeformed links."""

@@ -21,7 +21,7 @@ FLAGS = {
     "bandwidth_hz": "--bandwidth", "zeta": "--damping", "shaper": "--shaper",
     "torque_table": "--torque-table", "feedforward": "--torque-table",
     # simulate: the integrator
-    "t_end": "--t-end", "dt_out": "--dt", "rtol": "--rtol", "atol": "--atol", "method": "--method",
+    "start_state": "--start", "t_end": "--t-end", "dt_out": "--dt", "rtol": "--rtol", "atol": "--atol", "method": "--method",
     # model and analyses
     "modes_per_link": "--modes-per-link", "motor_model": "--motor-model", "theta": "--theta",
     "joints": "--joints", "sections": "--sections", "gravity": "--gravity", "link": "--link",

@@ -134,7 +134,7 @@ class Options:
         self.args, self.run, self.run_path = args, run, run_path
         self._origins: dict[str, str] = {}
 
-    DESTS = {"--from": "start"}   # flags whose argparse destination is not their own name
+    DESTS = {"--from": "start", "--start": "start_state"}   # argparse destinations not named after the flag
 
     def get(self, flag: str, section: str | None = None, key: str | None = None, default=None):
         dest = self.DESTS.get(flag, flag.lstrip("-").replace("-", "_"))

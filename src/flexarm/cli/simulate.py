@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
+from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
 from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
@@ -75,6 +75,9 @@ def register(add, arm_args) -> None:
     p.add_argument("--damping", metavar="ZETA", help="joint-pd default gains: damping ratio (0.7)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
+    p.add_argument("--start", dest="start_state", choices=START_STATES, default="equilibrium",
+                   help="equilibrium: the links start in their static sag under gravity and the "
+                        "feedforward holds the flexible arm (default); undeformed: straight links")
     p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
     p.add_argument("--method", choices=METHODS, default=None,
                    help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
@@ -166,7 +169,8 @@ def run_options(model, options: Options) -> dict:
         rtol=number(o("--rtol"), get("--rtol", "integrator", "rtol", 1e-9), 0.0, 0.1, True),
         atol=number(o("--atol"), get("--atol", "integrator", "atol", 1e-12), 0.0, 0.1, True),
         dt_out=None if dt is None else number(o("--dt"), dt, 0.0, t_end, True),
-        method=get("--method", "integrator", "method", "dopri5"))
+        method=get("--method", "integrator", "method", "dopri5"),
+        start_state=get("--start"))
 
 
 def _point(option: str, value) -> list:

@@ -9,18 +9,22 @@ library's names (``t_end``, ``dt_out``, ``bandwidth_hz``), and a bad value raise
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS
+
+from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
 from flexarm.control import end_effector_line, make_controller
 from flexarm.control.shaping import arm_shaper, shape_trajectory
 from flexarm.engine.inputs import joint_angles
+from flexarm.engine.dynamics import gravity_forces
 from flexarm.engine.kinematics import end_effector
+from flexarm.engine.model import make_data
 from flexarm.engine.model import Model
 from flexarm.errors import OptionError
 from flexarm.sim.controller import Controller
+from flexarm.linear import static_equilibrium
 from flexarm.sim.trajectory import JointTrajectory
 
 __all__ = ["RunPlan", "plan_run", "LINE_PROFILES"]
@@ -44,7 +48,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
              mu: float = 0.96, kp=None, kd=None, bandwidth_hz: float = 2.0, zeta: float = 0.7,
              gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
              prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
-             dt_out: float | None = None, method: str = "dopri5") -> RunPlan:
+             dt_out: float | None = None, method: str = "dopri5",
+             start_state: str = "equilibrium") -> RunPlan:
     """Plan a run of ``model``.
 
     Parameters
@@ -59,6 +64,9 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     shaper : an input shaper (``SHAPER_KINDS``) on the arm's first mode at the target
     prescribe : drive every joint exactly along the reference
     rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))
+    start_state : 'equilibrium' (default: the links start in their static equilibrium under
+        gravity at ``start``, and the rigid feedforward is corrected to the flexible arm's holding
+        torques, so an arm at rest stays at rest) or 'undeformed' (q_e = 0)
     """
     n = model.n_links
     start = joint_angles(model, start, "start")
@@ -70,13 +78,54 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
         trajectory = shape_trajectory(trajectory, arm_shaper(model, shaper, trajectory, at="target"))
     if method not in METHODS:
         raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
-    settings = dict(rtol=rtol, atol=atol, t_end=t_end, method=method,
-                    dt_out=min(1e-3, t_end) if dt_out is None else dt_out,
-                    q0=np.concatenate([start, np.zeros(model.nq - n)]))
+    if start_state not in START_STATES:
+        raise OptionError("start_state", start_state, f"expected one of {', '.join(START_STATES)}")
+    at_rest = start_state == "equilibrium" and _sags(model)
+    q0 = static_equilibrium(model, start) if at_rest else np.concatenate([start, np.zeros(model.nq - n)])
+    settings = dict(rtol=rtol, atol=atol, t_end=t_end, method=method, q0=q0,
+                    dt_out=min(1e-3, t_end) if dt_out is None else dt_out)
     law = _controller(model, trajectory, controller, mu=mu, kp=kp, kd=kd,
                       bandwidth_hz=bandwidth_hz, zeta=zeta, torque_table=torque_table,
                       gravity_compensation=gravity_compensation)
+    if at_rest and law.inverse_dynamics is not None:
+        law = _with_flexible_holding_torques(model, trajectory, law)
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
+
+
+def _sags(model: Model) -> bool:
+    """Gravity acts and some link can bend."""
+    return model.nq > model.n_links and bool(np.any(model.gravity != 0.0))
+
+
+def holding_torques(model: Model, theta) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques that hold the arm at rest at ``theta`` (n,): of the flexible arm in its
+    static equilibrium under gravity, and of the rigid (undeformed) arm."""
+    data = make_data(model)
+    q_rigid = np.concatenate([theta, np.zeros(model.nq - model.n_links)])
+    flexible = gravity_forces(model, data, static_equilibrium(model, theta, data))
+    rigid = gravity_forces(model, data, q_rigid)
+    return flexible[: model.n_links], rigid[: model.n_links]
+
+
+def _with_flexible_holding_torques(model: Model, trajectory: JointTrajectory, law: Controller,
+                                  samples: int = 41) -> Controller:
+    """Add to the rigid inverse dynamics feedforward the difference between the flexible and the
+    rigid arm's holding torques along the reference (sampled, interpolated linearly): exact at
+    rest, a quasi-static correction while moving (Morris & Madani's static offset u_0)."""
+    end = max(trajectory.breakpoints, default=0.0)
+    times = np.linspace(0.0, end, samples) if end > 0.0 else np.zeros(1)
+    correction = np.array([np.subtract(*holding_torques(model, trajectory(t)[0])) for t in times])
+    if law.feedforward is not None:     # a table already there: add the two on a common grid
+        table_times, table = (np.asarray(a, float) for a in law.feedforward)
+        grid = np.union1d(times, table_times)
+        correction = _resample(times, correction, grid) + _resample(table_times, table, grid)
+        times = grid
+    return replace(law, feedforward=(times, correction))
+
+
+def _resample(times, table, grid) -> np.ndarray:
+    """Columns of ``table`` (k, n) at ``grid``, linearly interpolated, held outside."""
+    return np.column_stack([np.interp(grid, times, column) for column in table.T])
 
 
 def _reference(model: Model, profile: str, start, to, to_xy, duration) -> JointTrajectory:

@@ -138,7 +138,11 @@ def static_equilibrium(model: Model, theta=None, data=None, tol: float = 1e-12,
         return rnea(model, data, qq, z, z)[n:]
 
     r = residual(q)
-    scale = max(float(np.abs(gravity_forces(model, data, q)[n:]).max()), 1e-300)
+    # the weight of the arm (N) sets the scale of the modal forces; the transverse gravity load
+    # alone would be zero for a link that hangs straight along gravity
+    weight = float(np.hypot(*model.gravity)) * (float(model.tip_mass.sum())
+                                                + sum(link.mass for link in model.spec.links))
+    scale = max(weight, float(np.abs(gravity_forces(model, data, q)[n:]).max()), 1e-300)
     for _ in range(max_iter):
         if np.abs(r).max() <= tol * scale:
             return q

@@ -24,6 +24,7 @@ def run_summary(model, result) -> dict:
         "energy_error_rms_percent": float(audit.rms_percent),
         "energy_error_max_percent": float(audit.max_percent),
         "final_theta_rad": result.theta[-1].tolist(),
+        "initial_tip_xy_m": result.end_effector_xy[0].tolist() if finite else None,
         "final_tip_xy_m": result.end_effector_xy[-1].tolist() if finite else None,
         "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
         "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
