@@ -254,3 +254,13 @@ def test_flexible_holding_torques_balance_the_sagged_arm():
     run = simulate(model, plan.trajectory, plan.controller, **plan.settings)
     np.testing.assert_allclose(run.tau[-1], flexible, rtol=1e-9)
     assert np.max(np.abs(run.v)) < 1e-6
+
+
+def test_warmup_compiles_every_stage_and_later_runs_find_the_cache():
+    from flexarm.jit import is_compiled
+
+    table = run_ok("warmup")
+    for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau", "total"):
+        assert stage in table
+    assert is_compiled("closed_loop", "integrate_arm") and is_compiled("closed_loop", "integrate_arm_radau")
+    assert not is_compiled("closed_loop", "no_such_function")

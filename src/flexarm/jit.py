@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 from numba import njit
 
-__all__ = ["njit"]
+__all__ = ["njit", "is_compiled"]
 
 
 def _key_numba_cache_to_the_source() -> None:
@@ -47,3 +47,12 @@ def _key_numba_cache_to_the_source() -> None:
 
 
 _key_numba_cache_to_the_source()
+
+
+def is_compiled(module: str, function: str) -> bool:
+    """Whether the disk cache already holds ``function`` of ``module`` (e.g. 'closed_loop',
+    'integrate_arm'): False on a fresh install, where the first call compiles it."""
+    from pathlib import Path
+
+    folder = numba.config.CACHE_DIR
+    return bool(folder) and any(Path(folder).glob(f"*/{module}.{function}-*.nbi"))

@@ -173,6 +173,17 @@ def run_options(model, options: Options) -> dict:
         start_state=get("--start"))
 
 
+def _first_run_notice(method: str) -> None:
+    """Say so when this run must compile the closed loop first (a fresh install)."""
+    from flexarm.jit import is_compiled
+
+    loop = "integrate_arm_radau" if method == "radau" else "integrate_arm"
+    if method != "bdf" and not is_compiled("closed_loop", loop):
+        sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
+                         "about a minute on two cores; 'flexarm warmup' does it ahead)\n")
+        sys.stderr.flush()
+
+
 def _point(option: str, value) -> list:
     items = str(value).split(",") if not isinstance(value, (list, tuple)) else list(value)
     if len(items) != 2:
@@ -202,6 +213,7 @@ def command_simulate(args) -> int:
     except OptionError as error:
         raise options.renamed(error) from None
     progress = _progress_printer() if sys.stderr.isatty() and not args.json else None
+    _first_run_notice(plan.settings["method"])
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, **plan.settings)
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)

@@ -1,0 +1,73 @@
+"""``flexarm warmup``: compile every kernel ahead into the disk cache (for images and CI caches),
+so that the first real run of a fresh install starts as fast as later ones."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from flexarm.cli.text import format_table, out
+
+__all__ = ["register"]
+
+WARMUP_EPILOG = """\
+examples:
+  flexarm warmup
+
+Runs each compiled path once on the bundled Damaren 1998 arm: the dynamics kernels, the closed
+loop under Dormand-Prince and under Radau (with every controller), the post-processing, and
+the linear analysis. Later processes load the compiled code from the cache (about 0.2 s).
+"""
+
+
+def register(add, arm_args) -> None:
+    """Add ``warmup`` to the parser."""
+    add("warmup", "compile every kernel ahead (for images and CI caches)", WARMUP_EPILOG,
+        command_warmup)
+
+
+def _stages():
+    """(name, work) pairs; each work compiles (or loads) one group of kernels."""
+    import numpy as np
+
+    from flexarm.arm.examples import load_example
+    from flexarm.control.plan import plan_run
+    from flexarm.engine.dynamics import energy, forward_dynamics, mass_matrix, rnea
+    from flexarm.engine.model import build_model, make_data
+    from flexarm.linear import modes
+    from flexarm.sim.simulate import simulate
+
+    model = build_model(load_example("damaren1998"))
+    data = make_data(model)
+    q = np.zeros(model.nq)
+
+    def dynamics():
+        rnea(model, data, q, q, q)
+        mass_matrix(model, data, q)
+        forward_dynamics(model, data, q, q, np.zeros(model.n_links))
+        energy(model, data, q, q)
+
+    def run(method):
+        def work():
+            for kind in ("none", "feedforward", "joint-pd", "mu-tip"):
+                plan = plan_run(model, to=[0.1, 0.1], duration=0.01, t_end=0.01,
+                                controller=kind, method=method, rtol=1e-4)
+                simulate(model, plan.trajectory, plan.controller, **plan.settings)
+        return work
+
+    return [("dynamics kernels", dynamics), ("closed loop, dopri5", run("dopri5")),
+            ("closed loop, radau", run("radau")), ("linear analysis", lambda: modes(model, [0.0, 1.0]))]
+
+
+def command_warmup(args) -> int:
+    rows = []
+    started = time.perf_counter()
+    for name, work in _stages():
+        sys.stderr.write(f"flexarm warmup: {name} ...\n")
+        sys.stderr.flush()
+        t0 = time.perf_counter()
+        work()
+        rows.append([name, time.perf_counter() - t0])
+    rows.append(["total", time.perf_counter() - started])
+    out(format_table(["stage", "seconds"], rows))
+    return 0
