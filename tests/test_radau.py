@@ -79,6 +79,24 @@ def integrate_van_der_pol(args, x0, t, rtol, atol, max_steps, x_out, ws):
     return R.radau5_loop(van_der_pol, van_der_pol_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
+@njit(cache=True)
+def jump(t, x, t_jump, out):
+    # x = (position, rate): from rest, a constant acceleration of 1e4 switched on after t_jump
+    out[0] = x[1]
+    out[1] = 1e4 if t > t_jump else 0.0
+
+
+@njit(cache=True)
+def jump_jacobian(t, x, t_jump, f0, out):
+    out[:, :] = 0.0
+    out[0, 1] = 1.0
+
+
+@njit
+def integrate_jump(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(jump, jump_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
 @njit
 def integrate_switching(args, x0, t, rtol, atol, max_steps, x_out, ws):
     return R.radau5_loop(switching, switching_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
@@ -90,7 +108,7 @@ def integrate_blow_up(args, x0, t, rtol, atol, max_steps, x_out, ws):
 
 
 DRIVERS = {linear_rhs: integrate_linear_rhs, van_der_pol: integrate_van_der_pol,
-           switching: integrate_switching, blow_up: integrate_blow_up}
+           switching: integrate_switching, blow_up: integrate_blow_up, jump: integrate_jump}
 
 
 def run(rhs, jacobian, args, x0, t, rtol, atol, max_steps=10**6):
@@ -214,6 +232,26 @@ def test_a_jump_in_the_right_hand_side_does_not_collapse_the_step():
                                            rtol * 1e-3)
         assert status == STATUS_OK and reached == 2.0 and accepted < 500
         assert np.abs(x[:, 0] - exact).max() < 20 * rtol
+
+
+@pytest.mark.parametrize("t_jump", [0.0, 1e-3])
+def test_a_jump_at_or_just_after_the_first_instant_from_rest(t_jump):
+    """x'' = 1e4 H(t - t_jump) from x = x' = 0 (exact: 5e3 (t - t_jump)^2 after the jump).
+
+    f at the step's start is the value before the jump, the stages the value after it: the
+    error estimate (IV.8.20, which weighs f(t, x) by 1 / gamma) is ~ h 1e4 / gamma, and with x = 0
+    only atol = 1e-12 bounds it, so the step must shrink to ~1e-16 s before it can grow. With a
+    floor of 1e-14 s for t < 1 s the run stopped at the jump, at t = 0 (the bang-bang step
+    profile on the Damaren arm, issue 18); the floor is now the resolution of t (RADAU5's)."""
+    t = np.linspace(0.0, 1.0, 11)
+    exact = 5e3 * np.maximum(t - t_jump, 0.0) ** 2
+    for rtol in (1e-4, 1e-9):
+        status, x, accepted, reached = run(jump, jump_jacobian, t_jump, [0.0, 0.0], t, rtol,
+                                           1e-12)
+        assert status == STATUS_OK and reached == 1.0 and accepted < 200   # measured 13 to 51
+        # the solution is a parabola after the jump, which Radau IIA (order 5) integrates
+        # exactly; what is left is the crossing of the jump, within the tolerance of one step
+        assert np.abs(x[:, 0] - exact).max() < 1e-6 * exact.max()
 
 
 def test_step_budget_is_reported():

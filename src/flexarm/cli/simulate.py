@@ -34,9 +34,13 @@ cycloidal: Damaren 1998 section 5), and the run lasts --t-end seconds.
 
 Controllers: none (no torque), torque-table (--torque-table FILE.csv with columns
 t,tau1..tauN), feedforward (rigid inverse dynamics), joint-pd (feedforward + joint PD; gains
---kp/--kd or a --bandwidth with --damping, scaled by the joint inertia at the target),
-mu-tip (feedforward + Damaren eq. 39 with --mu; default gains (4 rad/s)^2 and 8 rad/s times
-the task-space inertia at the target). --shaper zv|zvd|ei shapes the reference with the arm's
+--kp/--kd, or Kp = w^2 M, Kd = 2 zeta w M with M the joint inertia at the target and
+w = 2 pi --bandwidth, zeta = --damping; by default the bandwidth is half the arm's first
+joints-locked mode at the target, at most 2 Hz, and zeta 0.7: a PD faster than that mode
+clamps the joints and leaves the links ringing), mu-tip (feedforward + Damaren eq. 39 with
+--mu; default gains (4 rad/s)^2 and 8 rad/s times the task-space inertia at the target).
+--json names the controller, its feedback and its feedforward apart, and gives the gains
+chosen and why ("gains": Kp, Kd, bandwidth_hz, zeta, rule). --shaper zv|zvd|ei shapes the reference with the arm's
 first unconstrained mode at the target configuration. --prescribe drives the joints exactly
 along the reference instead (their torque is reported).
 
@@ -71,8 +75,9 @@ def register(add, arm_args) -> None:
     p.add_argument("--torque-table", metavar="FILE.csv", help="t,tau1..tauN table (torque-table)")
     p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
     p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
-    p.add_argument("--bandwidth", metavar="HZ", help="joint-pd default gains: bandwidth (2 Hz)")
-    p.add_argument("--damping", metavar="ZETA", help="joint-pd default gains: damping ratio (0.7)")
+    p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
+                   "the first joints-locked mode, at most 2 Hz)")
+    p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
     p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
@@ -148,6 +153,8 @@ def run_options(model, options: Options) -> dict:
     if not isinstance(compensate, bool):
         raise OptionError(o("--gravity-compensation"), repr(compensate), "expected true or false")
     dt = get("--dt", "integrator", "dt")
+    bandwidth = get("--bandwidth", "controller", "bandwidth_hz")
+    damping = get("--damping", "controller", "damping")
     return dict(
         profile=get("--trajectory", "trajectory", "profile", "quintic"),
         start=None if start is None else angles(o("--from"), start, n),
@@ -157,9 +164,9 @@ def run_options(model, options: Options) -> dict:
         mu=number(o("--mu"), get("--mu", "controller", "mu", 0.96), 0.0, 1.0),
         kp=None if kp is None else gains(o("--kp"), kp, size),
         kd=None if kd is None else gains(o("--kd"), kd, size),
-        bandwidth_hz=number(o("--bandwidth"), get("--bandwidth", "controller", "bandwidth_hz", 2.0),
-                            0.0, 1e4, True),
-        zeta=number(o("--damping"), get("--damping", "controller", "damping", 0.7), 0.0, 10.0),
+        bandwidth_hz=None if bandwidth is None else number(o("--bandwidth"), bandwidth, 0.0, 1e4,
+                                                           True),
+        zeta=None if damping is None else number(o("--damping"), damping, 0.0, 10.0),
         gravity_compensation=compensate, shaper=get("--shaper", "controller", "shaper"),
         torque_table=None if table is None else _read_torque_table(o("--torque-table"), table, n),
         prescribe=bool(get("--prescribe")),

@@ -22,8 +22,8 @@ from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
                           oscillation_amplitude, reference_samples, rigid_end_effector,
                           rigid_inverse_dynamics, rigid_model, rigid_spec)
-from flexarm.control.gains import (INERTIAS, Gains, joint_inertia, joint_pd_gains, joint_stiffness, mu_tip_gains,
-                    rigid_closed_loop_poles, task_inertia)
+from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, joint_inertia, joint_pd_gains,
+                                   joint_stiffness, mu_tip_gains, rigid_closed_loop_poles, task_inertia)
 from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
                       shape_torque, shape_trajectory, shaper, zv, zvd)
 
@@ -33,7 +33,7 @@ __all__ = [
     "reference_samples", "rigid_end_effector", "end_effector_line", "end_effector_errors",
     "oscillation_amplitude",
     "Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
-    "joint_stiffness", "rigid_closed_loop_poles",
+    "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
     "Shaper", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode", "residual_vibration",
     "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper",
 ]
@@ -53,7 +53,7 @@ def gain_configuration(trajectory: JointTrajectory) -> np.ndarray:
 def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feedforward",
                     mu: float = 0.96, kp=None, kd=None, *, theta_gains=None,
                     kp_rate: float = 4.0, kd_rate: float = 8.0, inertia: str = "task",
-                    bandwidth_hz: float = 1.0, zeta: float = 1.0,
+                    bandwidth_hz: float | None = None, zeta: float | None = None,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
                     gravity_compensation: bool = False, torque_table=None) -> Controller:
     """A :class:`flexarm.sim.simulate.Controller` for ``simulate(model, trajectory, controller, ...)``.
@@ -65,8 +65,10 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         ``mu``, Fig. 8).
     kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', n x n for 'joint-pd'; a vector means a
         diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia) or
-        :func:`joint_pd_gains` (bandwidth_hz, zeta) at ``theta_gains`` (default
-        :func:`gain_configuration`: the reference's final angles).
+        :func:`default_joint_pd_gains` (bandwidth_hz, zeta; where None, half the first
+        joints-locked mode, at most 2 Hz, and 0.7) at ``theta_gains`` (default
+        :func:`gain_configuration`: the reference's final angles). ``Controller.gains`` records
+        which gains were chosen and why.
     feedforward : True (default: Damaren's rigid inverse dynamics along the trajectory, computed
         in the compiled loop, ``Controller.inverse_dynamics``), 'table' (the same sampled every
         ``dt`` by :func:`rigid_inverse_dynamics` and interpolated linearly), a FeedforwardTable
@@ -103,18 +105,28 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         return Controller("none", feedforward=ff, inverse_dynamics=rigid, kind="feedforward")
     theta_g = gain_configuration(trajectory) if theta_gains is None else np.asarray(theta_gains, float)
     if kind == "joint-pd":
-        if kp is None or kd is None:
-            g = joint_pd_gains(model, theta_g, bandwidth_hz, zeta)
-            kp = g.Kp if kp is None else kp
-            kd = g.Kd if kd is None else kd
-        return Controller("joint-pd", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float),
+        kp, kd, record = _chosen(default_joint_pd_gains(model, theta_g, bandwidth_hz, zeta)
+                                 if kp is None or kd is None else None, kp, kd)
+        return Controller("joint-pd", Kp=kp, Kd=kd,
                           gravity_compensation=bool(gravity_compensation), feedforward=ff,
-                          inverse_dynamics=rigid, kind="joint-pd")
+                          inverse_dynamics=rigid, kind="joint-pd", gains=record)
     if not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
         raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
-    if kp is None or kd is None:
-        g = mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia)
-        kp = g.Kp if kp is None else kp
-        kd = g.Kd if kd is None else kd
-    return Controller("mu-tip", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float), mu=float(mu),
-                      feedforward=ff, inverse_dynamics=rigid, kind="mu-tip")
+    kp, kd, record = _chosen(mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia)
+                             if kp is None or kd is None else None, kp, kd)
+    return Controller("mu-tip", Kp=kp, Kd=kd, mu=float(mu), feedforward=ff,
+                      inverse_dynamics=rigid, kind="mu-tip", gains=record)
+
+
+def _chosen(default: Gains | None, kp, kd):
+    """(Kp, Kd, record): the given gains where given, else the default's, and how they came."""
+    Kp = np.asarray(default.Kp if kp is None else kp, float)
+    Kd = np.asarray(default.Kd if kd is None else kd, float)
+    record = default.record() if default is not None else {"bandwidth_hz": None, "zeta": None}
+    given = [name for name, gain in (("Kp", kp), ("Kd", kd)) if gain is not None]
+    if given:
+        record["rule"] = " and ".join(given) + " given" + (
+            f"; {record['rule']}" if default is not None else "")
+    record.update(Kp=(np.diag(Kp) if Kp.ndim == 1 else Kp).tolist(),
+                  Kd=(np.diag(Kd) if Kd.ndim == 1 else Kd).tolist())
+    return Kp, Kd, record

@@ -12,7 +12,7 @@ algebra and the numbers are in docs/control.md.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,11 +20,22 @@ from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import Model, make_data
+from flexarm.linear.modal import modes
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
-           "joint_stiffness", "rigid_closed_loop_poles"]
+           "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
+           "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA"]
 
 INERTIAS = ("task", "joint")
+
+# the default joint PD: bandwidth at this fraction of the first joints-locked flexible mode at
+# the gain configuration, at most MAX_DEFAULT_BANDWIDTH_HZ (also the bandwidth of a rigid arm),
+# damping ratio DEFAULT_ZETA. Measured on the bundled arms (docs/control.md): half the locked
+# mode keeps Damaren's section 5 cycloid at 15 % link bending (2 Hz: 43 %) and cuts the residual
+# vibration eightfold; at zeta 0.7 to 1 the results differ by less than a tenth
+MODE_FRACTION = 0.5
+MAX_DEFAULT_BANDWIDTH_HZ = 2.0
+DEFAULT_ZETA = 0.7
 
 
 @dataclass(frozen=True)
@@ -40,9 +51,18 @@ class Gains:
     kind: str
     inertia: str
     theta: np.ndarray
+    bandwidth_hz: float | None = None
+    zeta: float | None = None
+    rule: str = ""
 
     def __iter__(self):
         return iter((self.Kp, self.Kd))
+
+    def record(self) -> dict:
+        """The gains and how they were chosen, for a run's records (JSON-ready)."""
+        return {"Kp": np.asarray(self.Kp).tolist(), "Kd": np.asarray(self.Kd).tolist(),
+                "bandwidth_hz": self.bandwidth_hz, "zeta": self.zeta,
+                "theta_rad": np.asarray(self.theta).tolist(), "rule": self.rule}
 
 
 def _theta(model: Model, theta) -> np.ndarray:
@@ -111,7 +131,9 @@ def mu_tip_gains(model: Model, theta_d, kp_rate: float = 4.0, kd_rate: float = 8
             raise OptionError("inertia", "'joint'", "the literal M_thth reading needs a two-link arm "
                               "(the gains are 2 x 2 Cartesian)")
         M = joint_inertia(model, theta)
-    return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", inertia, theta)
+    return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", inertia, theta,
+                 rule=f"Damaren section 5: Kp = ({kp_rate:g} rad/s)^2 M, Kd = {kd_rate:g} rad/s M, "
+                      f"M = the {inertia}-space inertia at theta")
 
 
 def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float = 1.0,
@@ -129,7 +151,37 @@ def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float =
         M = np.diag(np.diag(M))
     w = 2.0 * np.pi * float(bandwidth_hz)
     return Gains(w * w * M, 2.0 * zeta * w * M, "joint-pd", "joint-diagonal" if diagonal else "joint",
-                 theta)
+                 theta, float(bandwidth_hz), float(zeta),
+                 f"Kp = w^2 M_thth, Kd = 2 zeta w M_thth at theta, w = 2 pi {bandwidth_hz:.4g} Hz")
+
+
+def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = None,
+                           zeta: float | None = None) -> Gains:
+    """Joint PD gains that respect the arm: :func:`joint_pd_gains` with, where not given, the
+    bandwidth at ``MODE_FRACTION`` of the first joints-locked flexible mode at theta (at most
+    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes)
+    and ``zeta = DEFAULT_ZETA``.
+
+    A joint PD much faster than the locked mode clamps the joints: the links then ring at that
+    mode with nothing to damp them (Damaren's arm, locked mode 0.35 Hz, under 2 Hz bends by 43 %
+    and rings 0.4 m after the move). An octave below it the joints follow the links' motion and
+    their damping reaches the modes. ``Gains.rule`` says which of these applied.
+    """
+    theta = _theta(model, theta)
+    zeta = DEFAULT_ZETA if zeta is None else zeta
+    if bandwidth_hz is not None:
+        return joint_pd_gains(model, theta, bandwidth_hz, zeta)
+    locked = modes(model, theta, joints="locked").frequencies_hz if model.nq > model.n_links \
+        else np.zeros(0)
+    if locked.size == 0:
+        bandwidth_hz = MAX_DEFAULT_BANDWIDTH_HZ
+        rule = f"no flexible modes: {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz"
+    else:
+        bandwidth_hz = min(MODE_FRACTION * locked[0], MAX_DEFAULT_BANDWIDTH_HZ)
+        rule = (f"bandwidth = min({MODE_FRACTION:g} x the first joints-locked mode "
+                f"{locked[0]:.4g} Hz, {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz) at the gain configuration")
+    gains = joint_pd_gains(model, theta, bandwidth_hz, zeta)
+    return replace(gains, rule=f"{rule}; {gains.rule}")
 
 
 def joint_stiffness(model: Model, theta, gains: Gains) -> tuple[np.ndarray, np.ndarray]:

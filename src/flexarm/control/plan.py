@@ -41,7 +41,8 @@ class RunPlan:
 
 def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_xy=None,
              duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
-             mu: float = 0.96, kp=None, kd=None, bandwidth_hz: float = 2.0, zeta: float = 0.7,
+             mu: float = 0.96, kp=None, kd=None, bandwidth_hz: float | None = None,
+             zeta: float | None = None,
              gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
              prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
              dt_out: float | None = None, method: str = "dopri5") -> RunPlan:
@@ -55,7 +56,9 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     to_xy : (2,) end-effector goal (m) of a straight line instead of ``to`` (two-link arms)
     duration, t_end : manoeuvre and simulated time (s; ``t_end`` defaults to 2 x duration)
     controller : one of ``CONTROLLER_KINDS``; its options ``mu``, ``kp``, ``kd`` (matrices),
-        ``bandwidth_hz``, ``zeta``, ``gravity_compensation``, ``torque_table`` ((times, torques))
+        ``bandwidth_hz``, ``zeta`` (joint PD; None: :func:`flexarm.control.default_joint_pd_gains`,
+        from the arm's first joints-locked mode), ``gravity_compensation``, ``torque_table``
+        ((times, torques))
     shaper : an input shaper (``SHAPER_KINDS``) on the arm's first mode at the target
     prescribe : drive every joint exactly along the reference
     rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))

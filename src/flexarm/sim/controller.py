@@ -31,6 +31,8 @@ class Controller:
     Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
     kind : the name of the controller this is (what :func:`flexarm.control.make_controller`
         built: 'none', 'torque-table', 'feedforward', 'joint-pd', 'mu-tip'), for the records.
+    gains : how Kp and Kd were chosen (``flexarm.control.Gains.record()``: Kp, Kd,
+        bandwidth_hz, zeta, rule), for the records; None for no feedback.
     """
 
     feedback: str = "none"
@@ -41,6 +43,7 @@ class Controller:
     feedforward: tuple | None = None
     inverse_dynamics: Model | None = None
     kind: str = ""
+    gains: dict | None = None
 
     @property
     def name(self) -> str:

@@ -9,12 +9,13 @@ from __future__ import annotations
 import numpy as np
 from flexarm.jit import njit
 
-__all__ = ["dopri5_loop", "stage_state", "advance", "first_step", "begin_run", "should_stop", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["dopri5_loop", "stage_state", "advance", "first_step", "begin_run", "should_stop", "step_too_small", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # the state or its derivative stopped being finite
 STATUS_MAX_STEPS = 2
 STATUS_STEP_TOO_SMALL = 3
+EPS = 2.220446049250313e-16
 
 # Dormand & Prince (1980) tableau; FSAL: the 7th stage is f at the new point.
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -120,7 +121,7 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
     error = _step_error(k, x, x_new, h, rtol, atol)
     if not np.isfinite(error):
         counters[2] += 1
-        if h * 0.25 < 1e-12 * max(1.0, abs(t)):
+        if step_too_small(h * 0.25, t):
             return STATUS_NONFINITE, t, h
         return STATUS_OK, t, h * 0.25
     if error > 1.0:
@@ -150,11 +151,22 @@ def begin_run(x0, t_out, x_out):
 
 
 @njit(cache=True)
+def step_too_small(h, t):
+    """True when a step of h can no longer be told from t in floating point: 0.1 h <= eps |t|,
+    the test of Hairer's DOPRI5 and RADAU5 (or h is zero).
+
+    No absolute floor: where a run starts on a jump in f at x = 0 (a bang-bang reference at
+    t = 0) only atol bounds the error estimate, ~ h |jump|, and the step must be allowed to
+    shrink to ~ atol / |jump| (1e-15 s on the Damaren arm) before it grows again."""
+    return not 0.1 * h > EPS * abs(t)
+
+
+@njit(cache=True)
 def should_stop(h, t, counters, max_steps):
     """STATUS_MAX_STEPS or STATUS_STEP_TOO_SMALL when the loop must give up, else STATUS_OK."""
     if counters[1] + counters[2] >= max_steps:
         return STATUS_MAX_STEPS
-    if h < 1e-14 * max(1.0, abs(t)):
+    if step_too_small(h, t):
         return STATUS_STEP_TOO_SMALL
     return STATUS_OK
 

@@ -26,7 +26,7 @@ import numpy as np
 from flexarm.jit import njit
 
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
-                          begin_run, first_step, should_stop)
+                          begin_run, first_step, should_stop, step_too_small)
 
 __all__ = ["radau5_loop", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
@@ -363,7 +363,7 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
         it[REJECTED] = 1
         if not it[JAC_CURRENT]:
             return STATUS_OK, t, h, True, False
-        if h * 0.5 < 1e-12 * max(1.0, abs(t)):
+        if step_too_small(h * 0.5, t):
             nonfinite = it[NONFINITE_STAGE] or not np.isfinite(error)
             return STATUS_NONFINITE if nonfinite else STATUS_STEP_TOO_SMALL, t, h, False, False
         return STATUS_OK, t, h * 0.5, False, False

@@ -187,6 +187,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.name,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
+                       gains=controller.gains,
                        trajectory=trajectory.profile,
                        move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result

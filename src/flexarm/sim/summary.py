@@ -33,6 +33,7 @@ def run_summary(model, result) -> dict:
         "controller": result.meta["controller"],
         "feedback": result.meta.get("feedback"),
         "feedforward": result.meta.get("feedforward"),
+        "gains": result.meta.get("gains"),
         "trajectory": result.meta["trajectory"],
         "max_link_deflection_ratio": ratios,
         "warnings": deflection_warnings(ratios or []),
