@@ -63,7 +63,8 @@ def test_simulate_with_the_compiled_radau_matches_dopri5():
     """--method radau on Damaren's stiff joint-PD L shape: same end point as DP5 (1e-8 m at
     rtol 1e-7), in far fewer steps (the PD's -6900 /s pole caps DP5's step, not Radau's)."""
     argv = ["simulate", "damaren1998", "--controller", "joint-pd", "--to", "90,90deg",
-            "--duration", "5", "--t-end", "6", "--rtol", "1e-7", "--json"]
+            "--duration", "5", "--t-end", "6", "--rtol", "1e-7", "--json", "--bandwidth", "2",
+            "--damping", "0.7"]
     implicit = json.loads(run_ok(*argv, "--method", "radau"))
     explicit = json.loads(run_ok(*argv))
     assert implicit["final_tip_xy_m"] == pytest.approx(explicit["final_tip_xy_m"], abs=1e-8)
@@ -74,7 +75,7 @@ def test_simulate_warns_when_links_bend_beyond_small_deflections(tmp_path):
     """Damaren's arm moved through 90 deg in 1 s: link 1's tip deflects ~115 % of its length
     (|w(l)| / l from the modal coordinates); the run still completes, with a warning line."""
     argv = ["simulate", "damaren1998", "--controller", "joint-pd", "--to", "90,90deg",
-            "--duration", "1", "--t-end", "1.5"]
+            "--duration", "1", "--t-end", "1.5", "--bandwidth", "2"]
     summary = json.loads(run_ok(*argv, "--json"))
     ratios = summary["max_link_deflection_ratio"]
     assert ratios[0] > 1.0 and len(summary["warnings"]) == 2
@@ -212,3 +213,38 @@ def test_link_deflection_ratio_is_the_link_tip_offset_in_its_own_frame():
     ratio = link_deflection_ratios(model, result)[0]
     assert ratio * 0.5 == pytest.approx(result.tip_deflection[:, 0].max(), rel=1e-2)
     assert 0.1 < ratio < 0.2
+
+
+@pytest.mark.parametrize("kind, feedback, feedforward", [
+    ("none", "none", "none"), ("feedforward", "none", "rigid-inverse-dynamics"),
+    ("joint-pd", "joint-pd", "rigid-inverse-dynamics"),
+    ("mu-tip", "mu-tip", "rigid-inverse-dynamics")])
+def test_json_names_the_controller_its_feedback_and_its_feedforward(kind, feedback, feedforward):
+    """A script reading the JSON can tell an open-loop feedforward run from no control (issue
+    18: 'feedforward' was reported as 'none'), and sees the gains and why they were chosen."""
+    summary = json.loads(run_ok("simulate", "damaren1998", "--to", "10,30deg", "--duration",
+                                "0.1", "--t-end", "0.1", "--controller", kind, "--json"))
+    assert (summary["controller"], summary["feedback"], summary["feedforward"]) == \
+        (kind, feedback, feedforward)
+    gains = summary["gains"]
+    if feedback == "none":
+        assert gains is None
+    elif kind == "joint-pd":
+        # Damaren's arm, first joints-locked mode at (10, 30) deg: the bandwidth is half of it
+        assert 0.1 < gains["bandwidth_hz"] < 0.25 and gains["zeta"] == 0.7
+        assert "joints-locked mode" in gains["rule"]
+        # Kp = w^2 M, Kd = 2 zeta w M with the same M: Kd / Kp = 2 zeta / w entry by entry
+        w = 2 * math.pi * gains["bandwidth_hz"]
+        assert np.asarray(gains["Kd"]) == pytest.approx(np.asarray(gains["Kp"]) * 1.4 / w,
+                                                        rel=1e-12)
+    else:
+        assert "Damaren section 5" in gains["rule"] and gains["bandwidth_hz"] is None
+
+
+def test_json_reports_given_joint_pd_gains_as_given():
+    base = ["simulate", "damaren1998", "--to", "10,0deg", "--duration", "0.1", "--t-end", "0.1",
+            "--json"]
+    given = json.loads(run_ok(*base, "--kp", "3,2", "--kd", "1,0.5"))["gains"]
+    assert given["Kp"] == [[3.0, 0.0], [0.0, 2.0]] and given["rule"] == "Kp and Kd given"
+    chosen = json.loads(run_ok(*base, "--bandwidth", "0.3", "--damping", "1"))["gains"]
+    assert (chosen["bandwidth_hz"], chosen["zeta"]) == (0.3, 1.0)

@@ -316,6 +316,28 @@ def test_a_torque_step_does_not_collapse_the_step(damaren_l_shape):
     assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 2e-9
 
 
+@pytest.mark.parametrize("kind", ["feedforward", "joint-pd", "mu-tip"])
+def test_the_step_profile_starts_under_radau(kind):
+    """The bang-bang step profile from rest: the reference acceleration jumps at t = 0, where
+    the run starts at x = 0, and again at T/2 and T, where simulate restarts. Before issue 18's
+    fix Radau stopped at t = 0 ('the step size collapsed') with every controller that carries
+    the rigid inverse dynamics. Now it runs and matches DP5 at rtol 1e-8 (end effector within
+    2e-7 m on the whole run)."""
+    from flexarm.control.plan import plan_run
+
+    model = build_model(load_example("damaren1998"))
+    runs = []
+    for method in ("radau", "dopri5"):
+        plan = plan_run(model, profile="step", to=np.radians([20.0, 20.0]), duration=0.5,
+                        t_end=0.6, controller=kind, rtol=1e-8, atol=1e-11, method=method,
+                        dt_out=1e-3)
+        runs.append(simulate(model, plan.trajectory, plan.controller, **plan.settings))
+    assert [r.status for r in runs] == ["ok", "ok"]
+    # measured 1.8e-10 m (joint PD), 3.7e-8 (mu-tip), 6.5e-8 (open loop, where nothing pulls an
+    # error back): both at rtol 1e-8 on a ~1 m reach, so 2e-7 m is three times the largest
+    assert np.abs(runs[0].end_effector_xy - runs[1].end_effector_xy).max() < 2e-7
+
+
 def test_radau_energy_audit_of_a_mu_tip_run(damaren_l_shape):
     """E(t) - E(0) = W - D integrated with the motion: at rtol 1e-9 the audit closes to 4e-14 of
     the peak energy (RMS), as with DP5: the work and dissipation integrals ride in the state."""
