@@ -36,6 +36,7 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.arm.examples import load_example
 from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import build_model, make_data
+from flexarm.linear import modes
 from flexarm.sim.simulate import Controller, simulate
 from flexarm.arm.spec import ArmSpec
 from flexarm.sim.trajectory import JointTrajectory
@@ -318,3 +319,43 @@ def test_oscillation_amplitude_measures_a_sinusoid():
     assert oscillation_amplitude(t, x, 0.2, 0.0, 4.0) == pytest.approx(0.3, rel=2e-3)
     with pytest.raises(OptionError, match="longer than two periods"):
         oscillation_amplitude(t, x, 0.2, 1.0, 1.2)
+
+
+@pytest.mark.parametrize("profile, target", [("cycloidal", [90.0, 90.0]), ("quintic", [45.0, 45.0])])
+def test_default_joint_pd_respects_the_arm(profile, target):
+    """Issue 18: Damaren's arm (first joints-locked mode 0.35 Hz at the L shape) under the old
+    default 2 Hz joint PD bent link 1 by 43 % on his section 5 cycloid (19 % on a 45 deg
+    quintic) and rang 0.40 m (0.23 m) after the move. The default now sits at half the locked
+    mode: below the 20 % small-deflection limit (measured 14.5 % and 7.6 %) and a residual
+    vibration at most a third of the old one (measured 0.050 and 0.057 m). Radau at rtol 1e-6
+    (its error, ~1e-6 m, is far below the margins)."""
+    from flexarm.control.plan import plan_run
+    from flexarm.sim.summary import SMALL_DEFLECTION_LIMIT, link_deflection_ratios, run_summary
+
+    model = build_model(load_example("damaren1998"))
+    summaries = []
+    for gains in (dict(bandwidth_hz=2.0, zeta=0.7), {}):
+        plan = plan_run(model, profile=profile, to=np.radians(target), duration=5.0, t_end=10.0,
+                        controller="joint-pd", rtol=1e-6, atol=1e-9, method="radau",
+                        dt_out=0.01, **gains)
+        result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
+        summaries.append(run_summary(model, result))
+    old, new = summaries
+    assert max(new["max_link_deflection_ratio"]) < SMALL_DEFLECTION_LIMIT
+    assert new["residual_tip_deflection_m"] < old["residual_tip_deflection_m"] / 3
+    locked = modes(model, np.radians(target), joints="locked").frequencies_hz[0]
+    assert new["gains"]["bandwidth_hz"] == pytest.approx(locked / 2, rel=1e-12)
+
+
+def test_default_joint_pd_bandwidth_is_capped_and_rigid_arms_get_the_cap(damaren):
+    from flexarm.control.gains import MAX_DEFAULT_BANDWIDTH_HZ, default_joint_pd_gains
+
+    stiff = build_model(load_example("bascetta_prototype"))   # locked mode ~5 Hz: capped
+    assert default_joint_pd_gains(stiff, [0.0, 0.0]).bandwidth_hz == MAX_DEFAULT_BANDWIDTH_HZ
+    from flexarm.control import rigid_model
+
+    rigid = rigid_model(build_model(load_example("damaren1998")))
+    g = default_joint_pd_gains(rigid, [0.3, 1.0])
+    assert g.bandwidth_hz == MAX_DEFAULT_BANDWIDTH_HZ and "no flexible modes" in g.rule
+    # given values win over the rule
+    assert default_joint_pd_gains(stiff, [0.0, 0.0], 0.3, 1.0).record()["zeta"] == 1.0
