@@ -79,6 +79,24 @@ def integrate_van_der_pol(args, x0, t, rtol, atol, max_steps, x_out, ws):
     return R.radau5_loop(van_der_pol, van_der_pol_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
+@njit(cache=True)
+def jump(t, x, t_jump, out):
+    # x = (position, rate): from rest, a constant acceleration of 1e4 switched on after t_jump
+    out[0] = x[1]
+    out[1] = 1e4 if t > t_jump else 0.0
+
+
+@njit(cache=True)
+def jump_jacobian(t, x, t_jump, f0, out):
+    out[:, :] = 0.0
+    out[0, 1] = 1.0
+
+
+@njit
+def integrate_jump(args, x0, t, rtol, atol, max_steps, x_out, ws):
+    return R.radau5_loop(jump, jump_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
+
+
 @njit
 def integrate_switching(args, x0, t, rtol, atol, max_steps, x_out, ws):
     return R.radau5_loop(switching, switching_jacobian, args, x0, t, rtol, atol, max_steps, np.inf, x_out, ws)
@@ -90,7 +108,7 @@ def integrate_blow_up(args, x0, t, rtol, atol, max_steps, x_out, ws):
 
 
 DRIVERS = {linear_rhs: integrate_linear_rhs, van_der_pol: integrate_van_der_pol,
-           switching: integrate_switching, blow_up: integrate_blow_up}
+           switching: integrate_switching, blow_up: integrate_blow_up, jump: integrate_jump}
 
 
 def run(rhs, jacobian, args, x0, t, rtol, atol, max_steps=10**6):
@@ -216,6 +234,26 @@ def test_a_jump_in_the_right_hand_side_does_not_collapse_the_step():
         assert np.abs(x[:, 0] - exact).max() < 20 * rtol
 
 
+@pytest.mark.parametrize("t_jump", [0.0, 1e-3])
+def test_a_jump_at_or_just_after_the_first_instant_from_rest(t_jump):
+    """x'' = 1e4 H(t - t_jump) from x = x' = 0 (exact: 5e3 (t - t_jump)^2 after the jump).
+
+    f at the step's start is the value before the jump, the stages the value after it: the
+    error estimate (IV.8.20, which weighs f(t, x) by 1 / gamma) is ~ h 1e4 / gamma, and with x = 0
+    only atol = 1e-12 bounds it, so the step must shrink to ~1e-16 s before it can grow. With a
+    floor of 1e-14 s for t < 1 s the run stopped at the jump, at t = 0 (the bang-bang step
+    profile on the Damaren arm, issue 18); the floor is now the resolution of t (RADAU5's)."""
+    t = np.linspace(0.0, 1.0, 11)
+    exact = 5e3 * np.maximum(t - t_jump, 0.0) ** 2
+    for rtol in (1e-4, 1e-9):
+        status, x, accepted, reached = run(jump, jump_jacobian, t_jump, [0.0, 0.0], t, rtol,
+                                           1e-12)
+        assert status == STATUS_OK and reached == 1.0 and accepted < 200   # measured 13 to 51
+        # the solution is a parabola after the jump, which Radau IIA (order 5) integrates
+        # exactly; what is left is the crossing of the jump, within the tolerance of one step
+        assert np.abs(x[:, 0] - exact).max() < 1e-6 * exact.max()
+
+
 def test_step_budget_is_reported():
     status, _, accepted, reached = run(van_der_pol, van_der_pol_jacobian, 1e3, [2.0, 0.0],
                                        np.array([0.0, 2.0]), 1e-8, 1e-8, max_steps=40)
@@ -276,6 +314,28 @@ def test_a_torque_step_does_not_collapse_the_step(damaren_l_shape):
     explicit = simulate(model, hold, controller, **options)
     assert implicit.status == "ok"
     assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 2e-9
+
+
+@pytest.mark.parametrize("kind", ["feedforward", "joint-pd", "mu-tip"])
+def test_the_step_profile_starts_under_radau(kind):
+    """The bang-bang step profile from rest: the reference acceleration jumps at t = 0, where
+    the run starts at x = 0, and again at T/2 and T, where simulate restarts. Before issue 18's
+    fix Radau stopped at t = 0 ('the step size collapsed') with every controller that carries
+    the rigid inverse dynamics. Now it runs and matches DP5 at rtol 1e-8 (end effector within
+    2e-7 m on the whole run)."""
+    from flexarm.control.plan import plan_run
+
+    model = build_model(load_example("damaren1998"))
+    runs = []
+    for method in ("radau", "dopri5"):
+        plan = plan_run(model, profile="step", to=np.radians([20.0, 20.0]), duration=0.5,
+                        t_end=0.6, controller=kind, rtol=1e-8, atol=1e-11, method=method,
+                        dt_out=1e-3)
+        runs.append(simulate(model, plan.trajectory, plan.controller, **plan.settings))
+    assert [r.status for r in runs] == ["ok", "ok"]
+    # measured 1.8e-10 m (joint PD), 3.7e-8 (mu-tip), 6.5e-8 (open loop, where nothing pulls an
+    # error back): both at rtol 1e-8 on a ~1 m reach, so 2e-7 m is three times the largest
+    assert np.abs(runs[0].end_effector_xy - runs[1].end_effector_xy).max() < 2e-7
 
 
 def test_radau_energy_audit_of_a_mu_tip_run(damaren_l_shape):
