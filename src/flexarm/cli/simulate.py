@@ -181,9 +181,12 @@ def run_options(model, options: Options) -> dict:
 
 
 def _first_run_notice(method: str) -> None:
-    """Say so when this run must compile the closed loop first (a fresh install)."""
+    """Say so on a terminal when this run must compile the closed loop first (a fresh install;
+    off a terminal the JSON's jit_s tells)."""
     from flexarm.jit import is_compiled
 
+    if not sys.stderr.isatty():
+        return
     loop = "integrate_arm_radau" if method == "radau" else "integrate_arm"
     if method != "bdf" and not is_compiled("closed_loop", loop):
         sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
