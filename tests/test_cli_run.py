@@ -260,7 +260,8 @@ def test_flexible_holding_torques_balance_the_sagged_arm():
 def test_warmup_compiles_every_stage_and_later_runs_find_the_cache():
     from flexarm.jit import is_compiled
 
-    table = run_ok("warmup")
+    rc, table, progress = run("warmup")
+    assert rc == 0 and progress.count("flexarm warmup:") == 4      # one progress line per stage
     for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau", "total"):
         assert stage in table
     assert is_compiled("closed_loop", "integrate_arm") and is_compiled("closed_loop", "integrate_arm_radau")
