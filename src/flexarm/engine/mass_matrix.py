@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
-from flexarm.engine.rnea import backward_step
 from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, MASS, N_MODES, OFF_DPHI_TIP,
                                    OFF_G1Q, OFF_HQ, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SQ,
-                                   OFF_WORK, Q0, W_ALDD, W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N,
-                                   W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WDD)
+                                   OFF_WORK, Q0, ROTOR_INERTIA, TIP_INERTIA, TIP_MASS, W_ALDD,
+                                   W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N, W_PSIDD, W_S, W_SX,
+                                   W_SY, W_TAX, W_TAY, W_WDD)
 
 
 @njit(cache=True)
@@ -88,14 +88,35 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
             fx = 0.0
             fy = 0.0
             nz = 0.0
+            # the backward step of flexarm.engine.rnea.rnea_pass, written out (see there)
             for i in range(nl - 1, k - 1, -1):
+                n = ilink[i, N_MODES]
                 qo = ilink[i, Q0]
-                fx, fy, nz, torque = backward_step(ilink, flink, modal, work, i, complete, fx, fy,
-                                                   nz, M, mo_off + qo * nq + col, nq)
-                for j in range(ilink[i, N_MODES]):
-                    M[mo_off + col * nq + qo + j] = M[mo_off + (qo + j) * nq + col]
-                M[mo_off + i * nq + col] = torque
-                M[mo_off + col * nq + i] = torque
+                wo = ilink[i, OFF_WORK]
+                oPt = ilink[i, OFF_PHI_TIP]
+                oDt = ilink[i, OFF_DPHI_TIP]
+                oSq = ilink[i, OFF_SQ]
+                c = work[wo + W_C]
+                s = work[wo + W_S]
+                mt = flink[i, TIP_MASS]
+                fx += mt * work[wo + W_TAX]
+                fy += mt * work[wo + W_TAY]
+                nz += flink[i, TIP_INERTIA] * (work[wo + W_WDD] + work[wo + W_ALDD])
+                if complete and i + 1 < nl:
+                    nz += flink[i + 1, ROTOR_INERTIA] * work[ilink[i + 1, OFF_WORK] + W_PSIDD]
+                flx = c * fx + s * fy
+                fly = -s * fx + c * fy
+                for j in range(n):
+                    r = mo_off + (qo + j) * nq + col
+                    val = M[r] - work[oSq + j] * flx + modal[oPt + j] * fly + modal[oDt + j] * nz
+                    M[r] = val
+                    M[mo_off + col * nq + qo + j] = val
+                nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
+                fx += work[wo + W_FX]
+                fy += work[wo + W_FY]
+                val = nz + flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
+                M[mo_off + i * nq + col] = val
+                M[mo_off + col * nq + i] = val
 
 
 @njit(cache=True)

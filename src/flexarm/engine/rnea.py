@@ -20,40 +20,6 @@ from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVIT
 
 
 @njit(cache=True)
-def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at, stride):
-    """One link of the backward recursion (docs/dynamics.md section 6), shared by inverse
-    dynamics and the mass matrix (Pinocchio's RneaBackwardStep).
-
-    ``(fx, fy, nz)``: the world force and moment that the links outboard of link i's tip exert
-    on it. Link i's tip bodies (and the next joint's rotor) are added, the generalised forces of
-    link i's elastic coordinates are added into ``target[at + j * stride]``, and the loads are
-    carried to the link's root. Returns (fx, fy, nz) at the root and the joint torque.
-    """
-    n = ilink[i, N_MODES]
-    wo = ilink[i, OFF_WORK]
-    oPt = ilink[i, OFF_PHI_TIP]
-    oDt = ilink[i, OFF_DPHI_TIP]
-    oSq = ilink[i, OFF_SQ]
-    c = work[wo + W_C]
-    s = work[wo + W_S]
-    mt = flink[i, TIP_MASS]
-    fx += mt * work[wo + W_TAX]
-    fy += mt * work[wo + W_TAY]
-    nz += flink[i, TIP_INERTIA] * (work[wo + W_WDD] + work[wo + W_ALDD])
-    if complete and i + 1 < ilink.shape[0]:
-        nz += flink[i + 1, ROTOR_INERTIA] * work[ilink[i + 1, OFF_WORK] + W_PSIDD]
-    flx = c * fx + s * fy
-    fly = -s * fx + c * fy
-    for j in range(n):
-        target[at + j * stride] += -work[oSq + j] * flx + modal[oPt + j] * fly + modal[oDt + j] * nz
-    nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
-    fx += work[wo + W_FX]
-    fy += work[wo + W_FY]
-    torque = nz + flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
-    return fx, fy, nz, torque
-
-
-@njit(cache=True)
 def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
@@ -202,9 +168,31 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     fx = 0.0
     fy = 0.0
     nz = 0.0
+    # (the same step as in flexarm.engine.mass_matrix.mass_pass, written out in both: as a
+    # shared compiled function it cost the mass matrix 2.3x and inverse dynamics 1.2x, measured)
     for i in range(nl - 1, -1, -1):
-        fx, fy, nz, out[i] = backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz,
-                                           out, ilink[i, Q0], 1)
+        n = ilink[i, N_MODES]
+        qo = ilink[i, Q0]
+        wo = ilink[i, OFF_WORK]
+        oPt = ilink[i, OFF_PHI_TIP]
+        oDt = ilink[i, OFF_DPHI_TIP]
+        oSq = ilink[i, OFF_SQ]
+        c = work[wo + W_C]
+        s = work[wo + W_S]
+        mt = flink[i, TIP_MASS]
+        fx += mt * work[wo + W_TAX]
+        fy += mt * work[wo + W_TAY]
+        nz += flink[i, TIP_INERTIA] * (work[wo + W_WDD] + work[wo + W_ALDD])
+        if complete and i + 1 < nl:
+            nz += flink[i + 1, ROTOR_INERTIA] * work[ilink[i + 1, OFF_WORK] + W_PSIDD]
+        flx = c * fx + s * fy
+        fly = -s * fx + c * fy
+        for j in range(n):
+            out[qo + j] += -work[oSq + j] * flx + modal[oPt + j] * fly + modal[oDt + j] * nz
+        nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
+        fx += work[wo + W_FX]
+        fy += work[wo + W_FY]
+        out[i] = nz + flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
 
 
 @njit(cache=True)
