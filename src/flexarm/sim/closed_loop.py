@@ -14,6 +14,10 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
+
+Speed: a compiled call that receives a tuple of arrays pays reference counts on every array in
+it, so the right-hand side and its helpers are inlined (``inline="always"``) and hand leaves,
+not the whole ``LoopArgs``, to the functions they call.
 """
 
 from __future__ import annotations
@@ -132,80 +136,60 @@ def _interp_row(times, table, t, j):
     return (1.0 - u) * table[i, j] + u * table[i + 1, j]
 
 
-@njit(cache=True)
-def _joint_pd(args, q, v, tau):
-    """Joint PD ``Kp (theta_d - theta) + Kd (theta_d' - theta')`` (+ the undeformed arm's gravity
-    torque at the measured angles)."""
-    ctrl, s = args.control, args.scratch
-    n = tau.size
-    for j in range(n):
-        for k in range(n):
-            tau[j] += (ctrl.Kp[j, k] * (s.ref_theta[k] - q[k])
-                       + ctrl.Kd[j, k] * (s.ref_rate[k] - v[k]))
-    if ctrl.gravity_compensation and (args.glob[GRAVITY_X] != 0.0 or args.glob[GRAVITY_Y] != 0.0):
-        for i in range(s.q_rigid.size):
-            s.q_rigid[i] = q[i] if i < n else 0.0
-        rnea_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, s.q_rigid, s.zeros,
-                    s.zeros, True, s.generalized)
-        for j in range(n):
-            tau[j] += s.generalized[j]
-
-
-@njit(cache=True)
-def _mu_tip_pd(args, q, v, tau):
-    """Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
-    with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``, from joint angles and the end point."""
-    ctrl, s = args.control, args.scratch
-    n = tau.size
-    tips = s.tips
-    link_tips(args.ilink, args.flink, args.modal, q, v, True, tips[0])
-    link_tips(args.ilink, args.flink, args.modal, q, v, False, tips[1])
-    link_tips(args.ilink, args.flink, args.modal, s.ref_theta, s.ref_rate, False, tips[2])
-    rigid_jacobian(args.flink, q[:n], s.jacobian)
-    e = n - 1
-    mu = ctrl.mu
-    for r in range(2):
-        # tips[3, 0] = (position error, rate error) of the mu-tip against the rigid reference
-        rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
-        rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
-        tips[3, 0, r] = rho_mu - tips[2, e, r]
-        tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
-    for j in range(n):
-        for r in range(2):
-            force = 0.0
-            for c in range(2):
-                force += ctrl.Kd[r, c] * tips[3, 0, 2 + c] + ctrl.Kp[r, c] * tips[3, 0, c]
-            tau[j] -= s.jacobian[r, j] * force
-
-
-@njit(cache=True)
-def controller_torque(t, q, v, args, tau):
+@njit(cache=True, inline="always")
+def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau):
     """The joint torques (n,) of the controller at time t and state (q, v), written into tau:
     feedforward table + rigid inverse dynamics along the reference + feedback."""
-    ctrl, s = args.control, args.scratch
+    feedback, Kp, Kd, mu, gravity_compensation, ff_times, ff_torques, inverse_dynamics, rigid = control
+    ref_theta, ref_rate, ref_accel = scratch.ref_theta, scratch.ref_rate, scratch.ref_accel
+    q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
+    tips, jacobian = scratch.tips, scratch.jacobian
     n = tau.size
-    r = args.reference
-    evaluate_reference(r.code, r.theta0, r.theta1, r.duration, r.times, r.values, r.rates, r.accels,
-                       t, s.ref_theta, s.ref_rate, s.ref_accel)
+    code, theta0, theta1, duration, times, values, rates, accels = reference
+    evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
+                       ref_theta, ref_rate, ref_accel)
     for j in range(n):
-        tau[j] = _interp_row(ctrl.ff_times, ctrl.ff_torques, t, j)
-    if ctrl.inverse_dynamics:
+        tau[j] = _interp_row(ff_times, ff_torques, t, j)
+    if inverse_dynamics:
         # rigid inverse dynamics along the reference (Damaren's tau_inv)
-        arm = ctrl.rigid
-        rnea_kernel(arm.ilink, arm.flink, arm.modal, arm.glob, arm.work, s.ref_theta, s.ref_rate,
-                    s.ref_accel, True, s.generalized)
+        r_ilink, r_flink, r_modal, r_glob, r_work = rigid
+        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, ref_theta, ref_rate, ref_accel,
+                    True, generalized)
         for j in range(n):
-            tau[j] += s.generalized[j]
-    if ctrl.feedback == JOINT_PD:
-        _joint_pd(args, q, v, tau)
-    elif ctrl.feedback == MU_TIP:
-        _mu_tip_pd(args, q, v, tau)
+            tau[j] += generalized[j]
+    if feedback == JOINT_PD:
+        for j in range(n):
+            for k in range(n):
+                tau[j] += Kp[j, k] * (ref_theta[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
+        if gravity_compensation and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0):
+            for i in range(q_rigid.size):
+                q_rigid[i] = q[i] if i < n else 0.0
+            rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
+            for j in range(n):
+                tau[j] += generalized[j]
+    elif feedback == MU_TIP:
+        link_tips(ilink, flink, modal, q, v, True, tips[0])
+        link_tips(ilink, flink, modal, q, v, False, tips[1])
+        link_tips(ilink, flink, modal, ref_theta, ref_rate, False, tips[2])
+        rigid_jacobian(flink, q[:n], jacobian)
+        e = n - 1
+        for r in range(2):
+            rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
+            rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
+            tips[3, 0, r] = rho_mu - tips[2, e, r]
+            tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
+        for j in range(n):
+            for r in range(2):
+                force = 0.0
+                for c in range(2):
+                    force += Kd[r, c] * tips[3, 0, 2 + c] + Kp[r, c] * tips[3, 0, c]
+                tau[j] -= jacobian[r, j] * force
 
 
 # ---------------------------------------------------------------------------------------------
 # dynamics with prescribed joints, the right-hand side and its Jacobian
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _prescribed_accelerations(args, q, v, tau, out):
     """Accelerations with the joints where ``args.prescribed[j]`` is set driven along the
     reference acceleration; the torque those joints need is written into tau[j]. Returns 0 or a
@@ -244,38 +228,40 @@ def _prescribed_accelerations(args, q, v, tau, out):
     return status
 
 
-@njit(cache=True)
-def _torques_and_accelerations(t, q, v, args):
-    """Controller torques into scratch.tau and accelerations into scratch.acc; returns 0 or a
-    Cholesky failure code."""
-    s = args.scratch
-    controller_torque(t, q, v, args, s.tau)
-    if args.any_prescribed:
-        return _prescribed_accelerations(args, q, v, s.tau, s.acc)
-    return forward_dynamics_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, v,
-                                   s.tau, s.acc)
+@njit(cache=True, inline="always")
+def _torques_and_accelerations(t, q, v, args, tau, acc):
+    """Controller torques into tau and accelerations into acc; returns 0 or a Cholesky failure
+    code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
+    each nested tuple bound to a local costs reference counts on all its arrays.)"""
+    ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch = args
+    controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
+    if any_prescribed:
+        return _prescribed_accelerations(args, q, v, tau, acc)
+    return forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, acc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arm_rhs(t, x, args, xdot):
     """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
     nq = (x.size - 2) // 2
     q = x[:nq]
     v = x[nq: 2 * nq]
-    if _torques_and_accelerations(t, q, v, args) != 0:
+    tau = args.scratch.tau
+    acc = args.scratch.acc
+    if _torques_and_accelerations(t, q, v, args, tau, acc) != 0:
         for i in range(x.size):
             xdot[i] = np.nan
         return
-    tau, acc = args.scratch.tau, args.scratch.acc
     power = 0.0
     for j in range(tau.size):
         power += tau[j] * v[j]
+    ilink, modal = args.ilink, args.modal
     dissipation = 0.0
-    for i in range(args.ilink.shape[0]):
-        qo = args.ilink[i, Q0]
-        damping = args.ilink[i, OFF_DAMPING]
-        for j in range(args.ilink[i, N_MODES]):
-            dissipation += args.modal[damping + j] * v[qo + j] ** 2
+    for i in range(ilink.shape[0]):
+        qo = ilink[i, Q0]
+        damping = ilink[i, OFF_DAMPING]
+        for j in range(ilink[i, N_MODES]):
+            dissipation += modal[damping + j] * v[qo + j] ** 2
     for i in range(nq):
         xdot[i] = v[i]
         xdot[nq + i] = acc[i]
@@ -308,9 +294,10 @@ def rhs_jacobian(t, x, args, f0, jac):
 def torques_along(t_out, x_out, args, torques):
     """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
     nq = (x_out.shape[1] - 2) // 2
+    tau, acc = args.scratch.tau, args.scratch.acc
     for k in range(t_out.size):
-        _torques_and_accelerations(t_out[k], x_out[k, :nq], x_out[k, nq: 2 * nq], args)
-        torques[k, :] = args.scratch.tau
+        _torques_and_accelerations(t_out[k], x_out[k, :nq], x_out[k, nq: 2 * nq], args, tau, acc)
+        torques[k, :] = tau
 
 
 # ---------------------------------------------------------------------------------------------
