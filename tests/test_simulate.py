@@ -115,7 +115,7 @@ def test_spin_up_beam_stays_bounded_only_with_geometric_stiffening():
     trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
     stiff = simulate(build_model(spec), trajectory, t_end=20.0, dt_out=0.05, prescribed=[0])
     soft = simulate(build_model(spec, geometric_stiffening=False), trajectory, t_end=20.0,
-                    dt_out=0.05, prescribed=[0])
+                    dt_out=0.05, prescribed=[0], max_deflection=None)  # follow it all the way
     assert stiff.status == "ok"
     assert np.max(stiff.tip_deflection) < 0.1 * 10.0      # bounded, small (about 0.58 m)
     assert stiff.tip_deflection[-1] < 0.01                  # and settles once the spin is steady
@@ -126,7 +126,8 @@ def test_divergence_stops_with_a_message_and_keeps_the_run():
     model = build_model(loads_arm(SPIN_UP_BEAM), geometric_stiffening=False)
     trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
     # the linear model grows as exp(4.6 t) until the state overflows (near t = 85 s)
-    run = simulate(model, trajectory, t_end=300.0, dt_out=0.5, prescribed=[0])
+    run = simulate(model, trajectory, t_end=300.0, dt_out=0.5, prescribed=[0],
+                   max_deflection=None)  # no deflection limit: the overflow itself stops it
     assert run.status.startswith("stopped at t = ")
     assert "q1." in run.status
     assert 20.0 < run.t[-1] < 300.0

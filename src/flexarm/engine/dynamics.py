@@ -36,7 +36,13 @@ __all__ = [
     "Energy",
     "joint_power",
     "damping_power",
+    "ILL_CONDITIONED",
 ]
+
+ILL_CONDITIONED = 1e12
+"""Condition number of M past which its Cholesky factor keeps only ~1e12 x 2.2e-16 = 2e-4 of
+relative accuracy, and round-off can make it fail: the masses and inertias of the arm span too
+many orders of magnitude for double precision."""
 
 
 @dataclass(frozen=True)
@@ -127,12 +133,18 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
     out = np.empty(model.nq)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
-        raise singular_mass_error(model, status - 1)
+        raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
     return out
 
 
-def singular_mass_error(model: Model, index: int) -> ModelError:
-    """The ModelError for a Cholesky failure at coordinate ``index``."""
+def singular_mass_error(model: Model, index: int, mass=None) -> ModelError:
+    """The ModelError for a Cholesky failure at coordinate ``index`` (of the matrix ``mass``)."""
+    condition = np.linalg.cond(mass) if mass is not None and np.all(np.isfinite(mass)) else 0.0
+    if condition > ILL_CONDITIONED:
+        return ModelError(f"mass matrix cannot be factored: its condition number is "
+                          f"{condition:.2g} (above {ILL_CONDITIONED:.0e}); the arm's masses and "
+                          f"inertias span too many orders of magnitude for double precision "
+                          f"(bring them closer, e.g. the heaviest link's mass)")
     name = model.q_names[index]
     link = model.link_of(index)
     what = ("link {0} and everything outboard of joint {0} have no rotary inertia"

@@ -18,12 +18,18 @@ FORMAT_VERSION = 1
 
 @dataclass
 class EnergyAudit:
-    """Bascetta et al. energy balance: e_E(t) = (dE(t) - W(t) + D(t)) / |dE|_peak x 100 %.
+    """Energy balance after Bascetta et al. (section 5, Table 3), for any run:
+
+        e_E(t) = (dE(t) - W(t) + D(t)) / E_scale x 100 %
 
     dE = E(t) - E(0) is the change of mechanical energy (kinetic + elastic + gravitational),
     W the work of the joint torques, D the energy the modal damping has dissipated (zero in the
-    paper's undamped runs). Normalising by the peak of |dE| rather than of |E| keeps the measure
-    independent of where the gravitational potential's zero lies.
+    paper's undamped runs). E_scale (``peak_energy``, J) is the largest energy exchanged during
+    the run: the peak over t of |dE|, |W|, D and of the change of each part (kinetic, elastic,
+    gravitational) since t = 0. In the paper's runs (horizontal, from rest) that is their
+    E_peak, the peak of E; an arm falling freely (no torque, dE = 0 to round-off) is measured
+    against the kinetic energy it gains, not against the round-off of dE. Changes, not absolute
+    values, keep the measure independent of where the gravitational potential's zero lies.
     """
 
     error_percent: np.ndarray
@@ -32,13 +38,19 @@ class EnergyAudit:
     peak_energy: float
 
 
-def energy_audit(total_energy, work, dissipated) -> EnergyAudit:
-    """Energy-balance error series and its RMS (Bascetta et al., Table 3 definition)."""
-    change = np.asarray(total_energy) - total_energy[0]
-    peak = float(np.max(np.abs(change)))
-    if peak == 0.0:
-        peak = max(float(np.max(np.abs(total_energy))), 1.0)
-    error = 100.0 * (change - np.asarray(work) + np.asarray(dissipated)) / peak
+def energy_audit(total_energy, work, dissipated, parts=()) -> EnergyAudit:
+    """Energy-balance error series e_E (nt,) and its RMS (see :class:`EnergyAudit`).
+
+    total_energy, work, dissipated : (nt,) J; parts : the energies (each (nt,) J) that make up
+    ``total_energy`` (kinetic, elastic, gravitational), whose changes also set the scale. A run
+    in which no energy moves at all is measured against 1 J."""
+    total, work, dissipated = (np.asarray(a, float) for a in (total_energy, work, dissipated))
+    change = total - total[0]
+    swings = [change, work, dissipated] + [np.asarray(p, float) - p[0] for p in parts]
+    peak = max(float(np.max(np.abs(swing))) for swing in swings)
+    if not np.isfinite(peak) or peak == 0.0:
+        peak = 1.0
+    error = 100.0 * (change - work + dissipated) / peak
     return EnergyAudit(error, float(np.sqrt(np.mean(error ** 2))), float(np.max(np.abs(error))),
                        peak)
 
@@ -105,7 +117,8 @@ class Result:
         return self.tip_xy[:, -1, :]
 
     def audit(self) -> EnergyAudit:
-        return energy_audit(self.total_energy, self.work, self.dissipated)
+        return energy_audit(self.total_energy, self.work, self.dissipated,
+                            (self.kinetic, self.elastic, self.gravitational))
 
 
 _ARRAYS = [f.name for f in fields(Result) if f.name not in ("q_names", "status", "meta")]

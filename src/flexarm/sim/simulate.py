@@ -15,6 +15,7 @@ import numpy as np
 
 from flexarm.choices import METHODS
 from flexarm.engine import kinematics
+from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
 from flexarm.errors import ModelError, OptionError
@@ -25,12 +26,20 @@ from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm
 from flexarm.sim.controller import FEEDBACKS, Controller
 from flexarm.sim.dopri5 import STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK
 from flexarm.sim.results import Result
+from flexarm.sim.summary import deflection_ratios
 from flexarm.sim.trajectory import JointTrajectory
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args"]
 
 MAX_OUTPUT_ROWS = 10_000_000
 STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
+STATUS_DIVERGED = 10      # a link's deflection left the model's range (checked on the rows)
+STATUS_WALL = 11          # the wall-clock budget is spent (checked between segments)
+
+DIVERGENCE_LIMIT = 2.0
+"""Default ``max_deflection``: a link's elastic tip deflection, in link lengths, past which a run
+has diverged. An inextensible link's tip cannot move sideways by more than its length; a
+small-deflection model that puts it at twice that describes no arm any more."""
 
 
 COMPILED = {"dopri5": integrate_arm, "radau": integrate_arm_radau}
@@ -84,7 +93,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
              controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
              q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
              max_steps: int = 10_000_000, progress=None, method: str = "dopri5",
-             callback=None, control_rate: float = 1000.0) -> Result:
+             callback=None, control_rate: float = 1000.0,
+             max_deflection: float | None = DIVERGENCE_LIMIT, max_wall_s: float = 3600.0) -> Result:
     """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
 
     Parameters
@@ -105,10 +115,15 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         ``control_rate`` Hz with zero-order hold (a digital controller); its torque adds to the
         controller's (the integrator restarts at every control tick); ``Result.tau`` at a
         tick shows the torque held before it
+    max_deflection : a link's elastic tip deflection (in its own length) past which the run
+        stops as diverged (checked on the output rows; None: never)
+    max_wall_s : wall-clock budget in s (checked between segments; the run stops when spent)
 
     Returns
     -------
-    Result with status 'ok' or a message naming the time and what diverged (the rows up to
+    Result with status 'ok'; 'diverged at t = ... s: ...' (a link's deflection passed
+    ``max_deflection``, the rows up to the first one beyond are kept); or 'stopped at t = ...
+    s: ...' naming what failed (non-finite state, step or wall-clock budget; the rows up to
     that time are kept).
     """
     n = model.n_links
@@ -121,6 +136,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
     if method not in METHODS:
         raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
+    _check_budgets(max_deflection, max_wall_s)
     if t_end / dt_out > MAX_OUTPUT_ROWS:
         raise OptionError("dt_out", dt_out, f"expected at most {MAX_OUTPUT_ROWS:.0e} output rows "
                                           f"(t_end / dt = {t_end / dt_out:.3g}); raise the step")
@@ -145,7 +161,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
+    _check_mass_matrix(model, q0)
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
+    beyond = None   # (time, link, ratio) of the first row past max_deflection
     jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol)
     carry = integrator_carry(method, x.size)
     started = time.perf_counter()
@@ -168,26 +186,35 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
             args, x, grid, rtol, atol, max_steps - steps, x_seg, carry)
         steps += accepted + rejected
         kept = keep[: written - 1]
-        rows.append(x_seg[1:written][kept])
+        times, new_rows = grid[1:written][kept], x_seg[1:written][kept]
+        beyond = _first_beyond(model, times, new_rows, max_deflection)
+        if beyond is not None:    # keep the rows up to the first one beyond the limit
+            status, new_rows, times = STATUS_DIVERGED, new_rows[: beyond[3] + 1], times[: beyond[3] + 1]
+        rows.append(new_rows)
         if callback is not None:  # torques now, while the held value is this segment's
-            torques.append(_torques(grid[1:written][kept], rows[-1], args, n))
+            torques.append(_torques(times, rows[-1], args, n))
         if status != STATUS_OK:
             break
         x = x_seg[written - 1]
         if progress is not None:
             progress(grid[-1] / t_end)
+        if time.perf_counter() - started > max_wall_s and grid[-1] < t_end:
+            status, reached = STATUS_WALL, float(grid[-1])
+            break
     wall = time.perf_counter() - started
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
     if callback is None:
         torques = [_torques(t_all, x_all, args, n)]
-    message = _status_message(model, status, reached, x_all, failures, method)
+    message = _status_message(model, status, reached, x_all, failures, method, beyond,
+                              max_deflection, max_wall_s)
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, controller=controller.name,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
-                       trajectory=trajectory.profile,
+                       trajectory=trajectory.profile, max_deflection=max_deflection,
+                       max_wall_s=float(max_wall_s),
                        move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result
 
@@ -286,10 +313,50 @@ def _check_prescribed(prescribed, n: int):
     return joints
 
 
+def _check_budgets(max_deflection, max_wall_s) -> None:
+    if max_deflection is not None and not (np.isfinite(max_deflection) and max_deflection > 0):
+        raise OptionError("max_deflection", max_deflection,
+                          "expected a finite number of link lengths > 0 (or None: never stop)")
+    if not (max_wall_s > 0):   # inf is allowed: no budget
+        raise OptionError("max_wall_s", max_wall_s, "expected a wall-clock budget > 0 s")
+
+
+def _check_mass_matrix(model: Model, q0: np.ndarray) -> None:
+    """Refuse an arm whose mass matrix at q0 is too ill-conditioned to factor (a link of 1e9 kg
+    beside one of 0.1 kg), with its condition number, before the run fails at t = 0."""
+    data = make_data(model)
+    if np.linalg.cond(mass_matrix(model, data, q0)) > ILL_CONDITIONED:
+        zeros = np.zeros(model.nq)
+        forward_dynamics(model, data, q0, zeros, zeros[: model.n_links])  # raises if it fails
+
+
+def _first_beyond(model: Model, times, rows, limit):
+    """(time, link, ratio, row) of the first row where a link's tip deflection passes ``limit``
+    link lengths, or None."""
+    if limit is None or rows.shape[0] == 0:
+        return None
+    ratios = np.abs(deflection_ratios(model, rows[:, : model.nq]))
+    over = np.flatnonzero(np.any(ratios > limit, axis=1))
+    if over.size == 0:
+        return None
+    row = int(over[0])
+    link = int(np.argmax(ratios[row]))
+    return float(times[row]), link, float(ratios[row, link]), row
+
+
 def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray,
-                    failures: list, method: str) -> str:
+                    failures: list, method: str, beyond=None, max_deflection=None,
+                    max_wall_s=None) -> str:
     if status == STATUS_OK:
         return "ok"
+    if status == STATUS_DIVERGED:
+        t, link, ratio, _ = beyond
+        return (f"diverged at t = {t:.6g} s: link {link + 1}'s tip deflection reached "
+                f"{ratio:.4g} times its length, past the limit of {max_deflection:g} (an "
+                f"inextensible link cannot deflect by more than its length): the run left the "
+                f"model's range")
+    if status == STATUS_WALL:
+        return f"stopped at t = {reached:.6g} s: wall-clock budget of {max_wall_s:g} s spent"
     if status == STATUS_SOLVER_FAILED:
         return f"stopped at t = {reached:.6g} s: the implicit solver failed: {failures[-1]}"
     if status == STATUS_MAX_STEPS:
@@ -301,7 +368,19 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
     worst = int(np.argmax(np.abs(last[:nq] / (1.0 + np.abs(x_all[0, :nq])))))
     what = "the state became non-finite" if status == STATUS_NONFINITE else "the step size collapsed"
     return (f"stopped at t = {reached:.6g} s: {what}; the largest coordinate was "
-            f"{model.q_names[worst]} = {last[worst]:.4g}")
+            f"{model.q_names[worst]} = {last[worst]:.4g}" + _conditioning_note(model, last[:nq]))
+
+
+def _conditioning_note(model: Model, q: np.ndarray) -> str:
+    """Why a run may have failed: the mass matrix at its last state is too ill-conditioned."""
+    try:
+        condition = np.linalg.cond(mass_matrix(model, make_data(model), q))
+    except (ModelError, np.linalg.LinAlgError):
+        return ""
+    if not condition > ILL_CONDITIONED:
+        return ""
+    return (f"; the mass matrix there has condition number {condition:.2g} (above "
+            f"{ILL_CONDITIONED:.0e}), too ill-conditioned to factor in double precision")
 
 
 def _torques(t, x, args, n) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["run_summary", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
+__all__ = ["run_summary", "deflection_ratios", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
 
 
 def run_summary(model, result) -> dict:
@@ -45,17 +45,20 @@ def run_summary(model, result) -> dict:
 SMALL_DEFLECTION_LIMIT = 0.2
 
 
-def link_deflection_ratios(model, result) -> list:
-    """max over the run of |w_i(l_i)| / l_i: each link's elastic tip deflection in its own frame
-    as a fraction of its length (0 for a rigid link)."""
-    ratios = []
+def deflection_ratios(model, q) -> np.ndarray:
+    """(nt, n) w_i(l_i) / l_i: each link's signed elastic tip deflection in its own frame as a
+    fraction of its length (0 for a rigid link), at every row of ``q`` (nt, nq)."""
+    q = np.atleast_2d(q)
+    ratios = np.zeros((q.shape[0], model.n_links))
     for i, (basis, link) in enumerate(zip(model.bases, model.spec.links)):
-        if not basis.n:
-            ratios.append(0.0)
-            continue
-        tip = result.q[:, model.elastic_slice(i)] @ basis.shapes([link.length], 0)[:, 0]
-        ratios.append(float(np.max(np.abs(tip)) / link.length))
+        if basis.n:
+            ratios[:, i] = q[:, model.elastic_slice(i)] @ basis.shapes([link.length], 0)[:, 0] / link.length
     return ratios
+
+
+def link_deflection_ratios(model, result) -> list:
+    """max over the run of |w_i(l_i)| / l_i for each link (see :func:`deflection_ratios`)."""
+    return np.max(np.abs(deflection_ratios(model, result.q)), axis=0).tolist()
 
 
 def deflection_warnings(ratios) -> list:

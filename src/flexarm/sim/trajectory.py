@@ -16,7 +16,11 @@ from flexarm.jit import njit
 from flexarm.errors import OptionError
 
 __all__ = ["PROFILES", "JointTrajectory", "evaluate_reference", "planar_two_link_ik",
-           "cartesian_line"]
+           "cartesian_line", "MIN_DURATION"]
+
+MIN_DURATION = 1e-6
+"""Shortest manoeuvre (s): a 1 rad move in 1 us already asks ~1e12 rad/s^2 of the joints, and
+far below it T^2 underflows (T = 1e-170 s gives a division by zero in the reference)."""
 
 _CODE = {name: code for code, name in enumerate(PROFILES)}
 
@@ -132,8 +136,9 @@ class JointTrajectory:
     def __post_init__(self):
         if self.profile not in PROFILES:
             raise OptionError("profile", self.profile, f"expected one of {', '.join(PROFILES)}")
-        if not (np.isfinite(self.duration) and self.duration > 0):
-            raise OptionError("duration", self.duration, "expected a finite duration > 0 s")
+        if not (np.isfinite(self.duration) and self.duration >= MIN_DURATION):
+            raise OptionError("duration", self.duration,
+                              f"expected a finite duration >= {MIN_DURATION:g} s")
         theta0 = np.asarray(self.theta0, float)
         theta1 = np.asarray(self.theta1, float)
         if theta0.shape != theta1.shape or not np.all(np.isfinite(theta0)) or \

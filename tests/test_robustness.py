@@ -1,0 +1,141 @@
+"""Regression tests of issue 15: clean failures at the extremes, the energy figure, divergence,
+budgets, the Python API's errors and the files users keep."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from flexarm.arm.examples import load_example
+from flexarm.arm.spec import loads_arm
+from flexarm.cli.main import main
+from flexarm.engine.dynamics import forward_dynamics
+from flexarm.engine.model import build_model, make_data
+from flexarm.errors import FlexarmError, ModelError, OptionError
+from flexarm.sim.results import energy_audit
+from flexarm.sim.simulate import simulate
+from flexarm.sim.summary import deflection_ratios
+from flexarm.sim.trajectory import JointTrajectory
+
+# a vertical pendulum: one flexible link with a tip mass under gravity
+PENDULUM = """
+name = "pendulum"
+gravity = [0.0, -9.81]
+initial_theta = [0.0]
+[[link]]
+length = 0.5
+EI = 2.0
+mass = 0.2
+modes = 1
+[link.tip]
+mass = 0.3
+"""
+
+# Kane, Ryan & Banerjee's spin-up beam (REFERENCES.md), diverging without geometric stiffening
+SPIN_UP_BEAM = "[[link]]\nlength = 10.0\nEI = 1.4e4\nmass = 12.0\nmodes = 3\n"
+
+
+def run_cli(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(list(argv))
+    return rc, out.getvalue(), err.getvalue()
+
+
+# ----------------------------------------------------------------------------- 1. energy figure
+def test_energy_audit_of_a_free_fall_is_scaled_by_the_energy_that_moves():
+    # a point mass falling from rest: K = m g h, V_g = -m g h, no work; E(t) - E(0) is only the
+    # round-off put in (1e-13 J), so the error is 1e-13 J against m g h_max, not 100 %
+    m, g = 2.0, 9.81
+    h = 0.5 * g * np.linspace(0.0, 1.0, 101) ** 2
+    noise = 1e-13 * np.sin(np.arange(101.0))
+    kinetic, gravitational = m * g * h, -m * g * h + noise
+    audit = energy_audit(kinetic + gravitational, np.zeros(101), np.zeros(101),
+                         (kinetic, np.zeros(101), gravitational))
+    assert audit.peak_energy == pytest.approx(m * g * h[-1], rel=1e-12)
+    expected_rms = 100 * np.sqrt(np.mean(noise ** 2)) / (m * g * h[-1])
+    assert audit.rms_percent == pytest.approx(expected_rms, rel=1e-9)
+
+
+def test_energy_audit_of_a_horizontal_manoeuvre_is_bascettas_definition():
+    # Bascetta et al. normalise by E_peak, the largest energy reached: from rest in a horizontal
+    # plane E = K + V_e >= 0 and the work equals it, so the scale is max E
+    energy = np.array([0.0, 1.0, 3.0, 2.0])
+    work = energy + np.array([0.0, 1e-6, -1e-6, 0.0])
+    audit = energy_audit(energy, work, np.zeros(4), (energy, np.zeros(4), np.zeros(4)))
+    assert audit.peak_energy == pytest.approx(3.0 + 1e-6)
+    assert audit.max_percent == pytest.approx(100 * 1e-6 / (3.0 + 1e-6))
+
+
+def test_a_pendulum_swinging_freely_balances_energy_to_round_off():
+    # no torque, no damping: E(t) = E(0) (energy conservation, independent of the integrator's
+    # equations); the scale is the kinetic energy it gains falling 90 degrees, which equals the
+    # drop of potential energy to within the elastic energy (a few % at most here)
+    model = build_model(loads_arm(PENDULUM))
+    q0 = np.zeros(model.nq)
+    q0[0] = 0.0   # horizontal, at rest: it falls
+    run = simulate(model, t_end=0.5, dt_out=0.01, q0=q0, rtol=1e-11, atol=1e-13)
+    audit = run.audit()
+    assert run.status == "ok"
+    assert audit.rms_percent < 1e-6
+    assert audit.peak_energy == pytest.approx(np.max(run.kinetic), rel=0.05)
+
+
+# ----------------------------------------------------------------------------- 2. divergence
+def test_divergence_past_twice_a_links_length_stops_as_diverged_and_keeps_the_rows():
+    # without geometric stiffening the spin-up beam's linear model grows past its own length
+    # within 10 s (Kane, Ryan & Banerjee 1987): the run stops at the first row past 2 lengths
+    model = build_model(loads_arm(SPIN_UP_BEAM), geometric_stiffening=False)
+    trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    run = simulate(model, trajectory, t_end=20.0, dt_out=0.05, prescribed=[0])
+    assert run.status.startswith("diverged at t = ") and "link 1" in run.status
+    ratios = np.abs(deflection_ratios(model, run.q)[:, 0])
+    assert ratios[-1] > 2.0 and np.all(ratios[:-1] <= 2.0)   # cut at the first row beyond
+    assert 5.0 < run.t[-1] < 20.0 and np.all(np.isfinite(run.q))
+    assert f"t = {run.t[-1]:.6g} s" in run.status
+    # with stiffening the same spin-up stays far inside (0.58 m of 10 m)
+    stiff = simulate(build_model(loads_arm(SPIN_UP_BEAM)), trajectory, t_end=20.0, dt_out=0.05,
+                     prescribed=[0])
+    assert stiff.status == "ok"
+
+
+def test_a_diverged_run_exits_2_after_its_summary(tmp_path):
+    arm = tmp_path / "beam.toml"
+    arm.write_text(SPIN_UP_BEAM)
+    rc, out, err = run_cli("simulate", str(arm), "--trajectory", "spinup", "--to", "6",
+                           "--duration", "15", "--t-end", "20", "--prescribe", "--no-stiffening",
+                           "--dt", "0.05", "--json", "--out", str(tmp_path / "run.h5"))
+    assert rc == 2 and "Traceback" not in err
+    assert json.loads(out)["status"].startswith("diverged at t = ")
+    assert err.startswith("flexarm: simulate: diverged at t = ") and "run.h5" in err
+
+
+@pytest.mark.parametrize("kwargs, option", [(dict(max_deflection=0.0), "max_deflection"),
+                                            (dict(max_deflection=np.nan), "max_deflection"),
+                                            (dict(max_wall_s=-1.0), "max_wall_s")])
+def test_bad_budgets_are_option_errors(kwargs, option):
+    model = build_model(loads_arm(PENDULUM))
+    with pytest.raises(OptionError, match=f"^{option} "):
+        simulate(model, t_end=0.1, **kwargs)
+
+
+# ----------------------------------------------------------------------------- 3. conditioning
+@pytest.fixture(scope="module")
+def heavy_link_arm():
+    # Damaren's arm with a 1e9 kg outer link: cond M = 7e13, past what double precision factors
+    spec = load_example("damaren1998")
+    links = (spec.links[0], replace(spec.links[1], mass=1e9))
+    return build_model(replace(spec, links=links))
+
+
+def test_an_ill_conditioned_arm_is_refused_with_its_condition_number(heavy_link_arm):
+    with pytest.raises(ModelError, match=r"condition number is 7\.0e\+13|condition number is 6\.9e\+13"):
+        simulate(heavy_link_arm, t_end=0.1)
+    zeros = np.zeros(heavy_link_arm.nq)
+    with pytest.raises(ModelError, match="too many orders of magnitude"):
+        forward_dynamics(heavy_link_arm, make_data(heavy_link_arm), zeros, zeros, np.zeros(2))
