@@ -139,3 +139,39 @@ def test_an_ill_conditioned_arm_is_refused_with_its_condition_number(heavy_link_
     zeros = np.zeros(heavy_link_arm.nq)
     with pytest.raises(ModelError, match="too many orders of magnitude"):
         forward_dynamics(heavy_link_arm, make_data(heavy_link_arm), zeros, zeros, np.zeros(2))
+
+
+# ----------------------------------------------------------------------------- 4. tiny values
+def run_fails_in_one_line(*argv: str) -> str:
+    """The command fails with exit 2, one line on stderr, no warning and no traceback."""
+    import warnings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc, out, err = run_cli(*argv)
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("flexarm: "), (rc, err)
+    assert not [w for w in caught if not issubclass(w.category, (ResourceWarning, DeprecationWarning))]
+    return err.strip()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (("--duration", "1e-170"), "--duration 1e-170: expected a finite duration >= 1e-06 s"),
+    (("--duration", "1e-6", "--t-end", "1e-170"), "--t-end 1e-170: expected a finite end time >= 1e-06 s"),
+])
+def test_vanishing_times_are_refused_in_one_line(argv, expected):
+    assert run_fails_in_one_line("simulate", "damaren1998", *argv) == f"flexarm: {expected}"
+
+
+def test_a_vanishing_link_length_is_refused_by_the_arm_file(tmp_path):
+    arm = tmp_path / "tiny.toml"
+    arm.write_text("[[link]]\nlength = 1e-308\nEI = 1.0\nmass = 0.1\nmodes = 2\n")
+    assert run_fails_in_one_line("beam", str(arm)).endswith(
+        "link[1].length = 1e-308: expected a finite number > 1e-6 (m)")
+
+
+@pytest.mark.parametrize("content", ["", "# a comment only\n"])
+def test_an_empty_torque_table_is_one_line_without_a_numpy_warning(tmp_path, content):
+    table = tmp_path / "tau.csv"
+    table.write_text(content)
+    error = run_fails_in_one_line("simulate", "damaren1998", "--controller", "torque-table",
+                                  "--torque-table", str(table), "--duration", "0.1")
+    assert error.endswith("expected rows t,tau1..tau2; the file has none")

@@ -192,7 +192,7 @@ MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
 # (lower, upper, unit) of every number; a lower bound of 0 is exclusive for the strictly positive
 # quantities listed in _POSITIVE. The upper bounds only catch unit slips (mm for m, g for kg).
 _RANGES: dict[str, tuple[float, float, str]] = {
-    "length": (0.0, 1e4, "m"),
+    "length": (1e-6, 1e4, "m"),   # from 1 um: l^2, l^3 stay far from underflow
     "EI": (0.0, 1e15, "N m^2"),
     "E": (0.0, 1e13, "Pa"),
     "mass": (0.0, 1e9, "kg"),

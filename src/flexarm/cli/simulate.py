@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -95,13 +96,17 @@ def register(add, arm_args) -> None:
 def _read_torque_table(option: str, path: str, n: int):
     """(times, torques) from a CSV file of rows t,tau1..tauN."""
     try:
-        table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        with warnings.catch_warnings():   # an empty file: reported below, not as a UserWarning
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
     except FileNotFoundError:
         raise OptionError(option, path, "no such file") from None
     except (OSError, ValueError) as exc:
         raise OptionError(option, path, f"expected numeric CSV rows t,tau1..tau{n} "
                                                   f"({str(exc).splitlines()[0]})") from None
-    if table.shape[1] != n + 1 or table.shape[0] < 1:
+    if table.size == 0:
+        raise OptionError(option, path, f"expected rows t,tau1..tau{n}; the file has none")
+    if table.shape[1] != n + 1:
         raise OptionError(option, path, f"expected {n + 1} columns t,tau1..tau{n}, "
                                                   f"got {table.shape[1]}")
     if not np.all(np.isfinite(table)) or np.any(np.diff(table[:, 0]) <= 0):

@@ -27,7 +27,7 @@ from flexarm.sim.controller import FEEDBACKS, Controller
 from flexarm.sim.dopri5 import STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK
 from flexarm.sim.results import Result
 from flexarm.sim.summary import deflection_ratios
-from flexarm.sim.trajectory import JointTrajectory
+from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args"]
 
@@ -127,8 +127,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     that time are kept).
     """
     n = model.n_links
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise OptionError("t_end", t_end, "expected a finite end time > 0 s")
+    if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
+        raise OptionError("t_end", t_end, f"expected a finite end time >= {MIN_DURATION:g} s")
     if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
         raise OptionError("dt_out", dt_out, f"expected an output step in (0, {t_end}] s")
     for name, tol in (("rtol", rtol), ("atol", atol)):
