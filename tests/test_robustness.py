@@ -175,3 +175,39 @@ def test_an_empty_torque_table_is_one_line_without_a_numpy_warning(tmp_path, con
     error = run_fails_in_one_line("simulate", "damaren1998", "--controller", "torque-table",
                                   "--torque-table", str(table), "--duration", "0.1")
     assert error.endswith("expected rows t,tau1..tau2; the file has none")
+
+
+# ----------------------------------------------------------------------------- 5. long runs
+def test_progress_off_a_terminal_is_a_line_every_few_seconds():
+    from flexarm.cli.simulate import progress_printer
+    stream, now = io.StringIO(), [0.0]
+    show = progress_printer(stream, clock=lambda: now[0], quiet_s=2.0, every_s=5.0)
+    show(0.0)                 # simulate's call when the integration starts
+    for k in range(1, 41):    # 40 segments of 0.5 s each: a 20 s run
+        now[0] = 0.5 * k
+        show(k / 40)
+    lines = stream.getvalue().splitlines()
+    # first at 2 s, then at 7, 12, 17 s, and the end at 20 s
+    assert lines == [f"flexarm: simulating: {p} % after {s} s"
+                     for p, s in ((10, 2), (35, 7), (60, 12), (85, 17), (100, 20))]
+    quick, now[0] = io.StringIO(), 0.0
+    show = progress_printer(quick, clock=lambda: now[0])
+    show(0.0)
+    now[0] = 1.0
+    show(1.0)
+    assert quick.getvalue() == ""   # a run shorter than quiet_s says nothing
+
+
+def test_the_wall_clock_budget_stops_a_run_between_segments_and_keeps_its_rows():
+    model = build_model(loads_arm(PENDULUM))
+    run = simulate(model, t_end=1.0, dt_out=0.01, max_wall_s=1e-9)
+    assert run.status.startswith("stopped at t = 0.025 s: wall-clock budget of 1e-09 s spent")
+    # the first of 40 segments ends at 0.025 s; its last output row is at 0.02 s
+    assert run.t[-1] == pytest.approx(0.02) and np.all(np.isfinite(run.q))
+
+
+def test_max_wall_on_the_command_line():
+    rc, out, err = run_cli("simulate", "damaren1998", "--duration", "0.2", "--max-wall", "1e-9")
+    assert rc == 2 and "wall-clock budget of 1e-09 s spent" in err and "Traceback" not in err
+    assert run_fails_in_one_line("simulate", "damaren1998", "--max-wall", "0") == \
+        "flexarm: --max-wall 0: expected a number > 0"

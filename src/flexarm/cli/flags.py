@@ -22,6 +22,7 @@ FLAGS = {
     "torque_table": "--torque-table", "feedforward": "--torque-table",
     # simulate: the integrator
     "t_end": "--t-end", "dt_out": "--dt", "rtol": "--rtol", "atol": "--atol", "method": "--method",
+    "max_wall_s": "--max-wall",
     # model and analyses
     "modes_per_link": "--modes-per-link", "motor_model": "--motor-model", "theta": "--theta",
     "joints": "--joints", "sections": "--sections", "gravity": "--gravity", "link": "--link",

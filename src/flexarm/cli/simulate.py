@@ -15,7 +15,7 @@ from flexarm.cli.options import (Options, angles, build_arm_model, check_output,
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 from flexarm.errors import FlexarmError, OptionError
 
-__all__ = ["register", "write_run_outputs", "shape_of"]
+__all__ = ["register", "write_run_outputs", "shape_of", "progress_printer"]
 
 
 SIMULATE_EPILOG = """\
@@ -84,6 +84,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
+    p.add_argument("--max-wall", metavar="S", default="3600",
+                   help="wall-clock budget in s: the run stops (its rows kept) when spent (3600)")
     p.add_argument("--run", metavar="FILE.toml", help="run file with [trajectory], [controller], [integrator]")
     p.add_argument("--out", metavar="FILE.h5", help="save the run (HDF5, loads back losslessly)")
     p.add_argument("--csv", metavar="FILE.csv", help="export the run as CSV")
@@ -114,21 +116,31 @@ def _read_torque_table(option: str, path: str, n: int):
     return table[:, 0], table[:, 1:]
 
 
-def _progress_printer():
-    """A text progress bar on stderr (a terminal) for runs that take more than about two seconds."""
-    started = time.perf_counter()
-    shown = [False]
+def progress_printer(stream=None, clock=time.perf_counter, quiet_s: float = 5.0,
+                     every_s: float = 5.0):
+    """Progress of a long run on ``stream`` (stderr): a bar redrawn in place on a terminal,
+    elsewhere (a log, a pipe) one line every ``every_s`` seconds; nothing for a run that ends
+    within ``quiet_s`` seconds. The clock starts at the first call (``simulate`` calls it with 0
+    once compiled, when the integration starts)."""
+    stream = sys.stderr if stream is None else stream
+    terminal = stream.isatty()
+    started, last_line = [], [None]
 
     def show(fraction: float) -> None:
-        elapsed = time.perf_counter() - started
-        if elapsed < 2.0 and not shown[0]:
+        started[:] = started or [clock()]
+        elapsed = clock() - started[0]
+        if elapsed < quiet_s and last_line[0] is None:
             return
-        shown[0] = True
-        bar = "#" * int(30 * fraction)
-        sys.stderr.write(f"\r  simulating [{bar:<30}] {100 * fraction:5.1f} %  {elapsed:6.1f} s")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        if terminal:
+            bar = "#" * int(30 * fraction)
+            stream.write(f"\r  simulating [{bar:<30}] {100 * fraction:5.1f} %  {elapsed:6.1f} s"
+                         + ("\n" if fraction >= 1.0 else ""))
+        elif last_line[0] is None or elapsed - last_line[0] >= every_s or fraction >= 1.0:
+            stream.write(f"flexarm: simulating: {100 * fraction:.0f} % after {elapsed:.0f} s\n")
+        else:
+            return
+        last_line[0] = elapsed
+        stream.flush()
 
     return show
 
@@ -202,9 +214,10 @@ def command_simulate(args) -> int:
         plan = plan_run(model, **run_options(model, options))
     except OptionError as error:
         raise options.renamed(error) from None
-    progress = _progress_printer() if sys.stderr.isatty() and not args.json else None
+    progress = None if args.json and sys.stderr.isatty() else progress_printer()
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
-                      progress=progress, **plan.settings)
+                      progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
+                                                           open_low=True), **plan.settings)
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
     summary = run_summary(model, result)
     if args.json:

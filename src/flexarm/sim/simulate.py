@@ -106,7 +106,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     rtol, atol : integrator tolerances (per step, RMS norm; atol applies to every state entry)
     prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
         beam); the torque they need is reported in ``Result.tau``
-    progress : optional callable ``progress(fraction)`` called between segments
+    progress : optional callable ``progress(fraction)`` called with 0 when the integration
+        starts (after compilation) and between segments
     method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default), 'radau' (compiled
         implicit Radau IIA of order 5, :mod:`flexarm.sim.radau`, for stiff arms: many modes, stiff
         feedback) or 'bdf' (SciPy's solve_ivp, driven from Python per step with the compiled
@@ -174,6 +175,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     next_tick = 0
     failures: list = []
     integrate = COMPILED.get(method) or _bdf_integrator(failures)
+    if progress is not None:
+        progress(0.0)
     for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
         if callback is not None and (next_tick == 0 or (
                 next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
