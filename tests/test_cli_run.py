@@ -56,7 +56,7 @@ def test_simulate_constant_torque_on_a_rigid_link_matches_newton(arm_files):
     assert summary["t_end"] == 1.5 and summary["max_tip_deflection_m"] == 0.0
     run_file = load_result(str(arm_files / "run.h5"))
     assert run_file.theta[-1, 0] == pytest.approx(theta, rel=1e-9)
-    assert (arm_files / "run.csv").read_text().startswith("t,theta1,")
+    assert (arm_files / "run.csv").read_text().splitlines()[1].startswith("t,theta1,")
 
 
 def test_simulate_with_the_compiled_radau_matches_dopri5():

@@ -211,3 +211,105 @@ def test_max_wall_on_the_command_line():
     assert rc == 2 and "wall-clock budget of 1e-09 s spent" in err and "Traceback" not in err
     assert run_fails_in_one_line("simulate", "damaren1998", "--max-wall", "0") == \
         "flexarm: --max-wall 0: expected a number > 0"
+
+
+# ----------------------------------------------------------------------------- 6. Python API
+@pytest.fixture(scope="module")
+def damaren():
+    return build_model(load_example("damaren1998"))
+
+
+def test_overflowing_inputs_raise_a_model_error_instead_of_returning_nan(damaren):
+    from flexarm.engine.dynamics import mass_matrix
+    data, zeros = make_data(damaren), np.zeros(damaren.nq)
+    q = zeros.copy()
+    q[damaren.n_links] = 1e200    # a modal coordinate of 1e200 m: finite, but q^2 overflows
+    with pytest.raises(ModelError, match="^mass_matrix: the result is not finite"):
+        mass_matrix(damaren, data, q)
+    with pytest.raises(ModelError, match="^forward_dynamics: the result is not finite"):
+        forward_dynamics(damaren, data, zeros, zeros, [1e308, 1e308])
+
+
+def test_a_controller_built_for_one_arm_is_refused_on_another(damaren):
+    from flexarm.control import make_controller
+    reference = JointTrajectory("quintic", np.zeros(2), np.ones(2), 0.5)
+    controller = make_controller(damaren, reference, "joint-pd")
+    other = build_model(load_example("morris_madani"))     # also two links
+    with pytest.raises(OptionError, match="^controller designed for Damaren 1998 Table 1"):
+        simulate(other, reference, controller, t_end=0.1)
+    # the same arm with more modes is the same rigid arm: a design on fewer modes may run it
+    richer = build_model(replace(damaren.spec, links=tuple(replace(l, modes=3)
+                                                           for l in damaren.spec.links)))
+    assert simulate(richer, reference, controller, t_end=0.05).status == "ok"
+
+
+def test_a_controller_name_instead_of_a_controller_says_to_use_make_controller(damaren):
+    reference = JointTrajectory("quintic", np.zeros(2), np.ones(2), 0.5)
+    with pytest.raises(OptionError, match="make_controller"):
+        simulate(damaren, reference, "mu-tip")
+    with pytest.raises(OptionError, match="^trajectory "):
+        simulate(damaren, "quintic")
+
+
+def test_load_arm_of_none_is_an_option_error():
+    from flexarm.arm.spec import load_arm
+    with pytest.raises(OptionError, match="^path None: expected the path of an arm file"):
+        load_arm(None)
+
+
+@pytest.mark.parametrize("damage", ["meta", "dataset", "text"])
+def test_a_damaged_result_file_is_a_flexarm_error(tmp_path, damaren, damage):
+    import h5py
+    from flexarm.sim.results import load_result, save_result
+    path = tmp_path / "run.h5"
+    save_result(simulate(damaren, t_end=0.01, dt_out=0.01), str(path))
+    if damage == "text":
+        path.write_bytes(b"not a result at all")
+    else:
+        with h5py.File(path, "a") as f:
+            if damage == "meta":
+                f.attrs["meta"] = "{truncated"
+            else:
+                del f["tau"]
+    with pytest.raises(FlexarmError, match=f"^{path}: "):
+        load_result(str(path))
+
+
+# ----------------------------------------------------------------------------- 7. kept files
+def test_the_result_file_describes_itself_and_loads_it_all_back(tmp_path, damaren):
+    import h5py
+    import flexarm
+    from flexarm.arm.spec import loads_arm as parse
+    from flexarm.control import make_controller
+    from flexarm.sim.results import DATASETS, load_result, save_result
+    reference = JointTrajectory("quintic", np.zeros(2), np.array([0.3, -0.2]), 0.05)
+    controller = make_controller(damaren, reference, "mu-tip", mu=0.9)
+    run = simulate(damaren, reference, controller, t_end=0.05, dt_out=0.01, rtol=1e-8)
+    path = tmp_path / "run.h5"
+    save_result(run, str(path))
+    with h5py.File(path) as f:
+        for name, (units, description) in DATASETS.items():
+            assert f[name].attrs["units"] == units and f[name].attrs["description"] == description
+        assert json.loads(f["v"].attrs["columns"])[:2] == ["theta1_dot", "theta2_dot"]
+        assert f.attrs["flexarm_version"] == flexarm.__version__
+        assert parse(f.attrs["arm_file"]) == damaren.spec      # the whole arm, re-readable
+    back = load_result(str(path))
+    assert back.meta == run.meta
+    options = back.meta["options"]
+    assert options["trajectory"]["theta1"] == [0.3, -0.2] and options["controller"]["mu"] == 0.9
+    assert options["controller"]["Kp"] == controller.Kp.tolist()
+    assert options["integrator"]["rtol"] == 1e-8 and back.meta["date"].startswith("20")
+
+
+def test_csv_has_units_and_the_state_space_names(tmp_path, damaren):
+    from flexarm.linear.state_space import linearize
+    from flexarm.sim.results import export_csv
+    run = simulate(damaren, t_end=0.01, dt_out=0.01)
+    export_csv(run, str(tmp_path / "run.csv"))
+    units, names = (tmp_path / "run.csv").read_text().splitlines()[:2]
+    columns = names.split(",")
+    assert units.startswith("# units: t [s], theta1 [rad]") and "tau1 [N m]" in units
+    assert "q1.1 [m]" in units and "theta1_dot [rad/s]" in units
+    system = linearize(damaren, np.zeros(2), outputs=("theta_dot", "v"))
+    for name in system.output_names:
+        assert name in columns, name

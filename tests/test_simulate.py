@@ -144,7 +144,7 @@ def test_result_file_round_trip_is_lossless(tmp_path, damaren):
         assert np.array_equal(getattr(run, name), getattr(back, name))
     assert back.q_names == run.q_names and back.meta == run.meta
     export_csv(run, str(tmp_path / "run.csv"))
-    table = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    table = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=2)  # units, names
     assert table.shape == (run.t.size, 1 + 2 * damaren.nq + 2 + 7)
     assert not list(tmp_path.glob("*.tmp"))
 

@@ -664,6 +664,9 @@ def load_arm(path: str | os.PathLike) -> ArmSpec:
         The file is missing, unreadable, a directory, not UTF-8, too large, not valid TOML, or
         describes an invalid arm (see docs/arm-file.md). Always one line.
     """
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise OptionError("path", repr(path), "expected the path of an arm file (str or "
+                          "os.PathLike); for a bundled arm: flexarm.arm.examples.load_example(name)")
     name = os.fspath(path)
     name = name.decode("utf-8", "replace") if isinstance(name, bytes) else name
     try:

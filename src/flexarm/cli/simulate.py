@@ -186,6 +186,17 @@ def run_options(model, options: Options) -> dict:
         method=get("--method", "integrator", "method", "dopri5"))
 
 
+def _recorded(chosen: dict, options: Options, args) -> dict:
+    """The run's options as the user gave them (JSON-able, for the result file's meta)."""
+    record = {key: value.tolist() if isinstance(value, np.ndarray) else value
+              for key, value in chosen.items() if key != "torque_table"}
+    record.update(torque_table=options.get("--torque-table", "controller", "torque_table"),
+                  run_file=args.run, modes_per_link=args.modes_per_link,
+                  motor_model=args.motor_model, stiffening=not args.no_stiffening,
+                  max_wall_s=float(args.max_wall))
+    return record
+
+
 def _point(option: str, value) -> list:
     items = str(value).split(",") if not isinstance(value, (list, tuple)) else list(value)
     if len(items) != 2:
@@ -211,13 +222,15 @@ def command_simulate(args) -> int:
     _check_outputs(args)
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     try:
-        plan = plan_run(model, **run_options(model, options))
+        chosen = run_options(model, options)
+        plan = plan_run(model, **chosen)
     except OptionError as error:
         raise options.renamed(error) from None
     progress = None if args.json and sys.stderr.isatty() else progress_printer()
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
                                                            open_low=True), **plan.settings)
+    result.meta["run_options"] = _recorded(chosen, options, args)
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
     summary = run_summary(model, result)
     if args.json:

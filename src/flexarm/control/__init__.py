@@ -17,7 +17,7 @@ import numpy as np
 from flexarm.choices import CONTROLLER_KINDS
 from flexarm.errors import OptionError
 from flexarm.engine.model import Model
-from flexarm.sim.controller import Controller
+from flexarm.sim.controller import Controller, arm_fingerprint
 from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
                           oscillation_amplitude, reference_samples, rigid_end_effector,
@@ -100,7 +100,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         raise OptionError("trajectory", f"{trajectory.theta0.size} joints",
                           f"expected {model.n_links} joints")
     if kind == "feedforward":
-        return Controller("none", feedforward=ff, inverse_dynamics=rigid, kind="feedforward")
+        return Controller("none", feedforward=ff, inverse_dynamics=rigid, kind="feedforward",
+                          arm=arm_fingerprint(model))
     theta_g = gain_configuration(trajectory) if theta_gains is None else np.asarray(theta_gains, float)
     if kind == "joint-pd":
         if kp is None or kd is None:
@@ -109,7 +110,7 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
             kd = g.Kd if kd is None else kd
         return Controller("joint-pd", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float),
                           gravity_compensation=bool(gravity_compensation), feedforward=ff,
-                          inverse_dynamics=rigid, kind="joint-pd")
+                          inverse_dynamics=rigid, kind="joint-pd", arm=arm_fingerprint(model))
     if not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
         raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
     if kp is None or kd is None:
@@ -117,4 +118,5 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         kp = g.Kp if kp is None else kp
         kd = g.Kd if kd is None else kd
     return Controller("mu-tip", Kp=np.asarray(kp, float), Kd=np.asarray(kd, float), mu=float(mu),
-                      feedforward=ff, inverse_dynamics=rigid, kind="mu-tip")
+                      feedforward=ff, inverse_dynamics=rigid, kind="mu-tip",
+                      arm=arm_fingerprint(model))

@@ -68,6 +68,15 @@ def _check_data(model: Model, data: Data) -> None:
         raise ModelError("data does not belong to this model (use make_data(model))")
 
 
+def _finite(out: np.ndarray, function: str) -> np.ndarray:
+    """``out``, or a ModelError when finite but enormous inputs overflowed the arithmetic."""
+    if not np.all(np.isfinite(out)):
+        raise ModelError(f"{function}: the result is not finite (the inputs overflow double "
+                         f"precision): expected q, v, a and tau of a physical size (deflections "
+                         f"within a few link lengths)")
+    return out
+
+
 def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
     """Inverse dynamics (recursive Newton-Euler): the generalised forces that produce ``a``.
 
@@ -81,7 +90,7 @@ def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
     q, v, a = vector(model, q, "q"), vector(model, v, "v"), vector(model, a, "a")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, v, a, bool(gravity), out)
-    return out
+    return _finite(out, "rnea")
 
 
 inverse_dynamics = rnea
@@ -92,7 +101,7 @@ def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
     _check_data(model, data)
     q = vector(model, q, "q")
     mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
-    return data.M.copy()
+    return _finite(data.M.copy(), "mass_matrix")
 
 
 def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
@@ -101,7 +110,7 @@ def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
     q, v = vector(model, q, "q"), vector(model, v, "v")
     out = np.empty(model.nq)
     bias_kernel(*model.kernel_args, data.work, q, v, out)
-    return out
+    return _finite(out, "bias_forces")
 
 
 def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
@@ -111,7 +120,7 @@ def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
     q = vector(model, q, "q")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, data.zeros, data.zeros, True, out)
-    return out - model.K @ q
+    return _finite(out - model.K @ q, "gravity_forces")
 
 
 def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
@@ -134,13 +143,13 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
         raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
-    return out
+    return _finite(out, "forward_dynamics")
 
 
 def singular_mass_error(model: Model, index: int, mass=None) -> ModelError:
     """The ModelError for a Cholesky failure at coordinate ``index`` (of the matrix ``mass``)."""
     condition = np.linalg.cond(mass) if mass is not None and np.all(np.isfinite(mass)) else 0.0
-    if condition > ILL_CONDITIONED:
+    if ILL_CONDITIONED < condition < 1.0 / np.finfo(float).eps:   # past 1/eps: singular
         return ModelError(f"mass matrix cannot be factored: its condition number is "
                           f"{condition:.2g} (above {ILL_CONDITIONED:.0e}); the arm's masses and "
                           f"inertias span too many orders of magnitude for double precision "
@@ -159,6 +168,7 @@ def energy(model: Model, data: Data, q, v) -> Energy:
     _check_data(model, data)
     q, v = vector(model, q, "q"), vector(model, v, "v")
     energy_kernel(*model.kernel_args, q, v, data.energy)
+    _finite(data.energy, "energy")
     return Energy(float(data.energy[0]), float(data.energy[1]), float(data.energy[2]))
 
 

@@ -3,6 +3,7 @@ law, as a frozen description that :meth:`Controller.pack` hands to the compiled 
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +13,17 @@ from flexarm.engine.model import Model, make_data
 from flexarm.errors import OptionError
 from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm
 
-__all__ = ["Controller", "FEEDBACKS"]
+__all__ = ["Controller", "FEEDBACKS", "arm_fingerprint"]
+
+
+def arm_fingerprint(model: Model) -> str:
+    """Names the rigid-body arm a controller was designed for: its name and a digest of what its
+    gains and feedforward depend on (lengths, masses, tip bodies, motors, payload, gravity; not
+    the modes, so that a controller designed on a model with fewer modes runs the full one)."""
+    spec = model.spec
+    rigid = [(l.length, l.mass, l.tip, l.motor) for l in spec.links] + [spec.payload, spec.gravity]
+    digest = hashlib.sha1(repr(rigid).encode()).hexdigest()[:10]
+    return f"{spec.name or 'an unnamed arm'} [{model.n_links} links, {digest}]"
 
 
 @dataclass(frozen=True)
@@ -31,6 +42,8 @@ class Controller:
     Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
     kind : the name of the controller this is (what :func:`flexarm.control.make_controller`
         built: 'none', 'torque-table', 'feedforward', 'joint-pd', 'mu-tip'), for the records.
+    arm : :func:`arm_fingerprint` of the arm it was designed for ('' for any arm):
+        ``simulate`` refuses to run it on another.
     """
 
     feedback: str = "none"
@@ -41,6 +54,7 @@ class Controller:
     feedforward: tuple | None = None
     inverse_dynamics: Model | None = None
     kind: str = ""
+    arm: str = ""
 
     @property
     def name(self) -> str:

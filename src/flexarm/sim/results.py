@@ -10,7 +10,8 @@ import numpy as np
 from flexarm.files import atomic_write
 from flexarm.errors import FlexarmError
 
-__all__ = ["Result", "save_result", "load_result", "export_csv", "energy_audit", "EnergyAudit"]
+__all__ = ["Result", "save_result", "load_result", "export_csv", "energy_audit", "EnergyAudit",
+           "DATASETS", "column_names"]
 
 FORMAT = "flexarm-result"
 FORMAT_VERSION = 1
@@ -65,7 +66,10 @@ class Result:
     (nt, n, 2) m deflected and rigid positions of every link tip (the last is the end effector);
     root_strain : (nt, n) bending strain at each link root (0 for links without a section);
     root_curvature : (nt, n) bending curvature w''(0) at each link root (1/m); status : how the run ended; meta :
-    JSON-able description (arm file text, options, timing).
+    JSON-able description: ``arm_file`` (the arm's TOML text), ``options`` (every option of
+    the run: trajectory, controller with its gains, integrator, initial state), ``run_options``
+    (the command line's choices, when run by ``flexarm simulate``), ``flexarm_version``,
+    ``date`` (UTC), timing (``steps``, ``wall_s``, ``jit_s``).
     """
 
     t: np.ndarray
@@ -123,52 +127,105 @@ class Result:
 
 _ARRAYS = [f.name for f in fields(Result) if f.name not in ("q_names", "status", "meta")]
 
+# units and description of every array of a Result (the HDF5 datasets carry them as attributes);
+# modal coordinates are in m: the shapes are dimensionless, normalised to (1/l) int phi^2 dx = 1
+DATASETS = {
+    "t": ("s", "output times"),
+    "q": ("rad, m", "generalised coordinates (columns): joint angles (rad), then each link's "
+                    "modal coordinates (m)"),
+    "v": ("rad/s, m/s", "generalised rates (columns): joint rates, then modal rates"),
+    "tau": ("N m", "joint torques (columns), as the controller applied them"),
+    "work": ("J", "work done by the joint torques since t = 0"),
+    "dissipated": ("J", "energy taken by the modal damping since t = 0"),
+    "kinetic": ("J", "kinetic energy"),
+    "elastic": ("J", "elastic (strain) energy 1/2 q^T K q"),
+    "gravitational": ("J", "gravitational potential energy"),
+    "tip_xy": ("m", "deflected position (x, y) of every link's tip, (time, link, xy)"),
+    "tip_rigid_xy": ("m", "rigid-kinematics position (x, y) of every link's tip, (time, link, xy)"),
+    "root_strain": ("1", "bending strain at each link's root (0 without a section)"),
+    "root_curvature": ("1/m", "bending curvature w''(0) at each link's root"),
+}
+
+
+def column_names(result: Result) -> dict:
+    """The names of the columns of q, v and tau, shared by the HDF5 file, the CSV export and the
+    state-space export (``theta1``, ``q1.1``, ``theta1_dot``, ``q1.1_dot``, ``tau1``)."""
+    names = list(result.q_names)
+    return {"q": names, "v": [f"{name}_dot" for name in names],
+            "tau": [f"tau{j + 1}" for j in range(result.n_links)]}
+
 
 def save_result(result: Result, path: str) -> None:
-    """Write ``result`` to an HDF5 file atomically (temporary file in the same folder, then rename)."""
+    """Write ``result`` to an HDF5 file atomically (temporary file in the same folder, then rename).
+
+    The file describes itself: every dataset has ``units`` and ``description`` attributes (and
+    ``columns`` for q, v, tau); the file's attributes hold the status, ``meta`` as JSON (the run's
+    options, the arm file's text, the flexarm version and date of the run) and the arm file's
+    text, version and date also as plain attributes."""
     import h5py
+
+    columns = column_names(result)
 
     def write(tmp):
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
+            f.attrs["description"] = "a flexarm simulation run (flexarm.sim.results.load_result)"
             f.attrs["q_names"] = json.dumps(list(result.q_names))
             f.attrs["status"] = result.status
             f.attrs["meta"] = json.dumps(result.meta)
+            for key in ("arm_file", "flexarm_version", "date"):
+                if key in result.meta:
+                    f.attrs[key] = str(result.meta[key])
             for name in _ARRAYS:
-                f.create_dataset(name, data=np.asarray(getattr(result, name)))
+                dataset = f.create_dataset(name, data=np.asarray(getattr(result, name)))
+                dataset.attrs["units"], dataset.attrs["description"] = DATASETS[name]
+                if name in columns:
+                    dataset.attrs["columns"] = json.dumps(columns[name])
 
     atomic_write(path, write, "path", (".h5", ".hdf5"))
 
 
 def load_result(path: str) -> Result:
-    """Read a file written by ``save_result``; the arrays come back bit for bit."""
+    """Read a file written by ``save_result``: the arrays bit for bit, the status and ``meta``
+    (options, arm file, version, date) as saved. A file that is not one, or is damaged, raises
+    FlexarmError naming it."""
     import h5py
 
     try:
         f = h5py.File(path, "r")
-    except (OSError, FileNotFoundError) as exc:
+    except (OSError, TypeError, ValueError) as exc:
         raise FlexarmError(f"{path}: cannot open as a flexarm result file ({exc})") from None
     with f:
         if f.attrs.get("format") != FORMAT:
             raise FlexarmError(f"{path}: attribute format = {f.attrs.get('format')!r}: expected "
                                f"{FORMAT!r}")
-        arrays = {name: f[name][()] for name in _ARRAYS}
-        return Result(**arrays, q_names=json.loads(f.attrs["q_names"]),
-                      status=str(f.attrs["status"]), meta=json.loads(f.attrs["meta"]))
+        try:
+            arrays = {name: f[name][()] for name in _ARRAYS}
+            return Result(**arrays, q_names=json.loads(f.attrs["q_names"]),
+                          status=str(f.attrs["status"]), meta=json.loads(f.attrs["meta"]))
+        except (KeyError, ValueError, TypeError, OSError) as exc:   # JSONDecodeError: ValueError
+            raise FlexarmError(f"{path}: damaged flexarm result file ({exc.__class__.__name__}: "
+                               f"{exc}): expected a file written by save_result") from None
 
 
 def export_csv(result: Result, path: str) -> None:
-    """One row per output time: t, q, v, tau, energies, work, end-effector x and y (atomic)."""
+    """One row per output time: t, q, v, tau, energies, work, dissipated, end-effector x and y
+    (atomic). A first comment line gives every column's unit; the names are those of the HDF5
+    file's ``columns`` and of the state-space export (``theta1_dot``, ``x_ee``)."""
+    columns = column_names(result)
     n = result.n_links
-    columns = (["t"] + list(result.q_names) + [f"d{name}" for name in result.q_names]
-               + [f"tau{j + 1}" for j in range(n)]
-               + ["kinetic", "elastic", "gravitational", "work", "dissipated", "ee_x", "ee_y"])
+    names = (["t"] + columns["q"] + columns["v"] + columns["tau"]
+             + ["kinetic", "elastic", "gravitational", "work", "dissipated", "x_ee", "y_ee"])
+    units = (["s"] + ["rad"] * n + ["m"] * (len(columns["q"]) - n) + ["rad/s"] * n
+             + ["m/s"] * (len(columns["q"]) - n) + ["N m"] * n + ["J"] * 5 + ["m", "m"])
     table = np.column_stack([result.t, result.q, result.v, result.tau, result.kinetic,
                              result.elastic, result.gravitational, result.work, result.dissipated,
                              result.end_effector_xy])
+    header = ("# units: " + ", ".join(f"{name} [{unit}]" for name, unit in zip(names, units))
+              + "\n" + ",".join(names))
 
     def write(tmp):
-        np.savetxt(tmp, table, delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+        np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
 
     atomic_write(path, write, "path", (".csv",))

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from datetime import datetime, timezone
 
 import numpy as np
 
+from flexarm import __version__
+from flexarm.arm.spec import dump_arm
 from flexarm.choices import METHODS
 from flexarm.engine import kinematics
 from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
@@ -23,7 +26,7 @@ from flexarm.sim import radau
 from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
                                      integrate_arm, integrate_arm_radau, make_scratch,
                                      rhs_jacobian, torques_along)
-from flexarm.sim.controller import FEEDBACKS, Controller
+from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
 from flexarm.sim.dopri5 import STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK
 from flexarm.sim.results import Result
 from flexarm.sim.summary import deflection_ratios
@@ -127,6 +130,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     s: ...' naming what failed (non-finite state, step or wall-clock budget; the rows up to
     that time are kept).
     """
+    _check_kinds(model, trajectory, controller)
     n = model.n_links
     if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
         raise OptionError("t_end", t_end, f"expected a finite end time >= {MIN_DURATION:g} s")
@@ -217,9 +221,38 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                        t_end=float(t_end), method=method, controller=controller.name,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
                        trajectory=trajectory.profile, max_deflection=max_deflection,
-                       max_wall_s=float(max_wall_s),
+                       max_wall_s=float(max_wall_s), arm_file=dump_arm(model.spec),
+                       flexarm_version=__version__,
+                       date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                       options=_options_record(trajectory, controller, dict(
+                           method=method, rtol=rtol, atol=atol, t_end=float(t_end),
+                           dt_out=float(dt_out), max_steps=int(max_steps),
+                           max_deflection=max_deflection, max_wall_s=float(max_wall_s)),
+                           q0, v0, prescribed, callback, control_rate),
                        move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result
+
+
+def _options_record(trajectory, controller, integrator, q0, v0, prescribed, callback,
+                    control_rate) -> dict:
+    """Every option of the run, JSON-able (``Result.meta['options']``)."""
+    def listed(value):
+        return None if value is None else np.asarray(value, float).tolist()
+
+    return {
+        "trajectory": {"profile": trajectory.profile, "theta0": listed(trajectory.theta0),
+                       "theta1": listed(trajectory.theta1), "duration": float(trajectory.duration)},
+        "controller": {"kind": controller.name, "feedback": controller.feedback,
+                       "Kp": listed(controller.Kp), "Kd": listed(controller.Kd),
+                       "mu": float(controller.mu),
+                       "gravity_compensation": bool(controller.gravity_compensation),
+                       "feedforward": controller.feedforward_kind, "arm": controller.arm,
+                       "callback": callback is not None,
+                       "control_rate_hz": float(control_rate) if callback is not None else None},
+        "integrator": integrator,
+        "initial": {"q0": listed(q0), "v0": listed(v0),
+                    "prescribed": None if prescribed is None else list(map(int, prescribed))},
+    }
 
 
 def _bdf_integrator(failures: list):
@@ -314,6 +347,23 @@ def _check_prescribed(prescribed, n: int):
                for j in joints):
         raise OptionError("prescribed", joints, f"expected joint indices 0..{n - 1}")
     return joints
+
+
+def _check_kinds(model, trajectory, controller) -> None:
+    """The model, reference and controller are flexarm objects, the controller for this arm."""
+    if not isinstance(model, Model):
+        raise OptionError("model", type(model).__name__,
+                          "expected a Model (flexarm.engine.model.build_model(spec))")
+    if trajectory is not None and not isinstance(trajectory, JointTrajectory):
+        raise OptionError("trajectory", type(trajectory).__name__,
+                          "expected a JointTrajectory (flexarm.sim.trajectory) or None")
+    if controller is not None and not isinstance(controller, Controller):
+        raise OptionError("controller", repr(controller), "expected a Controller: build one with "
+                          "flexarm.control.make_controller(model, trajectory, kind)")
+    if controller is not None and controller.arm and controller.arm != arm_fingerprint(model):
+        raise OptionError("controller", f"designed for {controller.arm}",
+                          f"expected a controller for this arm ({arm_fingerprint(model)}): build "
+                          f"it with make_controller(model, ...) for the model you simulate")
 
 
 def _check_budgets(max_deflection, max_wall_s) -> None:
