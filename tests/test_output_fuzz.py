@@ -10,7 +10,6 @@ past its budget. Hypothesis draws the cases; the whole file runs in well under a
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import math
 import os
@@ -18,10 +17,10 @@ import time
 
 import numpy as np
 import pytest
+from test_cli import run as run_cli
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from flexarm.arm.examples import load_example
-from flexarm.cli.main import main
 from flexarm.control.plan import plan_run
 from flexarm.engine.dynamics import energy, forward_dynamics, mass_matrix, rnea
 from flexarm.engine.model import build_model, make_data
@@ -115,11 +114,6 @@ def test_runs_at_extreme_options_end_cleanly_within_their_budget(damaren, option
 RIGID = "[[link]]\nlength = 0.5\nEI = 1.0\nmass = 0.2\nmodes = 0\n[link.tip]\nmass = 0.1\n"
 
 
-def run_cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(list(argv))
-    return rc, out.getvalue(), err.getvalue()
 
 
 NAMES = st.sampled_from(["run", "run file", "ré sultat", ".hidden", "a" * 200, "-dash",

@@ -3,17 +3,16 @@ budgets, the Python API's errors and the files users keep."""
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from test_cli import run as run_cli
 
 from flexarm.arm.examples import load_example
 from flexarm.arm.spec import loads_arm
-from flexarm.cli.main import main
 from flexarm.engine.dynamics import forward_dynamics
 from flexarm.engine.model import build_model, make_data
 from flexarm.errors import FlexarmError, ModelError, OptionError
@@ -40,11 +39,6 @@ mass = 0.3
 SPIN_UP_BEAM = "[[link]]\nlength = 10.0\nEI = 1.4e4\nmass = 12.0\nmodes = 3\n"
 
 
-def run_cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(list(argv))
-    return rc, out.getvalue(), err.getvalue()
 
 
 # ----------------------------------------------------------------------------- 1. energy figure
