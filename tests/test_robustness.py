@@ -307,3 +307,33 @@ def test_csv_has_units_and_the_state_space_names(tmp_path, damaren):
     system = linearize(damaren, np.zeros(2), outputs=("theta_dot", "v"))
     for name in system.output_names:
         assert name in columns, name
+
+
+# ----------------------------------------------------------------------------- 9. notebooks
+def test_plots_return_their_figure_draw_where_asked_and_keep_the_backend(tmp_path, damaren):
+    import subprocess
+    import sys
+    from matplotlib.figure import Figure
+    from flexarm.cli.simulate import shape_of
+    from flexarm.sim.plot import plot_run, plot_snapshots
+    run = simulate(damaren, t_end=0.02, dt_out=0.01)
+    mine = Figure()
+    assert plot_run(run, fig=mine) is mine and len(mine.axes) == 4
+    ax = Figure().subplots()
+    assert plot_snapshots(run, shape_of(damaren), ax=ax, count=2) is ax.figure
+    assert plot_run(run, str(tmp_path / "run.png")).axes and (tmp_path / "run.png").stat().st_size
+    # a backend the user chose (a notebook's, here 'pdf') stays chosen
+    code = ("import matplotlib; matplotlib.use('pdf'); import matplotlib.pyplot; "
+            "from flexarm.sim.plot import _pyplot; _pyplot(); print(matplotlib.get_backend())")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "pdf"
+
+
+def test_results_have_one_line_reprs(damaren):
+    from flexarm.linear import modes
+    modal = modes(damaren, np.zeros(2))
+    text = repr(modal)
+    assert len(text) < 300 and "\n" not in text and "frequencies_hz=[8.87" in text
+    run = simulate(damaren, t_end=0.02, dt_out=0.01)
+    assert repr(run) == ("Result(arm='Damaren 1998 Table 1', status='ok', t = 0 .. 0.02 s, "
+                         "3 rows, q: 6 coordinates)")

@@ -72,6 +72,14 @@ class ModalResult:
     def n_modes(self) -> int:
         return int(self.frequencies_hz.size)
 
+    def __repr__(self) -> str:
+        """One line: where, and the first frequencies (the arrays stay out of it)."""
+        shown = ", ".join(f"{f:.4g}" for f in self.frequencies_hz[:4])
+        more = ", ..." if self.n_modes > 4 else ""
+        return (f"ModalResult({self.name!r}, joints={self.joints!r}, equilibrium="
+                f"{self.equilibrium!r}, theta_deg={np.round(np.degrees(self.theta_rad), 3).tolist()}, "
+                f"{self.n_modes} modes: frequencies_hz=[{shown}{more}])")
+
     def to_dict(self) -> dict:
         """JSON-ready summary (lists of floats; shapes included as nested lists)."""
         return {

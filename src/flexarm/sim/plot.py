@@ -1,8 +1,15 @@
-"""Figures and animations of simulated runs (Matplotlib, Agg backend; files written atomically)."""
+"""Figures and animations of simulated runs (Matplotlib; files written atomically).
+
+The plot functions return their Figure and draw into a ``fig=`` or ``ax=`` given to them; they
+write a file only when given a path. They leave the user's Matplotlib backend alone: the
+non-interactive Agg backend is chosen only when pyplot has not been imported yet (a script or
+the command line), never under a notebook's or an application's.
+"""
 
 from __future__ import annotations
 
 import shutil
+import sys
 from typing import Callable
 
 import numpy as np
@@ -18,7 +25,8 @@ __all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure"]
 def _pyplot():
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules:   # nobody chose a backend: draw off screen
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
@@ -35,10 +43,13 @@ def save_figure(fig, path: str, option: str = "path") -> None:
         _pyplot().close(fig)
 
 
-def plot_run(result, path: str, title: str = "") -> None:
-    """Four panels: joint angles, joint rates (Bascetta Fig. 1), root strains (Fig. 2), tip deflections."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+def plot_run(result, path: str | None = None, title: str = "", fig=None):
+    """Four panels: joint angles, joint rates (Bascetta Fig. 1), root strains (Fig. 2), tip
+    deflections; drawn into ``fig`` (a new 11 x 7 in figure if None), saved to ``path`` if
+    given. Returns the Figure."""
+    if fig is None:
+        fig = _pyplot().figure(figsize=(11, 7))
+    axes = fig.subplots(2, 2, sharex=True)
     t = result.t
     n = result.n_links
     # root strain needs a section; without one, the curvature it is proportional to
@@ -46,7 +57,7 @@ def plot_run(result, path: str, title: str = "") -> None:
         else (result.root_curvature, "root curvature [1/m]")
     panels = [
         (axes[0, 0], np.degrees(result.theta), "joint angle [deg]", "theta"),
-        (axes[0, 1], np.degrees(result.theta_rate), "joint rate [deg/s]", "dtheta"),
+        (axes[0, 1], np.degrees(result.theta_rate), "joint rate [deg/s]", "theta_dot"),
         (axes[1, 0], *bending, "link"),
         (axes[1, 1], 1e3 * result.tip_deflection, "tip deflection [mm]", "link"),
     ]
@@ -60,15 +71,22 @@ def plot_run(result, path: str, title: str = "") -> None:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or "flexarm simulation")
     fig.tight_layout()
-    save_figure(fig, path)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
 
 
-def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str, count: int = 8,
-                   title: str = "") -> None:
-    """The deformed arm at ``count`` instants; ``shape_of(q)`` gives each link's (k, 2) points."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 6))
-    colours = plt.cm.viridis(np.linspace(0, 1, count))
+def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str | None = None,
+                   count: int = 8, title: str = "", ax=None):
+    """The deformed arm at ``count`` instants; ``shape_of(q)`` gives each link's (k, 2) points.
+    Drawn into ``ax`` (a new 7 x 6 in figure if None), saved to ``path`` if given. Returns the
+    Figure."""
+    from matplotlib import colormaps
+
+    if ax is None:
+        ax = _pyplot().figure(figsize=(7, 6)).subplots()
+    fig = ax.figure
+    colours = colormaps["viridis"](np.linspace(0, 1, count))
     for colour, k in zip(colours, np.linspace(0, result.t.size - 1, count).astype(int)):
         for j, points in enumerate(shape_of(result.q[k])):
             ax.plot(points[:, 0], points[:, 1], color=colour, lw=2,
@@ -81,7 +99,9 @@ def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str, co
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best")
     ax.set_title(title or "deformed arm")
-    save_figure(fig, path)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
 
 
 def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: int = 25,

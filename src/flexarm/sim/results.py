@@ -93,6 +93,12 @@ class Result:
     def n_links(self) -> int:
         return self.tau.shape[1]
 
+    def __repr__(self) -> str:
+        """One line: the arm, how the run ended, its span and size (the arrays stay out of it)."""
+        span = f"t = {self.t[0]:g} .. {self.t[-1]:g} s" if self.t.size else "no rows"
+        return (f"Result(arm={self.meta.get('arm', '')!r}, status={self.status!r}, {span}, "
+                f"{self.t.size} rows, q: {len(self.q_names)} coordinates)")
+
     @property
     def theta(self) -> np.ndarray:
         """(nt, n) joint angles."""
