@@ -318,6 +318,7 @@ def test_prescribed_spin_up_and_divergence_with_radau():
     assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 1e-9
     assert implicit.audit().rms_percent < 1e-9
     soft = build_model(spec, geometric_stiffening=False)
-    run_ = simulate(soft, spin, t_end=300.0, dt_out=0.5, prescribed=[0], method="radau")
+    run_ = simulate(soft, spin, t_end=300.0, dt_out=0.5, prescribed=[0], method="radau",
+                    max_deflection=None)   # no deflection limit: the overflow itself stops it
     assert run_.status.startswith("stopped at t = ") and "q1." in run_.status
     assert 20.0 < run_.t[-1] < 300.0 and np.all(np.isfinite(run_.q))

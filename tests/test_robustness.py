@@ -337,3 +337,54 @@ def test_results_have_one_line_reprs(damaren):
     run = simulate(damaren, t_end=0.02, dt_out=0.01)
     assert repr(run) == ("Result(arm='Damaren 1998 Table 1', status='ok', t = 0 .. 0.02 s, "
                          "3 rows, q: 6 coordinates)")
+
+
+# ----------------------------------------------------------------------------- done on main
+def test_a_fifo_as_arm_file_is_refused_instead_of_blocking(tmp_path):
+    import os
+    fifo = tmp_path / "arm.toml"
+    os.mkfifo(fifo)
+    assert run_fails_in_one_line("check", str(fifo)).endswith("expected a regular file (a FIFO or device never ends)")
+
+
+def test_a_run_file_value_overridden_on_the_command_line_is_still_checked(tmp_path):
+    run_file = tmp_path / "run.toml"
+    run_file.write_text('[integrator]\nrtol = "abc"\n')
+    assert run_fails_in_one_line("simulate", "damaren1998", "--run", str(run_file), "--rtol",
+                                 "1e-6", "--duration", "0.05") == \
+        f"flexarm: {run_file}: integrator.rtol abc: expected a number > 0 and <= 0.1"
+
+
+def test_an_mp4_without_ffmpeg_is_refused_before_the_run(tmp_path, monkeypatch):
+    import shutil
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    error = run_fails_in_one_line("simulate", "damaren1998", "--duration", "0.05", "--out",
+                                  str(tmp_path / "run.h5"), "--animate", str(tmp_path / "run.mp4"))
+    assert error.endswith("expected a .gif name: ffmpeg is not installed")
+    assert list(tmp_path.iterdir()) == []     # nothing written: refused before the run
+
+
+def test_sigterm_during_a_save_leaves_no_temporary(tmp_path):
+    # a writer that blocks; SIGTERM arrives while the temporary exists: it must be removed
+    import signal
+    import subprocess
+    import sys
+    import time as clock
+    code = ("import time; from flexarm.files import atomic_write\n"
+            f"atomic_write({str(tmp_path / 'out.csv')!r}, lambda tmp: (open(tmp, 'w').write('x'), "
+            "print('writing', flush=True), time.sleep(60)), 'path', ('.csv',))\n")
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "writing"
+    child.send_signal(signal.SIGTERM)
+    child.wait(timeout=30)
+    clock.sleep(0.1)
+    assert child.returncode == -signal.SIGTERM and list(tmp_path.iterdir()) == []
+
+
+def test_torque_table_without_its_controller_and_mu_out_of_range_are_refused(tmp_path):
+    table = tmp_path / "t.csv"
+    table.write_text("0,1,1\n1,1,1\n")
+    assert "expected controller 'torque-table'" in run_fails_in_one_line(
+        "simulate", "damaren1998", "--torque-table", str(table), "--duration", "0.05")
+    assert run_fails_in_one_line("simulate", "damaren1998", "--controller", "mu-tip", "--mu",
+                                 "2") == "flexarm: --mu 2: expected a number >= 0 and <= 1"

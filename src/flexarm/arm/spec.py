@@ -669,6 +669,8 @@ def load_arm(path: str | os.PathLike) -> ArmSpec:
                           "os.PathLike); for a bundled arm: flexarm.arm.examples.load_example(name)")
     name = os.fspath(path)
     name = name.decode("utf-8", "replace") if isinstance(name, bytes) else name
+    if os.path.exists(path) and not (os.path.isfile(path) or os.path.isdir(path)):
+        raise ArmFileError(name, None, "expected a regular file (a FIFO or device never ends)")
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_FILE_BYTES + 1)

@@ -8,6 +8,7 @@ the user wrote (``--kp`` or ``run.toml: controller.kp``).
 
 from __future__ import annotations
 
+import argparse
 import os
 import tomllib
 from contextlib import contextmanager
@@ -133,6 +134,7 @@ class Options:
     def __init__(self, args, run: dict, run_path: str | None = None):
         self.args, self.run, self.run_path = args, run, run_path
         self._origins: dict[str, str] = {}
+        self._overridden: set[str] = set()   # flags given on the command line and in the file
 
     DESTS = {"--from": "start"}   # flags whose argparse destination is not their own name
 
@@ -141,6 +143,8 @@ class Options:
         value = getattr(self.args, dest, None)
         if value is not None or section is None:
             self._origins[flag] = flag
+            if value is not None and key in self.run.get(section or "", {}):
+                self._overridden.add(flag)
             return value if value is not None else default
         if key in self.run.get(section, {}):
             self._origins[flag] = f"{self.run_path}: {section}.{key}"
@@ -150,6 +154,13 @@ class Options:
 
     def origin(self, flag: str) -> str:
         return self._origins.get(flag, flag)
+
+    def file_only(self) -> "Options":
+        """These options with the run file's values where the command line overrode them, so
+        that those are checked too: a mistake in the file is reported, not hidden."""
+        cleared = {self.DESTS.get(flag, flag.lstrip("-").replace("-", "_")): None
+                   for flag in self._overridden}
+        return Options(argparse.Namespace(**{**vars(self.args), **cleared}), self.run, self.run_path)
 
     def renamed(self, error: OptionError) -> OptionError:
         """An error from the library or a parser, under the name the user wrote."""

@@ -210,6 +210,9 @@ def _check_outputs(args) -> None:
         path = getattr(args, option.lstrip("-"))
         if path is not None:
             check_output(option, path)
+    if args.animate is not None:     # an .mp4 needs ffmpeg: found now, before the run
+        from flexarm.sim.plot import check_animation_path
+        check_animation_path(args.animate, "--animate")
 
 
 def command_simulate(args) -> int:
@@ -226,6 +229,12 @@ def command_simulate(args) -> int:
         plan = plan_run(model, **chosen)
     except OptionError as error:
         raise options.renamed(error) from None
+    if args.run:     # the run file's values the command line overrode are checked too
+        in_file = options.file_only()
+        try:
+            run_options(model, in_file)
+        except OptionError as error:
+            raise in_file.renamed(error) from None
     progress = None if args.json and sys.stderr.isatty() else progress_printer()
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,

@@ -19,7 +19,7 @@ from flexarm.files import atomic_write, check_writable
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 
-__all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure"]
+__all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure", "check_animation_path"]
 
 
 def _pyplot():
@@ -104,6 +104,14 @@ def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str | N
     return fig
 
 
+def check_animation_path(path: str, option: str = "path") -> None:
+    """Refuse an animation file that cannot be written: its folder, its suffix, and for .mp4 a
+    missing ffmpeg (checked before a run, not after it)."""
+    check_writable(path, option, ANIMATION_SUFFIXES)
+    if path.lower().endswith(".mp4") and shutil.which("ffmpeg") is None:
+        raise OptionError(option, path, "expected a .gif name: ffmpeg is not installed")
+
+
 def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: int = 25,
                 magnify: float = 1.0) -> str:
     """Animate the arm: GIF (Pillow), or MP4 when the name asks for it and ffmpeg exists.
@@ -114,9 +122,7 @@ def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: 
 
     plt = _pyplot()
     wants_mp4 = path.lower().endswith(".mp4")
-    check_writable(path, "path", ANIMATION_SUFFIXES)
-    if wants_mp4 and shutil.which("ffmpeg") is None:
-        raise OptionError("path", path, "expected a .gif name: ffmpeg is not installed")
+    check_animation_path(path)
     frames = np.unique(np.searchsorted(result.t, np.arange(result.t[0], result.t[-1], 1.0 / fps)))
     reach = np.max(np.abs(result.tip_xy)) * 1.1 + 1e-9
     fig, ax = plt.subplots(figsize=(5, 5))
