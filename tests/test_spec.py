@@ -207,7 +207,7 @@ def test_round_trip_of_a_spec_built_in_code():
     assert validate_arm(spec) == spec
     assert loads_arm(dump_arm(spec)) == spec
     bad = ArmSpec(links=(Link(length=-1.0, EI=1.0, mass=1.0),))
-    with pytest.raises(ArmFileError, match=r"link\[1\]\.length = -1\.0: expected a finite number > 0"):
+    with pytest.raises(ArmFileError, match=r"link\[1\]\.length = -1\.0: expected a finite number > 1e-6"):
         validate_arm(bad)
 
 
@@ -220,10 +220,10 @@ def mutate(old: str, new: str, count: int = 1) -> str:
 BAD_VALUES = [
     # (file text, key path, shown value, fragment of the expectation)
     (mutate("mass = 0.5", "mass = -1.0"), "link[2].tip.mass", "-1.0", "expected a finite number >= 0 (kg)"),
-    (mutate("length = 0.5", "length = 0"), "link[1].length", "0", "expected a finite number > 0 (m)"),
-    (mutate("length = 0.5", "length = -0.5"), "link[1].length", "-0.5", "> 0 (m)"),
-    (mutate("length = 0.5", "length = nan"), "link[1].length", "nan", "finite number > 0"),
-    (mutate("length = 0.5", "length = inf"), "link[1].length", "inf", "finite number > 0"),
+    (mutate("length = 0.5", "length = 0"), "link[1].length", "0", "expected a finite number > 1e-6 (m)"),
+    (mutate("length = 0.5", "length = -0.5"), "link[1].length", "-0.5", "> 1e-6 (m)"),
+    (mutate("length = 0.5", "length = nan"), "link[1].length", "nan", "finite number > 1e-6"),
+    (mutate("length = 0.5", "length = inf"), "link[1].length", "inf", "finite number > 1e-6"),
     (mutate("length = 0.5", "length = 5e5"), "link[1].length", "500000.0", "<= 10000 (m); is it in SI"),
     (mutate("length = 0.5", 'length = "0.5"'), "link[1].length", '"0.5"', "not a string"),
     (mutate("EI = 1.0", "EI = true"), "link[1].EI", "true", "not a boolean"),
@@ -231,7 +231,7 @@ BAD_VALUES = [
     (mutate("EI = 1.0", "EI = [1.0]"), "link[1].EI", "[1.0]", "not an array"),
     (mutate("EI = 1.0\n", ""), "link[1].EI", "(missing)", "or E with a [link.section]"),
     (mutate("mass = 0.1\n", ""), "link[1].mass", "(missing)", "or density with a [link.section]"),
-    (mutate("length = 0.5\n", ""), "link[1].length", "(missing)", "> 0 (m)"),
+    (mutate("length = 0.5\n", ""), "link[1].length", "(missing)", "> 1e-6 (m)"),
     (mutate("mass = 0.1", "mass = 0.0"), "link[1].mass", "0.0", "> 0 (kg)"),
     (mutate("damping_ratio = 0.01", "damping_ratio = 1.0"), "link[1].damping_ratio", "1.0", ">= 0 and < 1"),
     (mutate("damping_ratio = 0.01", "damping_ratio = -0.1"), "link[1].damping_ratio", "-0.1", ">= 0 and < 1"),
