@@ -192,7 +192,7 @@ MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
 # (lower, upper, unit) of every number; a lower bound of 0 is exclusive for the strictly positive
 # quantities listed in _POSITIVE. The upper bounds only catch unit slips (mm for m, g for kg).
 _RANGES: dict[str, tuple[float, float, str]] = {
-    "length": (0.0, 1e4, "m"),
+    "length": (1e-6, 1e4, "m"),   # from 1 um: l^2, l^3 stay far from underflow
     "EI": (0.0, 1e15, "N m^2"),
     "E": (0.0, 1e13, "Pa"),
     "mass": (0.0, 1e9, "kg"),
@@ -664,8 +664,13 @@ def load_arm(path: str | os.PathLike) -> ArmSpec:
         The file is missing, unreadable, a directory, not UTF-8, too large, not valid TOML, or
         describes an invalid arm (see docs/arm-file.md). Always one line.
     """
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise OptionError("path", repr(path), "expected the path of an arm file (str or "
+                          "os.PathLike); for a bundled arm: flexarm.arm.examples.load_example(name)")
     name = os.fspath(path)
     name = name.decode("utf-8", "replace") if isinstance(name, bytes) else name
+    if os.path.exists(path) and not (os.path.isfile(path) or os.path.isdir(path)):
+        raise ArmFileError(name, None, "expected a regular file (a FIFO or device never ends)")
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_FILE_BYTES + 1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -14,7 +15,7 @@ from flexarm.cli.options import (Options, angles, build_arm_model, check_output,
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 from flexarm.errors import FlexarmError, OptionError
 
-__all__ = ["register", "write_run_outputs", "shape_of"]
+__all__ = ["register", "write_run_outputs", "shape_of", "progress_printer"]
 
 
 SIMULATE_EPILOG = """\
@@ -91,6 +92,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
+    p.add_argument("--max-wall", metavar="S", default="3600",
+                   help="wall-clock budget in s: the run stops (its rows kept) when spent (3600)")
     p.add_argument("--run", metavar="FILE.toml", help="run file with [trajectory], [controller], [integrator]")
     p.add_argument("--out", metavar="FILE.h5", help="save the run (HDF5, loads back losslessly)")
     p.add_argument("--csv", metavar="FILE.csv", help="export the run as CSV")
@@ -103,13 +106,17 @@ def register(add, arm_args) -> None:
 def _read_torque_table(option: str, path: str, n: int):
     """(times, torques) from a CSV file of rows t,tau1..tauN."""
     try:
-        table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        with warnings.catch_warnings():   # an empty file: reported below, not as a UserWarning
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
     except FileNotFoundError:
         raise OptionError(option, path, "no such file") from None
     except (OSError, ValueError) as exc:
         raise OptionError(option, path, f"expected numeric CSV rows t,tau1..tau{n} "
                                                   f"({str(exc).splitlines()[0]})") from None
-    if table.shape[1] != n + 1 or table.shape[0] < 1:
+    if table.size == 0:
+        raise OptionError(option, path, f"expected rows t,tau1..tau{n}; the file has none")
+    if table.shape[1] != n + 1:
         raise OptionError(option, path, f"expected {n + 1} columns t,tau1..tau{n}, "
                                                   f"got {table.shape[1]}")
     if not np.all(np.isfinite(table)) or np.any(np.diff(table[:, 0]) <= 0):
@@ -117,21 +124,31 @@ def _read_torque_table(option: str, path: str, n: int):
     return table[:, 0], table[:, 1:]
 
 
-def _progress_printer():
-    """A text progress bar on stderr (a terminal) for runs that take more than about two seconds."""
-    started = time.perf_counter()
-    shown = [False]
+def progress_printer(stream=None, clock=time.perf_counter, quiet_s: float = 5.0,
+                     every_s: float = 5.0):
+    """Progress of a long run on ``stream`` (stderr): a bar redrawn in place on a terminal,
+    elsewhere (a log, a pipe) one line every ``every_s`` seconds; nothing for a run that ends
+    within ``quiet_s`` seconds. The clock starts at the first call (``simulate`` calls it with 0
+    once compiled, when the integration starts)."""
+    stream = sys.stderr if stream is None else stream
+    terminal = stream.isatty()
+    started, last_line = [], [None]
 
     def show(fraction: float) -> None:
-        elapsed = time.perf_counter() - started
-        if elapsed < 2.0 and not shown[0]:
+        started[:] = started or [clock()]
+        elapsed = clock() - started[0]
+        if elapsed < quiet_s and last_line[0] is None:
             return
-        shown[0] = True
-        bar = "#" * int(30 * fraction)
-        sys.stderr.write(f"\r  simulating [{bar:<30}] {100 * fraction:5.1f} %  {elapsed:6.1f} s")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        if terminal:
+            bar = "#" * int(30 * fraction)
+            stream.write(f"\r  simulating [{bar:<30}] {100 * fraction:5.1f} %  {elapsed:6.1f} s"
+                         + ("\n" if fraction >= 1.0 else ""))
+        elif last_line[0] is None or elapsed - last_line[0] >= every_s or fraction >= 1.0:
+            stream.write(f"flexarm: simulating: {100 * fraction:.0f} % after {elapsed:.0f} s\n")
+        else:
+            return
+        last_line[0] = elapsed
+        stream.flush()
 
     return show
 
@@ -194,6 +211,17 @@ def _first_run_notice(method: str) -> None:
         sys.stderr.flush()
 
 
+def _recorded(chosen: dict, options: Options, args) -> dict:
+    """The run's options as the user gave them (JSON-able, for the result file's meta)."""
+    record = {key: value.tolist() if isinstance(value, np.ndarray) else value
+              for key, value in chosen.items() if key != "torque_table"}
+    record.update(torque_table=options.get("--torque-table", "controller", "torque_table"),
+                  run_file=args.run, modes_per_link=args.modes_per_link,
+                  motor_model=args.motor_model, stiffening=not args.no_stiffening,
+                  max_wall_s=float(args.max_wall))
+    return record
+
+
 def _point(option: str, value) -> list:
     items = str(value).split(",") if not isinstance(value, (list, tuple)) else list(value)
     if len(items) != 2:
@@ -207,6 +235,9 @@ def _check_outputs(args) -> None:
         path = getattr(args, option.lstrip("-"))
         if path is not None:
             check_output(option, path)
+    if args.animate is not None:     # an .mp4 needs ffmpeg: found now, before the run
+        from flexarm.sim.plot import check_animation_path
+        check_animation_path(args.animate, "--animate")
 
 
 def command_simulate(args) -> int:
@@ -219,13 +250,22 @@ def command_simulate(args) -> int:
     _check_outputs(args)
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     try:
-        plan = plan_run(model, **run_options(model, options))
+        chosen = run_options(model, options)
+        plan = plan_run(model, **chosen)
     except OptionError as error:
         raise options.renamed(error) from None
-    progress = _progress_printer() if sys.stderr.isatty() and not args.json else None
+    if args.run:     # the run file's values the command line overrode are checked too
+        in_file = options.file_only()
+        try:
+            run_options(model, in_file)
+        except OptionError as error:
+            raise in_file.renamed(error) from None
+    progress = None if args.json and sys.stderr.isatty() else progress_printer()
     _first_run_notice(plan.settings["method"])
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
-                      progress=progress, **plan.settings)
+                      progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
+                                                           open_low=True), **plan.settings)
+    result.meta["run_options"] = _recorded(chosen, options, args)
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
     summary = run_summary(model, result)
     if args.json:

@@ -36,7 +36,13 @@ __all__ = [
     "Energy",
     "joint_power",
     "damping_power",
+    "ILL_CONDITIONED",
 ]
+
+ILL_CONDITIONED = 1e12
+"""Condition number of M past which its Cholesky factor keeps only ~1e12 x 2.2e-16 = 2e-4 of
+relative accuracy, and round-off can make it fail: the masses and inertias of the arm span too
+many orders of magnitude for double precision."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,15 @@ def _check_data(model: Model, data: Data) -> None:
         raise ModelError("data does not belong to this model (use make_data(model))")
 
 
+def _finite(out: np.ndarray, function: str) -> np.ndarray:
+    """``out``, or a ModelError when finite but enormous inputs overflowed the arithmetic."""
+    if not np.all(np.isfinite(out)):
+        raise ModelError(f"{function}: the result is not finite (the inputs overflow double "
+                         f"precision): expected q, v, a and tau of a physical size (deflections "
+                         f"within a few link lengths)")
+    return out
+
+
 def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
     """Inverse dynamics (recursive Newton-Euler): the generalised forces that produce ``a``.
 
@@ -75,7 +90,7 @@ def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
     q, v, a = vector(model, q, "q"), vector(model, v, "v"), vector(model, a, "a")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, v, a, bool(gravity), out)
-    return out
+    return _finite(out, "rnea")
 
 
 inverse_dynamics = rnea
@@ -86,7 +101,7 @@ def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
     _check_data(model, data)
     q = vector(model, q, "q")
     mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
-    return data.M.copy()
+    return _finite(data.M.copy(), "mass_matrix")
 
 
 def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
@@ -95,7 +110,7 @@ def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
     q, v = vector(model, q, "q"), vector(model, v, "v")
     out = np.empty(model.nq)
     bias_kernel(*model.kernel_args, data.work, q, v, out)
-    return out
+    return _finite(out, "bias_forces")
 
 
 def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
@@ -105,7 +120,7 @@ def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
     q = vector(model, q, "q")
     out = np.empty(model.nq)
     rnea_kernel(*model.kernel_args, data.work, q, data.zeros, data.zeros, True, out)
-    return out - model.K @ q
+    return _finite(out - model.K @ q, "gravity_forces")
 
 
 def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
@@ -127,12 +142,18 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
     out = np.empty(model.nq)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
-        raise singular_mass_error(model, status - 1)
-    return out
+        raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
+    return _finite(out, "forward_dynamics")
 
 
-def singular_mass_error(model: Model, index: int) -> ModelError:
-    """The ModelError for a Cholesky failure at coordinate ``index``."""
+def singular_mass_error(model: Model, index: int, mass=None) -> ModelError:
+    """The ModelError for a Cholesky failure at coordinate ``index`` (of the matrix ``mass``)."""
+    condition = np.linalg.cond(mass) if mass is not None and np.all(np.isfinite(mass)) else 0.0
+    if ILL_CONDITIONED < condition < 1.0 / np.finfo(float).eps:   # past 1/eps: singular
+        return ModelError(f"mass matrix cannot be factored: its condition number is "
+                          f"{condition:.2g} (above {ILL_CONDITIONED:.0e}); the arm's masses and "
+                          f"inertias span too many orders of magnitude for double precision "
+                          f"(bring them closer, e.g. the heaviest link's mass)")
     name = model.q_names[index]
     link = model.link_of(index)
     what = ("link {0} and everything outboard of joint {0} have no rotary inertia"
@@ -147,6 +168,7 @@ def energy(model: Model, data: Data, q, v) -> Energy:
     _check_data(model, data)
     q, v = vector(model, q, "q"), vector(model, v, "v")
     energy_kernel(*model.kernel_args, q, v, data.energy)
+    _finite(data.energy, "energy")
     return Energy(float(data.energy[0]), float(data.energy[1]), float(data.energy[2]))
 
 
