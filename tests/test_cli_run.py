@@ -275,8 +275,10 @@ def test_warmup_compiles_every_stage_and_later_runs_find_the_cache():
 def test_json_names_the_controller_its_feedback_and_its_feedforward(kind, feedback, feedforward):
     """A script reading the JSON can tell an open-loop feedforward run from no control (issue
     18: 'feedforward' was reported as 'none'), and sees the gains and why they were chosen."""
+    # a gentle move (2 s), of which 0.1 s is run: a 0.1 s move would bend the light links past
+    # twice their length open loop, which the divergence check stops
     summary = json.loads(run_ok("simulate", "damaren1998", "--to", "10,30deg", "--duration",
-                                "0.1", "--t-end", "0.1", "--controller", kind, "--json"))
+                                "2", "--t-end", "0.1", "--controller", kind, "--json"))
     assert (summary["controller"], summary["feedback"], summary["feedforward"]) == \
         (kind, feedback, feedforward)
     gains = summary["gains"]
