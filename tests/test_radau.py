@@ -322,13 +322,15 @@ def test_the_step_profile_starts_under_radau(kind):
     the run starts at x = 0, and again at T/2 and T, where simulate restarts. Before issue 18's
     fix Radau stopped at t = 0 ('the step size collapsed') with every controller that carries
     the rigid inverse dynamics. Now it runs and matches DP5 at rtol 1e-8 (end effector within
-    2e-7 m on the whole run)."""
+    2e-7 m on the whole run). The open-loop run moves 5 deg, the closed loops 20 deg: at 20 deg
+    the open loop bends link 2 past twice its length, which the divergence check stops."""
     from flexarm.control.plan import plan_run
 
     model = build_model(load_example("damaren1998"))
     runs = []
     for method in ("radau", "dopri5"):
-        plan = plan_run(model, profile="step", to=np.radians([20.0, 20.0]), duration=0.5,
+        angle = 5.0 if kind == "feedforward" else 20.0
+        plan = plan_run(model, profile="step", to=np.radians([angle, angle]), duration=0.5,
                         t_end=0.6, controller=kind, rtol=1e-8, atol=1e-11, method=method,
                         dt_out=1e-3)
         runs.append(simulate(model, plan.trajectory, plan.controller, **plan.settings))
