@@ -209,6 +209,16 @@ def _energy_parts(e) -> dict:
 # ------------------------------------------------------------------------------------------
 # Kinematics (flexarm.engine.kinematics against the reference's own chain of frames)
 # ------------------------------------------------------------------------------------------
+def assert_frames_agree(frames, ref_frames, scale: float) -> None:
+    """The engine's link frames against the reference's (origin, phi, tip, tip angle) per link,
+    to 1e-12 (positions relative to the arm's size ``scale``)."""
+    for i, (origin, phi, tip, tip_angle) in enumerate(ref_frames):
+        np.testing.assert_allclose(frames.origins[i], origin, atol=1e-12 * scale)
+        np.testing.assert_allclose(frames.tips[i], tip, atol=1e-12 * scale)
+        assert frames.angles[i] == pytest.approx(phi, abs=1e-12)
+        assert frames.tip_angles[i] == pytest.approx(tip_angle, abs=1e-12)
+
+
 def test_kinematics_agree(pair):
     kin = pytest.importorskip("flexarm.engine.kinematics")
     spec, ref, eng = pair
@@ -219,12 +229,7 @@ def test_kinematics_agree(pair):
         q, v, _ = random_state(rng, spec)
         np.testing.assert_allclose(kin.end_effector(model, q), ref.end_effector(q), atol=1e-12 * scale)
         assert kin.end_effector_angle(model, q) == pytest.approx(ref.end_effector_angle(q), abs=1e-12)
-        frames = kin.link_frames(model, q)
-        for i, (origin, phi, tip, tip_angle) in enumerate(ref.joint_frames(q)):
-            np.testing.assert_allclose(frames.origins[i], origin, atol=1e-12 * scale)
-            np.testing.assert_allclose(frames.tips[i], tip, atol=1e-12 * scale)
-            assert frames.angles[i] == pytest.approx(phi, abs=1e-12)
-            assert frames.tip_angles[i] == pytest.approx(tip_angle, abs=1e-12)
+        assert_frames_agree(kin.link_frames(model, q), ref.joint_frames(q), scale)
         np.testing.assert_allclose(kin.tip_positions(model, q), [f[2] for f in ref.joint_frames(q)],
                                    atol=1e-12 * scale)
         for link in range(spec.n_links):

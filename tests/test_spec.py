@@ -13,7 +13,7 @@ from flexarm.arm.examples import example_path, list_examples, load_example
 from flexarm.arm.spec import (CONSISTENCY_RTOL, MAX_MODES, ArmSpec, Link, Motor, Payload, Section, TipBody,
                           default_shear_factor, dump_arm, load_arm, loads_arm, save_arm, validate_arm)
 
-EXAMPLES = ["bascetta_prototype", "damaren1998", "morris_madani", "oakley_cannon"]
+EXAMPLES = ["bascetta_prototype", "damaren1998", "gantry_beam", "mast_arm", "morris_madani", "oakley_cannon"]
 
 BASE = """\
 name = "test arm"
@@ -74,7 +74,7 @@ def test_bundled_examples_are_listed():
 def test_every_example_loads_and_round_trips(name):
     spec = load_arm(example_path(name))
     assert spec.source == str(example_path(name))
-    assert spec.n_links == 2 and spec.name
+    assert spec.n_links == (1 if name == "gantry_beam" else 2) and spec.name
     again = loads_arm(dump_arm(spec))
     assert again == spec
     assert dump_arm(again) == dump_arm(spec)
@@ -83,7 +83,7 @@ def test_every_example_loads_and_round_trips(name):
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_every_example_cites_its_source(name):
     header = example_path(name).read_text().split("\n\n")[0]
-    assert header.startswith("#") and re.search(r"Table 1|Section 4\.3\.1|Section 5", header)
+    assert header.startswith("#") and re.search(r"Table 1|Section 4\.3\.1|Section 5|Bascetta et al\. section 2", header)
 
 
 def test_damaren_table_1():

@@ -3,11 +3,15 @@ engine (so the command line can offer them in its help and still start fast)."""
 
 from __future__ import annotations
 
-__all__ = ["MODE_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS",
+__all__ = ["MODE_KINDS", "JOINT_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS",
            "SHAPER_KINDS"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
+
+JOINT_KINDS = ("revolute", "prismatic")
+"""Joints of a link (docs/arm-file.md): a revolute joint turns the link (coordinate in rad), a
+prismatic joint slides it along the x axis of the frame it is mounted on (coordinate in m)."""
 
 MOTOR_MODELS = ("complete", "approximate")
 """Rotor models: gyroscopic coupling kept (complete) or Bascetta's approximation."""

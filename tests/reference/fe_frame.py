@@ -109,3 +109,32 @@ def arm_frequencies_hz(links, theta, joints="free", elements=24, axial_ratio=1e7
     omega = np.sqrt(np.clip(eigenvalues, 0.0, None))
     rigid_modes = n_links if joints == "free" else 0  # one zero-frequency mode per free joint
     return omega[rigid_modes:] / (2 * np.pi)
+
+
+def carriage_beam_frequencies_hz(length, EI, mass, carriage_mass, tip_mass=0.0, tip_inertia=0.0,
+                                 elements=60):
+    """Bending frequencies (Hz, ascending, the free translation's zero removed) of a uniform beam
+    whose root is clamped in rotation to a carriage that translates freely across the beam
+    (a gantry's hanging beam on a prismatic joint), with a tip body.
+
+    Hermite-cubic elements (the bending block of the frame element above): node dofs (w, w');
+    the root node keeps w (the carriage's translation, with the carriage's mass on it) and loses
+    w' (clamped rotation).
+    """
+    bend = [1, 2, 4, 5]
+    h = length / elements
+    k_el, m_el = _element_matrices(h, EI, 1.0, mass / length)
+    k_el, m_el = k_el[np.ix_(bend, bend)], m_el[np.ix_(bend, bend)]
+    n = 2 * (elements + 1)
+    K = np.zeros((n, n))
+    M = np.zeros((n, n))
+    for e in range(elements):
+        idx = slice(2 * e, 2 * e + 4)
+        K[idx, idx] += k_el
+        M[idx, idx] += m_el
+    M[0, 0] += carriage_mass
+    M[-2, -2] += tip_mass
+    M[-1, -1] += tip_inertia
+    keep = [i for i in range(n) if i != 1]          # the root rotation is clamped
+    eigenvalues = scipy.linalg.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)], eigvals_only=True)
+    return np.sqrt(np.clip(eigenvalues, 0.0, None))[1:] / (2 * np.pi)

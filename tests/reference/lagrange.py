@@ -44,6 +44,15 @@ included) and, on the last link, the payload); the rotor of motor k turns with
 model, ``N_k theta_k`` in the approximate model (only ``1/2 N_k^2 J_r theta_k'^2``). The stator
 of motor 1 sits on the fixed base and does not enter.
 
+General chains (Bascetta et al. section 2): a joint is revolute (``phi_i = mount + beta_i +
+theta_i``) or prismatic (the root moves by ``d_i`` along the mounting frame's x axis, ``phi_i =
+mount + beta_i``), where ``mount = phi_{i-1} + alpha_{i-1}`` (0 for the first body) and
+``beta_i`` the fixed joint angle; a prismatic joint's rotor turns with ``mount + N_i d_i``
+(N in rad/m). A root body is a point mass at the root point and a rotary inertia about
+``phi_i``. A flexible base is a first body with no joint (``phi_0 = beta_0``, fixed root at the
+origin) whose tip carries joint 1 (and the stator of motor 1, and ``psi_1 = phi_0 + alpha_0 +
+N_1 theta_1``); its elastic coordinates follow the joint coordinates in q.
+
 Speed is not a goal (a 5-link, 10-mode arm takes about 10 ms per call on one core).
 """
 
@@ -239,6 +248,13 @@ class _LinkData:
     tip_mass: float             # total mass at the tip (tip body + next stator + payload)
     tip_inertia: float          # total rotary inertia at the tip
     basis: object
+    kind: str                   # 'fixed' (the flexible base), 'revolute' or 'prismatic'
+    joint: int                  # index in q of the joint coordinate (-1: the base)
+    joint_angle: float          # fixed angle of the body axis from its mounting frame's x axis
+    root_mass: float            # rigid body at the root (hub, carriage), moving with the body
+    root_inertia: float
+    rotor: float                # rotor inertia and ratio of the motor at this body's joint
+    ratio: float
 
 
 def _gauss(a: float, b: float, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -294,7 +310,9 @@ class LagrangianArm:
         offset = n
         data: list[_LinkData] = []
         K_blocks, D_diag = [], []
-        for i, link in enumerate(links):
+        # the bodies: the flexible base (no joint; i = -1) first, then the links
+        chain = ([(-1, spec.base)] if spec.base is not None else []) + list(enumerate(links))
+        for i, link in chain:
             tip_m, tip_I = 0.0, 0.0
             if link.tip is not None:
                 tip_m += link.tip.mass
@@ -340,8 +358,16 @@ class LagrangianArm:
             S_flat = np.transpose(S, (2, 0, 1)).reshape(nm, m_pts * nm)
             K_blocks.append(Kl)
             D_diag.append(2.0 * link.damping_ratio * np.sqrt(np.clip(np.diag(Kl) * Mee_diag, 0, None)))
+            root = link.root if i >= 0 else None
+            motor = link.motor if i >= 0 else None
             data.append(_LinkData(l, rho, nm, offset, x, rho * w, phi, S_flat, phi_tip, dphi_tip,
-                                  S_tip, tip_m, tip_I, basis))
+                                  S_tip, tip_m, tip_I, basis,
+                                  kind="fixed" if i < 0 else link.joint, joint=i,
+                                  joint_angle=float(link.joint_angle),
+                                  root_mass=root.mass if root else 0.0,
+                                  root_inertia=root.inertia if root else 0.0,
+                                  rotor=motor.rotor_inertia if motor else 0.0,
+                                  ratio=motor.gear_ratio if motor else 1.0))
             offset += nm
         self._links = data
         self.K = np.zeros((self.nq, self.nq))
@@ -350,8 +376,6 @@ class LagrangianArm:
             sl = slice(ld.offset, ld.offset + ld.n)
             self.K[sl, sl] = Kl
             self.D[sl, sl] = np.diag(dd)
-        self._rotor = np.array([lk.motor.rotor_inertia if lk.motor else 0.0 for lk in links])
-        self._ratio = np.array([lk.motor.gear_ratio if lk.motor else 1.0 for lk in links])
 
     # -- set-up helpers -------------------------------------------------------------------
     @staticmethod
@@ -373,7 +397,8 @@ class LagrangianArm:
 
         particles: list of (px, py, masses) with jets over the mass points;
         bodies: list of (angle jet, inertia) rigid rotations;
-        frames: per link (origin x, origin y, phi, tip x, tip y, tip angle) jets (scalars);
+        frames: per link (origin x, origin y, phi, tip x, tip y, tip angle) jets (scalars), not
+        for the flexible base;
         extra_points: for link -> x array, (px, py) jets at those stations.
         """
         particles, bodies, frames, extra_pts = [], [], [], {}
@@ -381,17 +406,21 @@ class LagrangianArm:
         px0, py0 = zero, zero
         phi_prev_tip = None   # absolute tip angle of the previous link
         for i, ld in enumerate(self._links):
-            theta = qj[i]
-            phi = theta if phi_prev_tip is None else phi_prev_tip + theta
-            # rotor of motor i (at joint i)
-            J_r = self._rotor[i]
-            if J_r:
-                N = self._ratio[i]
-                if self.motor_model == "approximate" or phi_prev_tip is None:
-                    psi = theta * N
-                else:
-                    psi = phi_prev_tip + theta * N
-                bodies.append((psi, J_r))
+            mount = zero if phi_prev_tip is None else phi_prev_tip    # the mounting frame's angle
+            coord = qj[ld.joint] if ld.joint >= 0 else zero            # the joint coordinate
+            if ld.kind == "prismatic":      # the root slides along the mounting frame's x axis
+                px0 = px0 + coord * mount.cos()
+                py0 = py0 + coord * mount.sin()
+            phi = mount + ld.joint_angle + (coord if ld.kind == "revolute" else 0.0)
+            # rotor of the motor at this joint (on the mounting frame; N in rad/m on a slide)
+            if ld.rotor:
+                psi = coord * ld.ratio if self.motor_model == "approximate" else mount + coord * ld.ratio
+                bodies.append((psi, ld.rotor))
+            if ld.root_mass:
+                particles.append((px0.reshape(1), py0.reshape(1), np.array([ld.root_mass])))
+            if ld.root_inertia:
+                bodies.append((phi, ld.root_inertia))
+            i = ld.joint if ld.joint >= 0 else -1
             c, s = phi.cos(), phi.sin()
             qe = qj[ld.offset:ld.offset + ld.n] if ld.n else None
 
@@ -437,7 +466,8 @@ class LagrangianArm:
                 particles.append((tx.reshape(1), ty.reshape(1), np.array([ld.tip_mass])))
             if ld.tip_inertia:
                 bodies.append((tip_angle, ld.tip_inertia))
-            frames.append((px0, py0, phi, tx, ty, tip_angle))
+            if i >= 0:      # (the base's own frame is not listed)
+                frames.append((px0, py0, phi, tx, ty, tip_angle))
             px0, py0, phi_prev_tip = tx, ty, tip_angle
         return particles, bodies, frames, extra_pts
 

@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from typing import Any, NoReturn
 
-from flexarm.choices import MODE_KINDS
+from flexarm.choices import JOINT_KINDS, MODE_KINDS
 from flexarm.errors import ArmFileError, OptionError
 from flexarm.files import atomic_write
 
@@ -60,6 +60,37 @@ class Section:
             return math.pi * self.diameter**4 / 64.0
         return math.pi * (self.diameter**4 - self.inner_diameter**4) / 64.0
 
+    @property
+    def out_of_plane_moment(self) -> float:
+        """Second moment of area (m^4) about the in-plane axis, for bending out of the arm's plane
+        (rectangle: height width^3 / 12; circle and tube: as in the plane)."""
+        if self.shape == "rectangle":
+            return self.height * self.width**3 / 12.0
+        return self.area_moment
+
+    @property
+    def polar_moment(self) -> float:
+        """Polar second moment of area I_p = I + I_out (m^4), the section's rotary inertia per
+        density and length in torsion."""
+        return self.area_moment + self.out_of_plane_moment
+
+    @property
+    def torsion_constant(self) -> float:
+        """Saint-Venant torsion constant J (m^4): exact ``I_p`` for circles and tubes; for a
+        rectangle of sides a >= b, ``a b^3 / 3 [1 - 192 b / (pi^5 a) sum_{n odd} tanh(n pi a /
+        (2 b)) / n^5]`` (the series summed until its terms are below 1e-16 of the sum)."""
+        if self.shape != "rectangle":
+            return self.polar_moment
+        a, b = max(self.width, self.height), min(self.width, self.height)
+        total, n = 0.0, 1
+        while True:
+            term = math.tanh(n * math.pi * a / (2.0 * b)) / n**5
+            total += term
+            if term < 1e-16 * total:
+                break
+            n += 2
+        return a * b**3 / 3.0 * (1.0 - 192.0 * b / (math.pi**5 * a) * total)
+
 
 @dataclass(frozen=True)
 class TipBody:
@@ -75,7 +106,8 @@ class TipBody:
 class Motor:
     """Actuator at a link's joint (its inboard end). The stator (mass, inertia) rides on the previous
     link's tip (on the base for joint 1); the rotor turns at gear_ratio x the joint rate relative to
-    the stator. The joint torque tau is the gear-side torque: tau = gear_ratio x motor torque."""
+    the stator. The joint torque tau is the gear-side torque: tau = gear_ratio x motor torque.
+    On a prismatic joint (lead screw, belt) gear_ratio is in rad/m and tau is the joint force (N)."""
 
     rotor_inertia: float = 0.0
     gear_ratio: float = 1.0
@@ -91,6 +123,10 @@ class Link:
     damping_ratio: modal damping ratio applied to each of this link's modes.
     shear_modulus, shear_factor (Timoshenko kappa), area, area_moment and E are optional
     (None when not given or not derivable from a section).
+    joint: one of JOINT_KINDS (a prismatic joint slides along the x axis of the frame it is
+    mounted on); joint_angle: the fixed angle (rad) of the link's axis from that frame's x axis;
+    root: a rigid body fixed at the link's root (hub, carriage, clamp), moving with the joint.
+    For the base of an ArmSpec, joint and root are unused and joint_angle is its mounting angle.
     """
 
     length: float
@@ -106,6 +142,9 @@ class Link:
     shear_factor: float | None = None
     tip: TipBody | None = None
     motor: Motor | None = None
+    joint: str = "revolute"
+    joint_angle: float = 0.0
+    root: TipBody | None = None
 
     @property
     def mass_per_length(self) -> float:
@@ -134,11 +173,13 @@ class Payload:
 
 @dataclass(frozen=True)
 class ArmSpec:
-    """A planar serial chain of flexible links with revolute joints.
+    """A planar serial chain of flexible links with revolute or prismatic joints.
 
-    gravity: (gx, gy) in m/s^2 in the arm's plane; initial_theta: joint angles (rad) the
-    simulations start from; source: the file it was read from (None if built in code; not
-    compared by ``==``, so a spec equals its own dump_arm/loads_arm round trip).
+    gravity: (gx, gy) in m/s^2 in the arm's plane; initial_theta: joint coordinates (rad, or m
+    for a prismatic joint) the simulations start from; base: an optional flexible base (a Link
+    embedded at the ground at its joint_angle, carrying joint 1 at its tip; no joint of its own);
+    source: the file it was read from (None if built in code; not compared by ``==``, so a spec
+    equals its own dump_arm/loads_arm round trip).
     """
 
     links: tuple[Link, ...]
@@ -147,6 +188,7 @@ class ArmSpec:
     initial_theta: tuple[float, ...] | None = None
     name: str = ""
     source: str | None = field(default=None, compare=False)
+    base: Link | None = None
 
     @property
     def n_links(self) -> int:
@@ -157,8 +199,13 @@ class ArmSpec:
         return tuple(link.modes for link in self.links)
 
     @property
+    def base_modes(self) -> int:
+        """Assumed modes of the flexible base (0 without one)."""
+        return 0 if self.base is None else self.base.modes
+
+    @property
     def nq(self) -> int:
-        return self.n_links + sum(self.n_modes)
+        return self.n_links + sum(self.n_modes) + self.base_modes
 
 
 # ============================================================================================
@@ -181,9 +228,10 @@ DEFAULT_POISSON = 0.3
 
 _MISSING = object()
 
-TOP_KEYS = ("name", "gravity", "initial_theta", "link", "payload")
+TOP_KEYS = ("name", "gravity", "initial_theta", "base", "link", "payload")
 LINK_KEYS = ("length", "EI", "E", "mass", "density", "modes", "mode_kind", "damping_ratio",
-             "shear_modulus", "shear_factor", "section", "tip", "motor")
+             "shear_modulus", "shear_factor", "section", "tip", "motor", "joint", "joint_angle", "root")
+BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root"))
 SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
                 "tube": ("diameter", "inner_diameter")}
 BODY_KEYS = ("mass", "inertia", "radius")
@@ -213,7 +261,8 @@ _RANGES: dict[str, tuple[float, float, str]] = {
 _POSITIVE = {"length", "EI", "E", "mass", "density", "shear_modulus", "width", "height",
              "diameter", "gear_ratio"}
 GRAVITY_MAX = 1e3   # m/s^2 per component
-THETA_MAX = 1e3     # rad
+THETA_MAX = 1e3     # rad (or m for a prismatic joint)
+JOINT_ANGLE_MAX = 100.0  # rad
 
 
 # --------------------------------------------------------------------------------------------
@@ -503,11 +552,21 @@ class _Reader:
                           f"give {direct} or {material}, or make them agree")
         return value, mat
 
-    def link(self, raw: Any, index: int) -> Link:
-        where = f"link[{index}]"
+    def angle(self, table: dict, key: str, where: str) -> float:
+        """A fixed angle in rad, within +-JOINT_ANGLE_MAX (default 0)."""
+        if key not in table:
+            return 0.0
+        path = _join(where, key)
+        expect = f"expected a finite number within +-{_g(JOINT_ANGLE_MAX)} (rad)"
+        x = self._float(path, table[key], expect)
+        if not (math.isfinite(x) and abs(x) <= JOINT_ANGLE_MAX):
+            self.fail(path, table[key], expect)
+        return x
+
+    def link(self, raw: Any, where: str, allowed=LINK_KEYS, label: str = "a [[link]] section") -> Link:
         if not isinstance(raw, dict):
-            self.fail(where, raw, f"expected a table (a [[link]] section), not {_type_name(raw)}")
-        self.keys(raw, LINK_KEYS, where)
+            self.fail(where, raw, f"expected a table ({label}), not {_type_name(raw)}")
+        self.keys(raw, allowed, where)
         length = self.number(raw, "length", where)
         section = self.section(raw, where)
         EI, E = self.derived(raw, where, "EI", "E", section,
@@ -533,7 +592,9 @@ class _Reader:
         motor = self.motor(raw, where)
         return Link(length=length, EI=EI, mass=mass, modes=modes, mode_kind=kind, damping_ratio=damping,
                     E=E, density=density, section=section, shear_modulus=G, shear_factor=kappa,
-                    tip=tip, motor=motor)
+                    tip=tip, motor=motor, joint=self.choice(raw, "joint", where, JOINT_KINDS, "revolute"),
+                    joint_angle=self.angle(raw, "joint_angle", where),
+                    root=self.body(raw, "root", where, "[link.root]"))
 
     def arm(self, doc: dict) -> ArmSpec:
         self.keys(doc, TOP_KEYS, "")
@@ -546,10 +607,13 @@ class _Reader:
             self.fail("link", links_raw, "expected at least one [[link]] table")
         if len(links_raw) > MAX_LINKS:
             self.fail("link", links_raw, f"expected at most {MAX_LINKS} [[link]] tables, got {len(links_raw)}")
-        links = tuple(self.link(raw, i) for i, raw in enumerate(links_raw, start=1))
+        links = tuple(self.link(raw, f"link[{i}]") for i, raw in enumerate(links_raw, start=1))
+        base = (self.link(doc["base"], "base", BASE_KEYS, "a [base] section: the flexible base")
+                if "base" in doc else None)
         gravity = (self.vector(doc, "gravity", 2, -GRAVITY_MAX, GRAVITY_MAX, "[gx, gy] in m/s^2")
                    if "gravity" in doc else (0.0, 0.0))
-        theta = (self.vector(doc, "initial_theta", len(links), -THETA_MAX, THETA_MAX, "one joint angle per link, rad")
+        theta = (self.vector(doc, "initial_theta", len(links), -THETA_MAX, THETA_MAX,
+                             "one joint angle per link, rad (a prismatic joint: its displacement, m)")
                  if "initial_theta" in doc else None)
         body = self.body(doc, "payload", "", "[payload]")
         payload = Payload() if body is None else Payload(body.mass, body.inertia, body.radius)
@@ -560,7 +624,7 @@ class _Reader:
                 self.fail("name", name, "expected a one-line string of at most 200 characters"
                           + ("" if isinstance(name, str) else f", not {_type_name(name)}"))
         return ArmSpec(links=links, gravity=gravity, payload=payload, initial_theta=theta, name=name,
-                       source=None)
+                       source=None, base=base)
 
 
 def _poisson(E: float | None, G: float) -> float:
@@ -724,25 +788,35 @@ def dump_arm(spec: ArmSpec) -> str:
     out = ["# flexarm arm file (SI units); keys: docs/arm-file.md"]
     out += _lines([("name", spec.name), ("gravity", [float(g) for g in spec.gravity]),
                    ("initial_theta", None if spec.initial_theta is None else [float(t) for t in spec.initial_theta])])
+    if spec.base is not None:
+        out += ["", "[base]"] + _link_lines(spec.base, "base")
     for link in spec.links:
-        out += ["", "[[link]]"]
-        out += _lines([("length", float(link.length)), ("EI", float(link.EI)), ("mass", float(link.mass)),
-                       ("modes", int(link.modes)), ("mode_kind", link.mode_kind),
-                       ("damping_ratio", float(link.damping_ratio)),
-                       ("E", None if link.E is None else float(link.E)),
-                       ("density", None if link.density is None else float(link.density)),
-                       ("shear_modulus", None if link.shear_modulus is None else float(link.shear_modulus)),
-                       ("shear_factor", None if link.shear_factor is None else float(link.shear_factor))])
-        if link.section is not None:
-            s = link.section
-            out += ["[link.section]", f"shape = {_quote(s.shape)}"]
-            out += _lines([(k, float(getattr(s, k))) for k in SECTION_KEYS.get(s.shape, ())])
-        if link.tip is not None:
-            out += ["[link.tip]"] + _lines([(k, float(getattr(link.tip, k))) for k in BODY_KEYS])
-        if link.motor is not None:
-            out += ["[link.motor]"] + _lines([(k, float(getattr(link.motor, k))) for k in MOTOR_KEYS])
+        out += ["", "[[link]]"] + _link_lines(link, "link")
     out += ["", "[payload]"] + _lines([(k, float(getattr(spec.payload, k))) for k in BODY_KEYS])
     return "\n".join(out) + "\n"
+
+
+def _link_lines(link: Link, table: str) -> list[str]:
+    """The keys of one [[link]] (or of the [base], table='base') and its sub-tables."""
+    out = _lines([("length", float(link.length)), ("EI", float(link.EI)), ("mass", float(link.mass)),
+                   ("modes", int(link.modes)), ("mode_kind", link.mode_kind),
+                   ("damping_ratio", float(link.damping_ratio)),
+                   ("E", None if link.E is None else float(link.E)),
+                   ("density", None if link.density is None else float(link.density)),
+                   ("shear_modulus", None if link.shear_modulus is None else float(link.shear_modulus)),
+                   ("shear_factor", None if link.shear_factor is None else float(link.shear_factor)),
+                   ("joint", link.joint if table == "link" and link.joint != "revolute" else None),
+                   ("joint_angle", float(link.joint_angle) if link.joint_angle else None)])
+    if link.section is not None:
+        s = link.section
+        out += [f"[{table}.section]", f"shape = {_quote(s.shape)}"]
+        out += _lines([(k, float(getattr(s, k))) for k in SECTION_KEYS.get(s.shape, ())])
+    for key, body in (("tip", link.tip), ("root", link.root if table == "link" else None)):
+        if body is not None:
+            out += [f"[{table}.{key}]"] + _lines([(k, float(getattr(body, k))) for k in BODY_KEYS])
+    if link.motor is not None and table == "link":
+        out += ["[link.motor]"] + _lines([(k, float(getattr(link.motor, k))) for k in MOTOR_KEYS])
+    return out
 
 
 def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:

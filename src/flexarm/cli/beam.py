@@ -27,6 +27,9 @@ Link K is clamped at its root and analysed alone:
   * frequencies_shear_corrected_hz (Morris & Madani eq. 29 applied to frequencies_hz) and
     frequencies_timoshenko_hz (exact Timoshenko cantilever with rotary inertia, without the
     tip body): need shear_modulus and a [link.section] (null otherwise);
+  * out_of_plane_frequencies_hz (bending out of the plane, E I_out, with the tip mass; needs
+    a section and E) and torsion_frequencies_hz (the clamped-free shaft (2k-1)/(4l)
+    sqrt(G J / (rho I_p)), Saint-Venant J; needs a section, density and shear_modulus);
   * static: the link held along the world x axis in the arm's gravity (or --gravity G,
     perpendicular to the link): tip deflection (along gravity), tip slope (counter-clockwise)
     and tip position by linear theory (eq. 1-4), Morris's correction with --sections N

@@ -11,7 +11,8 @@ import numpy as np
 
 from flexarm.jit import njit
 from flexarm.engine.layout import (COMPLETE_MOTOR, FIRST_MOMENT, GEAR_RATIO, GRAVITY_X, GRAVITY_Y,
-                                   LENGTH, MASS, N_MODES, OFF_DPHI_TIP, OFF_G1, OFF_G2, OFF_G3,
+                                   JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC, JOINT_Q,
+                                   JOINT_REVOLUTE, LENGTH, MASS, N_MODES, OFF_DPHI_TIP, OFF_G1, OFF_G2, OFF_G3,
                                    OFF_G4, OFF_H, OFF_KEE, OFF_MEE, OFF_P, OFF_PHI_TIP, OFF_S_TIP,
                                    Q0, ROTOR_INERTIA, SECOND_MOMENT, TIP_INERTIA, TIP_MASS)
 
@@ -49,8 +50,23 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
         oG4 = ilink[i, OFF_G4]
         l = flink[i, LENGTH]
         m = flink[i, MASS]
-        phi = phi0 + q[i]
-        wd = w0 + v[i]
+        kind = ilink[i, JOINT_KIND]
+        jq = ilink[i, JOINT_Q]
+        joint_rate = v[jq] if jq >= 0 else zero
+        phi = phi0 + flink[i, JOINT_ANGLE]
+        wd = w0
+        if kind == JOINT_REVOLUTE:
+            phi = phi + q[jq]
+            wd = wd + joint_rate
+        elif kind == JOINT_PRISMATIC:
+            # the origin slides by d along the mounting frame's x axis (angle phi0, rate w0)
+            cm = np.cos(phi0)
+            sm = np.sin(phi0)
+            d = q[jq]
+            px = px + d * cm
+            py = py + d * sm
+            vx = vx + joint_rate * cm - d * w0 * sm
+            vy = vy + joint_rate * sm + d * w0 * cm
         c = np.cos(phi)
         s = np.sin(phi)
         # link-frame quantities
@@ -107,9 +123,9 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
         Jr = flink[i, ROTOR_INERTIA]
         N = flink[i, GEAR_RATIO]
         if complete:
-            psid = w0 + N * v[i]
+            psid = w0 + N * joint_rate
         else:
-            psid = N * v[i]
+            psid = N * joint_rate
         T += 0.5 * Jr * psid * psid
         # tip point
         px = px + c * dx - s * dy

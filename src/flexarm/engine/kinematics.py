@@ -76,16 +76,23 @@ def _link_index(model: Model, link) -> int:
     return int(link)
 
 
-def _stations(model: Model, link: int, x) -> np.ndarray:
+def _stations(model: Model, b: int, x) -> np.ndarray:
     xs = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
-    length = float(model.spec.links[link].length)
+    length = model.bodies[b].length
+    link = b - len(model.bodies) + model.n_links
     if not np.all(np.isfinite(xs)) or np.any(xs < -1e-12 * length) or np.any(xs > length * (1 + 1e-12)):
         raise ModelError(f"link {link}: station x = {np.asarray(x)!r}: expected 0 <= x <= {length:g} m")
     return np.clip(xs, 0.0, length)
 
 
-def _qe(model: Model, q: np.ndarray, i: int) -> np.ndarray:
-    return q[model.elastic_slice(i)]
+def _qe(model: Model, q: np.ndarray, b: int) -> np.ndarray:
+    body = model.bodies[b]
+    return q[body.q_offset:body.q_offset + body.n_modes]
+
+
+def _body(model: Model, link: int) -> int:
+    """Index in model.bodies of link ``link`` (0-based; the flexible base, if any, is body 0)."""
+    return link + len(model.bodies) - model.n_links
 
 
 def _rot(phi: float) -> np.ndarray:
@@ -93,11 +100,12 @@ def _rot(phi: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _tip_local(model: Model, q: np.ndarray, i: int) -> tuple[np.ndarray, float, np.ndarray]:
-    """d_i (link frame), alpha_i and dd/dq (2, n) of link i."""
-    mi = model.integrals[i]
-    qe = _qe(model, q, i)
-    length = float(model.spec.links[i].length)
+def _tip_local(model: Model, q: np.ndarray, b: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """d_b (body frame), alpha_b and dd/dq (2, n) of body b."""
+    body = model.bodies[b]
+    mi = body.integrals
+    qe = _qe(model, q, b)
+    length = body.length
     n = qe.size
     if n == 0:
         return np.array([length, 0.0]), 0.0, np.zeros((2, 0))
@@ -106,33 +114,45 @@ def _tip_local(model: Model, q: np.ndarray, i: int) -> tuple[np.ndarray, float, 
     return d, float(mi.dphi_tip @ qe), np.vstack([-Sq, mi.phi_tip])
 
 
-def _frames(model: Model, q: np.ndarray) -> Frames:
-    n = model.n_links
-    origins = np.zeros((n, 2))
-    tips = np.zeros((n, 2))
-    angles = np.zeros(n)
-    tip_angles = np.zeros(n)
-    dvec = np.zeros((n, 2))
-    alphas = np.zeros(n)
+def _frames(model: Model, q: np.ndarray) -> tuple[Frames, np.ndarray]:
+    """Frames of every body (the base first) and the mounting angle of each (the previous tip
+    angle: the direction of a prismatic joint's slide is (cos, sin) of it)."""
+    nb = len(model.bodies)
+    origins = np.zeros((nb, 2))
+    tips = np.zeros((nb, 2))
+    angles = np.zeros(nb)
+    tip_angles = np.zeros(nb)
+    dvec = np.zeros((nb, 2))
+    alphas = np.zeros(nb)
+    mounts = np.zeros(nb)
     p = np.zeros(2)
     prev = 0.0
-    for i in range(n):
-        phi = prev + q[i]
-        d, alpha, _ = _tip_local(model, q, i)
-        origins[i], angles[i] = p, phi
+    for b, body in enumerate(model.bodies):
+        mounts[b] = prev
+        phi = prev + body.joint_angle + (q[body.joint] if body.kind == "revolute" else 0.0)
+        if body.kind == "prismatic":
+            p = p + q[body.joint] * np.array([np.cos(prev), np.sin(prev)])
+        d, alpha, _ = _tip_local(model, q, b)
+        origins[b], angles[b] = p, phi
         p = p + _rot(phi) @ d
-        tips[i], tip_angles[i], dvec[i], alphas[i] = p, phi + alpha, d, alpha
+        tips[b], tip_angles[b], dvec[b], alphas[b] = p, phi + alpha, d, alpha
         prev = phi + alpha
-    return Frames(origins, angles, tips, tip_angles, dvec, alphas)
+    return Frames(origins, angles, tips, tip_angles, dvec, alphas), mounts
 
 
-def _local_points(model: Model, q: np.ndarray, i: int, xs: np.ndarray):
-    """r(x) (m, 2) in link frame, w'(x) (m,), and dr/dq_e (m, 2, n)."""
-    qe = _qe(model, q, i)
+def _link_rows(model: Model, fr: Frames) -> Frames:
+    """The frames of the links only (without the flexible base)."""
+    first = len(model.bodies) - model.n_links
+    return Frames(*(np.asarray(getattr(fr, f))[first:] for f in Frames.__dataclass_fields__))
+
+
+def _local_points(model: Model, q: np.ndarray, b: int, xs: np.ndarray):
+    """r(x) (m, 2) in body frame, w'(x) (m,), and dr/dq_e (m, 2, n)."""
+    qe = _qe(model, q, b)
     n = qe.size
     if n == 0:
         return np.stack([xs, np.zeros_like(xs)], axis=-1), np.zeros_like(xs), np.zeros((xs.size, 2, 0))
-    basis = model.bases[i]
+    basis = model.bodies[b].basis
     phi = basis.shapes(xs)                   # (n, m)
     dphi = basis.shapes(xs, 1)
     w = qe @ phi
@@ -152,9 +172,10 @@ def _local_points(model: Model, q: np.ndarray, i: int, xs: np.ndarray):
 # public API
 # --------------------------------------------------------------------------------------------
 def link_frames(model: Model, q, deflected: bool = True) -> Frames:
-    """Joint positions, link angles, tip positions and tip angles of every link."""
+    """Joint positions, link angles, tip positions and tip angles of every link (a flexible
+    base's own frame is not listed: link 1's origin is the base's tip)."""
     q = _q(model, q)
-    return _frames(model, q if deflected else _undeformed(model, q))
+    return _link_rows(model, _frames(model, q if deflected else _undeformed(model, q))[0])
 
 
 def tip_positions(model: Model, q, deflected: bool = True) -> np.ndarray:
@@ -166,58 +187,66 @@ def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.
     """World position of station x (scalar or array, 0 <= x <= l) of ``link`` (0-based):
     shape (2,) for scalar x, (len(x), 2) otherwise."""
     q = _q(model, q)
-    i = _link_index(model, link)
-    xs = _stations(model, i, x)
+    b = _body(model, _link_index(model, link))
+    xs = _stations(model, b, x)
     q = q if deflected else _undeformed(model, q)
-    fr = _frames(model, q)
-    r, _, _ = _local_points(model, q, i, xs)
-    out = fr.origins[i] + r @ _rot(fr.angles[i]).T
+    fr = _frames(model, q)[0]
+    r, _, _ = _local_points(model, q, b, xs)
+    out = fr.origins[b] + r @ _rot(fr.angles[b]).T
     return out[0] if np.ndim(x) == 0 else out
 
 
 def point_angle(model: Model, q, link: int, x, deflected: bool = True):
     """Absolute tangent angle ``phi_i + w'(x)`` at station x of ``link``: float or (len(x),)."""
     q = _q(model, q)
-    i = _link_index(model, link)
-    xs = _stations(model, i, x)
+    b = _body(model, _link_index(model, link))
+    xs = _stations(model, b, x)
     q = q if deflected else _undeformed(model, q)
-    fr = _frames(model, q)
-    _, slope, _ = _local_points(model, q, i, xs)
-    out = fr.angles[i] + slope
+    fr = _frames(model, q)[0]
+    _, slope, _ = _local_points(model, q, b, xs)
+    out = fr.angles[b] + slope
     return float(out[0]) if np.ndim(x) == 0 else out
 
 
 def point_jacobian(model: Model, q, link: int, x, angle: bool = False) -> np.ndarray:
     """d(position)/dq of station x of ``link``: (2, nq) for scalar x, (len(x), 2, nq) otherwise;
-    with ``angle=True`` a third row d(tangent angle)/dq is added."""
+    with ``angle=True`` a third row d(tangent angle)/dq is added. A revolute joint's column is
+    ``k x (P - p_k)`` (angle row 1), a prismatic joint's the unit vector of its slide."""
     q = _q(model, q)
-    i = _link_index(model, link)
-    xs = _stations(model, i, x)
-    fr = _frames(model, q)
-    r, _, dr = _local_points(model, q, i, xs)
-    R = _rot(fr.angles[i])
-    P = fr.origins[i] + r @ R.T                               # (m, 2)
+    b = _body(model, _link_index(model, link))
+    xs = _stations(model, b, x)
+    fr, mounts = _frames(model, q)
+    r, _, dr = _local_points(model, q, b, xs)
+    R = _rot(fr.angles[b])
+    P = fr.origins[b] + r @ R.T                               # (m, 2)
     m = xs.size
     J = np.zeros((m, 3, model.nq))
-    for k in range(i + 1):
-        rel = P - fr.origins[k]
-        J[:, 0, k] = -rel[:, 1]
-        J[:, 1, k] = rel[:, 0]
-        J[:, 2, k] = 1.0
-    for k in range(i):
-        sl = model.elastic_slice(k)
-        if sl.stop == sl.start:
+    for k in range(b + 1):
+        body = model.bodies[k]
+        if body.kind == "revolute":
+            rel = P - fr.origins[k]
+            J[:, 0, body.joint] = -rel[:, 1]
+            J[:, 1, body.joint] = rel[:, 0]
+            J[:, 2, body.joint] = 1.0
+        elif body.kind == "prismatic":
+            J[:, 0, body.joint] = np.cos(mounts[k])
+            J[:, 1, body.joint] = np.sin(mounts[k])
+    for k in range(b):
+        body = model.bodies[k]
+        if body.n_modes == 0:
             continue
+        sl = slice(body.q_offset, body.q_offset + body.n_modes)
         _, _, dd = _tip_local(model, q, k)
         Rk = _rot(fr.angles[k])
         rel = P - fr.tips[k]
-        dphi = model.integrals[k].dphi_tip
+        dphi = body.integrals.dphi_tip
         J[:, 0:2, sl] = (Rk @ dd)[None, :, :] + np.stack([-rel[:, 1], rel[:, 0]], axis=1)[:, :, None] * dphi
         J[:, 2, sl] = dphi
-    sl = model.elastic_slice(i)
-    if sl.stop > sl.start:
+    body = model.bodies[b]
+    if body.n_modes:
+        sl = slice(body.q_offset, body.q_offset + body.n_modes)
         J[:, 0:2, sl] = np.einsum("ab,mbn->man", R, dr)
-        J[:, 2, sl] = model.bases[i].shapes(xs, 1).T
+        J[:, 2, sl] = body.basis.shapes(xs, 1).T
     J = J if angle else J[:, :2]
     return J[0] if np.ndim(x) == 0 else J
 
@@ -264,8 +293,8 @@ def mu_tip_position(model: Model, q, mu: float) -> np.ndarray:
     kinematics plus mu times the elastic part (mu = 1: true tip, mu = 0: joint-based tip)."""
     mu = _mu(mu)
     q = _q(model, q)
-    rigid = _frames(model, _undeformed(model, q)).tips[-1]
-    true = _frames(model, q).tips[-1]
+    rigid = _frames(model, _undeformed(model, q))[0].tips[-1]
+    true = _frames(model, q)[0].tips[-1]
     return rigid + mu * (true - rigid)
 
 
@@ -303,7 +332,7 @@ def root_curvature(model: Model, q) -> np.ndarray:
     q = _q(model, q)
     out = np.zeros(model.n_links)
     for i in range(model.n_links):
-        qe = _qe(model, q, i)
+        qe = _qe(model, q, _body(model, i))
         if qe.size:
             out[i] = float(qe @ model.bases[i].shapes([0.0], 2)[:, 0])
     return out

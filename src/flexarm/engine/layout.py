@@ -4,14 +4,20 @@
 kernel reads (MuJoCo style: each address is computed once, here, when the model is built; kernels
 read named columns and never do offset arithmetic):
 
-``ilink`` int64 (n_links, ILINK_COLUMNS)
-    per link: ``N_MODES``, ``Q0`` (index in q of its first elastic coordinate), the offsets in
+The rows are the chain's *bodies*: the flexible base first when the arm has one (a fixed
+joint), then the links.
+
+``ilink`` int64 (n_bodies, ILINK_COLUMNS)
+    per body: ``N_MODES``, ``Q0`` (index in q of its first elastic coordinate), the offsets in
     ``modal`` of its blocks (``OFF_P`` ... ``OFF_G4``) and the offsets in ``work`` of its scratch
-    (``OFF_WORK`` for the scalar slots ``W_*``, then ``OFF_SQ`` ... ``OFF_G3Q``).
-``flink`` float64 (n_links, FLINK_COLUMNS)
-    per link: ``LENGTH``, ``MASS``, ``FIRST_MOMENT``, ``SECOND_MOMENT``, ``TIP_MASS``,
-    ``TIP_INERTIA`` (the totals at the tip: tip body + next stator + payload on the last link),
-    ``ROTOR_INERTIA``, ``GEAR_RATIO`` (of the motor at the link's own joint; 0 and 1 without).
+    (``OFF_WORK`` for the scalar slots ``W_*``, then ``OFF_SQ`` ... ``OFF_G3Q``), ``JOINT_KIND``
+    and ``JOINT_Q`` (index in q of the joint coordinate, -1 for the base).
+``flink`` float64 (n_bodies, FLINK_COLUMNS)
+    per body: ``LENGTH``, ``MASS``, ``FIRST_MOMENT``, ``SECOND_MOMENT`` (``MASS`` and
+    ``SECOND_MOMENT`` include the root body, a rigid body at the origin: ``m + m_root``,
+    ``rho l^3/3 + J_root``), ``TIP_MASS``, ``TIP_INERTIA`` (the totals at the tip: tip body + next
+    stator + payload on the last link), ``ROTOR_INERTIA``, ``GEAR_RATIO`` (of the motor at the
+    body's own joint; 0 and 1 without), ``JOINT_ANGLE``.
 ``modal`` float64
     per link, at its offsets: ``P, H, phi_tip, dphi_tip, D (diagonal damping), Mee, Kee, S_tip,
     G1, G2, G3, G4`` in C order (sizes n, n, n, n, n, n^2 x 5, n^3, n^4); with geometric stiffening
@@ -38,12 +44,19 @@ OFF_P, OFF_H, OFF_PHI_TIP, OFF_DPHI_TIP, OFF_DAMPING, OFF_MEE, OFF_KEE = 2, 3, 4
 OFF_S_TIP, OFF_G1, OFF_G2, OFF_G3, OFF_G4 = 9, 10, 11, 12, 13
 # offsets of the link's scratch in work: scalars, S q, G1 q, Hq, Jg, Meff, E, G3q
 OFF_WORK, OFF_SQ, OFF_G1Q, OFF_HQ, OFF_JG, OFF_MEFF, OFF_E, OFF_G3Q = 14, 15, 16, 17, 18, 19, 20, 21
-ILINK_COLUMNS = 22
+# the body's joint: its kind (JOINT_FIXED / JOINT_REVOLUTE / JOINT_PRISMATIC) and the index in q
+# of its coordinate (-1 for a fixed body: the flexible base)
+JOINT_KIND, JOINT_Q = 22, 23
+ILINK_COLUMNS = 24
+
+JOINT_FIXED, JOINT_REVOLUTE, JOINT_PRISMATIC = 0, 1, 2
+"""Packed joint kinds (flexarm.choices.JOINT_KINDS are the revolute and prismatic ones)."""
 
 # ---- flink columns --------------------------------------------------------------------------
 LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = 0, 1, 2, 3
 TIP_MASS, TIP_INERTIA, ROTOR_INERTIA, GEAR_RATIO = 4, 5, 6, 7
-FLINK_COLUMNS = 8
+JOINT_ANGLE = 8            # fixed angle of the body's axis from the x axis of its mounting frame
+FLINK_COLUMNS = 9
 
 # ---- glob -----------------------------------------------------------------------------------
 GRAVITY_X, GRAVITY_Y, STIFFENING, COMPLETE_MOTOR = 0, 1, 2, 3
@@ -62,6 +75,8 @@ W_FX, W_FY = 15, 16        # the link's own resultant inertial force (world)
 W_N = 17                   # the link's own inertial moment about its origin
 W_PSIDD = 18               # rotor acceleration psi'' of this link's joint
 W_TAX, W_TAY = 19, 20      # world acceleration of the tip point
+W_MC, W_MS = 21, 22        # cos, sin of the mounting frame's angle (prismatic joints only)
+W_JD = 23                  # the prismatic joint's displacement (m)
 WORK_SCALARS = 24
 
 MASS_MATRIX_HEAD = 0
@@ -85,19 +100,22 @@ def work_block_size(n: int) -> int:
     return WORK_SCALARS + sum(n**power for _, power in _WORK_BLOCKS)
 
 
-def link_offsets(n_modes, q_offsets, nq: int) -> tuple[np.ndarray, int, int]:
+def link_offsets(n_modes, q_offsets, joint_kinds, joint_q, nq: int) -> tuple[np.ndarray, int, int]:
     """The ``ilink`` table of a chain, and the total sizes of ``modal`` and ``work``.
 
     Parameters
     ----------
-    n_modes, q_offsets : sequences (n_links,) of modes per link and the index in q of each
-        link's first elastic coordinate.
+    n_modes, q_offsets : sequences (n_bodies,) of modes per body and the index in q of each
+        body's first elastic coordinate.
+    joint_kinds, joint_q : sequences (n_bodies,) of packed joint kinds (JOINT_*) and the index
+        in q of each body's joint coordinate (-1 for a fixed body).
     nq : number of coordinates (the mass matrix at the head of work is nq x nq).
     """
     ilink = np.zeros((len(n_modes), ILINK_COLUMNS), dtype=np.int64)
     modal_at, work_at = 0, MASS_MATRIX_HEAD + nq * nq
     for i, n in enumerate(n_modes):
         ilink[i, N_MODES], ilink[i, Q0] = n, q_offsets[i]
+        ilink[i, JOINT_KIND], ilink[i, JOINT_Q] = joint_kinds[i], joint_q[i]
         for column, power in _MODAL_BLOCKS:
             ilink[i, column] = modal_at
             modal_at += n**power

@@ -10,7 +10,9 @@ from __future__ import annotations
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
 from flexarm.engine.rnea import backward_step
-from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, MASS, N_MODES, OFF_DPHI_TIP,
+from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, JOINT_KIND, JOINT_PRISMATIC,
+                                   JOINT_Q, JOINT_REVOLUTE, MASS, N_MODES, OFF_DPHI_TIP, W_JD,
+                                   W_MC, W_MS,
                                    OFF_G1Q, OFF_HQ, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SQ,
                                    OFF_WORK, Q0, W_ALDD, W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N,
                                    W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WDD)
@@ -23,11 +25,16 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
     complete = glob[COMPLETE_MOTOR] > 0.5
     for k in range(nl):
         nk = ilink[k, N_MODES]
-        for seed in range(-1, nk):
-            # seed -1: theta_k; seed j >= 0: elastic coordinate j of link k
-            col = k if seed < 0 else ilink[k, Q0] + seed
+        kind_k = ilink[k, JOINT_KIND]
+        for seed in range(-1 if ilink[k, JOINT_Q] >= 0 else 0, nk):
+            # seed -1: the joint coordinate of body k; seed j >= 0: its elastic coordinate j
+            col = ilink[k, JOINT_Q] if seed < 0 else ilink[k, Q0] + seed
             ax = 0.0
             ay = 0.0
+            if seed < 0 and kind_k == JOINT_PRISMATIC:
+                # unit d_k'': the origin of body k accelerates along the slide
+                ax = work[ilink[k, OFF_WORK] + W_MC]
+                ay = work[ilink[k, OFF_WORK] + W_MS]
             wdd_prev = 0.0
             for i in range(k, nl):
                 n = ilink[i, N_MODES]
@@ -45,13 +52,20 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
                 s = work[wo + W_S]
                 here = i == k
                 if here:
-                    # unit theta_k'': phi_k'' = 1 and psi_k'' = N_k (both motor models)
-                    wdd = 1.0 if seed < 0 else 0.0
-                    work[wo + W_PSIDD] = flink[i, GEAR_RATIO] * wdd
+                    # unit joint acceleration: psi_k'' = N_k (both motor models), phi_k'' = 1 for
+                    # a revolute joint
+                    unit = 1.0 if seed < 0 else 0.0
+                    wdd = unit if kind_k == JOINT_REVOLUTE else 0.0
+                    work[wo + W_PSIDD] = flink[i, GEAR_RATIO] * unit
                 else:
                     # outboard of k: psi_i'' = phi_{i-1}'' + alpha_{i-1}'' = phi_i'' (complete)
                     wdd = wdd_prev
                     work[wo + W_PSIDD] = wdd if complete else 0.0
+                    if ilink[i, JOINT_KIND] == JOINT_PRISMATIC:
+                        # the slide turns with its mounting frame: a_i += d_i phi'' k x e
+                        across = work[wo + W_JD] * wdd
+                        ax -= across * work[wo + W_MS]
+                        ay += across * work[wo + W_MC]
                 work[wo + W_WDD] = wdd
                 axl = c * ax + s * ay
                 ayl = -s * ax + c * ay
@@ -94,8 +108,10 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
                                                    nz, M, mo_off + qo * nq + col, nq)
                 for j in range(ilink[i, N_MODES]):
                     M[mo_off + col * nq + qo + j] = M[mo_off + (qo + j) * nq + col]
-                M[mo_off + i * nq + col] = torque
-                M[mo_off + col * nq + i] = torque
+                row = ilink[i, JOINT_Q]
+                if row >= 0:
+                    M[mo_off + row * nq + col] = torque
+                    M[mo_off + col * nq + row] = torque
 
 
 @njit(cache=True)

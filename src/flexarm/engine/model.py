@@ -11,6 +11,7 @@ docs/dynamics.md). ``make_data(model)`` allocates the work arrays. Coordinates:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from flexarm.errors import ModelError
 from flexarm.engine import layout as L
 from flexarm.arm.spec import ArmSpec
 
-__all__ = ["Model", "Data", "build_model", "make_data", "MOTOR_MODELS"]
+__all__ = ["Model", "Data", "Body", "build_model", "make_data", "MOTOR_MODELS"]
 
 
 
@@ -44,7 +45,8 @@ class Model:
         'complete' (rotor kinetic energy ``1/2 J_r psi'^2``, gyroscopic coupling) or
         'approximate' (Bascetta: ``1/2 N^2 J_r theta'^2`` only).
     n_links, nq : int
-        Number of links; number of coordinates ``n_links + sum(n_modes)``.
+        Number of links (joints); number of coordinates ``n_links + sum(n_modes)`` + the modes of
+        the flexible base, whose coordinates 'qb.1'.. follow the joint coordinates.
     n_modes : tuple of int
         Modes per link.
     q_names : tuple of str
@@ -55,6 +57,11 @@ class Model:
         Each link's assumed-mode basis (n = 0 for rigid links).
     integrals : tuple of ModalIntegrals
         Each link's modal integrals (the true values, also when stiffening is off).
+    bodies : tuple of Body
+        Every packed row of the chain: the flexible base first when the arm has one, then the
+        links (bases, integrals, n_modes and q_offsets above are those of the links only).
+    joint_kinds : tuple of str
+        'revolute' or 'prismatic' per link (the coordinate of a prismatic joint is in m).
     tip_mass, tip_inertia : ndarray (n_links,)
         Total point mass and rotary inertia at each link's tip (its tip body + the next joint's
         stator + the payload on the last link).
@@ -80,6 +87,8 @@ class Model:
     q_offsets: tuple
     bases: tuple
     integrals: tuple
+    bodies: tuple
+    joint_kinds: tuple
     tip_mass: np.ndarray
     tip_inertia: np.ndarray
     rotor_inertia: np.ndarray
@@ -95,12 +104,13 @@ class Model:
     kernel_args: tuple = field(repr=False)
 
     def link_of(self, index: int) -> int:
-        """Link number (1-based) a coordinate index belongs to."""
+        """Link number (1-based) a coordinate index belongs to (0: the flexible base)."""
         if index < self.n_links:
             return index + 1
-        for i in range(self.n_links - 1, -1, -1):
-            if index >= self.q_offsets[i] and self.n_modes[i]:
-                return i + 1
+        for i in range(len(self.bodies) - 1, -1, -1):
+            body = self.bodies[i]
+            if index >= body.q_offset and body.n_modes:
+                return body.joint + 1      # 0 for the flexible base
         raise IndexError(index)
 
     def elastic_slice(self, link: int) -> slice:
@@ -143,10 +153,33 @@ def make_data(model: Model) -> Data:
     return Data(model)
 
 
+class Body(NamedTuple):
+    """One packed row of the chain: the flexible base (kind 'fixed') or a link.
+
+    name ('base', 'link 1', ...), kind ('fixed', 'revolute', 'prismatic'), joint (index in q of
+    the joint coordinate, -1 for the base), joint_angle (rad), length (m), n_modes, q_offset
+    (index in q of the first elastic coordinate), basis and integrals (flexarm.link.beam).
+    """
+
+    name: str
+    kind: str
+    joint: int
+    joint_angle: float
+    length: float
+    n_modes: int
+    q_offset: int
+    basis: object
+    integrals: object
+
+
+_PACKED_KINDS = {"fixed": L.JOINT_FIXED, "revolute": L.JOINT_REVOLUTE, "prismatic": L.JOINT_PRISMATIC}
+
+
 def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, float]:
+    """Total mass and inertia at the tip of link i (i = -1: the flexible base)."""
     links = spec.links
     m = J = 0.0
-    link = links[i]
+    link = spec.base if i < 0 else links[i]
     if link.tip is not None:
         m += link.tip.mass
         J += link.tip.inertia
@@ -157,6 +190,31 @@ def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, float]:
         m += spec.payload.mass
         J += spec.payload.inertia
     return float(m), float(J)
+
+
+def _modal_block(mi, nm: int, damping_ratio: float, keep: bool):
+    """One body's block of ``modal`` (layout order), its Kee and its modal damping diagonal;
+    ``keep=False`` zeroes the stiffening integrals."""
+    Kee = 0.5 * (np.asarray(mi.Kee) + np.asarray(mi.Kee).T)
+    Mee = 0.5 * (np.asarray(mi.Mee) + np.asarray(mi.Mee).T)
+    Dd = 2.0 * damping_ratio * np.sqrt(np.clip(np.diag(Kee) * np.diag(Mee), 0.0, None))
+    z2 = np.zeros((nm, nm))
+    sym = lambda A: 0.5 * (A + A.T)  # noqa: E731
+    G3 = np.asarray(mi.G3).reshape(nm, nm, nm)
+    G3 = 0.5 * (G3 + G3.transpose(1, 0, 2))
+    G4 = np.asarray(mi.G4).reshape(nm, nm, nm, nm)
+    G4 = (G4 + G4.transpose(1, 0, 2, 3) + G4.transpose(0, 1, 3, 2) + G4.transpose(1, 0, 3, 2)) / 4
+    G4 = 0.5 * (G4 + G4.transpose(2, 3, 0, 1))
+    block = [np.asarray(mi.P, float), np.asarray(mi.H, float), np.asarray(mi.phi_tip, float),
+             np.asarray(mi.dphi_tip, float), Dd, Mee, Kee,
+             sym(np.asarray(mi.S_tip, float)) if keep else z2,
+             sym(np.asarray(mi.G1, float)) if keep else z2,
+             sym(np.asarray(mi.G2, float)) if keep else z2,
+             G3 if keep else np.zeros((nm,) * 3),
+             G4 if keep else np.zeros((nm,) * 4)]
+    flat = np.concatenate([np.ravel(b) for b in block]) if nm else np.zeros(0)
+    assert flat.size == L.modal_block_size(nm)
+    return flat, Kee, Dd
 
 
 def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
@@ -191,43 +249,53 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
     if gravity.shape != (2,) or not np.all(np.isfinite(gravity)):
         raise ModelError(f"gravity {spec.gravity!r}: expected two finite numbers (m/s^2)")
 
-    n_modes = tuple(int(link.modes) for link in spec.links)
-    nq = nl + sum(n_modes)
+    # the bodies: the flexible base (no joint) first, then the links; q = (joints, q_e of the
+    # base, q_e of link 1, ...)
+    chain = ([("base", spec.base, "fixed", -1, -1)] if spec.base is not None else [])
+    chain += [(f"link {i + 1}", link, link.joint, i, i) for i, link in enumerate(spec.links)]
+    nb = len(chain)
+    body_modes = [int(link.modes) for _, link, _, _, _ in chain]
+    nq = nl + sum(body_modes)
     q_names = [f"theta{i + 1}" for i in range(nl)]
-    q_offsets = []
+    body_offsets = []
     off = nl
-    for i, nm in enumerate(n_modes):
-        q_offsets.append(off)
-        q_names += [f"q{i + 1}.{j + 1}" for j in range(nm)]
+    for (name, _, _, _, i), nm in zip(chain, body_modes):
+        body_offsets.append(off)
+        q_names += [f"q{'b' if i < 0 else i + 1}.{j + 1}" for j in range(nm)]
         off += nm
-
-    ilink, modal_size, work_size = L.link_offsets(n_modes, q_offsets, nq)
-    flink = np.zeros((nl, L.FLINK_COLUMNS))
+    ilink, modal_size, work_size = L.link_offsets(
+        body_modes, body_offsets, [_PACKED_KINDS[c[2]] for c in chain], [c[3] for c in chain], nq)
+    flink = np.zeros((nb, L.FLINK_COLUMNS))
     modal_parts = []
-    bases, integrals = [], []
+    bodies = []
     K = np.zeros((nq, nq))
     D = np.zeros((nq, nq))
     tip_m = np.zeros(nl)
     tip_J = np.zeros(nl)
     rotor_J = np.zeros(nl)
     ratio = np.ones(nl)
-    for i, link in enumerate(spec.links):
-        l, mass, EI, nm = float(link.length), float(link.mass), float(link.EI), n_modes[i]
-        name = f"link {i + 1}"
-        for key, val in (("length", l), ("mass", mass), ("EI", EI), ("damping_ratio", link.damping_ratio)):
-            if not np.isfinite(val) or val < 0 or (key == "length" and val == 0):
+    for b, (name, link, kind, joint, i) in enumerate(chain):
+        l, mass, EI, nm = float(link.length), float(link.mass), float(link.EI), body_modes[b]
+        for key, val in (("length", l), ("mass", mass), ("EI", EI), ("damping_ratio", link.damping_ratio),
+                         ("joint_angle", link.joint_angle)):
+            if not np.isfinite(val) or (key != "joint_angle" and val < 0) or (key == "length" and val == 0):
                 raise ModelError(f"{name}: {key} = {val!r}: expected a finite number "
-                                 f"{'> 0' if key == 'length' else '>= 0'}")
+                                 f"{'> 0' if key == 'length' else '' if key == 'joint_angle' else '>= 0'}")
         mt, Jt = _tip_bodies(spec, i)
-        if not (np.isfinite(mt) and np.isfinite(Jt) and mt >= 0 and Jt >= 0):
-            raise ModelError(f"{name}: tip mass {mt!r} / inertia {Jt!r}: expected finite numbers >= 0")
-        tip_m[i], tip_J[i] = mt, Jt
-        if link.motor is not None:
-            rotor_J[i] = float(link.motor.rotor_inertia)
-            ratio[i] = float(link.motor.gear_ratio)
-            if not (np.isfinite(rotor_J[i]) and rotor_J[i] >= 0 and np.isfinite(ratio[i])):
-                raise ModelError(f"{name}: motor rotor_inertia {rotor_J[i]!r} / gear_ratio "
-                                 f"{ratio[i]!r}: expected finite numbers, inertia >= 0")
+        root = link.root if i >= 0 and link.root is not None else None
+        m_root, J_root = (float(root.mass), float(root.inertia)) if root is not None else (0.0, 0.0)
+        for what, m_, J_ in (("tip", mt, Jt), ("root", m_root, J_root)):
+            if not (np.isfinite(m_) and np.isfinite(J_) and m_ >= 0 and J_ >= 0):
+                raise ModelError(f"{name}: {what} mass {m_!r} / inertia {J_!r}: expected finite numbers >= 0")
+        J_r, N = 0.0, 1.0
+        if i >= 0:
+            tip_m[i], tip_J[i] = mt, Jt
+            if link.motor is not None:
+                J_r, N = float(link.motor.rotor_inertia), float(link.motor.gear_ratio)
+                if not (np.isfinite(J_r) and J_r >= 0 and np.isfinite(N)):
+                    raise ModelError(f"{name}: motor rotor_inertia {J_r!r} / gear_ratio "
+                                     f"{N!r}: expected finite numbers, inertia >= 0")
+            rotor_J[i], ratio[i] = J_r, N
         rho = mass / l
         if link.mode_kind == "clamped-tip" and nm > 0:
             if rho <= 0:
@@ -236,45 +304,30 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         else:
             basis = make_basis(link.mode_kind, nm, l)
         mi = modal_integrals(basis, rho, EI)
-        bases.append(basis)
-        integrals.append(mi)
-        Kee = 0.5 * (np.asarray(mi.Kee) + np.asarray(mi.Kee).T)
-        Mee = 0.5 * (np.asarray(mi.Mee) + np.asarray(mi.Mee).T)
-        Dd = 2.0 * float(link.damping_ratio) * np.sqrt(np.clip(np.diag(Kee) * np.diag(Mee), 0.0, None))
-        qo = q_offsets[i]
-        K[qo:qo + nm, qo:qo + nm] = Kee
-        D[qo:qo + nm, qo:qo + nm] = np.diag(Dd)
-        z2 = np.zeros((nm, nm))
-        keep = bool(geometric_stiffening)
-        sym = lambda A: 0.5 * (A + A.T)  # noqa: E731
-        G3 = np.asarray(mi.G3).reshape(nm, nm, nm)
-        G3 = 0.5 * (G3 + G3.transpose(1, 0, 2))
-        G4 = np.asarray(mi.G4).reshape(nm, nm, nm, nm)
-        G4 = (G4 + G4.transpose(1, 0, 2, 3) + G4.transpose(0, 1, 3, 2) + G4.transpose(1, 0, 3, 2)) / 4
-        G4 = 0.5 * (G4 + G4.transpose(2, 3, 0, 1))
-        block = [np.asarray(mi.P, float), np.asarray(mi.H, float), np.asarray(mi.phi_tip, float),
-                 np.asarray(mi.dphi_tip, float), Dd, Mee, Kee,
-                 sym(np.asarray(mi.S_tip, float)) if keep else z2,
-                 sym(np.asarray(mi.G1, float)) if keep else z2,
-                 sym(np.asarray(mi.G2, float)) if keep else z2,
-                 G3 if keep else np.zeros((nm,) * 3),
-                 G4 if keep else np.zeros((nm,) * 4)]
-        flat = np.concatenate([np.ravel(b) for b in block]) if nm else np.zeros(0)
-        assert flat.size == L.modal_block_size(nm)
+        qo = body_offsets[b]
+        bodies.append(Body(name, kind, joint, float(link.joint_angle), l, nm, qo, basis, mi))
+        flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), bool(geometric_stiffening))
         if not np.all(np.isfinite(flat)):
             raise ModelError(f"{name}: modal integrals are not finite")
         modal_parts.append(flat)
-        flink[i, L.LENGTH], flink[i, L.MASS] = l, mass
-        flink[i, L.FIRST_MOMENT], flink[i, L.SECOND_MOMENT] = mi.first_moment, mi.second_moment
-        flink[i, L.TIP_MASS], flink[i, L.TIP_INERTIA] = mt, Jt
-        flink[i, L.ROTOR_INERTIA], flink[i, L.GEAR_RATIO] = rotor_J[i], ratio[i]
+        K[qo:qo + nm, qo:qo + nm] = Kee
+        D[qo:qo + nm, qo:qo + nm] = np.diag(Dd)
+        flink[b, L.LENGTH], flink[b, L.MASS] = l, mass + m_root
+        flink[b, L.FIRST_MOMENT], flink[b, L.SECOND_MOMENT] = mi.first_moment, mi.second_moment + J_root
+        flink[b, L.TIP_MASS], flink[b, L.TIP_INERTIA] = mt, Jt
+        flink[b, L.ROTOR_INERTIA], flink[b, L.GEAR_RATIO] = J_r, N
+        flink[b, L.JOINT_ANGLE] = link.joint_angle
+    first = nb - nl
+    links = bodies[first:]
     modal = np.concatenate(modal_parts) if modal_size else np.zeros(1)
     glob = L.pack_glob(gravity, geometric_stiffening, motor_model == "complete")
     ilink, flink, modal, glob = (_readonly(a) for a in (ilink, flink, modal, glob))
     return Model(
         spec=spec, geometric_stiffening=bool(geometric_stiffening), motor_model=motor_model,
-        n_links=nl, nq=nq, n_modes=n_modes, q_names=tuple(q_names), q_offsets=tuple(q_offsets),
-        bases=tuple(bases), integrals=tuple(integrals),
+        n_links=nl, nq=nq, n_modes=tuple(b.n_modes for b in links), q_names=tuple(q_names),
+        q_offsets=tuple(b.q_offset for b in links), bases=tuple(b.basis for b in links),
+        integrals=tuple(b.integrals for b in links), bodies=tuple(bodies),
+        joint_kinds=tuple(b.kind for b in links),
         tip_mass=_readonly(tip_m), tip_inertia=_readonly(tip_J), rotor_inertia=_readonly(rotor_J),
         gear_ratio=_readonly(ratio), gravity=_readonly(gravity.copy()), K=_readonly(K), D=_readonly(D),
         ilink=ilink, flink=flink, modal=modal, glob=glob, work_size=int(work_size),

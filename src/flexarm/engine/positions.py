@@ -7,16 +7,18 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.jit import njit
-from flexarm.engine.layout import (FIRST_MOMENT, LENGTH, N_MODES, OFF_DPHI_TIP, OFF_E, OFF_G1,
-                                   OFF_G1Q, OFF_G2, OFF_G3, OFF_G3Q, OFF_G4, OFF_H, OFF_HQ,
+from flexarm.engine.layout import (FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC,
+                                   JOINT_Q, JOINT_REVOLUTE, LENGTH, N_MODES, OFF_DPHI_TIP, OFF_E,
+                                   OFF_G1, OFF_G1Q, OFF_G2, OFF_G3, OFF_G3Q, OFF_G4, OFF_H, OFF_HQ,
                                    OFF_JG, OFF_MEE, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SQ,
                                    OFF_S_TIP, OFF_WORK, Q0, SECOND_MOMENT, STIFFENING, W_ALPHA,
-                                   W_C, W_DX, W_DY, W_J, W_PHI, W_S, W_SX, W_SY)
+                                   W_C, W_DX, W_DY, W_J, W_JD, W_MC, W_MS, W_PHI, W_S, W_SX, W_SY)
 
 
 @njit(cache=True)
 def position_pass(ilink, flink, modal, glob, q, work):
-    """Everything that depends on q only: link angles, tip vectors, s, J, Hq, Jg, Meff, E, G3q."""
+    """Everything that depends on q only: body angles, mounting frames of prismatic joints, tip
+    vectors, s, J, Hq, Jg, Meff, E, G3q."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
     prev = 0.0  # phi_{i-1} + alpha_{i-1}
@@ -43,7 +45,16 @@ def position_pass(ilink, flink, modal, glob, q, work):
         oE = ilink[i, OFF_E]
         oG3q = ilink[i, OFF_G3Q]
 
-        phi = prev + q[i]
+        # joint: phi_i = phi_{i-1} + alpha_{i-1} + joint_angle_i (+ theta_i if revolute); a
+        # prismatic joint moves the origin by d_i along the mounting frame's x axis
+        kind = ilink[i, JOINT_KIND]
+        phi = prev + flink[i, JOINT_ANGLE]
+        if kind == JOINT_REVOLUTE:
+            phi += q[ilink[i, JOINT_Q]]
+        elif kind == JOINT_PRISMATIC:
+            work[wo + W_MC] = np.cos(prev)
+            work[wo + W_MS] = np.sin(prev)
+            work[wo + W_JD] = q[ilink[i, JOINT_Q]]
         work[wo + W_PHI] = phi
         work[wo + W_C] = np.cos(phi)
         work[wo + W_S] = np.sin(phi)

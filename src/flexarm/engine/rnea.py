@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
-from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, MASS,
+from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, JOINT_KIND,
+                                   JOINT_PRISMATIC, JOINT_Q, JOINT_REVOLUTE, MASS, W_JD, W_MC, W_MS,
                                    N_MODES, OFF_DAMPING, OFF_DPHI_TIP, OFF_E, OFF_G1, OFF_G1Q,
                                    OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF,
                                    OFF_P, OFF_PHI_TIP, OFF_SQ, OFF_S_TIP, OFF_WORK, Q0,
@@ -27,7 +28,8 @@ def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at
     ``(fx, fy, nz)``: the world force and moment that the links outboard of link i's tip exert
     on it. Link i's tip bodies (and the next joint's rotor) are added, the generalised forces of
     link i's elastic coordinates are added into ``target[at + j * stride]``, and the loads are
-    carried to the link's root. Returns (fx, fy, nz) at the root and the joint torque.
+    carried to the link's root (for a prismatic joint, on to its mounting point). Returns
+    (fx, fy, nz) there and the joint's generalised force (torque, or force along a slide).
     """
     n = ilink[i, N_MODES]
     wo = ilink[i, OFF_WORK]
@@ -49,7 +51,15 @@ def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at
     nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
     fx += work[wo + W_FX]
     fy += work[wo + W_FY]
-    torque = nz + flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
+    rotor = flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
+    if ilink[i, JOINT_KIND] == JOINT_PRISMATIC:
+        # the force along the slide; the moment is carried to the mounting point, d_i back
+        mc = work[wo + W_MC]
+        ms = work[wo + W_MS]
+        torque = mc * fx + ms * fy + rotor
+        nz += work[wo + W_JD] * (mc * fy - ms * fx)
+    else:
+        torque = nz + rotor
     return fx, fy, nz, torque
 
 
@@ -92,9 +102,25 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         sy = work[wo + W_SY]
         J = work[wo + W_J]
 
-        thdd = a[i] if use_a else 0.0
-        wd = wd_prev + v[i]
-        wdd = wdd_prev + thdd
+        kind = ilink[i, JOINT_KIND]
+        jq = ilink[i, JOINT_Q]
+        thd = v[jq] if jq >= 0 else 0.0
+        thdd = a[jq] if use_a and jq >= 0 else 0.0
+        if kind == JOINT_REVOLUTE:
+            wd = wd_prev + thd
+            wdd = wdd_prev + thdd
+        else:
+            wd = wd_prev
+            wdd = wdd_prev
+            if kind == JOINT_PRISMATIC:
+                # origin p_i = p_tip + d e: a_i = a_tip + (d'' - d w^2) e + (2 d' w + d w') k x e
+                d = work[wo + W_JD]
+                along = thdd - d * wd_prev * wd_prev
+                across = 2.0 * thd * wd_prev + d * wdd_prev
+                mc = work[wo + W_MC]
+                ms = work[wo + W_MS]
+                ax += along * mc - across * ms
+                ay += along * ms + across * mc
         work[wo + W_WD] = wd
         work[wo + W_WDD] = wdd
         work[wo + W_AX] = ax
@@ -203,8 +229,10 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     fy = 0.0
     nz = 0.0
     for i in range(nl - 1, -1, -1):
-        fx, fy, nz, out[i] = backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz,
+        fx, fy, nz, torque = backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz,
                                            out, ilink[i, Q0], 1)
+        if ilink[i, JOINT_Q] >= 0:
+            out[ilink[i, JOINT_Q]] = torque
 
 
 @njit(cache=True)

@@ -93,6 +93,7 @@ def beam_analysis(spec: ArmSpec, k: int, modes: int | None = None, sections: int
         "frequencies_shear_corrected_hz": shear["corrected"],
         "frequencies_timoshenko_hz": shear["timoshenko"],
         "shear": shear["info"],
+        **_out_of_plane_and_torsion(link, n, mu),
         "static": {
             "gravity_mps2": float(g), "load_direction": [float(direction[0]), float(direction[1])],
             "sections": sections,
@@ -108,6 +109,33 @@ def beam_analysis(spec: ArmSpec, k: int, modes: int | None = None, sections: int
                     "exact": (exa.x, exa.y), "basis": (fb, n, mu, iota)},
     }
     return result
+
+
+def _out_of_plane_and_torsion(link, n: int, mu: float) -> dict:
+    """Out-of-plane bending and torsion frequencies (Hz) of the link as a cantilever, each None
+    where the arm file does not give what it needs.
+
+    ``out_of_plane_frequencies_hz`` (a section and E): the cantilever with ``E I_out`` (the
+    section's second moment about its in-plane axis) carrying the tip body's mass; its rotary
+    inertia about an in-plane axis is not in the arm file and is taken as 0.
+    ``torsion_frequencies_hz`` (a section, density and shear_modulus): the clamped-free shaft,
+    ``f_k = (2k - 1) / (4 l) sqrt(G J / (rho I_p))``, J the Saint-Venant torsion constant and
+    I_p the polar moment of the section (:class:`flexarm.arm.spec.Section`); the tip body's
+    torsional inertia is not known either: the bare shaft.
+    """
+    from flexarm.link import beam as fb
+
+    sec, l = link.section, link.length
+    out = {"out_of_plane_frequencies_hz": None, "torsion_frequencies_hz": None}
+    if sec is None:
+        return out
+    if link.E is not None:
+        scale = math.sqrt(link.E * sec.out_of_plane_moment / (link.mass * l**3)) / (2.0 * math.pi)
+        out["out_of_plane_frequencies_hz"] = [float(b * b * scale) for b in fb.tip_body_roots(n, mu, 0.0)]
+    if link.shear_modulus is not None and link.density is not None:
+        speed = math.sqrt(link.shear_modulus * sec.torsion_constant / (link.density * sec.polar_moment))
+        out["torsion_frequencies_hz"] = [(2 * k - 1) * speed / (4.0 * l) for k in range(1, n + 1)]
+    return out
 
 
 def _shear_frequencies(link, n, mu, iota, beta_tip, freqs) -> dict:

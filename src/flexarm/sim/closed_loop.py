@@ -161,7 +161,7 @@ def _mu_tip_pd(args, q, v, tau):
     link_tips(args.ilink, args.flink, args.modal, q, v, True, tips[0])
     link_tips(args.ilink, args.flink, args.modal, q, v, False, tips[1])
     link_tips(args.ilink, args.flink, args.modal, s.ref_theta, s.ref_rate, False, tips[2])
-    rigid_jacobian(args.flink, q[:n], s.jacobian)
+    rigid_jacobian(args.ilink, args.flink, q[:n], s.jacobian)
     e = n - 1
     mu = ctrl.mu
     for r in range(2):
