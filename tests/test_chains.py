@@ -252,3 +252,46 @@ def test_free_motion_of_the_bundled_chains_conserves_energy(name):
     assert run.status == "ok"
     assert np.max(np.abs(run.q[:, 0] - q0[0])) > 0.5        # it did move: 5 m or a swing
     assert np.max(np.abs(energy - energy[0])) < 1e-9 * abs(energy[0])
+
+
+def test_rigid_model_and_modes_of_the_new_chains():
+    """The rigid model of an arm on a flexible mast makes the base rigid too (nq = n_links) and
+    its M is the joint block of the flexible M at q_e = 0; modes() without theta linearises at
+    the file's initial_theta (a carriage position in m for the gantry)."""
+    from dataclasses import replace
+
+    from flexarm.arm.examples import load_example
+    from flexarm.control.feedforward import rigid_model
+    from flexarm.linear.modal import modes
+
+    spec = load_example("mast_arm")
+    flexible, rigid = build_model(spec), rigid_model(spec)
+    assert rigid.nq == rigid.n_links == 2
+    q = np.zeros(flexible.nq)
+    q[:2] = (0.4, -0.7)
+    M = dynamics.mass_matrix(flexible, make_data(flexible), q)
+    assert rel(dynamics.mass_matrix(rigid, make_data(rigid), q[:2]), M[:2, :2]) < 1e-14
+    gantry = build_model(replace(load_example("gantry_beam"), initial_theta=(0.3,)))
+    assert modes(gantry).theta_rad.tolist() == [0.3]
+
+
+def test_mu_tip_rate_of_a_chain_with_a_prismatic_joint():
+    """Damaren's mu-tip on a gantry-like chain (slide + revolute wrist, flexible links): the
+    consistent mu-tip rate is the time derivative of the mu-tip position (central difference,
+    h = 1e-6: truncation ~ h^2 |x'''| ~ 1e-12), and at mu = 0 it is the rigid chain's
+    J_theta theta' whose slide column is the rail direction."""
+    spec = ArmSpec(links=(Link(0.8, 30.0, 1.0, modes=2, joint="prismatic", joint_angle=-np.pi / 2,
+                               root=TipBody(4.0, 0.01)),
+                          Link(0.4, 10.0, 0.4, modes=2, tip=TipBody(0.3, 0.001))))
+    model = build_model(spec)
+    rng = np.random.default_rng(7)
+    q, v, _ = random_state(rng, spec)
+    h = 1e-6
+    for mu in (0.0, 0.6, 1.0):
+        numeric = (kinematics.mu_tip_position(model, q + h * v, mu)
+                   - kinematics.mu_tip_position(model, q - h * v, mu)) / (2 * h)
+        np.testing.assert_allclose(kinematics.mu_tip_rate(model, q, v, mu, consistent=True), numeric,
+                                   atol=1e-8 * np.linalg.norm(numeric))
+    J = np.zeros((2, 2))
+    rigid_jacobian(model.ilink, model.flink, q[:2].copy(), J)
+    np.testing.assert_allclose(J[:, 0], [1.0, 0.0], atol=1e-15)

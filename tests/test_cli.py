@@ -73,11 +73,26 @@ def test_check_json_and_path_and_example_flag():
     assert json.loads(run_ok("check", "bascetta_prototype.toml", "--json"))["nq"] == 6
 
 
+def test_check_a_chain_with_a_prismatic_joint_and_a_flexible_base():
+    text = run_ok("check", "mast_arm")
+    for piece in ("joints", "flexible base: length 1.5 m", "base tip", "nq: 5 (2 joint coordinates + 3 modal"):
+        assert piece in text, piece
+    data = json.loads(run_ok("check", "mast_arm", "--json"))
+    assert data["base"]["modes"] == 1 and data["links"][0]["root"]["mass"] == 0.5
+    # everything moves on a flexible mast: links, hub, stators, payload, the mast and its plate
+    assert data["moving_mass_kg"] == pytest.approx(data["total_mass_kg"])
+    assert data["moving_mass_kg"] == pytest.approx(0.27 + 0.1728 + 0.5 + 1.5 + 0.8 + 0.3
+                                                   + data["base"]["mass"] + 2.0)
+    gantry = json.loads(run_ok("check", "gantry_beam", "--json"))
+    assert gantry["links"][0]["joint"] == "prismatic"
+    assert gantry["moving_mass_kg"] == pytest.approx(gantry["links"][0]["mass"] + 6.0 + 0.5)
+
+
 def test_check_user_file(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text("[[link]]\nlength = 1\nEI = 2\nmass = 3\nmodes = 0\n")
     out = run_ok("check", str(path))
-    assert "(unnamed arm)" in out and "nq: 1 (1 joint angles + 0 modal coordinates)" in out
+    assert "(unnamed arm)" in out and "nq: 1 (1 joint coordinates + 0 modal coordinates)" in out
     path.write_text("[[link]]\nlength = 1\nEI = 2\nmass = -3\n")
     assert run_fail("check", str(path)) == f"flexarm: {path}: link[1].mass = -3: expected a finite number > 0 (kg)"
 

@@ -28,32 +28,43 @@ file is reported as one line: FILE: KEY.PATH = VALUE: expected ...
 # --------------------------------------------------------------------------------------------
 def arm_summary(spec: ArmSpec) -> dict:
     """Everything ``flexarm check`` reports, as a JSON-ready dict (SI units, arm-file key names)."""
-    links = []
-    for i, link in enumerate(spec.links, start=1):
-        links.append({
-            "index": i, "length": link.length, "EI": link.EI, "mass": link.mass,
-            "modes": link.modes, "mode_kind": link.mode_kind, "damping_ratio": link.damping_ratio,
-            "E": link.E, "density": link.density, "shear_modulus": link.shear_modulus,
-            "shear_factor": link.shear_factor,
-            "section": None if link.section is None else {
-                "shape": link.section.shape, **{k: getattr(link.section, k) for k in
-                                                ("width", "height", "diameter", "inner_diameter")
-                                                if getattr(link.section, k)},
-                "area": link.section.area, "area_moment": link.section.area_moment},
-            "tip": None if link.tip is None else vars(link.tip).copy(),
-            "motor": None if link.motor is None else vars(link.motor).copy(),
-        })
-    base = spec.links[0].motor.stator_mass if spec.links[0].motor else 0.0
+    links = [_link_summary(i, link) for i, link in enumerate(spec.links, start=1)]
+    flexible_base = spec.base is not None
+    stator1 = spec.links[0].motor.stator_mass if spec.links[0].motor else 0.0
+    base = stator1 if not flexible_base else 0.0
     moving = (sum(l.mass for l in spec.links) + sum(l.tip.mass for l in spec.links if l.tip)
+              + sum(l.root.mass for l in spec.links if l.root)
               + sum(l.motor.stator_mass for l in spec.links[1:] if l.motor) + spec.payload.mass)
+    if flexible_base:
+        moving += spec.base.mass + (spec.base.tip.mass if spec.base.tip else 0.0) + stator1
     return {
         "name": spec.name, "source": spec.source, "n_links": spec.n_links,
         "n_modes": list(spec.n_modes), "nq": spec.nq,
         "gravity": list(spec.gravity),
         "initial_theta": None if spec.initial_theta is None else list(spec.initial_theta),
         "links": links, "payload": vars(spec.payload).copy(),
+        "base": _link_summary(0, spec.base) if flexible_base else None,
         "moving_mass_kg": moving, "total_mass_kg": moving + base,
         "reach_m": sum(l.length for l in spec.links),
+    }
+
+
+def _link_summary(i: int, link) -> dict:
+    """One [[link]] (i >= 1) or the [base] (i = 0) as a JSON-ready dict."""
+    return {
+        "index": i, "length": link.length, "EI": link.EI, "mass": link.mass,
+        "modes": link.modes, "mode_kind": link.mode_kind, "damping_ratio": link.damping_ratio,
+        "E": link.E, "density": link.density, "shear_modulus": link.shear_modulus,
+        "shear_factor": link.shear_factor,
+        "section": None if link.section is None else {
+            "shape": link.section.shape, **{k: getattr(link.section, k) for k in
+                                            ("width", "height", "diameter", "inner_diameter")
+                                            if getattr(link.section, k)},
+            "area": link.section.area, "area_moment": link.section.area_moment},
+        "tip": None if link.tip is None else vars(link.tip).copy(),
+        "motor": None if link.motor is None else vars(link.motor).copy(),
+        "joint": link.joint if i else None, "joint_angle": link.joint_angle,
+        "root": None if link.root is None or not i else vars(link.root).copy(),
     }
 
 
@@ -89,7 +100,20 @@ def _cmd_check(args) -> int:
         out(format_table(["joint", "rotor inertia [kg m^2]", "gear ratio", "stator mass [kg]",
                            "stator inertia [kg m^2]", "stator on"],
                           [[i, m.rotor_inertia, m.gear_ratio, m.stator_mass, m.stator_inertia,
-                            "base" if i == 1 else f"link {i - 1} tip"] for i, m in motors]))
+                            ("base tip" if spec.base is not None else "base") if i == 1 else f"link {i - 1} tip"]
+                           for i, m in motors]))
+    if spec.base is not None or any(l.joint != "revolute" or l.joint_angle or l.root for l in spec.links):
+        out()
+        out("joints")
+        out(format_table(["link", "joint", "joint angle [rad]", "root mass [kg]", "root inertia [kg m^2]"],
+                          [[i, l.joint, l.joint_angle, l.root.mass if l.root else 0.0,
+                            l.root.inertia if l.root else 0.0] for i, l in enumerate(spec.links, 1)]))
+    if spec.base is not None:
+        b = spec.base
+        out()
+        out(f"flexible base: length {fmt(b.length)} m, EI {fmt(b.EI)} N m^2, mass {fmt(b.mass)} kg, "
+            f"{b.modes} {b.mode_kind} modes, mounted at {fmt(b.joint_angle)} rad"
+            + (f", tip body {fmt(b.tip.mass)} kg / {fmt(b.tip.inertia)} kg m^2" if b.tip else ""))
     out()
     p = spec.payload
     out(f"payload: mass {fmt(p.mass)} kg, inertia {fmt(p.inertia)} kg m^2, radius {fmt(p.radius)} m")
@@ -97,9 +121,9 @@ def _cmd_check(args) -> int:
     if spec.initial_theta is not None:
         out(f"initial theta: [{', '.join(fmt(t) for t in spec.initial_theta)}] rad")
     out(f"total mass: {fmt(summary['total_mass_kg'])} kg (moving: {fmt(summary['moving_mass_kg'])} kg, "
-         "without the base motor's stator)")
+        + ("with the flexible base)" if spec.base is not None else "without the base motor's stator)"))
     out(f"reach: {fmt(summary['reach_m'])} m (sum of link lengths)")
-    out(f"nq: {spec.nq} ({spec.n_links} joint angles + {sum(spec.n_modes)} modal coordinates)")
+    out(f"nq: {spec.nq} ({spec.n_links} joint coordinates + {spec.nq - spec.n_links} modal coordinates)")
     return 0
 
 

@@ -76,12 +76,14 @@ class FeedforwardTable:
 # the rigid arm
 # --------------------------------------------------------------------------------------------
 def rigid_spec(spec: ArmSpec) -> ArmSpec:
-    """The same arm with every link rigid (``modes = 0``); bodies, motors, payload, gravity kept."""
+    """The same arm with every link (and a flexible base) rigid (``modes = 0``); bodies, motors,
+    payload, gravity kept."""
     if not isinstance(spec, ArmSpec):
         raise ModelError(f"rigid_spec needs an ArmSpec, got {type(spec).__name__}")
     links = tuple(replace(link, modes=0) for link in spec.links)
     name = f"{spec.name} (rigid)" if spec.name else "rigid arm"
-    return replace(spec, links=links, name=name)
+    base = None if spec.base is None else replace(spec.base, modes=0)
+    return replace(spec, links=links, name=name, base=base)
 
 
 def rigid_model(spec_or_model, geometric_stiffening: bool | None = None,
