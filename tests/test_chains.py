@@ -295,3 +295,23 @@ def test_mu_tip_rate_of_a_chain_with_a_prismatic_joint():
     J = np.zeros((2, 2))
     rigid_jacobian(model.ilink, model.flink, q[:2].copy(), J)
     np.testing.assert_allclose(J[:, 0], [1.0, 0.0], atol=1e-15)
+
+
+def test_chain_polylines_draw_the_base_the_slides_and_the_links():
+    """What the snapshots and the animation draw: the mast from the origin to joint 1, a
+    prismatic joint's travel along its rail, and every link as point_position gives it."""
+    from flexarm.arm.examples import load_example
+
+    mast = build_model(load_example("mast_arm"))
+    q = np.array([0.3, -0.5, 0.01, 0.02, -0.01])
+    lines = kinematics.chain_polylines(mast, q, points=7)
+    assert len(lines) == 3
+    np.testing.assert_allclose(lines[0][0], [0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(lines[0][-1], kinematics.link_frames(mast, q).origins[0], atol=1e-14)
+    for i in range(2):
+        stations = np.linspace(0, mast.spec.links[i].length, 7)
+        np.testing.assert_allclose(lines[1 + i], kinematics.point_position(mast, q, i, stations), atol=1e-14)
+    gantry = build_model(load_example("gantry_beam"))
+    rail, beam = kinematics.chain_polylines(gantry, [0.4, 0.0, 0.0], points=5)
+    np.testing.assert_allclose(rail, [[0.0, 0.0], [0.4, 0.0]], atol=1e-15)
+    np.testing.assert_allclose(beam[-1], [0.4, -1.2], atol=1e-14)

@@ -235,11 +235,6 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
 
 
 def shape_of(model):
-    from flexarm.engine.kinematics import point_position
+    from flexarm.engine.kinematics import chain_polylines
 
-    stations = [np.linspace(0.0, link.length, 25) for link in model.spec.links]
-
-    def shape(q):
-        return [point_position(model, q, i, x) for i, x in enumerate(stations)]
-
-    return shape
+    return lambda q: chain_polylines(model, q)

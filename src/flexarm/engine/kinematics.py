@@ -24,6 +24,7 @@ __all__ = [
     "Frames",
     "link_frames",
     "point_position",
+    "chain_polylines",
     "point_angle",
     "point_velocity",
     "point_jacobian",
@@ -194,6 +195,22 @@ def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.
     r, _, _ = _local_points(model, q, b, xs)
     out = fr.origins[b] + r @ _rot(fr.angles[b]).T
     return out[0] if np.ndim(x) == 0 else out
+
+
+def chain_polylines(model: Model, q, points: int = 25) -> list[np.ndarray]:
+    """Polylines (m, 2) that draw the arm at q, base first: the flexible base, and for every
+    link the travel of a prismatic joint (its mounting point to the link's root: the slide's
+    extension, drawn as a segment) followed by the deflected link."""
+    q = _q(model, q)
+    fr, _ = _frames(model, q)
+    lines = []
+    for b, body in enumerate(model.bodies):
+        if body.kind == "prismatic":
+            mount = fr.tips[b - 1] if b else np.zeros(2)
+            lines.append(np.stack([mount, fr.origins[b]]))
+        r, _, _ = _local_points(model, q, b, np.linspace(0.0, body.length, points))
+        lines.append(fr.origins[b] + r @ _rot(fr.angles[b]).T)
+    return lines
 
 
 def point_angle(model: Model, q, link: int, x, deflected: bool = True):
