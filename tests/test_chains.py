@@ -91,8 +91,8 @@ def test_mass_matrix_bias_inverse_and_forward_dynamics_agree(pair):
         assert rel(dynamics.bias_forces(model, data, q, v), h_ref) < TOL, "bias"
         assert rel(dynamics.rnea(model, data, q, v, a), M_ref @ a + h_ref) < TOL, "inverse dynamics"
         tau = rng.normal(size=spec.n_links)
-        # forward dynamics: the solve amplifies the 1e-15 differences of M and h by kappa(M)
-        # (<= 1e4 here for up to 6 modes per body), well inside TOL
+        # forward dynamics: the solve amplifies the ~1e-14 differences of M and h by kappa(M)
+        # (measured at most 4e-13 over these chains), inside TOL
         assert rel(dynamics.forward_dynamics(model, data, q, v, tau),
                    ref.forward_dynamics(q, v, tau)) < TOL, "forward dynamics"
     assert rel(model.K, ref.K) < TOL if ref.K.any() else not model.K.any()
@@ -315,3 +315,12 @@ def test_chain_polylines_draw_the_base_the_slides_and_the_links():
     rail, beam = kinematics.chain_polylines(gantry, [0.4, 0.0, 0.0], points=5)
     np.testing.assert_allclose(rail, [[0.0, 0.0], [0.4, 0.0]], atol=1e-15)
     np.testing.assert_allclose(beam[-1], [0.4, -1.2], atol=1e-14)
+
+
+def test_a_massless_slide_is_named_in_one_line():
+    from flexarm.errors import ModelError
+
+    model = build_model(ArmSpec(links=(Link(1.0, 1.0, 0.0, modes=0, joint="prismatic"),)))
+    with pytest.raises(ModelError, match="coordinate 'theta1' .link 1.: link 1 and everything outboard of "
+                                         "joint 1 have no mass to slide"):
+        dynamics.forward_dynamics(model, make_data(model), [0.0], [0.0], [1.0])

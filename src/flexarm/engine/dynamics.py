@@ -135,8 +135,13 @@ def singular_mass_error(model: Model, index: int) -> ModelError:
     """The ModelError for a Cholesky failure at coordinate ``index``."""
     name = model.q_names[index]
     link = model.link_of(index)
-    what = ("link {0} and everything outboard of joint {0} have no rotary inertia"
-            if index < model.n_links else "the elastic coordinates of link {0} have no modal mass")
+    if index >= model.n_links:
+        what = ("the elastic coordinates of link {0} have no modal mass" if link
+                else "the elastic coordinates of the flexible base have no modal mass")
+    elif model.joint_kinds[index] == "prismatic":
+        what = "link {0} and everything outboard of joint {0} have no mass to slide"
+    else:
+        what = "link {0} and everything outboard of joint {0} have no rotary inertia"
     return ModelError(f"mass matrix is not positive definite at coordinate {name!r} (link {link}): "
                       + what.format(link) + " (a massless free end?)")
 
