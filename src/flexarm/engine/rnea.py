@@ -10,13 +10,57 @@ from __future__ import annotations
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
-from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, MASS,
+from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, JOINT_KIND,
+                                   JOINT_PRISMATIC, JOINT_Q, JOINT_REVOLUTE, MASS, W_JD, W_MC, W_MS,
                                    N_MODES, OFF_DAMPING, OFF_DPHI_TIP, OFF_E, OFF_G1, OFF_G1Q,
                                    OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF,
                                    OFF_P, OFF_PHI_TIP, OFF_SQ, OFF_S_TIP, OFF_WORK, Q0,
                                    ROTOR_INERTIA, STIFFENING, TIP_INERTIA, TIP_MASS, W_ALD,
                                    W_ALDD, W_AX, W_AY, W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N,
                                    W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WD, W_WDD)
+
+
+@njit(cache=True)
+def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at, stride):
+    """One link of the backward recursion (docs/dynamics.md section 6), shared by inverse
+    dynamics and the mass matrix (Pinocchio's RneaBackwardStep).
+
+    ``(fx, fy, nz)``: the world force and moment that the links outboard of link i's tip exert
+    on it. Link i's tip bodies (and the next joint's rotor) are added, the generalised forces of
+    link i's elastic coordinates are added into ``target[at + j * stride]``, and the loads are
+    carried to the link's root (for a prismatic joint, on to its mounting point). Returns
+    (fx, fy, nz) there and the joint's generalised force (torque, or force along a slide).
+    """
+    n = ilink[i, N_MODES]
+    wo = ilink[i, OFF_WORK]
+    oPt = ilink[i, OFF_PHI_TIP]
+    oDt = ilink[i, OFF_DPHI_TIP]
+    oSq = ilink[i, OFF_SQ]
+    c = work[wo + W_C]
+    s = work[wo + W_S]
+    mt = flink[i, TIP_MASS]
+    fx += mt * work[wo + W_TAX]
+    fy += mt * work[wo + W_TAY]
+    nz += flink[i, TIP_INERTIA] * (work[wo + W_WDD] + work[wo + W_ALDD])
+    if complete and i + 1 < ilink.shape[0]:
+        nz += flink[i + 1, ROTOR_INERTIA] * work[ilink[i + 1, OFF_WORK] + W_PSIDD]
+    flx = c * fx + s * fy
+    fly = -s * fx + c * fy
+    for j in range(n):
+        target[at + j * stride] += -work[oSq + j] * flx + modal[oPt + j] * fly + modal[oDt + j] * nz
+    nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
+    fx += work[wo + W_FX]
+    fy += work[wo + W_FY]
+    rotor = flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
+    if ilink[i, JOINT_KIND] == JOINT_PRISMATIC:
+        # the force along the slide; the moment is carried to the mounting point, d_i back
+        mc = work[wo + W_MC]
+        ms = work[wo + W_MS]
+        torque = mc * fx + ms * fy + rotor
+        nz += work[wo + W_JD] * (mc * fy - ms * fx)
+    else:
+        torque = nz + rotor
+    return fx, fy, nz, torque
 
 
 @njit(cache=True)
@@ -58,9 +102,25 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         sy = work[wo + W_SY]
         J = work[wo + W_J]
 
-        thdd = a[i] if use_a else 0.0
-        wd = wd_prev + v[i]
-        wdd = wdd_prev + thdd
+        kind = ilink[i, JOINT_KIND]
+        jq = ilink[i, JOINT_Q]
+        thd = v[jq] if jq >= 0 else 0.0
+        thdd = a[jq] if use_a and jq >= 0 else 0.0
+        if kind == JOINT_REVOLUTE:
+            wd = wd_prev + thd
+            wdd = wdd_prev + thdd
+        else:
+            wd = wd_prev
+            wdd = wdd_prev
+            if kind == JOINT_PRISMATIC:
+                # origin p_i = p_tip + d e: a_i = a_tip + (d'' - d w^2) e + (2 d' w + d w') k x e
+                d = work[wo + W_JD]
+                along = thdd - d * wd_prev * wd_prev
+                across = 2.0 * thd * wd_prev + d * wdd_prev
+                mc = work[wo + W_MC]
+                ms = work[wo + W_MS]
+                ax += along * mc - across * ms
+                ay += along * ms + across * mc
         work[wo + W_WD] = wd
         work[wo + W_WDD] = wdd
         work[wo + W_AX] = ax
@@ -168,31 +228,11 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     fx = 0.0
     fy = 0.0
     nz = 0.0
-    # (the same step as in flexarm.engine.mass_matrix.mass_pass, written out in both: as a
-    # shared compiled function it cost the mass matrix 2.3x and inverse dynamics 1.2x, measured)
     for i in range(nl - 1, -1, -1):
-        n = ilink[i, N_MODES]
-        qo = ilink[i, Q0]
-        wo = ilink[i, OFF_WORK]
-        oPt = ilink[i, OFF_PHI_TIP]
-        oDt = ilink[i, OFF_DPHI_TIP]
-        oSq = ilink[i, OFF_SQ]
-        c = work[wo + W_C]
-        s = work[wo + W_S]
-        mt = flink[i, TIP_MASS]
-        fx += mt * work[wo + W_TAX]
-        fy += mt * work[wo + W_TAY]
-        nz += flink[i, TIP_INERTIA] * (work[wo + W_WDD] + work[wo + W_ALDD])
-        if complete and i + 1 < nl:
-            nz += flink[i + 1, ROTOR_INERTIA] * work[ilink[i + 1, OFF_WORK] + W_PSIDD]
-        flx = c * fx + s * fy
-        fly = -s * fx + c * fy
-        for j in range(n):
-            out[qo + j] += -work[oSq + j] * flx + modal[oPt + j] * fly + modal[oDt + j] * nz
-        nz += work[wo + W_DX] * fly - work[wo + W_DY] * flx + work[wo + W_N]
-        fx += work[wo + W_FX]
-        fy += work[wo + W_FY]
-        out[i] = nz + flink[i, GEAR_RATIO] * flink[i, ROTOR_INERTIA] * work[wo + W_PSIDD]
+        fx, fy, nz, torque = backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz,
+                                           out, ilink[i, Q0], 1)
+        if ilink[i, JOINT_Q] >= 0:
+            out[ilink[i, JOINT_Q]] = torque
 
 
 @njit(cache=True)

@@ -171,7 +171,7 @@ def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, referen
         link_tips(ilink, flink, modal, q, v, True, tips[0])
         link_tips(ilink, flink, modal, q, v, False, tips[1])
         link_tips(ilink, flink, modal, ref_theta, ref_rate, False, tips[2])
-        rigid_jacobian(flink, q[:n], jacobian)
+        rigid_jacobian(ilink, flink, q[:n], jacobian)
         e = n - 1
         for r in range(2):
             rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
