@@ -1,0 +1,502 @@
+"""Symbolic derivation of one arm's dynamics: the recursive Newton-Euler formulation run over
+SymEngine symbols, in link frames, with the arm's numbers folded in.
+
+The model is the engine's (docs/dynamics.md sections 3-8) with one change of bookkeeping: the
+recursion carries accelerations and forces in the frame of each link, rotating them across each
+joint by the relative angle ``beta_i = theta_i + alpha_{i-1}`` (Bascetta et al., section 2.2).
+So each link costs one sine and one cosine, and without gravity the base angle theta_1 drops out
+(the arm's dynamics is invariant under a rotation of the whole arm): the two-link arm needs two
+trigonometric calls, as in FLEXROB. Gravity enters as the base acceleration ``-g`` rotated into
+frame 1 (D98 / Luh-Walker-Paul); the potential energy and the end effector use the world
+rotation of each link, built by products of the relative ones (no further trigonometry).
+
+Numbers come from :func:`flexarm.beam.modal_integrals` through the Model's documented attributes
+(``integrals``, ``K``, ``D``, ``tip_mass``, ``tip_inertia``, ``rotor_inertia``, ``gear_ratio``,
+``gravity``), symmetrised like the engine and with entries below ``ZERO_RTOL`` of their array's
+largest entry (quadrature round-off of integrals that are zero, e.g. ``int rho phi_1 phi_2``)
+set to exactly zero, so that their terms are dropped.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import symengine as se
+
+from ..model import Model
+from .program import Code, Program, number
+
+__all__ = ["Derivation", "derive", "FUNCTIONS", "ZERO_RTOL", "PIVOT_RTOL"]
+
+ZERO_RTOL = 1e-14
+"""Constants below this fraction of the largest entry of their array are exact zeros."""
+
+PIVOT_RTOL = 1e-11
+"""A pivot of the LDL^T factorisation <= PIVOT_RTOL x its diagonal entry: M is not positive
+definite (the engine's criterion, flexarm.rnea.PIVOT_RTOL)."""
+
+FUNCTIONS = ("inverse_dynamics", "mass_matrix", "bias_forces", "gravity_forces",
+             "forward_dynamics", "energy", "end_effector")
+
+
+# --------------------------------------------------------------------------------------------
+# The arm's numbers
+# --------------------------------------------------------------------------------------------
+def _clean(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    if a.size:
+        a[np.abs(a) <= ZERO_RTOL * np.max(np.abs(a))] = 0.0
+    return a
+
+
+def _sym2(a) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    return 0.5 * (a + a.T)
+
+
+@dataclass(frozen=True)
+class LinkNumbers:
+    """One link's constants (docs/conventions.md names; G* are None without stiffening)."""
+
+    n: int
+    offset: int
+    length: float
+    mass: float
+    first_moment: float
+    second_moment: float
+    tip_mass: float
+    tip_inertia: float
+    rotor_inertia: float
+    gear_ratio: float
+    P: np.ndarray
+    H: np.ndarray
+    phi_tip: np.ndarray
+    dphi_tip: np.ndarray
+    Mee: np.ndarray
+    Kee: np.ndarray
+    damping: np.ndarray
+    S_tip: np.ndarray | None
+    G1: np.ndarray | None
+    G2: np.ndarray | None
+    G3: np.ndarray | None
+    G4: np.ndarray | None
+
+
+def link_numbers(model: Model) -> list[LinkNumbers]:
+    """The constants of every link of ``model`` (integrals symmetrised like the engine)."""
+    out = []
+    for i, mi in enumerate(model.integrals):
+        n, o = model.n_modes[i], model.q_offsets[i]
+        blk = slice(o, o + n)
+        stiff = model.geometric_stiffening and n > 0
+        G3 = G4 = None
+        if stiff:
+            G3 = np.asarray(mi.G3, float).reshape(n, n, n)
+            G3 = 0.5 * (G3 + G3.transpose(1, 0, 2))
+            G4 = np.asarray(mi.G4, float).reshape(n, n, n, n)
+            G4 = 0.5 * (G4 + G4.transpose(1, 0, 2, 3))          # S_jk symmetric in (j, k)
+            G4 = 0.5 * (G4 + G4.transpose(0, 1, 3, 2))          # and in (l, m)
+            G4 = 0.5 * (G4 + G4.transpose(2, 3, 0, 1))          # int S_jk S_lm = int S_lm S_jk
+        out.append(LinkNumbers(
+            n=n, offset=o, length=float(model.spec.links[i].length), mass=float(mi.mass),
+            first_moment=float(mi.first_moment), second_moment=float(mi.second_moment),
+            tip_mass=float(model.tip_mass[i]), tip_inertia=float(model.tip_inertia[i]),
+            rotor_inertia=float(model.rotor_inertia[i]), gear_ratio=float(model.gear_ratio[i]),
+            P=_clean(mi.P), H=_clean(mi.H), phi_tip=_clean(mi.phi_tip),
+            dphi_tip=_clean(mi.dphi_tip), Mee=_clean(_sym2(mi.Mee)),
+            Kee=_clean(model.K[blk, blk]), damping=_clean(np.diag(model.D[blk, blk])),
+            S_tip=_clean(_sym2(mi.S_tip)) if stiff else None,
+            G1=_clean(_sym2(mi.G1)) if stiff else None,
+            G2=_clean(_sym2(mi.G2)) if stiff else None,
+            G3=_clean(G3) if stiff else None, G4=_clean(G4) if stiff else None))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Small symbolic linear algebra with constant arrays (zero entries dropped)
+# --------------------------------------------------------------------------------------------
+def _dot(c, x):
+    return se.Add(*[number(ci) * xi for ci, xi in zip(c, x) if ci != 0.0]) if len(x) else se.Integer(0)
+
+
+def _matvec(C, x) -> list:
+    return [_dot(row, x) for row in C]
+
+
+def _quad(x, C, y):
+    """x^T C y."""
+    return se.Add(*[xj * _dot(C[j], y) for j, xj in enumerate(x)]) if len(x) else se.Integer(0)
+
+
+def _sum(terms):
+    return se.Add(*terms) if terms else se.Integer(0)
+
+
+# --------------------------------------------------------------------------------------------
+# q-only quantities of each link (docs/dynamics.md section 3)
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Geometry:
+    """Symbols of one link at q: relative-rotation cos/sin, tip vector, s, J, vectors."""
+
+    cos: object
+    sin: object
+    alpha: object
+    dx: object
+    dy: object
+    sx: object
+    sy: object
+    J: object
+    Sq: list
+    G1q: list
+    Hq: list
+    Jg: list
+    Meff: list
+    E: list
+    G3q: list
+
+
+def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
+    n = L.n
+    beta = prog.name(beta)
+    mq = prog.names(_matvec(L.Mee, qe))
+    Jg = list(mq)
+    Hq = [number(h) for h in L.H]
+    Meff = [[number(x) for x in row] for row in L.Mee]
+    zero_vec = [se.Integer(0)] * n
+    Sq, G1q, E, G3q = zero_vec, zero_vec, [zero_vec] * n, [zero_vec] * n
+    dx = number(L.length)
+    sx = number(L.first_moment)
+    J = number(L.second_moment) + _sum([qj * mj for qj, mj in zip(qe, mq)])
+    if L.G3 is not None:
+        Sq = prog.names(_matvec(L.S_tip, qe))
+        G1q = prog.names(_matvec(L.G1, qe))
+        G2q = prog.names(_matvec(L.G2, qe))
+        E = [prog.names([_dot(L.G3[:, a, b], qe) for b in range(n)]) for a in range(n)]
+        G3q = [prog.names([_dot(L.G3[a, b, :], qe) for b in range(n)]) for a in range(n)]
+        W = [[prog.name(_quad(qe, L.G4[j, :, :, m], qe)) for m in range(n)] for j in range(n)]
+        Wq = prog.names([_sum([W[j][m] * qe[m] for m in range(n)]) for j in range(n)])
+        for j in range(n):
+            A_j = _sum([E[k][j] * qe[k] for k in range(n)])
+            B_j = _sum([G3q[j][k] * qe[k] for k in range(n)])
+            Hq[j] = Hq[j] + B_j - 0.5 * A_j
+            Jg[j] = mq[j] - G2q[j] + 0.5 * Wq[j]
+            Meff[j] = [Meff[j][m] + W[j][m] for m in range(n)]
+        dx = dx - 0.5 * _sum([qj * s for qj, s in zip(qe, Sq)])
+        sx = sx - 0.5 * _sum([qj * s for qj, s in zip(qe, G1q)])
+        J = J - _sum([qj * s for qj, s in zip(qe, G2q)]) + 0.25 * _sum([qj * s for qj, s in zip(qe, Wq)])
+    return Geometry(
+        cos=prog.name(se.cos(beta)), sin=prog.name(se.sin(beta)),
+        alpha=prog.name(_dot(L.dphi_tip, qe)), dx=prog.name(dx), dy=prog.name(_dot(L.phi_tip, qe)),
+        sx=prog.name(sx), sy=prog.name(_dot(L.P, qe)), J=prog.name(J), Sq=Sq, G1q=G1q,
+        Hq=prog.names(Hq), Jg=prog.names(Jg), Meff=[prog.names(r) for r in Meff], E=E, G3q=G3q)
+
+
+def _geometries(prog: Program, links: list, q: list) -> list:
+    geo, alpha_prev = [], se.Integer(0)
+    for i, L in enumerate(links):
+        g = _geometry(prog, L, q[L.offset:L.offset + L.n], q[i] + alpha_prev)
+        geo.append(g)
+        alpha_prev = g.alpha
+    return geo
+
+
+# --------------------------------------------------------------------------------------------
+# Recursive Newton-Euler in link frames (docs/dynamics.md sections 4-6)
+# --------------------------------------------------------------------------------------------
+def _rotate_in(g: Geometry, x, y):
+    """Components in the previous frame -> this link's frame (R(beta)^T)."""
+    return g.cos * x + g.sin * y, -g.sin * x + g.cos * y
+
+
+def _rotate_out(g: Geometry, x, y):
+    """Components in this link's frame -> the previous frame (R(beta))."""
+    return g.cos * x - g.sin * y, g.sin * x + g.cos * y
+
+
+@dataclass
+class _LinkState:
+    wdd: object
+    aldd: object
+    psidd: object
+    tip_acc: tuple
+    F: tuple
+    N: object
+
+
+def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _LinkState:
+    """One link of the forward recursion: its own inertial loads and its tip acceleration;
+    writes the link's own part of its elastic rows into ``out``."""
+    acc_prev, wd_prev, wdd_prev = prev
+    n, o = L.n, L.offset
+    qe, qd, qdd = q[o:o + n], v[o:o + n], a[o:o + n]
+    ax, ay = prog.names(_rotate_in(g, *acc_prev))
+    wd = prog.name(wd_prev + v[i])
+    wdd = prog.name(wdd_prev + a[i])
+    N_r = number(L.gear_ratio)
+    psidd = prog.name(wdd_prev + N_r * a[i] if complete else N_r * a[i])
+    sdy, sddy = prog.name(_dot(L.P, qd)), prog.name(_dot(L.P, qdd))
+    ddy, dddy = prog.name(_dot(L.phi_tip, qd)), prog.name(_dot(L.phi_tip, qdd))
+    ald, aldd = prog.name(_dot(L.dphi_tip, qd)), prog.name(_dot(L.dphi_tip, qdd))
+    Jd = 2 * _sum([x * y for x, y in zip(g.Jg, qd)])
+    rxr = _sum([x * y for x, y in zip(g.Hq, qdd)])
+    sdx = sddx = ddx = dddx = se.Integer(0)
+    if L.G3 is not None:
+        sdx = prog.name(-_sum([x * y for x, y in zip(g.G1q, qd)]))
+        ddx = prog.name(-_sum([x * y for x, y in zip(g.Sq, qd)]))
+        sddx = prog.name(-_sum([x * y for x, y in zip(g.G1q, qdd)]) - _quad(qd, L.G1, qd))
+        dddx = prog.name(-_sum([x * y for x, y in zip(g.Sq, qdd)]) - _quad(qd, L.S_tip, qd))
+        rxr = rxr + _sum([qd[j] * _sum([g.G3q[j][k] * qd[k] for k in range(n)]) for j in range(n)])
+    wd2 = prog.name(wd * wd)
+    m = number(L.mass)
+    Fx = prog.name(m * ax - wdd * g.sy - wd2 * g.sx - 2 * wd * sdy + sddx)
+    Fy = prog.name(m * ay + wdd * g.sx - wd2 * g.sy + 2 * wd * sdx + sddy)
+    Nz = prog.name(g.sx * ay - g.sy * ax + wdd * g.J + wd * Jd + rxr)
+    for j in range(n):
+        Q = number(L.P[j]) * ay + wdd * g.Hq[j] - wd2 * g.Jg[j] + _sum(
+            [x * y for x, y in zip(g.Meff[j], qdd)])
+        if L.G3 is not None:
+            gyro = _sum([(g.E[j][k] - g.E[k][j]) * qd[k] for k in range(n)])
+            g4 = _sum([qe[k] * _quad(qd, L.G4[j, k], qd) for k in range(n)])
+            Q = Q - ax * g.G1q[j] + 2 * wd * gyro + g4
+        if with_kd:
+            Q = Q + _dot(L.Kee[j], qe) + number(L.damping[j]) * qd[j]
+        out[o + j] = Q
+    tx = -wdd * g.dy - wd2 * g.dx - 2 * wd * ddy + dddx
+    ty = wdd * g.dx - wd2 * g.dy + 2 * wd * ddx + dddy
+    tip = (prog.name(ax + tx), prog.name(ay + ty))
+    st = _LinkState(wdd=wdd, aldd=aldd, psidd=psidd, tip_acc=tip, F=(Fx, Fy), N=Nz)
+    return st, (tip, prog.name(wd + ald), prog.name(wdd + aldd))
+
+
+def rnea(prog: Program, links: list, geo: list, q, v, a, base_acc, complete: bool,
+         with_kd: bool) -> list:
+    """Generalised forces ``M a + c + [K q + D v] - Q_g`` as expressions (nq,).
+
+    ``base_acc`` is the world acceleration imposed at the base, ``-g`` (or zeros)."""
+    nq = len(q)
+    out = [se.Integer(0)] * nq
+    prev = (base_acc, se.Integer(0), se.Integer(0))
+    states = []
+    for i, L in enumerate(links):
+        st, prev = _link_forward(prog, L, geo[i], q, v, a, i, prev, complete, with_kd, out)
+        states.append(st)
+    fx = fy = nz = se.Integer(0)
+    for i in range(len(links) - 1, -1, -1):
+        L, g, st = links[i], geo[i], states[i]
+        if i + 1 < len(links):
+            fx, fy = _rotate_out(geo[i + 1], fx, fy)
+        fx = prog.name(fx + number(L.tip_mass) * st.tip_acc[0])
+        fy = prog.name(fy + number(L.tip_mass) * st.tip_acc[1])
+        nz = nz + number(L.tip_inertia) * (st.wdd + st.aldd)
+        if complete and i + 1 < len(links):
+            nz = nz + number(links[i + 1].rotor_inertia) * states[i + 1].psidd
+        nz = prog.name(nz)
+        for j in range(L.n):
+            out[L.offset + j] = out[L.offset + j] - g.Sq[j] * fx + number(L.phi_tip[j]) * fy \
+                + number(L.dphi_tip[j]) * nz
+        nz = prog.name(nz + g.dx * fy - g.dy * fx + st.N)
+        fx, fy = prog.name(fx + st.F[0]), prog.name(fy + st.F[1])
+        out[i] = nz + number(L.gear_ratio * L.rotor_inertia) * st.psidd
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Energy and world positions (docs/dynamics.md section 8, written in link frames)
+# --------------------------------------------------------------------------------------------
+def _world_frames(prog: Program, links: list, geo: list) -> list:
+    """(cos phi_i, sin phi_i, origin x, origin y, tip x, tip y) of every link, world frame."""
+    C, S, px, py = se.Integer(1), se.Integer(0), se.Integer(0), se.Integer(0)
+    frames = []
+    for g in geo:
+        C, S = prog.names((C * g.cos - S * g.sin, S * g.cos + C * g.sin))
+        tx = prog.name(px + C * g.dx - S * g.dy)
+        ty = prog.name(py + S * g.dx + C * g.dy)
+        frames.append((C, S, px, py, tx, ty))
+        px, py = tx, ty
+    return frames
+
+
+def _link_energy(L: LinkNumbers, g: Geometry, qe, qd, v0, wd):
+    """Kinetic energy of the link's own mass (its origin moving at v0, frame components)."""
+    n = L.n
+    sdy, hq = _dot(L.P, qd), _dot(L.H, qd)
+    rdrd = _quad(qd, L.Mee, qd)
+    J, sx, sdx = g.J, g.sx, se.Integer(0)
+    if L.G3 is not None:
+        sdx = -_quad(qe, L.G1, qd)
+        hq = hq + _sum([number(L.G3[j, k, m]) * (qe[m] * qe[j] * qd[k] - 0.5 * qe[j] * qe[k] * qd[m])
+                        for j in range(n) for k in range(n) for m in range(n)
+                        if L.G3[j, k, m] != 0.0])
+        rdrd = rdrd + _sum([number(L.G4[j, k, m, l]) * qe[j] * qd[k] * qe[m] * qd[l]
+                            for j in range(n) for k in range(n) for m in range(n) for l in range(n)
+                            if L.G4[j, k, m, l] != 0.0])
+    vx, vy = v0
+    return 0.5 * (number(L.mass) * (vx * vx + vy * vy)
+                  + 2 * (vx * (-wd * g.sy + sdx) + vy * (wd * sx + sdy))
+                  + wd * wd * J + 2 * wd * hq + rdrd)
+
+
+def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool) -> list:
+    """[kinetic, elastic, gravitational] energy as expressions."""
+    T = Ve = se.Integer(0)
+    vel = (se.Integer(0), se.Integer(0))
+    w_prev = se.Integer(0)
+    for i, (L, g) in enumerate(zip(links, geo)):
+        o, n = L.offset, L.n
+        qe, qd = q[o:o + n], v[o:o + n]
+        v0 = prog.names(_rotate_in(g, *vel))
+        wd = prog.name(w_prev + v[i])
+        T = T + _link_energy(L, g, qe, qd, v0, wd)
+        psid = w_prev + number(L.gear_ratio) * v[i] if complete else number(L.gear_ratio) * v[i]
+        T = T + 0.5 * number(L.rotor_inertia) * psid * psid
+        ddx = -_quad(qe, L.S_tip, qd) if L.G3 is not None else se.Integer(0)
+        vel = prog.names((v0[0] - wd * g.dy + ddx, v0[1] + wd * g.dx + _dot(L.phi_tip, qd)))
+        w_prev = prog.name(wd + _dot(L.dphi_tip, qd))
+        T = T + 0.5 * number(L.tip_mass) * (vel[0] * vel[0] + vel[1] * vel[1]) \
+            + 0.5 * number(L.tip_inertia) * w_prev * w_prev
+        Ve = Ve + 0.5 * _quad(qe, L.Kee, qe)
+    gx, gy = (number(x) for x in gravity)
+    Vg = se.Integer(0)
+    if gx != 0 or gy != 0:
+        for L, g, (C, S, px, py, tx, ty) in zip(links, geo, _world_frames(prog, links, geo)):
+            m, mt = number(L.mass), number(L.tip_mass)
+            Vg = Vg - gx * (m * px + C * g.sx - S * g.sy) - gy * (m * py + S * g.sx + C * g.sy) \
+                - mt * (gx * tx + gy * ty)
+    return [T, Ve, Vg]
+
+
+# --------------------------------------------------------------------------------------------
+# Forward dynamics: unrolled LDL^T
+# --------------------------------------------------------------------------------------------
+def ldl_solve(prog: Program, M: list, b: list):
+    """x = M^{-1} b by an unrolled LDL^T factorisation (no square roots, one division per
+    pivot); returns (x, pivots D_j)."""
+    n = len(b)
+    L = [[se.Integer(0)] * n for _ in range(n)]
+    W = [[se.Integer(0)] * n for _ in range(n)]
+    D, inv = [], []
+    for j in range(n):
+        for k in range(j):
+            W[j][k] = prog.name(M[j][k] - _sum([W[j][m] * L[k][m] for m in range(k)]))
+            L[j][k] = prog.name(W[j][k] * inv[k])
+        D.append(prog.name(M[j][j] - _sum([W[j][k] * L[j][k] for k in range(j)])))
+        inv.append(prog.name(1 / D[j]) if D[j] != 0 else se.Integer(0))
+    y = []
+    for i in range(n):
+        y.append(prog.name(b[i] - _sum([L[i][k] * y[k] for k in range(i)])))
+    x = [se.Integer(0)] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = prog.name(y[i] * inv[i] - _sum([L[k][i] * x[k] for k in range(i + 1, n)]))
+    return x, D
+
+
+# --------------------------------------------------------------------------------------------
+# All functions of one arm
+# --------------------------------------------------------------------------------------------
+def symbols(prefix: str, n: int) -> list:
+    """[prefix[0], ..., prefix[n-1]] as symbols whose names print as C/Python array reads."""
+    return [se.Symbol(f"{prefix}[{k}]") for k in range(n)]
+
+
+@dataclass
+class Derivation:
+    """The generated straight-line code of every function of one arm.
+
+    Attributes
+    ----------
+    model : Model
+    codes : dict of str -> Code
+        ``FUNCTIONS``; inputs ``q, v, a, tau`` are arrays, outputs in order: inverse_dynamics,
+        bias_forces, gravity_forces (nq,); mass_matrix (nq*nq, row-major); forward_dynamics
+        (nq accelerations, then nq LDL^T pivots, then nq diagonal entries of M); energy
+        (kinetic, elastic, gravitational); end_effector (x, y).
+    seconds : dict of str -> float
+        Derivation time of each function.
+    """
+
+    model: Model
+    codes: dict
+    seconds: dict
+
+
+class _Builder:
+    def __init__(self, model: Model, inline: bool = False):
+        self.model = model
+        self.links = link_numbers(model)
+        self.complete = model.motor_model == "complete"
+        self.nq, self.nl = model.nq, model.n_links
+        self.q, self.v = symbols("q", self.nq), symbols("v", self.nq)
+        self.a, self.tau = symbols("a", self.nq), symbols("tau", self.nl)
+        self.zeros = [se.Integer(0)] * self.nq
+        self.inline = inline
+
+    def start(self):
+        prog = Program("t", inline=self.inline)
+        return prog, _geometries(prog, self.links, self.q)
+
+    def base_acc(self, gravity: bool):
+        g = self.model.gravity if gravity else (0.0, 0.0)
+        return (-number(g[0]), -number(g[1]))
+
+    def rnea(self, prog, geo, v, a, gravity, with_kd):
+        return rnea(prog, self.links, geo, self.q, v, a, self.base_acc(gravity), self.complete,
+                    with_kd)
+
+    def mass_columns(self, prog, geo) -> list:
+        """M as a nested list (exactly symmetric): column k from the unit acceleration e_k."""
+        M = [[None] * self.nq for _ in range(self.nq)]
+        for k in range(self.nq):
+            unit = [se.Integer(1 if j == k else 0) for j in range(self.nq)]
+            col = self.rnea(prog, geo, self.zeros, unit, False, False)
+            for i in range(k, self.nq):
+                M[i][k] = M[k][i] = prog.name(col[i])
+        return M
+
+    def inverse_dynamics(self) -> Code:
+        prog, geo = self.start()
+        return prog.finish(self.rnea(prog, geo, self.v, self.a, True, True), [self.q, self.v, self.a])
+
+    def bias_forces(self) -> Code:
+        prog, geo = self.start()
+        return prog.finish(self.rnea(prog, geo, self.v, self.zeros, True, True), [self.q, self.v])
+
+    def gravity_forces(self) -> Code:
+        prog, geo = self.start()
+        return prog.finish(self.rnea(prog, geo, self.zeros, self.zeros, True, False), [self.q])
+
+    def mass_matrix(self) -> Code:
+        prog, geo = self.start()
+        M = self.mass_columns(prog, geo)
+        return prog.finish([x for row in M for x in row], [self.q])
+
+    def forward_dynamics(self) -> Code:
+        prog, geo = self.start()
+        h = self.rnea(prog, geo, self.v, self.zeros, True, True)
+        rhs = [(self.tau[i] if i < self.nl else 0) - h[i] for i in range(self.nq)]
+        M = self.mass_columns(prog, geo)
+        acc, D = ldl_solve(prog, M, rhs)
+        return prog.finish(acc + D + [M[j][j] for j in range(self.nq)], [self.q, self.v, self.tau])
+
+    def energy(self) -> Code:
+        prog, geo = self.start()
+        E = energy(prog, self.links, geo, self.q, self.v, self.model.gravity, self.complete)
+        return prog.finish(E, [self.q, self.v])
+
+    def end_effector(self) -> Code:
+        prog, geo = self.start()
+        tip = _world_frames(prog, self.links, geo)[-1][4:]
+        return prog.finish(list(tip), [self.q])
+
+
+def derive(model: Model, functions=FUNCTIONS) -> Derivation:
+    """Generate the straight-line code of ``functions`` (names from ``FUNCTIONS``) for ``model``."""
+    b = _Builder(model)
+    codes, seconds = {}, {}
+    for name in functions:
+        t0 = time.perf_counter()
+        codes[name] = getattr(b, name)()
+        seconds[name] = time.perf_counter() - t0
+    return Derivation(model=model, codes=codes, seconds=seconds)
