@@ -56,7 +56,8 @@ _FD_DOC = ("Accelerations acc = M^{-1}([tau; 0] - bias(q, v)) by an unrolled LDL
 
 
 def _body(code: Code) -> list[str]:
-    return [f"    const double {s.name} = {print_expr(e, 'c')};" for s, e in code.assignments]
+    unused = [f"    (void){syms[0].name.split('[')[0]};" for syms in code.inputs]  # arms without gravity..
+    return unused + [f"    const double {s.name} = {print_expr(e, 'c')};" for s, e in code.assignments]
 
 
 def _function(name: str, code: Code) -> str:
@@ -148,14 +149,14 @@ def compiler() -> str:
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
             return cand
-    raise OptionError("CC: no C compiler found (set CC or install cc)")
+    raise OptionError("CC", os.environ.get("CC", "(unset)"), "no C compiler found (set CC or install cc)")
 
 
 def build(directory: Path) -> Path:
     """Compile ``directory``'s library if it is missing or older than its source."""
     src, lib = directory / f"{BASENAME}.c", directory / LIBRARY
     if not src.is_file():
-        raise OptionError(f"directory {str(directory)!r}: no {src.name} (run flexarm codegen first)")
+        raise OptionError("directory", repr(str(directory)), f"no {src.name} (generate the model first)")
     if lib.is_file() and lib.stat().st_mtime >= src.stat().st_mtime:
         return lib
     cmd = [compiler(), *C_FLAGS, "-shared", "-o", str(lib), str(src), "-lm"]
@@ -187,9 +188,9 @@ class CompiledModel:
         self.nq, self.n_links = int(info["nq"]), int(info["n_links"])
         self.q_names = tuple(info["q_names"])
         self.library = library
-        for name in _SIGNATURES:
-            getattr(library, f"fa_{name}").restype = None
-        library.fa_forward_dynamics.restype = ctypes.c_int
+        for name in info["ops"]:
+            getattr(library, f"fa_{name}").restype = (ctypes.c_int if name == "forward_dynamics"
+                                                     else None)
 
     def _vec(self, x, name: str, size: int | None = None) -> np.ndarray:
         size = self.nq if size is None else size
@@ -253,7 +254,7 @@ def load(directory) -> CompiledModel:
     d = Path(directory)
     info_path = d / MANIFEST
     if not info_path.is_file():
-        raise OptionError(f"directory {str(d)!r}: no {MANIFEST} (expected a `flexarm codegen` output)")
+        raise OptionError("directory", repr(str(d)), f"no {MANIFEST}: expected a generated C target")
     info = json.loads(info_path.read_text())
     lib = build(d)
     return CompiledModel(d, info, ctypes.CDLL(str(lib.resolve())))

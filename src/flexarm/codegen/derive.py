@@ -249,6 +249,7 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
         sddx = prog.name(-_sum([x * y for x, y in zip(g.G1q, qdd)]) - _quad(qd, L.G1, qd))
         dddx = prog.name(-_sum([x * y for x, y in zip(g.Sq, qdd)]) - _quad(qd, L.S_tip, qd))
         rxr = rxr + _sum([qd[j] * _sum([g.G3q[j][k] * qd[k] for k in range(n)]) for j in range(n)])
+        X = [prog.names([_quad(qd, L.G4[j, k], qd) for k in range(n)]) for j in range(n)]
     wd2 = prog.name(wd * wd)
     m = number(L.mass)
     Fx = prog.name(m * ax - wdd * g.sy - wd2 * g.sx - 2 * wd * sdy + sddx)
@@ -259,7 +260,7 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
             [x * y for x, y in zip(g.Meff[j], qdd)])
         if L.G3 is not None:
             gyro = _sum([(g.E[j][k] - g.E[k][j]) * qd[k] for k in range(n)])
-            g4 = _sum([qe[k] * _quad(qd, L.G4[j, k], qd) for k in range(n)])
+            g4 = _sum([qe[k] * X[j][k] for k in range(n)])
             Q = Q - ax * g.G1q[j] + 2 * wd * gyro + g4
         if with_kd:
             Q = Q + _dot(L.Kee[j], qe) + number(L.damping[j]) * qd[j]
@@ -319,24 +320,17 @@ def _world_frames(prog: Program, links: list, geo: list) -> list:
     return frames
 
 
-def _link_energy(L: LinkNumbers, g: Geometry, qe, qd, v0, wd):
-    """Kinetic energy of the link's own mass (its origin moving at v0, frame components)."""
-    n = L.n
-    sdy, hq = _dot(L.P, qd), _dot(L.H, qd)
-    rdrd = _quad(qd, L.Mee, qd)
-    J, sx, sdx = g.J, g.sx, se.Integer(0)
-    if L.G3 is not None:
-        sdx = -_quad(qe, L.G1, qd)
-        hq = hq + _sum([number(L.G3[j, k, m]) * (qe[m] * qe[j] * qd[k] - 0.5 * qe[j] * qe[k] * qd[m])
-                        for j in range(n) for k in range(n) for m in range(n)
-                        if L.G3[j, k, m] != 0.0])
-        rdrd = rdrd + _sum([number(L.G4[j, k, m, l]) * qe[j] * qd[k] * qe[m] * qd[l]
-                            for j in range(n) for k in range(n) for m in range(n) for l in range(n)
-                            if L.G4[j, k, m, l] != 0.0])
+def _link_energy(L: LinkNumbers, g: Geometry, qd, v0, wd):
+    """Kinetic energy of the link's own mass (its origin moving at v0, frame components):
+    ``int rho r x r_dot = Hq.q_dot``, ``int rho |r_dot|^2 = q_dot.Meff.q_dot`` (section 3)."""
+    sdy = _dot(L.P, qd)
+    sdx = -_sum([x * y for x, y in zip(g.G1q, qd)])
+    hq = _sum([x * y for x, y in zip(g.Hq, qd)])
+    rdrd = _sum([qd[j] * _sum([x * y for x, y in zip(g.Meff[j], qd)]) for j in range(L.n)])
     vx, vy = v0
     return 0.5 * (number(L.mass) * (vx * vx + vy * vy)
-                  + 2 * (vx * (-wd * g.sy + sdx) + vy * (wd * sx + sdy))
-                  + wd * wd * J + 2 * wd * hq + rdrd)
+                  + 2 * (vx * (-wd * g.sy + sdx) + vy * (wd * g.sx + sdy))
+                  + wd * wd * g.J + 2 * wd * hq + rdrd)
 
 
 def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool) -> list:
@@ -349,10 +343,10 @@ def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool)
         qe, qd = q[o:o + n], v[o:o + n]
         v0 = prog.names(_rotate_in(g, *vel))
         wd = prog.name(w_prev + v[i])
-        T = T + _link_energy(L, g, qe, qd, v0, wd)
+        T = T + _link_energy(L, g, qd, v0, wd)
         psid = w_prev + number(L.gear_ratio) * v[i] if complete else number(L.gear_ratio) * v[i]
         T = T + 0.5 * number(L.rotor_inertia) * psid * psid
-        ddx = -_quad(qe, L.S_tip, qd) if L.G3 is not None else se.Integer(0)
+        ddx = -_sum([x * y for x, y in zip(g.Sq, qd)])
         vel = prog.names((v0[0] - wd * g.dy + ddx, v0[1] + wd * g.dx + _dot(L.phi_tip, qd)))
         w_prev = prog.name(wd + _dot(L.dphi_tip, qd))
         T = T + 0.5 * number(L.tip_mass) * (vel[0] * vel[0] + vel[1] * vel[1]) \
