@@ -18,7 +18,7 @@ import pytest
 pytest.importorskip("symengine")
 
 from flexarm import dynamics as dyn  # noqa: E402
-from flexarm.codegen.derive import derive  # noqa: E402
+from flexarm.codegen.symbolic import derive  # noqa: E402
 from flexarm.codegen.flexrob import FLEXROB_OPS, flexrob_model, without_motors  # noqa: E402
 from flexarm.codegen.lagrange_count import lagrange_equations, lagrange_ops  # noqa: E402
 from flexarm.codegen.program import count_ops, print_expr, python_function  # noqa: E402

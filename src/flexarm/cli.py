@@ -681,6 +681,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_run import register
 
     register(add, arm_args)
+    __import__("flexarm.cli_codegen", fromlist=["register"]).register(add, arm_args)
     parser._flexarm_commands = commands  # type: ignore[attr-defined]
     return parser
 

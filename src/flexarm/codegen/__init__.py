@@ -1,17 +1,93 @@
 """Generated models (FLEXROB style, Bascetta et al.): the arm's dynamics derived over symbols by
-the recursive Newton-Euler formulation, simplified, counted and emitted as C (docs/codegen.md).
+the recursive Newton-Euler formulation, simplified, counted and emitted as C, an FMI 2.0 FMU or a
+Simulink C MEX S-function (docs/codegen.md).
 
-Needs the optional extra ``flexarm[codegen]`` (SymEngine) to derive; :func:`load` of an already
-generated C directory needs only a C compiler.
+Deriving needs the optional extra ``flexarm[codegen]`` (SymEngine); :func:`load` of a generated
+C directory needs only a C compiler.
+
+    from flexarm.codegen import generate, load
+    summary = generate(model, "out/", target="c")      # files, operation counts, timings
+    cm = load("out/")                                   # compiled, ctypes-backed
+    cm.forward_dynamics(q, v, tau)
 """
 
 from __future__ import annotations
 
-__all__ = ["derive", "FUNCTIONS"]
+import time
+
+from ..errors import OptionError
+
+__all__ = ["generate", "load", "derive", "TARGETS", "LAGRANGE_MAX_NQ"]
+
+TARGETS = ("c", "fmu", "sfunction")
+
+LAGRANGE_MAX_NQ = 12
+"""The plain Euler-Lagrange expansion (for its operation count) grows like nq^4 sin/cos products:
+~15 s at nq = 12 (3 links x 3 modes); larger arms report it as skipped."""
 
 
-def __getattr__(name):
-    if name in ("derive", "FUNCTIONS"):
-        from . import derive as _d
-        return getattr(_d, name)
-    raise AttributeError(name)
+def derive(model, functions=None):
+    """The straight-line code of every function of ``model`` (:class:`symbolic.Derivation`)."""
+    try:
+        from . import symbolic as _d
+    except ImportError as exc:
+        if "symengine" not in str(exc):
+            raise
+        raise OptionError("symengine", "not installed",
+                          "deriving a model needs it: pip install 'flexarm[codegen]'") from None
+    return _d.derive(model, functions or _d.FUNCTIONS)
+
+
+def load(directory):
+    """Build (where needed) and load a generated C directory: :class:`c_target.CompiledModel`."""
+    from .c_target import load as _load
+    return _load(directory)
+
+
+def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
+    """Derive ``model``'s functions and write ``target`` into ``out_dir``.
+
+    Parameters
+    ----------
+    model : flexarm.model.Model
+    out_dir : path
+    target : {'c', 'fmu', 'sfunction'}
+        'c' always; 'fmu' also builds ``<name>.fmu`` (FMI 2.0 model exchange and co-simulation);
+        'sfunction' also writes the C MEX S-function source.
+    lagrange : bool
+        Also count the plain Euler-Lagrange expansion (arms with nq <= LAGRANGE_MAX_NQ).
+
+    Returns
+    -------
+    dict
+        ``files``, ``ops`` (per function), ``plain_lagrange`` (inverse dynamics ops or None),
+        ``flexrob`` (:func:`flexrob.flexrob_comparison`: the published figures beside ours for
+        the paper's model), ``derive_s``, ``total_s``.
+    """
+    if target not in TARGETS:
+        raise OptionError("target", target, f"expected one of {', '.join(TARGETS)}")
+    from .c_target import write_c
+    from .flexrob import flexrob_comparison
+
+    t0 = time.perf_counter()
+    d = derive(model)
+    derive_s = time.perf_counter() - t0
+    options = {"geometric_stiffening": model.geometric_stiffening, "motor_model": model.motor_model}
+    files = write_c(d, out_dir, options)
+    if target == "fmu":
+        from .fmu import write_fmu
+        files.append(write_fmu(d, out_dir))
+    elif target == "sfunction":
+        from .sfunction import write_sfunction
+        files.append(write_sfunction(d, out_dir))
+    el = None
+    if lagrange and model.nq <= LAGRANGE_MAX_NQ:
+        from .lagrange_count import lagrange_ops
+        el = {"inverse_dynamics": lagrange_ops(model).as_dict()}
+    return {"arm": model.spec.name, "target": target, "nq": model.nq, "n_links": model.n_links,
+            "options": options, "files": [str(f) for f in files],
+            "ops": {k: c.ops.as_dict() for k, c in d.codes.items()},
+            "plain_lagrange": el,
+            "flexrob": flexrob_comparison(),
+            "derive_s": derive_s, "derive_s_per_function": dict(d.seconds),
+            "total_s": time.perf_counter() - t0}

@@ -40,12 +40,14 @@ def flexrob_model() -> Model:
 
 
 def flexrob_comparison() -> dict:
-    """``{'generated': ops, 'plain_lagrange': ops, 'flexrob': ..., 'plain_lagrange_paper': ...}``
+    """``{'model': text, 'generated': ops, 'plain_lagrange': ops, 'flexrob': ...,
+    'plain_lagrange_paper': ...}``
     for the inverse dynamics of :func:`flexrob_model`."""
-    from .derive import derive
+    from .symbolic import derive
     from .lagrange_count import lagrange_ops
 
     model = flexrob_model()
     ops = derive(model, ("inverse_dynamics",)).codes["inverse_dynamics"].ops.as_dict()
-    return {"generated": ops, "plain_lagrange": lagrange_ops(model).as_dict(),
+    return {"model": "Bascetta prototype, 2 links x 2 modes, no motors, no gravity, no stiffening",
+            "generated": ops, "plain_lagrange": lagrange_ops(model).as_dict(),
             "flexrob": dict(FLEXROB_OPS), "plain_lagrange_paper": dict(PLAIN_LAGRANGE_OPS_PAPER)}

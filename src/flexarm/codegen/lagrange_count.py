@@ -1,6 +1,6 @@
 """Plain Euler-Lagrange expansion of the same model, for operation counts only.
 
-The energies of :func:`flexarm.codegen.derive.energy` are written out as single expressions (no
+The energies of :func:`flexarm.codegen.symbolic.energy` are written out as single expressions (no
 intermediate names), the Lagrange equations ``d/dt dT/dv - dT/dq + dV/dq + D v = tau`` are
 differentiated symbolically, expanded and counted as written (no common subexpressions): the
 cost of the classical symbolic Euler-Lagrange model that Bascetta et al. compare FLEXROB with.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import symengine as se
 
 from ..model import Model
-from .derive import _Builder, energy, link_numbers
+from .symbolic import _Builder, energy, link_numbers
 from .program import Ops, count_ops, number
 
 __all__ = ["lagrange_equations", "lagrange_ops"]
