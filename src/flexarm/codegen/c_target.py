@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import ModelError, OptionError
 from .program import Code, print_expr
 
-__all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source"]
+__all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source", "start_state"]
 
 BASENAME = "flexarm_model"
 C_FLAGS = ("-std=c99", "-O2", "-fPIC")
@@ -110,6 +110,13 @@ def model_source(derivation) -> str:
             parts.append(_function(name, code))
         parts.append("")
     return "\n".join(parts)
+
+
+def start_state(model) -> list[float]:
+    """The default initial state (q, v) of the FMU and S-function: the arm file's initial_theta
+    (zero if absent), undeformed, at rest."""
+    theta = list(model.spec.initial_theta or []) + [0.0] * model.n_links
+    return [float(t) for t in theta[:model.n_links]] + [0.0] * (2 * model.nq - model.n_links)
 
 
 def _makefile() -> str:
