@@ -226,3 +226,23 @@ def test_c_loader_rejects_bad_input(tmp_path):
         cm.forward_dynamics(np.zeros(6), np.zeros(6), [0.0, np.nan])
     with pytest.raises(OptionError, match="model.json"):
         load(tmp_path / "nowhere")
+
+
+@needs_cc
+def test_c_forward_dynamics_from_njit(tmp_path):
+    """The raw C function runs inside compiled loops (what a generated closed loop would use)."""
+    from numba import njit
+    from flexarm.codegen.c_target import load, write_c
+    model = _model("damaren1998", True, "complete")
+    write_c(derive(model, ("forward_dynamics",)), tmp_path)
+    cm = load(tmp_path)
+    cfunc = cm.forward_dynamics_cfunc()
+
+    @njit
+    def call(q, v, tau, out):
+        return cfunc(q.ctypes.data, v.ctypes.data, tau.ctypes.data, out.ctypes.data)
+
+    q, v, _, tau = _state(model, np.random.default_rng(2))
+    out = np.empty(model.nq)
+    assert call(q, v, tau, out) == 0
+    assert np.array_equal(out, cm.forward_dynamics(q, v, tau))

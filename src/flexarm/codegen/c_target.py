@@ -252,6 +252,13 @@ class CompiledModel:
             raise ModelError(f"mass matrix is not positive definite at coordinate {name!r}")
         return out
 
+    def forward_dynamics_cfunc(self):
+        """The C ``fa_forward_dynamics(q, v, tau, acc) -> int`` as a ctypes function of four
+        ``void *``, callable from @njit code with ``x.ctypes.data`` arguments (C-contiguous
+        float64 arrays; no checks: the caller's loop owns the shapes)."""
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, *(ctypes.c_void_p,) * 4)
+        return proto(("fa_forward_dynamics", self.library))
+
     def __repr__(self) -> str:
         return f"CompiledModel({self.info.get('arm')!r}, nq={self.nq}, dir={str(self.directory)!r})"
 
