@@ -246,3 +246,18 @@ def test_c_forward_dynamics_from_njit(tmp_path):
     out = np.empty(model.nq)
     assert call(q, v, tau, out) == 0
     assert np.array_equal(out, cm.forward_dynamics(q, v, tau))
+
+
+@needs_cc
+def test_compiled_model_is_cached_per_arm_and_options(tmp_path):
+    from flexarm.codegen import compiled_model
+    a = build_model(load_example("damaren1998"), geometric_stiffening=False)
+    b = build_model(load_example("damaren1998"), geometric_stiffening=True)
+    ca, cb = compiled_model(a, tmp_path), compiled_model(b, tmp_path)
+    assert ca.directory != cb.directory and ca.directory.parent == tmp_path
+    mtime = (ca.directory / "flexarm_model.c").stat().st_mtime_ns
+    again = compiled_model(a, tmp_path)            # from the cache: nothing regenerated
+    assert again.directory == ca.directory
+    assert (ca.directory / "flexarm_model.c").stat().st_mtime_ns == mtime
+    q, v, _, tau = _state(a, np.random.default_rng(4))
+    assert _rel(ca.mass_matrix(q), dyn.mass_matrix(a, make_data(a), q)) < RTOL

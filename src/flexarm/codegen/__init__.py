@@ -13,11 +13,14 @@ C directory needs only a C compiler.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import time
+from pathlib import Path
 
 from ..errors import OptionError
 
-__all__ = ["generate", "load", "derive", "TARGETS", "LAGRANGE_MAX_NQ"]
+__all__ = ["generate", "load", "derive", "compiled_model", "TARGETS", "LAGRANGE_MAX_NQ"]
 
 TARGETS = ("c", "fmu", "sfunction")
 
@@ -66,6 +69,8 @@ def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
     """
     if target not in TARGETS:
         raise OptionError("target", target, f"expected one of {', '.join(TARGETS)}")
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise OptionError("out_dir", str(out_dir), "expected a folder (it is a file)")
     from .c_target import write_c
     from .flexrob import flexrob_comparison
 
@@ -91,3 +96,29 @@ def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
             "flexrob": flexrob_comparison(),
             "derive_s": derive_s, "derive_s_per_function": dict(d.seconds),
             "total_s": time.perf_counter() - t0}
+
+
+def _cache_key(model) -> str:
+    """Hash of everything the generated code depends on: the arm, the options, the version."""
+    from .. import __version__
+    from ..spec import dump_arm
+    text = "\n".join([dump_arm(model.spec), str(model.geometric_stiffening), model.motor_model,
+                      __version__, Path(__file__).with_name("symbolic.py").read_text()])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def compiled_model(model, cache_dir=None):
+    """The C target of ``model``, generated and compiled once per arm and options, then taken
+    from the cache (``cache_dir``, default $FLEXARM_CACHE or ~/.cache/flexarm/codegen).
+
+    Returns
+    -------
+    CompiledModel
+        Its ``forward_dynamics_cfunc()`` is the compiled right-hand side for @njit loops.
+    """
+    root = Path(cache_dir or os.environ.get("FLEXARM_CACHE")
+                or Path.home() / ".cache" / "flexarm" / "codegen")
+    folder = root / _cache_key(model)
+    if not (folder / "model.json").is_file():
+        generate(model, folder, target="c", lagrange=False)
+    return load(folder)

@@ -56,7 +56,8 @@ _FD_DOC = ("Accelerations acc = M^{-1}([tau; 0] - bias(q, v)) by an unrolled LDL
 
 
 def _body(code: Code) -> list[str]:
-    unused = [f"    (void){syms[0].name.split('[')[0]};" for syms in code.inputs]  # arms without gravity..
+    # (void) every input: some functions read not all of them (gravity forces without gravity)
+    unused = [f"    (void){syms[0].name.split('[')[0]};" for syms in code.inputs]
     return unused + [f"    const double {s.name} = {print_expr(e, 'c')};" for s, e in code.assignments]
 
 
