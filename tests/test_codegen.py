@@ -41,7 +41,8 @@ def three_by_three(gravity=(0.0, -9.81)):
         motor=Motor(rotor_inertia=1e-3 * (i + 1), gear_ratio=20.0 + 10 * i, stator_mass=0.5,
                     stator_inertia=0.01),
         tip=TipBody(mass=0.3, inertia=0.002)) for i in range(3))
-    return dataclasses.replace(load_example("damaren1998"), name="3x3", links=links, gravity=gravity)
+    return dataclasses.replace(load_example("damaren1998"), name="3x3", links=links, gravity=gravity,
+                               initial_theta=(0.0, 0.0, 0.0))
 
 
 VARIANTS = [("stiff", True, "complete"), ("flat", False, "approximate"), ("bare", True, None)]

@@ -1,8 +1,8 @@
 """FLEXROB's published operation counts (Bascetta et al., section 3) and the matching model.
 
-The paper's figures are for "a two link flexible manipulator without motors": the prototype of
-its Table 1 (bundled as ``bascetta_prototype``, two clamped-free modes per link, in a horizontal
-plane) with the motors removed, no geometric stiffening. :func:`flexrob_model` builds that model,
+The paper's figures are for "a two link flexible manipulator without motors", numbers not given;
+we take the prototype of its Table 1 (bundled as ``bascetta_prototype``, two clamped-free modes
+per link, in a horizontal plane) with the motors removed, no geometric stiffening. :func:`flexrob_model` builds that model,
 :func:`flexrob_comparison` counts the generated inverse dynamics and its plain Euler-Lagrange
 expansion beside the published numbers.
 """

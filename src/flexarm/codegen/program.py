@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import symengine as se
 
-__all__ = ["Program", "Code", "Ops", "count_ops", "number", "is_zero"]
+__all__ = ["Program", "Code", "Ops", "count_ops", "print_expr", "python_function", "number"]
 
 
 def number(value: float):
@@ -27,11 +27,6 @@ def number(value: float):
     if value in (1.0, -1.0):
         return se.Integer(int(value))
     return se.RealDouble(value)
-
-
-def is_zero(expr) -> bool:
-    """True for an exact zero (an integer or a 0.0 double)."""
-    return expr.is_Number and float(expr) == 0.0
 
 
 def _is_cheap(expr) -> bool:

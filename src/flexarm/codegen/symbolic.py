@@ -134,6 +134,11 @@ def _sum(terms):
     return se.Add(*terms) if terms else se.Integer(0)
 
 
+def _vdot(x, y):
+    """x . y for two lists of expressions."""
+    return _sum([a * b for a, b in zip(x, y)])
+
+
 # --------------------------------------------------------------------------------------------
 # q-only quantities of each link (docs/dynamics.md section 3)
 # --------------------------------------------------------------------------------------------
@@ -159,6 +164,8 @@ class Geometry:
 
 
 def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
+    """The q-only quantities of one link (docs/dynamics.md section 3) at the relative angle
+    ``beta`` across its joint."""
     n = L.n
     beta = prog.name(beta)
     mq = prog.names(_matvec(L.Mee, qe))
@@ -169,7 +176,7 @@ def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
     Sq, G1q, E, G3q = zero_vec, zero_vec, [zero_vec] * n, [zero_vec] * n
     dx = number(L.length)
     sx = number(L.first_moment)
-    J = number(L.second_moment) + _sum([qj * mj for qj, mj in zip(qe, mq)])
+    J = number(L.second_moment) + _vdot(qe, mq)
     if L.G3 is not None:
         Sq = prog.names(_matvec(L.S_tip, qe))
         G1q = prog.names(_matvec(L.G1, qe))
@@ -177,16 +184,16 @@ def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
         E = [prog.names([_dot(L.G3[:, a, b], qe) for b in range(n)]) for a in range(n)]
         G3q = [prog.names([_dot(L.G3[a, b, :], qe) for b in range(n)]) for a in range(n)]
         W = [[prog.name(_quad(qe, L.G4[j, :, :, m], qe)) for m in range(n)] for j in range(n)]
-        Wq = prog.names([_sum([W[j][m] * qe[m] for m in range(n)]) for j in range(n)])
+        Wq = prog.names([_vdot(W[j], qe) for j in range(n)])
         for j in range(n):
             A_j = _sum([E[k][j] * qe[k] for k in range(n)])
-            B_j = _sum([G3q[j][k] * qe[k] for k in range(n)])
+            B_j = _vdot(G3q[j], qe)
             Hq[j] = Hq[j] + B_j - 0.5 * A_j
             Jg[j] = mq[j] - G2q[j] + 0.5 * Wq[j]
             Meff[j] = [Meff[j][m] + W[j][m] for m in range(n)]
-        dx = dx - 0.5 * _sum([qj * s for qj, s in zip(qe, Sq)])
-        sx = sx - 0.5 * _sum([qj * s for qj, s in zip(qe, G1q)])
-        J = J - _sum([qj * s for qj, s in zip(qe, G2q)]) + 0.25 * _sum([qj * s for qj, s in zip(qe, Wq)])
+        dx = dx - 0.5 * _vdot(qe, Sq)
+        sx = sx - 0.5 * _vdot(qe, G1q)
+        J = J - _vdot(qe, G2q) + 0.25 * _vdot(qe, Wq)
     return Geometry(
         cos=prog.name(se.cos(beta)), sin=prog.name(se.sin(beta)),
         alpha=prog.name(_dot(L.dphi_tip, qe)), dx=prog.name(dx), dy=prog.name(_dot(L.phi_tip, qe)),
@@ -240,15 +247,15 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
     sdy, sddy = prog.name(_dot(L.P, qd)), prog.name(_dot(L.P, qdd))
     ddy, dddy = prog.name(_dot(L.phi_tip, qd)), prog.name(_dot(L.phi_tip, qdd))
     ald, aldd = prog.name(_dot(L.dphi_tip, qd)), prog.name(_dot(L.dphi_tip, qdd))
-    Jd = 2 * _sum([x * y for x, y in zip(g.Jg, qd)])
-    rxr = _sum([x * y for x, y in zip(g.Hq, qdd)])
+    Jd = 2 * _vdot(g.Jg, qd)
+    rxr = _vdot(g.Hq, qdd)
     sdx = sddx = ddx = dddx = se.Integer(0)
     if L.G3 is not None:
-        sdx = prog.name(-_sum([x * y for x, y in zip(g.G1q, qd)]))
-        ddx = prog.name(-_sum([x * y for x, y in zip(g.Sq, qd)]))
-        sddx = prog.name(-_sum([x * y for x, y in zip(g.G1q, qdd)]) - _quad(qd, L.G1, qd))
-        dddx = prog.name(-_sum([x * y for x, y in zip(g.Sq, qdd)]) - _quad(qd, L.S_tip, qd))
-        rxr = rxr + _sum([qd[j] * _sum([g.G3q[j][k] * qd[k] for k in range(n)]) for j in range(n)])
+        sdx = prog.name(-_vdot(g.G1q, qd))
+        ddx = prog.name(-_vdot(g.Sq, qd))
+        sddx = prog.name(-_vdot(g.G1q, qdd) - _quad(qd, L.G1, qd))
+        dddx = prog.name(-_vdot(g.Sq, qdd) - _quad(qd, L.S_tip, qd))
+        rxr = rxr + _sum([qd[j] * _vdot(g.G3q[j], qd) for j in range(n)])
         X = [prog.names([_quad(qd, L.G4[j, k], qd) for k in range(n)]) for j in range(n)]
     wd2 = prog.name(wd * wd)
     m = number(L.mass)
@@ -256,11 +263,10 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
     Fy = prog.name(m * ay + wdd * g.sx - wd2 * g.sy + 2 * wd * sdx + sddy)
     Nz = prog.name(g.sx * ay - g.sy * ax + wdd * g.J + wd * Jd + rxr)
     for j in range(n):
-        Q = number(L.P[j]) * ay + wdd * g.Hq[j] - wd2 * g.Jg[j] + _sum(
-            [x * y for x, y in zip(g.Meff[j], qdd)])
+        Q = number(L.P[j]) * ay + wdd * g.Hq[j] - wd2 * g.Jg[j] + _vdot(g.Meff[j], qdd)
         if L.G3 is not None:
             gyro = _sum([(g.E[j][k] - g.E[k][j]) * qd[k] for k in range(n)])
-            g4 = _sum([qe[k] * X[j][k] for k in range(n)])
+            g4 = _vdot(qe, X[j])
             Q = Q - ax * g.G1q[j] + 2 * wd * gyro + g4
         if with_kd:
             Q = Q + _dot(L.Kee[j], qe) + number(L.damping[j]) * qd[j]
@@ -324,9 +330,9 @@ def _link_energy(L: LinkNumbers, g: Geometry, qd, v0, wd):
     """Kinetic energy of the link's own mass (its origin moving at v0, frame components):
     ``int rho r x r_dot = Hq.q_dot``, ``int rho |r_dot|^2 = q_dot.Meff.q_dot`` (section 3)."""
     sdy = _dot(L.P, qd)
-    sdx = -_sum([x * y for x, y in zip(g.G1q, qd)])
-    hq = _sum([x * y for x, y in zip(g.Hq, qd)])
-    rdrd = _sum([qd[j] * _sum([x * y for x, y in zip(g.Meff[j], qd)]) for j in range(L.n)])
+    sdx = -_vdot(g.G1q, qd)
+    hq = _vdot(g.Hq, qd)
+    rdrd = _sum([qd[j] * _vdot(g.Meff[j], qd) for j in range(L.n)])
     vx, vy = v0
     return 0.5 * (number(L.mass) * (vx * vx + vy * vy)
                   + 2 * (vx * (-wd * g.sy + sdx) + vy * (wd * g.sx + sdy))
@@ -346,7 +352,7 @@ def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool)
         T = T + _link_energy(L, g, qd, v0, wd)
         psid = w_prev + number(L.gear_ratio) * v[i] if complete else number(L.gear_ratio) * v[i]
         T = T + 0.5 * number(L.rotor_inertia) * psid * psid
-        ddx = -_sum([x * y for x, y in zip(g.Sq, qd)])
+        ddx = -_vdot(g.Sq, qd)
         vel = prog.names((v0[0] - wd * g.dy + ddx, v0[1] + wd * g.dx + _dot(L.phi_tip, qd)))
         w_prev = prog.name(wd + _dot(L.dphi_tip, qd))
         T = T + 0.5 * number(L.tip_mass) * (vel[0] * vel[0] + vel[1] * vel[1]) \
