@@ -41,10 +41,11 @@ def derive(model, functions=None):
     return _d.derive(model, functions or _d.FUNCTIONS)
 
 
-def load(directory):
-    """Build (where needed) and load a generated C directory: :class:`c_target.CompiledModel`."""
+def load(directory, cflags=None):
+    """Build (where needed) and load a generated C directory: :class:`c_target.CompiledModel`
+    (``cflags``: compiler flags, default ``c_target.default_flags`` of the source's size)."""
     from .c_target import load as _load
-    return _load(directory)
+    return _load(directory, cflags)
 
 
 def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:

@@ -25,10 +25,17 @@ import numpy as np
 from ..errors import ModelError, OptionError
 from .program import Code, print_expr
 
-__all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source", "start_state"]
+__all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source", "start_state",
+           "default_flags"]
 
 BASENAME = "flexarm_model"
 C_FLAGS = ("-std=c99", "-O2", "-fPIC")
+C_FLAGS_LARGE = ("-std=c99", "-O0", "-fPIC")
+LARGE_SOURCE = 1_000_000
+"""Sources above this many bytes build with C_FLAGS_LARGE: gcc's register allocation is
+superlinear in one huge block (oakley_cannon, ten modes per link with stiffening, 2.7 MB: 140 s
+at -O2, 10-20 s at -O0), and there the -O0 code is within 20 % of -O2 (40 vs 34 us per forward
+dynamics call; the engine: 220 us)."""
 LIBRARY = f"lib{BASENAME}.so"
 MANIFEST = "model.json"
 
@@ -120,8 +127,13 @@ def start_state(model) -> list[float]:
     return [float(t) for t in theta[:model.n_links]] + [0.0] * (2 * model.nq - model.n_links)
 
 
-def _makefile() -> str:
-    flags = " ".join(C_FLAGS)
+def default_flags(source_bytes: int) -> tuple:
+    """The compiler flags for a generated source of this size."""
+    return C_FLAGS_LARGE if source_bytes > LARGE_SOURCE else C_FLAGS
+
+
+def _makefile(source_bytes: int) -> str:
+    flags = " ".join(default_flags(source_bytes))
     return (f"# Builds the generated model with the system C compiler.\nCC ?= cc\nCFLAGS ?= {flags}\n\n"
             f"{LIBRARY}: {BASENAME}.c {BASENAME}.h\n\t$(CC) $(CFLAGS) -shared -o $@ {BASENAME}.c -lm\n\n"
             f"clean:\n\trm -f {LIBRARY}\n\n.PHONY: clean\n")
@@ -141,8 +153,9 @@ def write_c(derivation, out_dir, options: dict | None = None) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     title = f"Dynamics of \"{derivation.model.spec.name or 'arm'}\" ({derivation.model!r})"
-    files = {f"{BASENAME}.h": _header(derivation, title), f"{BASENAME}.c": model_source(derivation),
-             "Makefile": _makefile(),
+    source = model_source(derivation)
+    files = {f"{BASENAME}.h": _header(derivation, title), f"{BASENAME}.c": source,
+             "Makefile": _makefile(len(source)),
              MANIFEST: json.dumps(manifest(derivation, options or {}), indent=1) + "\n"}
     for name, text in files.items():
         (out / name).write_text(text)
@@ -160,14 +173,16 @@ def compiler() -> str:
     raise OptionError("CC", os.environ.get("CC", "(unset)"), "no C compiler found (set CC or install cc)")
 
 
-def build(directory: Path) -> Path:
-    """Compile ``directory``'s library if it is missing or older than its source."""
+def build(directory: Path, cflags=None) -> Path:
+    """Compile ``directory``'s library if it is missing or older than its source (``cflags``
+    None: :func:`default_flags`)."""
     src, lib = directory / f"{BASENAME}.c", directory / LIBRARY
     if not src.is_file():
         raise OptionError("directory", repr(str(directory)), f"no {src.name} (generate the model first)")
     if lib.is_file() and lib.stat().st_mtime >= src.stat().st_mtime:
         return lib
-    cmd = [compiler(), *C_FLAGS, "-shared", "-o", str(lib), str(src), "-lm"]
+    cflags = default_flags(src.stat().st_size) if cflags is None else tuple(cflags)
+    cmd = [compiler(), *cflags, "-shared", "-o", str(lib), str(src), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise ModelError(f"compiling {src}: {res.stderr.strip().splitlines()[-1] if res.stderr else 'failed'}")
@@ -264,12 +279,13 @@ class CompiledModel:
         return f"CompiledModel({self.info.get('arm')!r}, nq={self.nq}, dir={str(self.directory)!r})"
 
 
-def load(directory) -> CompiledModel:
-    """Build (where needed) and load the C target in ``directory``."""
+def load(directory, cflags=None) -> CompiledModel:
+    """Build (where needed) and load the C target in ``directory``; ``cflags``: the compiler
+    flags (default :func:`default_flags`: -O2, or -O0 for sources over LARGE_SOURCE bytes)."""
     d = Path(directory)
     info_path = d / MANIFEST
     if not info_path.is_file():
         raise OptionError("directory", repr(str(d)), f"no {MANIFEST}: expected a generated C target")
     info = json.loads(info_path.read_text())
-    lib = build(d)
+    lib = build(d, cflags)
     return CompiledModel(d, info, ctypes.CDLL(str(lib.resolve())))

@@ -31,7 +31,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from ..errors import ModelError, OptionError
-from .c_target import BASENAME, C_FLAGS, compiler, start_state
+from .c_target import BASENAME, compiler, default_flags, start_state
 
 __all__ = ["write_fmu", "DEFAULT_STEP", "platform_folder"]
 
@@ -425,7 +425,7 @@ def write_fmu(derivation, out_dir) -> Path:
     binaries.mkdir(parents=True)
     ext = {"linux": ".so", "darwin": ".dylib", "win": ".dll"}[re.sub(r"\d+", "", platform_folder())]
     lib = binaries / (identifier + ext)
-    cmd = [compiler(), *C_FLAGS, "-shared", "-o", str(lib), str(out / GLUE), "-lm"]
+    cmd = [compiler(), *default_flags(len(source)), "-shared", "-o", str(lib), str(out / GLUE), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=out)
     if res.returncode != 0:
         raise ModelError(f"compiling the FMU: {res.stderr.strip()[-400:]}")

@@ -161,6 +161,7 @@ class Geometry:
     Meff: list
     E: list
     G3q: list
+    Y: list
 
 
 def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
@@ -173,7 +174,7 @@ def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
     Hq = [number(h) for h in L.H]
     Meff = [[number(x) for x in row] for row in L.Mee]
     zero_vec = [se.Integer(0)] * n
-    Sq, G1q, E, G3q = zero_vec, zero_vec, [zero_vec] * n, [zero_vec] * n
+    Sq, G1q, E, G3q, Y = zero_vec, zero_vec, [zero_vec] * n, [zero_vec] * n, [[zero_vec] * n] * n
     dx = number(L.length)
     sx = number(L.first_moment)
     J = number(L.second_moment) + _vdot(qe, mq)
@@ -183,7 +184,12 @@ def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
         G2q = prog.names(_matvec(L.G2, qe))
         E = [prog.names([_dot(L.G3[:, a, b], qe) for b in range(n)]) for a in range(n)]
         G3q = [prog.names([_dot(L.G3[a, b, :], qe) for b in range(n)]) for a in range(n)]
-        W = [[prog.name(_quad(qe, L.G4[j, :, :, m], qe)) for m in range(n)] for j in range(n)]
+        # Y[j][l][m] = G4[j,k,l,m] q_k: W = Y.q (below) and the velocity term Y.q_dot.q_dot of the
+        # elastic rows (section 5) share it, n^4 products once instead of n^4 per use
+        Y = [[prog.names([_dot(L.G4[j, :, l, m], qe) for m in range(n)]) for l in range(n)]
+             for j in range(n)]
+        W = [[prog.name(_sum([Y[j][l][m] * qe[l] for l in range(n)])) for m in range(n)]
+             for j in range(n)]
         Wq = prog.names([_vdot(W[j], qe) for j in range(n)])
         for j in range(n):
             A_j = _sum([E[k][j] * qe[k] for k in range(n)])
@@ -198,7 +204,8 @@ def _geometry(prog: Program, L: LinkNumbers, qe: list, beta) -> Geometry:
         cos=prog.name(se.cos(beta)), sin=prog.name(se.sin(beta)),
         alpha=prog.name(_dot(L.dphi_tip, qe)), dx=prog.name(dx), dy=prog.name(_dot(L.phi_tip, qe)),
         sx=prog.name(sx), sy=prog.name(_dot(L.P, qe)), J=prog.name(J), Sq=Sq, G1q=G1q,
-        Hq=prog.names(Hq), Jg=prog.names(Jg), Meff=[prog.names(r) for r in Meff], E=E, G3q=G3q)
+        Hq=prog.names(Hq), Jg=prog.names(Jg), Meff=[prog.names(r) for r in Meff], E=E, G3q=G3q,
+        Y=Y)
 
 
 def _geometries(prog: Program, links: list, q: list) -> list:
@@ -256,7 +263,6 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
         sddx = prog.name(-_vdot(g.G1q, qdd) - _quad(qd, L.G1, qd))
         dddx = prog.name(-_vdot(g.Sq, qdd) - _quad(qd, L.S_tip, qd))
         rxr = rxr + _sum([qd[j] * _vdot(g.G3q[j], qd) for j in range(n)])
-        X = [prog.names([_quad(qd, L.G4[j, k], qd) for k in range(n)]) for j in range(n)]
     wd2 = prog.name(wd * wd)
     m = number(L.mass)
     Fx = prog.name(m * ax - wdd * g.sy - wd2 * g.sx - 2 * wd * sdy + sddx)
@@ -266,7 +272,7 @@ def _link_forward(prog, L, g, q, v, a, i, prev, complete, with_kd, out) -> _Link
         Q = number(L.P[j]) * ay + wdd * g.Hq[j] - wd2 * g.Jg[j] + _vdot(g.Meff[j], qdd)
         if L.G3 is not None:
             gyro = _sum([(g.E[j][k] - g.E[k][j]) * qd[k] for k in range(n)])
-            g4 = _vdot(qe, X[j])
+            g4 = _sum([qd[l] * _vdot(g.Y[j][l], qd) for l in range(n)])
             Q = Q - ax * g.G1q[j] + 2 * wd * gyro + g4
         if with_kd:
             Q = Q + _dot(L.Kee[j], qe) + number(L.damping[j]) * qd[j]
