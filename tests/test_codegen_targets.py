@@ -60,6 +60,15 @@ def test_fmu_description_is_valid_and_lists_the_outputs(gravity_arm, tmp_path):
     assert {"theta1", "theta2", "q1.1", "rate.theta1", "rate.q2.3", "ee.x", "ee.y"} <= outputs
     assert [v.name for v in md.modelVariables if v.causality == "input"] == ["tau1", "tau2"]
     assert len(md.derivatives) == 2 * gravity_arm.nq
+    res = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
+                          "fmu_glue.c", "-o", "glue.o"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_generate_rejects_an_unknown_target(gravity_arm, tmp_path):
+    from flexarm.errors import OptionError
+    with pytest.raises(OptionError, match="target vhdl: expected one of c, fmu, sfunction"):
+        generate(gravity_arm, tmp_path, target="vhdl")
 
 
 DRIVER = r"""
