@@ -57,6 +57,7 @@ _SIGNATURES = {
     "end_effector": ("const double *q", "xy", "2",
                      "World position (m) of the tip of the last link."),
 }
+_FD_ARGS = "const double *q, const double *v, const double *tau"
 _FD_DOC = ("Accelerations acc = M^{-1}([tau; 0] - bias(q, v)) by an unrolled LDL^T factorisation;\n"
            " * tau has FA_N_LINKS joint torques. Returns 0, or 1 + j when the pivot of coordinate j\n"
            " * is <= FA_PIVOT_RTOL x M[j][j] (M not positive definite; acc is then left unchanged).")
@@ -77,8 +78,7 @@ def _function(name: str, code: Code) -> str:
 
 def _forward_dynamics(code: Code, nq: int) -> str:
     acc, piv, diag = code.outputs[:nq], code.outputs[nq:2 * nq], code.outputs[2 * nq:]
-    lines = ["int fa_forward_dynamics(const double *q, const double *v, const double *tau, double *acc)",
-             "{"] + _body(code)
+    lines = [f"int fa_forward_dynamics({_FD_ARGS}, double *acc)", "{"] + _body(code)
     for j in range(nq):
         lines.append(f"    if (!({print_expr(piv[j], 'c')} > FA_PIVOT_RTOL * "
                      f"{print_expr(diag[j], 'c')})) return {j + 1};")
@@ -98,9 +98,7 @@ def _header(derivation, title: str) -> str:
            "#define FA_PIVOT_RTOL 1e-11", ""]
     for name in derivation.codes:
         if name == "forward_dynamics":
-            out += [f"/* {_FD_DOC} */",
-                    "int fa_forward_dynamics(const double *q, const double *v, const double *tau, "
-                    "double *acc);", ""]
+            out += [f"/* {_FD_DOC} */", f"int fa_forward_dynamics({_FD_ARGS}, double *acc);", ""]
         else:
             args, o, size, doc = _SIGNATURES[name]
             out += [f"/* {doc}\n * Output {o}[{size}]. */", f"void fa_{name}({args}, double *{o});", ""]
@@ -189,7 +187,10 @@ def build(directory: Path, cflags=None) -> Path:
     return lib
 
 
-_D = ctypes.POINTER(ctypes.c_double)
+def _pointer_arguments(name: str) -> int:
+    """How many array arguments fa_<name> takes (the inputs, then the output)."""
+    inputs = _FD_ARGS if name == "forward_dynamics" else _SIGNATURES[name][0]
+    return inputs.count("*") + 1
 
 
 class CompiledModel:
@@ -203,6 +204,8 @@ class CompiledModel:
         The directory's model.json (options, operation counts).
     library : ctypes.CDLL
         The raw functions ``fa_*`` (pointers to double arrays; see flexarm_model.h).
+
+    The methods reuse internal buffers: use one CompiledModel per thread.
     """
 
     def __init__(self, directory: Path, info: dict, library: ctypes.CDLL):
@@ -211,58 +214,76 @@ class CompiledModel:
         self.nq, self.n_links = int(info["nq"]), int(info["n_links"])
         self.q_names = tuple(info["q_names"])
         self.library = library
+        self._funcs = {}
         for name in info["ops"]:
-            getattr(library, f"fa_{name}").restype = (ctypes.c_int if name == "forward_dynamics"
-                                                     else None)
+            f = getattr(library, f"fa_{name}")
+            f.restype = ctypes.c_int if name == "forward_dynamics" else None
+            f.argtypes = [ctypes.c_void_p] * _pointer_arguments(name)
+            self._funcs[name] = f
+        # input and output buffers with their addresses, reused by every call (one
+        # CompiledModel per thread, like flexarm.model.Data)
+        self._buf, self._out = np.zeros(3 * self.nq), np.zeros(self.nq * self.nq + 3)
+        self._buf_ptr, self._out_ptr = self._buf.ctypes.data, self._out.ctypes.data
 
-    def _vec(self, x, name: str, size: int | None = None) -> np.ndarray:
-        size = self.nq if size is None else size
-        arr = np.ascontiguousarray(x, dtype=np.float64)
-        if arr.shape != (size,):
-            raise ModelError(f"{name}: expected shape ({size},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            k = int(np.flatnonzero(~np.isfinite(arr))[0])
-            raise ModelError(f"{name}[{k}] = {float(arr[k])!r}: expected a finite number")
-        return arr
+    def _call(self, name: str, out_size: int, *inputs) -> tuple[np.ndarray, int]:
+        """Copy ``inputs`` ((label, array, size) each) into the cached input buffer, check them
+        (shape, finite), run fa_<name>; returns a copy of its output and its status."""
+        off, ptrs = 0, []
+        for label, x, size in inputs:
+            arr = np.asarray(x, dtype=np.float64)
+            if arr.shape != (size,):
+                raise ModelError(f"{label}: expected shape ({size},), got {arr.shape}")
+            self._buf[off:off + size] = arr
+            ptrs.append(self._buf_ptr + 8 * off)
+            off += size
+        if not np.isfinite(self._buf[:off]).all():
+            self._raise_nonfinite(inputs)
+        status = self._funcs[name](*ptrs, self._out_ptr)
+        return self._out[:out_size].copy(), status
 
-    def _call(self, name: str, size: int, *args) -> np.ndarray:
-        out = np.empty(size)
-        getattr(self.library, f"fa_{name}")(*(a.ctypes.data_as(_D) for a in args),
-                                            out.ctypes.data_as(_D))
-        return out
+    @staticmethod
+    def _raise_nonfinite(inputs):
+        for label, x, _ in inputs:
+            arr = np.asarray(x, dtype=np.float64)
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                k = int(bad[0])
+                raise ModelError(f"{label}[{k}] = {float(arr[k])!r}: expected a finite number")
 
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """(nq,) generalised forces (flexarm.dynamics.rnea with gravity)."""
-        return self._call("inverse_dynamics", self.nq, self._vec(q, "q"), self._vec(v, "v"),
-                          self._vec(a, "a"))
+        n = self.nq
+        return self._call("inverse_dynamics", n, ("q", q, n), ("v", v, n), ("a", a, n))[0]
 
     def mass_matrix(self, q) -> np.ndarray:
         """(nq, nq) mass matrix."""
-        return self._call("mass_matrix", self.nq ** 2, self._vec(q, "q")).reshape(self.nq, self.nq)
+        n = self.nq
+        return self._call("mass_matrix", n * n, ("q", q, n))[0].reshape(n, n)
 
     def bias_forces(self, q, v) -> np.ndarray:
         """(nq,) ``inverse_dynamics(q, v, 0)``."""
-        return self._call("bias_forces", self.nq, self._vec(q, "q"), self._vec(v, "v"))
+        n = self.nq
+        return self._call("bias_forces", n, ("q", q, n), ("v", v, n))[0]
 
     def gravity_forces(self, q) -> np.ndarray:
         """(nq,) gravity term g(q)."""
-        return self._call("gravity_forces", self.nq, self._vec(q, "q"))
+        return self._call("gravity_forces", self.nq, ("q", q, self.nq))[0]
 
     def energy(self, q, v) -> np.ndarray:
         """(3,) kinetic, elastic, gravitational energy."""
-        return self._call("energy", 3, self._vec(q, "q"), self._vec(v, "v"))
+        n = self.nq
+        return self._call("energy", 3, ("q", q, n), ("v", v, n))[0]
 
     def end_effector(self, q) -> np.ndarray:
         """(2,) world position of the last link's tip."""
-        return self._call("end_effector", 2, self._vec(q, "q"))
+        return self._call("end_effector", 2, ("q", q, self.nq))[0]
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """(nq,) accelerations for joint torques ``tau`` (n_links,); ModelError if M is not
         positive definite."""
-        q, v, tau = self._vec(q, "q"), self._vec(v, "v"), self._vec(tau, "tau", self.n_links)
-        out = np.empty(self.nq)
-        status = self.library.fa_forward_dynamics(q.ctypes.data_as(_D), v.ctypes.data_as(_D),
-                                                  tau.ctypes.data_as(_D), out.ctypes.data_as(_D))
+        n = self.nq
+        out, status = self._call("forward_dynamics", n, ("q", q, n), ("v", v, n),
+                                 ("tau", tau, self.n_links))
         if status:
             name = self.q_names[status - 1]
             raise ModelError(f"mass matrix is not positive definite at coordinate {name!r}")
