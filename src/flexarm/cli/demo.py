@@ -19,7 +19,7 @@ examples:
 Runs flexarm on the bundled Damaren 1998 arm: checks it, analyses link 1 as a cantilever,
 computes the unconstrained modes in the L shape, and simulates the L-shape manoeuvre of
 section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD. Prints a summary and writes the plots
-(beam.png, modes.png, run.png, snapshots.png, run.gif) and the run (run.h5) into --out.
+(modes.png, run.png, snapshots.png, run.gif) and the run (run.h5) into --out.
 """
 
 
