@@ -294,9 +294,14 @@ def rhs_jacobian(t, x, args, f0, jac):
 def torques_along(t_out, x_out, args, torques):
     """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
     nq = (x_out.shape[1] - 2) // 2
-    tau, acc = args.scratch.tau, args.scratch.acc
+    ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch = args
+    tau, acc = scratch.tau, scratch.acc
     for k in range(t_out.size):
-        _torques_and_accelerations(t_out[k], x_out[k, :nq], x_out[k, nq: 2 * nq], args, tau, acc)
+        q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
+        controller_torque(t_out[k], q, v, ilink, flink, modal, glob, work, control, reference,
+                          scratch, tau)
+        if any_prescribed:      # the torque the driven joints need (no forward dynamics)
+            _prescribed_accelerations(args, q, v, tau, acc)
         torques[k, :] = tau
 
 
