@@ -47,7 +47,9 @@ def test_simulate_constant_torque_on_a_rigid_link_matches_newton(arm_files):
     summary = json.loads(out)
     inertia = 0.3 * 0.8 ** 2 / 3 + 0.5 * 0.8 ** 2 + 0.002
     theta = 0.2 * 1.5 ** 2 / (2 * inertia)
-    assert summary["final_theta_rad"][0] == pytest.approx(theta, rel=1e-9)
+    assert summary["final_joint_coordinates"][0] == pytest.approx(theta, rel=1e-9)
+    assert summary["joint_units"] == ["rad"] and summary["joint_effort_units"] == ["N m"]
+    assert summary["peak_joint_effort"] == pytest.approx([0.2], rel=1e-12)   # the table's torque
     assert summary["final_tip_xy_m"] == pytest.approx([0.8 * math.cos(theta), 0.8 * math.sin(theta)],
                                                       rel=1e-9)
     assert summary["work_J"] == pytest.approx(0.2 * theta, rel=1e-9)  # W = tau theta
@@ -303,3 +305,32 @@ def test_json_reports_given_joint_pd_gains_as_given():
     assert given["Kp"] == [[3.0, 0.0], [0.0, 2.0]] and given["rule"] == "Kp and Kd given"
     chosen = json.loads(run_ok(*base, "--bandwidth", "0.3", "--damping", "1"))["gains"]
     assert (chosen["bandwidth_hz"], chosen["zeta"]) == (0.3, 1.0)
+
+
+def test_prismatic_joint_coordinates_are_in_metres():
+    """A slide's coordinate is read, printed and reported in m, and its effort in N."""
+    at_03 = json.loads(run_ok("modes", "gantry_beam", "--theta", "0.3m", "--json"))
+    at_0 = json.loads(run_ok("modes", "gantry_beam", "--theta", "0", "--json"))
+    assert at_03["theta_rad"] == [0.3] and at_03["joint_units"] == ["m"]
+    # a carriage on a straight rail: the modes do not depend on where it stands (translation
+    # invariance), to rounding of the eigenvalue solver (1e-9 relative)
+    assert at_03["frequencies_hz"] == pytest.approx(at_0["frequencies_hz"], rel=1e-9)
+    table = run_ok("modes", "gantry_beam", "--theta", "0.3")
+    assert "theta = (0.3 m)" in table and "deg" not in table
+    assert "prismatic joint's displacement" in run_fail("modes", "gantry_beam", "--theta", "30deg")
+    assert "expected 1 joint coordinate (m)" in run_fail("simulate", "gantry_beam", "--to", "0.1,0.2")
+    run_data = json.loads(run_ok("simulate", "gantry_beam", "--to", "0.2m", "--json"))
+    assert run_data["joint_units"] == ["m"] and run_data["joint_effort_units"] == ["N"]
+    # joint PD on a hanging beam that still sways (~6 cm at the tip) at t_end: the carriage is
+    # within a few mm of its target
+    assert run_data["final_joint_coordinates"][0] == pytest.approx(0.2, abs=0.01)
+
+
+def test_modes_per_link_also_sets_the_flexible_base():
+    """--modes-per-link 2 on the mast-mounted arm: two modes in the base too (3 bodies x 2 modes
+    = 6 frequencies), each at or below its one-mode value (Rayleigh-Ritz: the one-mode bases are
+    contained in the two-mode ones, so every eigenvalue can only fall)."""
+    one = json.loads(run_ok("modes", "mast_arm", "--json", "--modes-per-link", "1"))["frequencies_hz"]
+    two = json.loads(run_ok("modes", "mast_arm", "--json", "--modes-per-link", "2"))["frequencies_hz"]
+    assert len(one) == 3 and len(two) == 6
+    assert all(f2 <= f1 * (1 + 1e-12) for f1, f2 in zip(one, two))

@@ -3,7 +3,7 @@ engine (so the command line can offer them in its help and still start fast)."""
 
 from __future__ import annotations
 
-__all__ = ["MODE_KINDS", "JOINT_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS",
+__all__ = ["MODE_KINDS", "JOINT_KINDS", "JOINT_UNITS", "JOINT_EFFORT_UNITS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS",
            "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
@@ -12,6 +12,12 @@ MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 JOINT_KINDS = ("revolute", "prismatic")
 """Joints of a link (docs/arm-file.md): a revolute joint turns the link (coordinate in rad), a
 prismatic joint slides it along the x axis of the frame it is mounted on (coordinate in m)."""
+
+JOINT_UNITS = {"revolute": "rad", "prismatic": "m"}
+"""The unit of each joint kind's coordinate."""
+
+JOINT_EFFORT_UNITS = {"revolute": "N m", "prismatic": "N"}
+"""The unit of each joint kind's effort: a torque for a revolute joint, a force for a slide."""
 
 MOTOR_MODELS = ("complete", "approximate")
 """Rotor models: gyroscopic coupling kept (complete) or Bascetta's approximation."""

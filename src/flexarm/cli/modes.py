@@ -3,9 +3,9 @@ export (:mod:`flexarm.linear`)."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from flexarm.cli.options import angles, build_arm_model, check_output, model_options, writing
+from flexarm.choices import JOINT_UNITS
+from flexarm.cli.options import (build_arm_model, check_output, format_joint_coordinates,
+                                 joint_coordinates, model_options, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 
 __all__ = ["register"]
@@ -20,7 +20,8 @@ examples:
 
 Unconstrained modes (--joints free, Damaren eq. 5-7: the joints are free, the rigid modes at
 zero frequency are left out) or constrained modes (--joints locked). --json prints
-frequencies_hz (vibration modes, ascending), theta_rad, damping ratios and J_alpha, the
+frequencies_hz (vibration modes, ascending), theta_rad (m for a prismatic joint, as joint_units
+says), damping ratios and J_alpha, the
 endpoint-node measure of Damaren eq. 33 (free joints).
 """
 
@@ -30,7 +31,7 @@ def register(add, arm_args) -> None:
     p = add("modes", "vibration modes of the arm at a configuration", MODES_EPILOG, command_modes)
     arm_args(p)
     model_options(p)
-    p.add_argument("--theta", metavar="ANGLES", default=None, help="joint angles (default: initial_theta)")
+    p.add_argument("--theta", metavar="ANGLES", default=None, help="joint coordinates, e.g. 0,90deg (m for a prismatic joint; default: initial_theta)")
     p.add_argument("--joints", choices=("free", "locked"), default="free", help="default free")
     p.add_argument("--json", action="store_true", help="print the modes as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the mode shapes (Damaren Fig. 6)")
@@ -45,19 +46,19 @@ def command_modes(args) -> int:
     if args.plot:
         check_output("--plot", args.plot)
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
-    theta = None if args.theta is None else angles("--theta", args.theta, model.n_links)
+    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, model.joint_kinds)
     result = modes(model, theta, joints=args.joints)
     if args.plot:
         with writing("--plot"):
             plot_mode_shapes(result, args.plot)
     if args.export:
         _export_state_space(model, result.theta_rad, args.export)
-    summary = modal_summary(result)
+    summary = {**modal_summary(result), "joint_units": [JOINT_UNITS[k] for k in model.joint_kinds]}
     if args.json:
         out(dumps_json(summary))
         return 0
-    degrees = ", ".join(f"{np.degrees(t):.1f}" for t in result.theta_rad)
-    out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({degrees}) deg, nq = {model.nq}")
+    at = format_joint_coordinates(result.theta_rad, model.joint_kinds)
+    out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({at}), nq = {model.nq}")
     rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
     out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))

@@ -16,14 +16,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from flexarm.arm.spec import MAX_MODES, ArmSpec, validate_arm
-from flexarm.choices import MOTOR_MODELS
+from flexarm.arm.spec import MAX_MODES, THETA_MAX, ArmSpec, validate_arm
+from flexarm.choices import JOINT_UNITS, MOTOR_MODELS
 from flexarm.cli.flags import flag_for
 from flexarm.cli.text import int_option, parse_angles
 from flexarm.errors import ArmFileError, OptionError
 
 __all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "number", "gains",
-           "angles", "check_output", "writing", "two_link_arm", "OUTPUT_SUFFIXES"]
+           "joint_coordinates", "format_joint_coordinates", "check_output", "writing", "two_link_arm", "OUTPUT_SUFFIXES"]
 
 RUN_FILE_KEYS = {
     "trajectory": {"profile", "from", "to", "to_xy", "duration"},
@@ -39,7 +39,7 @@ OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),
 
 def model_options(p) -> None:
     """--modes-per-link, --motor-model, --no-stiffening."""
-    p.add_argument("--modes-per-link", metavar="N", help="override every link's number of modes")
+    p.add_argument("--modes-per-link", metavar="N", help="override the number of modes of every link and of the base")
     p.add_argument("--motor-model", choices=MOTOR_MODELS, default="complete",
                    help="rotors with their gyroscopic coupling (complete) or Bascetta's approximation")
     p.add_argument("--no-stiffening", action="store_true",
@@ -48,14 +48,18 @@ def model_options(p) -> None:
 
 def build_arm_model(spec: ArmSpec, modes_per_link=None, motor_model: str = "complete",
                     stiffening: bool = True):
-    """The dynamics model, with every link's modes overridden by ``modes_per_link`` if given."""
+    """The dynamics model, with the modes of every link and of the flexible base overridden by
+    ``modes_per_link`` if given."""
     from flexarm.engine.model import build_model
 
     if modes_per_link is not None:
         n = int_option("--modes-per-link", modes_per_link, 0, MAX_MODES)
-        spec = validate_arm(replace(spec, links=tuple(
-            replace(link, modes=min(n, 1) if link.mode_kind == "linear" else n)
-            for link in spec.links)))
+
+        def with_modes(link):
+            return replace(link, modes=min(n, 1) if link.mode_kind == "linear" else n)
+
+        spec = validate_arm(replace(spec, links=tuple(map(with_modes, spec.links)),
+                                    base=None if spec.base is None else with_modes(spec.base)))
     return build_model(spec, geometric_stiffening=stiffening, motor_model=motor_model)
 
 
@@ -90,11 +94,47 @@ def gains(option: str, text, size: int) -> np.ndarray:
     return np.diag(values)
 
 
-def angles(option: str, value, count: int) -> np.ndarray:
-    """Joint angles from ``"0,90deg"`` or a run file's list (numbers in rad, or strings with a
-    unit: ``["0", "90deg"]``)."""
+def joint_coordinates(option: str, value, kinds) -> np.ndarray:
+    """Joint coordinates from ``"0,90deg"``, ``"0.2m,30deg"`` or a run file's list (numbers, or
+    strings with a unit: ``["0.2", "90deg"]``), one per joint of ``kinds`` (JOINT_KINDS).
+
+    A revolute joint's angle follows :func:`flexarm.cli.text.parse_angles` (deg or rad, default
+    rad; the angles among the items form one list for its unit rules); a prismatic joint's
+    displacement is in metres, with an optional ``m`` suffix (an angle unit is refused)."""
     text = ",".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
-    return np.array(parse_angles(text, option, count))
+    items = text.split(",")
+    if len(items) != len(kinds):
+        raise OptionError(option, repr(text), f"expected {len(kinds)} joint coordinate"
+                          f"{'s' if len(kinds) != 1 else ''} ({_units(kinds)}), got {len(items)}")
+    revolute = [item for item, kind in zip(items, kinds) if kind == "revolute"]
+    angle_values = iter(parse_angles(",".join(revolute), option) if revolute else [])
+    return np.array([next(angle_values) if kind == "revolute" else _displacement(option, text, item)
+                     for item, kind in zip(items, kinds)])
+
+
+def _units(kinds) -> str:
+    """'rad, m': the unit of each joint coordinate."""
+    return ", ".join(JOINT_UNITS[kind] for kind in kinds)
+
+
+def format_joint_coordinates(values, kinds) -> str:
+    """'30.0 deg, 0.2 m': joint coordinates for people (angles in degrees, slides in metres)."""
+    return ", ".join(f"{np.degrees(v):.1f} deg" if kind == "revolute" else f"{v:.4g} m"
+                     for v, kind in zip(values, kinds))
+
+
+def _displacement(option: str, text: str, item: str) -> float:
+    """A prismatic joint's displacement in m: ``0.2`` or ``0.2m``."""
+    raw = item.strip()
+    number_text = raw[:-1] if raw.lower().endswith("m") else raw
+    try:
+        value = float(number_text)
+    except ValueError:
+        value = None
+    if value is None or not np.isfinite(value) or abs(value) > THETA_MAX:
+        raise OptionError(option, repr(text), f"{raw!r} is a prismatic joint's displacement; expected "
+                                              f"a finite number of metres (optional m suffix), e.g. 0.2m")
+    return value
 
 
 # ---------------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
-from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
+from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 from flexarm.errors import FlexarmError, OptionError
@@ -66,8 +66,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
                    help="reference profile (default quintic)")
     p.add_argument("--from", dest="start", metavar="ANGLES",
-                   help="initial joint angles (default: the file's initial_theta, or zero)")
-    p.add_argument("--to", metavar="ANGLES", help="target joint angles, e.g. 90,90deg")
+                   help="initial joint coordinates (default: the file's initial_theta, or zero)")
+    p.add_argument("--to", metavar="ANGLES", help="target joint coordinates, e.g. 90,90deg (m for a prismatic joint: 0.3m)")
     p.add_argument("--to-xy", metavar="X,Y", help="two-link arms: move the end effector along a "
                    "straight line to (X, Y) m (rigid inverse kinematics, elbow as at the start)")
     p.add_argument("--duration", metavar="T", help="manoeuvre duration in s (default 1)")
@@ -177,8 +177,8 @@ def run_options(model, options: Options) -> dict:
     damping = get("--damping", "controller", "damping")
     return dict(
         profile=get("--trajectory", "trajectory", "profile", "quintic"),
-        start=None if start is None else angles(o("--from"), start, n),
-        to=None if to is None else angles(o("--to"), to, n),
+        start=None if start is None else joint_coordinates(o("--from"), start, model.joint_kinds),
+        to=None if to is None else joint_coordinates(o("--to"), to, model.joint_kinds),
         to_xy=None if to_xy is None else _point(o("--to-xy"), to_xy),
         duration=duration, t_end=t_end, controller=kind,
         mu=number(o("--mu"), get("--mu", "controller", "mu", 0.96), 0.0, 1.0),

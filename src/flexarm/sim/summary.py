@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexarm.choices import JOINT_EFFORT_UNITS, JOINT_UNITS
+
 __all__ = ["run_summary", "deflection_ratios", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
 
 
@@ -23,13 +25,15 @@ def run_summary(model, result) -> dict:
         "realtime_factor": float(result.t[-1] / max(result.meta["wall_s"], 1e-12)),
         "energy_error_rms_percent": float(audit.rms_percent),
         "energy_error_max_percent": float(audit.max_percent),
-        "final_theta_rad": result.theta[-1].tolist(),
+        "joint_units": [JOINT_UNITS[kind] for kind in model.joint_kinds],
+        "final_joint_coordinates": result.theta[-1].tolist(),
         "initial_tip_xy_m": result.end_effector_xy[0].tolist() if finite else None,
         "final_tip_xy_m": result.end_effector_xy[-1].tolist() if finite else None,
         "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
         "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
         "residual_tip_deflection_m": residual_deflection(result) if finite else None,
-        "peak_torque_Nm": np.max(np.abs(result.tau), axis=0).tolist(),
+        "joint_effort_units": [JOINT_EFFORT_UNITS[kind] for kind in model.joint_kinds],
+        "peak_joint_effort": np.max(np.abs(result.tau), axis=0).tolist(),
         "work_J": float(result.work[-1]),
         "controller": result.meta["controller"],
         "feedback": result.meta.get("feedback"),
