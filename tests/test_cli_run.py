@@ -334,3 +334,15 @@ def test_modes_per_link_also_sets_the_flexible_base():
     two = json.loads(run_ok("modes", "mast_arm", "--json", "--modes-per-link", "2"))["frequencies_hz"]
     assert len(one) == 3 and len(two) == 6
     assert all(f2 <= f1 * (1 + 1e-12) for f1, f2 in zip(one, two))
+
+
+def test_mu_tip_on_the_mast_arm_runs_with_its_default_mu():
+    """`simulate mast_arm --controller mu-tip`: Damaren's mu = 0.96 diverges there (tests/
+    test_control.py), the default mu keeps the loop stable under gravity. A P law on the mu-tip
+    point droops under gravity: the links sag 2-4 cm at the target (max_tip_deflection), which
+    over the 0.9 m reach is about 0.05 rad; the joints must end within that of the target."""
+    data = json.loads(run_ok("simulate", "mast_arm", "--controller", "mu-tip", "--to", "30,30deg",
+                             "--t-end", "4", "--json"))
+    assert data["status"] == "ok" and 0.0 <= data["gains"]["mu"] < 0.96
+    assert "fastest-decaying" in data["gains"]["mu_rule"]
+    assert data["final_joint_coordinates"] == pytest.approx([math.radians(30)] * 2, abs=0.05)

@@ -359,3 +359,34 @@ def test_default_joint_pd_bandwidth_is_capped_and_rigid_arms_get_the_cap(damaren
     assert g.bandwidth_hz == MAX_DEFAULT_BANDWIDTH_HZ and "no flexible modes" in g.rule
     # given values win over the rule
     assert default_joint_pd_gains(stiff, [0.0, 0.0], 0.3, 1.0).record()["zeta"] == 1.0
+
+
+def test_default_mu_is_damarens_on_his_arm_and_stabilises_the_mast_arm():
+    """The default mu (the fastest-decaying linearised mu-tip loop) is Damaren's own 0.96 on his
+    Table 1 arm. On the mast-mounted arm (payload 0.3 kg against 0.45 kg of links) the
+    linearised loop at 0.96 grows, and the nonlinear run confirms it (it diverges, the links
+    passing twice their length); the default mu settles the same move on the target."""
+    from dataclasses import replace
+
+    from flexarm.control import default_mu
+    from flexarm.control.plan import plan_run
+    from flexarm.engine.kinematics import tip_positions
+
+    damaren = build_model(load_example("damaren1998"))
+    L_shape = np.radians([90.0, 90.0])
+    assert default_mu(damaren, L_shape, *mu_tip_gains(damaren, L_shape))[0] == 0.96
+    # without gravity, so that a P law has no droop: the mu-tip point and the joints must reach
+    # the target exactly (to the integrator's accuracy; 1e-4 rad after 4 s of settling at the
+    # slowest closed-loop rate, about 0.5 1/s, leaves a factor > 10 of margin)
+    mast = build_model(replace(load_example("mast_arm"), gravity=(0.0, 0.0)))
+    target = np.radians([30.0, 30.0])
+    runs = {}
+    for mu in (0.96, None):
+        plan = plan_run(mast, to=target, controller="mu-tip", mu=mu, duration=1.0, t_end=8.0)
+        runs[mu] = (plan.controller, simulate(mast, plan.trajectory, plan.controller, **plan.settings))
+    assert runs[0.96][1].status.startswith("diverged")
+    law, run = runs[None]
+    assert run.status == "ok" and 0.0 <= law.mu < 0.96
+    assert np.max(np.abs(run.theta[-1] - target)) < 1e-4
+    rho_d = tip_positions(mast, np.concatenate([target, np.zeros(mast.nq - 2)]), deflected=False)[-1]
+    assert np.linalg.norm(run.end_effector_xy[-1] - rho_d) < 1e-4

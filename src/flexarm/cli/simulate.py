@@ -79,7 +79,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
                    "the first joints-locked mode, at most 2 Hz)")
     p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
-    p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
+    p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
+                   "whose linearised loop decays fastest; 0.96 on Damaren's arm)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
     p.add_argument("--start", dest="start_state", choices=START_STATES, default="equilibrium",
                    help="equilibrium: the links start in their static sag under gravity and the "
@@ -173,6 +174,7 @@ def run_options(model, options: Options) -> dict:
     if not isinstance(compensate, bool):
         raise OptionError(o("--gravity-compensation"), repr(compensate), "expected true or false")
     dt = get("--dt", "integrator", "dt")
+    mu = get("--mu", "controller", "mu")
     bandwidth = get("--bandwidth", "controller", "bandwidth_hz")
     damping = get("--damping", "controller", "damping")
     return dict(
@@ -181,7 +183,7 @@ def run_options(model, options: Options) -> dict:
         to=None if to is None else joint_coordinates(o("--to"), to, model.joint_kinds),
         to_xy=None if to_xy is None else _point(o("--to-xy"), to_xy),
         duration=duration, t_end=t_end, controller=kind,
-        mu=number(o("--mu"), get("--mu", "controller", "mu", 0.96), 0.0, 1.0),
+        mu=None if mu is None else number(o("--mu"), mu, 0.0, 1.0),
         kp=None if kp is None else gains(o("--kp"), kp, size),
         kd=None if kd is None else gains(o("--kd"), kd, size),
         bandwidth_hz=None if bandwidth is None else number(o("--bandwidth"), bandwidth, 0.0, 1e4,

@@ -22,7 +22,8 @@ from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
                           oscillation_amplitude, reference_samples, rigid_end_effector,
                           rigid_inverse_dynamics, rigid_model, rigid_spec)
-from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, joint_inertia, joint_pd_gains,
+from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, default_mu, joint_inertia,
+                                   joint_pd_gains, mu_tip_closed_loop_growth,
                                    joint_stiffness, mu_tip_gains, rigid_closed_loop_poles, task_inertia)
 from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
                       shape_torque, shape_trajectory, shaper, zv, zvd)
@@ -33,7 +34,7 @@ __all__ = [
     "reference_samples", "rigid_end_effector", "end_effector_line", "end_effector_errors",
     "oscillation_amplitude",
     "Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
-    "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
+    "default_joint_pd_gains", "default_mu", "mu_tip_closed_loop_growth", "joint_stiffness", "rigid_closed_loop_poles",
     "Shaper", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode", "residual_vibration",
     "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper",
 ]
@@ -51,7 +52,7 @@ def gain_configuration(trajectory: JointTrajectory) -> np.ndarray:
 
 
 def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feedforward",
-                    mu: float = 0.96, kp=None, kd=None, *, theta_gains=None,
+                    mu: float | None = None, kp=None, kd=None, *, theta_gains=None,
                     kp_rate: float = 4.0, kd_rate: float = 8.0, inertia: str = "task",
                     bandwidth_hz: float | None = None, zeta: float | None = None,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
@@ -62,7 +63,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         (k,), torques (k, n)), linearly interpolated), 'feedforward' (rigid inverse dynamics
         only, Damaren Fig. 7), 'joint-pd' (plus
         ``Kp (theta_d - theta) + Kd (theta_d' - theta')``) or 'mu-tip' (plus Damaren eq. 39 with
-        ``mu``, Fig. 8).
+        ``mu``, Fig. 8; None: :func:`default_mu`, the mu whose linearised loop decays fastest:
+        Damaren's 0.96 on his arm).
     kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', n x n for 'joint-pd'; a vector means a
         diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia) or
         :func:`default_joint_pd_gains` (bandwidth_hz, zeta; where None, half the first
@@ -112,10 +114,14 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                           gravity_compensation=bool(gravity_compensation), feedforward=ff,
                           inverse_dynamics=rigid, kind="joint-pd", gains=record,
                           arm=arm_fingerprint(model))
-    if not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
+    if mu is not None and not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
         raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
     kp, kd, record = _chosen(mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia)
                              if kp is None or kd is None else None, kp, kd)
+    if mu is None:
+        mu, record["mu_rule"] = default_mu(model, theta_g, *(np.diag(k) if k.ndim == 1 else k
+                                                             for k in (kp, kd)))
+    record["mu"] = float(mu)
     return Controller("mu-tip", Kp=kp, Kd=kd, mu=float(mu), feedforward=ff,
                       inverse_dynamics=rigid, kind="mu-tip", gains=record,
                       arm=arm_fingerprint(model))

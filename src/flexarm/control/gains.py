@@ -22,7 +22,8 @@ from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import Model, make_data
 from flexarm.linear.modal import modes
 
-__all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
+__all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
+           "mu_tip_closed_loop_growth", "DAMAREN_MU", "MU_CANDIDATES", "joint_pd_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
            "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA"]
 
@@ -36,6 +37,14 @@ INERTIAS = ("task", "joint")
 MODE_FRACTION = 0.5
 MAX_DEFAULT_BANDWIDTH_HZ = 2.0
 DEFAULT_ZETA = 0.7
+
+# the default mu of the mu-tip PD: the one of MU_CANDIDATES whose linearised closed loop at the
+# gain configuration decays fastest (on Damaren's arm his 0.96). Near mu = 1
+# the mu-tip output sees the links' non-collocated tip motion: on arms whose payload does not
+# dominate the links' mass (bascetta_prototype, mast_arm) the loop is unstable at every gain
+# (docs/control.md, section 4b); mu = 0 is the rigid tip, collocated through J_theta^T
+DAMAREN_MU = 0.96
+MU_CANDIDATES = (DAMAREN_MU, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0)
 
 
 @dataclass(frozen=True)
@@ -134,6 +143,36 @@ def mu_tip_gains(model: Model, theta_d, kp_rate: float = 4.0, kd_rate: float = 8
     return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", inertia, theta,
                  rule=f"Damaren section 5: Kp = ({kp_rate:g} rad/s)^2 M, Kd = {kd_rate:g} rad/s M, "
                       f"M = the {inertia}-space inertia at theta")
+
+
+def mu_tip_closed_loop_growth(model: Model, theta, Kp, Kd, mu: float) -> float:
+    """The largest real part (1/s) of the poles of the mu-tip PD's closed loop, linearised about
+    the undeformed arm at theta (joint and elastic states, gravity's stiffness included):
+
+        x' = (A - B J_theta^T [K_p C_mu, K_d C_mu]) x,   C_mu = [J_theta, mu J_e]
+
+    (Damaren eq. 39 with rho_mu = rigid tip + mu x elastic tip displacement). Negative: stable."""
+    from flexarm.linear.state_space import linearize
+
+    lin = linearize(model, theta, outputs=("mu_tip",), mu=mu)
+    J_theta = lin.C_q[:, : model.n_links]
+    feedback = np.hstack([np.asarray(Kp) @ lin.C_q, np.asarray(Kd) @ lin.C_q])
+    return float(np.max(np.linalg.eigvals(lin.A - lin.B @ J_theta.T @ feedback).real))
+
+
+def default_mu(model: Model, theta, Kp, Kd) -> tuple[float, str]:
+    """(mu, rule): the mu of ``MU_CANDIDATES`` whose linearised mu-tip loop with gains (Kp, Kd) at
+    theta decays fastest (:func:`mu_tip_closed_loop_growth` least; the largest mu on a tie). On
+    Damaren's arm that is his 0.96; the rule says when no candidate makes the loop stable."""
+    theta = _theta(model, theta)
+    growth = {mu: mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu) for mu in MU_CANDIDATES}
+    best = min(MU_CANDIDATES, key=growth.get)
+    rule = (f"mu = {best:g} of {MU_CANDIDATES[-1]:g}..{DAMAREN_MU:g}: the fastest-decaying "
+            f"linearised loop at theta (largest pole real part {growth[best]:.3g} 1/s; "
+            f"{growth[DAMAREN_MU]:.3g} 1/s at Damaren's {DAMAREN_MU:g})")
+    if growth[best] >= 0:
+        rule += "; no mu makes it stable with these gains: raise them"
+    return best, rule
 
 
 def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float = 1.0,

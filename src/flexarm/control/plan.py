@@ -45,7 +45,7 @@ class RunPlan:
 
 def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_xy=None,
              duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
-             mu: float = 0.96, kp=None, kd=None, bandwidth_hz: float | None = None,
+             mu: float | None = None, kp=None, kd=None, bandwidth_hz: float | None = None,
              zeta: float | None = None,
              gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
              prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
