@@ -324,3 +324,44 @@ def test_a_massless_slide_is_named_in_one_line():
     with pytest.raises(ModelError, match="coordinate 'theta1' .link 1.: link 1 and everything outboard of "
                                          "joint 1 have no mass to slide"):
         dynamics.forward_dynamics(model, make_data(model), [0.0], [0.0], [1.0])
+
+
+def test_mu_tip_closes_the_loop_on_a_slide_with_a_wrist():
+    """The compiled rigid Jacobian of mixed chains (slide, revolute, on a flexible base) against
+    a central difference of the rigid tip (h = 1e-6: truncation ~ h^2 ~ 1e-12 m), and the mu-tip
+    PD with its default mu (0.4 here: 0.96 grows at 4.2 1/s) moving the slide 0.3 m and the
+    wrist 30 deg: without gravity a PD has no droop, so the joints settle on the target (the
+    slowest linearised pole decays at 3.35 1/s: after 7 s e^-23 of the transient, below the
+    integrator's 1e-9 tolerance; measured 5e-12)."""
+    from dataclasses import replace
+
+    from flexarm.arm.examples import load_example
+    from flexarm.control.plan import plan_run
+    from flexarm.sim.simulate import simulate
+
+    slide = ArmSpec(links=(Link(0.8, 30.0, 1.0, modes=2, joint="prismatic", joint_angle=-np.pi / 2,
+                                root=TipBody(4.0, 0.01)),
+                           Link(0.4, 10.0, 0.4, modes=2, tip=TipBody(0.3, 0.001))))
+    on_mast = replace(load_example("mast_arm"), links=(
+        replace(load_example("mast_arm").links[0], joint="prismatic"), load_example("mast_arm").links[1]))
+    h = 1e-6
+    for spec in (slide, on_mast):
+        model = build_model(spec)
+        theta = np.array([0.3, 0.7])
+        J = np.zeros((2, 2))
+        rigid_jacobian(model.ilink, model.flink, theta.copy(), J)
+        for k in range(2):
+            step = np.zeros(model.nq)
+            step[k] = h
+            q = np.concatenate([theta, np.zeros(model.nq - 2)])
+            numeric = (kinematics.tip_positions(model, q + step, deflected=False)[-1]
+                       - kinematics.tip_positions(model, q - step, deflected=False)[-1]) / (2 * h)
+            np.testing.assert_allclose(J[:, k], numeric, atol=1e-9)
+    model = build_model(slide)
+    target = np.array([0.3, np.radians(40.0)])
+    plan = plan_run(model, start=[0.0, np.radians(10.0)], to=target, controller="mu-tip",
+                    duration=1.0, t_end=8.0)
+    run = simulate(model, plan.trajectory, plan.controller, **plan.settings)
+    assert run.status == "ok"
+    assert plan.controller.mu == 0.4
+    np.testing.assert_allclose(run.theta[-1], target, atol=1e-8)
