@@ -79,9 +79,9 @@ def _theta(model: Model, theta) -> np.ndarray:
     try:
         arr = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
     except (TypeError, ValueError):
-        raise ModelError(f"theta: expected {n} joint angles (rad), got {type(theta).__name__}") from None
+        raise ModelError(f"theta: expected {n} joint coordinates (rad, or m for a slide), got {type(theta).__name__}") from None
     if arr.size != n or not np.all(np.isfinite(arr)):
-        raise ModelError(f"theta = {np.asarray(theta).tolist()!r}: expected {n} finite joint angles (rad)")
+        raise ModelError(f"theta = {np.asarray(theta).tolist()!r}: expected {n} finite joint coordinates (rad, or m for a slide)")
     return arr
 
 
