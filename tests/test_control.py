@@ -188,7 +188,7 @@ def test_gain_errors(damaren):
         task_inertia(model, [0.3, 0.0])                                     # straight arm
     with pytest.raises(OptionError, match="expected one of task, joint"):
         mu_tip_gains(model, L_SHAPE, inertia="cartesian")
-    with pytest.raises(ModelError, match="2 finite joint angles"):
+    with pytest.raises(ModelError, match="2 finite joint coordinates"):
         mu_tip_gains(model, [0.1])
     one = build_model(ArmSpec(links=load_example("damaren1998").links[:1]))
     with pytest.raises(ModelError, match="at least two joints"):
