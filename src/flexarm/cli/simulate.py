@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
-from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
+from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
 from flexarm.errors import FlexarmError, OptionError
@@ -66,8 +66,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
                    help="reference profile (default quintic)")
     p.add_argument("--from", dest="start", metavar="ANGLES",
-                   help="initial joint angles (default: the file's initial_theta, or zero)")
-    p.add_argument("--to", metavar="ANGLES", help="target joint angles, e.g. 90,90deg")
+                   help="initial joint coordinates (default: the file's initial_theta, or zero)")
+    p.add_argument("--to", metavar="ANGLES", help="target joint coordinates, e.g. 90,90deg (m for a prismatic joint: 0.3m)")
     p.add_argument("--to-xy", metavar="X,Y", help="two-link arms: move the end effector along a "
                    "straight line to (X, Y) m (rigid inverse kinematics, elbow as at the start)")
     p.add_argument("--duration", metavar="T", help="manoeuvre duration in s (default 1)")
@@ -79,7 +79,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
                    "the first joints-locked mode, at most 2 Hz)")
     p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
-    p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default 0.96)")
+    p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
+                   "whose linearised loop decays fastest; 0.96 on Damaren's arm)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
     p.add_argument("--start", dest="start_state", choices=START_STATES, default="equilibrium",
                    help="equilibrium: the links start in their static sag under gravity and the "
@@ -173,15 +174,16 @@ def run_options(model, options: Options) -> dict:
     if not isinstance(compensate, bool):
         raise OptionError(o("--gravity-compensation"), repr(compensate), "expected true or false")
     dt = get("--dt", "integrator", "dt")
+    mu = get("--mu", "controller", "mu")
     bandwidth = get("--bandwidth", "controller", "bandwidth_hz")
     damping = get("--damping", "controller", "damping")
     return dict(
         profile=get("--trajectory", "trajectory", "profile", "quintic"),
-        start=None if start is None else angles(o("--from"), start, n),
-        to=None if to is None else angles(o("--to"), to, n),
+        start=None if start is None else joint_coordinates(o("--from"), start, model.joint_kinds),
+        to=None if to is None else joint_coordinates(o("--to"), to, model.joint_kinds),
         to_xy=None if to_xy is None else _point(o("--to-xy"), to_xy),
         duration=duration, t_end=t_end, controller=kind,
-        mu=number(o("--mu"), get("--mu", "controller", "mu", 0.96), 0.0, 1.0),
+        mu=None if mu is None else number(o("--mu"), mu, 0.0, 1.0),
         kp=None if kp is None else gains(o("--kp"), kp, size),
         kd=None if kd is None else gains(o("--kd"), kd, size),
         bandwidth_hz=None if bandwidth is None else number(o("--bandwidth"), bandwidth, 0.0, 1e4,
