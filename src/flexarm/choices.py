@@ -4,7 +4,7 @@ engine (so the command line can offer them in its help and still start fast)."""
 from __future__ import annotations
 
 __all__ = ["MODE_KINDS", "JOINT_KINDS", "MOTOR_MODELS", "PROFILES", "METHODS", "FEEDBACKS",
-           "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES"]
+           "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES", "ENGINES"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -21,6 +21,10 @@ PROFILES = ("quintic", "step", "cycloidal", "spinup", "table", "hold")
 
 METHODS = ("dopri5", "radau", "bdf")
 """Integrators of :func:`flexarm.sim.simulate.simulate`."""
+
+ENGINES = ("engine", "generated")
+"""Forward dynamics of the closed loop: the engine's recursive kernels, or the arm's generated C
+(:mod:`flexarm.codegen`)."""
 
 FEEDBACKS = ("none", "joint-pd", "mu-tip")
 """Feedback laws compiled into the closed loop (:mod:`flexarm.sim.closed_loop`)."""

@@ -1,4 +1,5 @@
-"""The one door to Numba: ``from flexarm.jit import njit``.
+"""The one door to Numba: ``from flexarm.jit import njit`` (and ``overload``, ``types`` for a
+function whose compiled body depends on an argument's type).
 
 Importing this module keys Numba's disk cache to the package's source before any kernel is
 decorated (a cached kernel inlines the functions it calls from other files, so any edit must
@@ -9,9 +10,10 @@ that need no kernel (``flexarm check``) never load Numba.
 from __future__ import annotations
 
 import numba
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
-__all__ = ["njit", "is_compiled"]
+__all__ = ["njit", "overload", "types", "is_compiled"]
 
 
 def _key_numba_cache_to_the_source() -> None:

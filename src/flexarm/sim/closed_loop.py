@@ -10,10 +10,17 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
              control=ControlArgs(...),               the controller law
              reference=ReferenceArgs(...),           the joint reference
              prescribed, any_prescribed,             joints driven along the reference
-             scratch=Scratch(...))                   preallocated vectors
+             scratch=Scratch(...),                   preallocated vectors
+             forward_dynamics=None)                  or the generated C forward dynamics
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
+
+Engines: ``forward_dynamics`` None runs the engine's kernel; a ctypes function (the generated
+``fa_forward_dynamics`` of :meth:`flexarm.codegen.c_target.CompiledModel.forward_dynamics_cfunc`)
+runs the generated C instead. :func:`_accelerations` picks one by the field's type when Numba
+compiles, so each engine is its own cached specialisation and the engine path has no branch;
+the C function's address is read from the argument at run time, so one cache serves every arm.
 
 Speed: a compiled call that receives a tuple of arrays pays reference counts on every array in
 it, so the right-hand side and its helpers are inlined (``inline="always"``) and hand leaves,
@@ -33,7 +40,7 @@ from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 from flexarm.engine.tips import link_tips, rigid_jacobian
-from flexarm.jit import njit
+from flexarm.jit import njit, overload, types
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.trajectory import evaluate_reference
@@ -110,6 +117,7 @@ class LoopArgs(NamedTuple):
     prescribed: np.ndarray        # (n,) bool
     any_prescribed: bool
     scratch: Scratch
+    forward_dynamics: object = None   # None: the engine; else fa_forward_dynamics (ctypes)
 
 
 def make_scratch(n: int, nq: int) -> Scratch:
@@ -228,16 +236,35 @@ def _prescribed_accelerations(args, q, v, tau, out):
     return status
 
 
+def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+    """Accelerations acc (nq,) of the free arm under tau; returns 0 or a Cholesky failure code
+    (the engine's forward_dynamics_kernel, or the generated C when ``forward_dynamics`` is one)."""
+
+
+@overload(_accelerations, inline="always")
+def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+    if isinstance(forward_dynamics, types.NoneType):
+        def engine(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+            return forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, acc)
+        return engine
+
+    def generated(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+        # q and v are unit-stride slices of the state; tau and acc are scratch vectors
+        return forward_dynamics(q.ctypes.data, v.ctypes.data, tau.ctypes.data, acc.ctypes.data)
+    return generated
+
+
 @njit(cache=True, inline="always")
 def _torques_and_accelerations(t, q, v, args, tau, acc):
     """Controller torques into tau and accelerations into acc; returns 0 or a Cholesky failure
     code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
-    ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch = args
+    (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
+     forward_dynamics) = args
     controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
     if any_prescribed:
         return _prescribed_accelerations(args, q, v, tau, acc)
-    return forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, acc)
+    return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc)
 
 
 @njit(cache=True, inline="always")

@@ -16,7 +16,7 @@ import numpy as np
 
 from flexarm import __version__
 from flexarm.arm.spec import dump_arm
-from flexarm.choices import METHODS
+from flexarm.choices import ENGINES, METHODS
 from flexarm.engine import kinematics
 from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
 from flexarm.engine.inputs import joint_angles, vector
@@ -58,15 +58,26 @@ def integrator_carry(method: str, nx: int):
 # the Python driver
 # ---------------------------------------------------------------------------------------------
 def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
-              prescribed=None) -> LoopArgs:
-    """Everything the compiled closed loop reads, packed (``prescribed``: joint indices)."""
+              prescribed=None, forward_dynamics=None) -> LoopArgs:
+    """Everything the compiled closed loop reads, packed (``prescribed``: joint indices;
+    ``forward_dynamics``: None for the engine, or the generated C function)."""
     n, nq = model.n_links, model.nq
     mask = np.zeros(n, dtype=np.bool_)
     if prescribed is not None:
         mask[list(prescribed)] = True
     return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
                     ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
-                    make_scratch(n, nq))
+                    make_scratch(n, nq), forward_dynamics)
+
+
+def generated_model(model: Model):
+    """The arm's generated and compiled C model (:func:`flexarm.codegen.compiled_model`: cached
+    per arm and options); OptionError naming ``engine`` for an arm the generator refuses."""
+    from flexarm.codegen import compiled_model
+    try:
+        return compiled_model(model)
+    except ModelError as exc:
+        raise OptionError("engine", "generated", f"expected 'engine' for this arm ({exc})") from None
 
 
 def _segments(t_out, breakpoints):
@@ -97,7 +108,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
              q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
              max_steps: int = 10_000_000, progress=None, method: str = "dopri5",
              callback=None, control_rate: float = 1000.0,
-             max_deflection: float | None = DIVERGENCE_LIMIT, max_wall_s: float = 3600.0) -> Result:
+             max_deflection: float | None = DIVERGENCE_LIMIT, max_wall_s: float = 3600.0,
+             engine: str = "engine") -> Result:
     """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
 
     Parameters
@@ -122,6 +134,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     max_deflection : a link's elastic tip deflection (in its own length) past which the run
         stops as diverged (checked on the output rows; None: never)
     max_wall_s : wall-clock budget in s (checked between segments; the run stops when spent)
+    engine : 'engine' (the compiled recursive kernels, the default) or 'generated' (the arm's
+        generated C forward dynamics, :func:`generated_model`; the controller law and prescribed
+        joints stay on the engine's kernels; revolute chains on a fixed base only)
 
     Returns
     -------
@@ -141,6 +156,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
     if method not in METHODS:
         raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
+    if engine not in ENGINES:
+        raise OptionError("engine", engine, f"expected one of {', '.join(ENGINES)}")
     _check_budgets(max_deflection, max_wall_s)
     if t_end / dt_out > MAX_OUTPUT_ROWS:
         raise OptionError("dt_out", dt_out, f"expected at most {MAX_OUTPUT_ROWS:.0e} output rows "
@@ -158,7 +175,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     _check_trajectory(trajectory, n)
     prescribed = _check_prescribed(prescribed, n)
-    args = loop_args(model, controller, trajectory, prescribed)
+    generated = generated_model(model) if engine == "generated" else None  # alive for the run
+    args = loop_args(model, controller, trajectory, prescribed,
+                     generated and generated.forward_dynamics_cfunc())
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
     if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end
@@ -218,7 +237,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
-                       t_end=float(t_end), method=method, controller=controller.name,
+                       t_end=float(t_end), method=method, engine=engine,
+                       controller=controller.name,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
                        gains=controller.gains,
                        trajectory=trajectory.profile, max_deflection=max_deflection,
@@ -226,7 +246,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                        flexarm_version=__version__,
                        date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                        options=_options_record(trajectory, controller, dict(
-                           method=method, rtol=rtol, atol=atol, t_end=float(t_end),
+                           method=method, engine=engine, rtol=rtol, atol=atol, t_end=float(t_end),
                            dt_out=float(dt_out), max_steps=int(max_steps),
                            max_deflection=max_deflection, max_wall_s=float(max_wall_s)),
                            q0, v0, prescribed, callback, control_rate),
