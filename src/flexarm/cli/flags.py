@@ -22,6 +22,7 @@ FLAGS = {
     "torque_table": "--torque-table", "feedforward": "--torque-table",
     # simulate: the integrator
     "start_state": "--start", "t_end": "--t-end", "dt_out": "--dt", "rtol": "--rtol", "atol": "--atol", "method": "--method",
+    "engine": "--engine",
     "max_wall_s": "--max-wall",
     # model and analyses
     "modes_per_link": "--modes-per-link", "motor_model": "--motor-model", "theta": "--theta",

@@ -9,7 +9,8 @@ import warnings
 
 import numpy as np
 
-from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
+from flexarm.choices import (CONTROLLER_KINDS, ENGINES, METHODS, PROFILES, SHAPER_KINDS,
+                             START_STATES)
 from flexarm.cli.options import (Options, angles, build_arm_model, check_output, gains,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
@@ -89,6 +90,10 @@ def register(add, arm_args) -> None:
                    help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
                         "radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a light "
                         "rotor, many modes), fastest at loose --rtol; bdf = SciPy's BDF")
+    p.add_argument("--engine", choices=ENGINES, default="engine",
+                   help="forward dynamics: engine = the compiled recursive kernels (default); "
+                        "generated = the arm's generated C model (flexarm codegen; generated "
+                        "and compiled once per arm, then cached; revolute chains on a fixed base)")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
@@ -264,7 +269,8 @@ def command_simulate(args) -> int:
     _first_run_notice(plan.settings["method"])
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
-                                                           open_low=True), **plan.settings)
+                                                           open_low=True), engine=args.engine,
+                      **plan.settings)
     result.meta["run_options"] = _recorded(chosen, options, args)
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
     summary = run_summary(model, result)
