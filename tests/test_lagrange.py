@@ -266,7 +266,7 @@ def test_two_link_flexible_forward_kinematics_without_stiffening():
 def test_rotor_kinetic_energy_complete_minus_approximate():
     """T_complete - T_approximate = 1/2 J_r2 [(theta1' + alpha1' + N2 theta2')^2 - (N2 theta2')^2]."""
     Jr2, N2 = 3e-4, 12.0
-    links = (Link(1.0, 5.0, 1.0, modes=2, motor=Motor(1e-4, 50.0)),
+    links = (Link(1.0, 5.0, 1.0, modes=2, mode_kind="clamped-free", motor=Motor(1e-4, 50.0)),
              Link(0.8, 4.0, 0.6, modes=1, motor=Motor(Jr2, N2, 0.2, 0.001)))
     spec = ArmSpec(links=links)
     full = LagrangianArm(spec, motor_model="complete")

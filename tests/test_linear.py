@@ -23,7 +23,7 @@ from flexarm.errors import FlexarmError, ModelError, OptionError
 from flexarm.arm.examples import load_example
 from flexarm.engine.kinematics import end_effector, end_effector_jacobians
 from flexarm.engine.model import build_model, make_data
-from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody, dump_arm, loads_arm
 
 sys.path.insert(0, os.path.dirname(__file__))
 from reference.fe_frame import arm_frequencies_hz  # noqa: E402
@@ -436,3 +436,21 @@ def test_bad_input():
         fl.transfer_matrix(m, (0.0, 0.0))                          # extended: J_theta singular
     with pytest.raises(OptionError):
         fl.jalpha_sweep(fl.damaren_arm(), "stiffness", [1.0])
+
+
+def test_default_basis_agrees_with_finite_elements():
+    """An arm file without mode_kind gets the 'clamped-tip' basis: Damaren Table 1 with 4 modes
+    per link, first three unconstrained frequencies against the FE frame (24 elements per link;
+    48 elements move them by < 3e-8, so the FE side is converged). Measured: 1.9e-5 for the
+    default, 2.7 % / 2.7 % / 13.5 % for clamped-free; 1e-4 (0.01 %) is the bound asked of the
+    default, and 2 % the gap that shows the check would catch the old default."""
+    theta = (0.3, np.pi / 2)
+    text = "\n".join(line for line in dump_arm(load_example("damaren1998")).splitlines()
+                     if not line.startswith("mode_kind")).replace("modes = 2", "modes = 4")
+    spec = loads_arm(text)
+    assert [(l.mode_kind, l.modes) for l in spec.links] == [("clamped-tip", 4)] * 2
+    fe = arm_frequencies_hz(fe_links(spec), theta, "free", elements=24)[:3]
+    default = fl.modes(build_model(spec), theta).frequencies_hz[:3]
+    np.testing.assert_allclose(default, fe, rtol=1e-4)
+    free = fl.modes(build_model(with_modes(spec, 4, "clamped-free")), theta).frequencies_hz[:3]
+    assert np.all(free / fe - 1 > 0.02)

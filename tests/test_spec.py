@@ -161,7 +161,7 @@ def test_derived_material_numbers_and_defaults():
     assert default_shear_factor(Section("tube", diameter=1, inner_diameter=0.9999), 0.0) == pytest.approx(0.5, abs=1e-3)
     minimal = loads_arm("[[link]]\nlength = 1\nEI = 2\nmass = 3\n")
     link = minimal.links[0]
-    assert (link.modes, link.mode_kind, link.damping_ratio) == (2, "clamped-free", 0.0)
+    assert (link.modes, link.mode_kind, link.damping_ratio) == (2, "clamped-tip", 0.0)
     assert isinstance(link.EI, float) and minimal.gravity == (0.0, 0.0) and minimal.initial_theta is None
     assert minimal.payload == Payload() and minimal.name == "" and minimal.source is None
 

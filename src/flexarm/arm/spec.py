@@ -22,12 +22,15 @@ from flexarm.errors import ArmFileError, OptionError
 from flexarm.files import atomic_write
 
 __all__ = [
-    "MODE_KINDS", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
+    "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
     "Section", "TipBody", "Motor", "Link", "Payload", "ArmSpec",
     "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
 ]
 
 SECTION_SHAPES = ("rectangle", "circle", "tube")
+DEFAULT_MODE_KIND = "clamped-tip"
+"""The basis of a link whose mode_kind is not given: the cantilever modes with the link's tip body
+(they converge far faster than clamped-free ones when the tip carries a body; docs/arm-file.md)."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +136,7 @@ class Link:
     EI: float
     mass: float
     modes: int = 2
-    mode_kind: str = "clamped-free"
+    mode_kind: str = DEFAULT_MODE_KIND
     damping_ratio: float = 0.0
     E: float | None = None
     density: float | None = None
@@ -577,7 +580,7 @@ class _Reader:
             E = EI / section.area_moment if E is None else E
             density = mass / (section.area * length) if density is None else density
         modes = self.integer(raw, "modes", where, 0, MAX_MODES, "number of assumed modes; 0 = rigid link", 2)
-        kind = self.choice(raw, "mode_kind", where, MODE_KINDS, "clamped-free")
+        kind = self.choice(raw, "mode_kind", where, MODE_KINDS, DEFAULT_MODE_KIND)
         if kind == "linear" and modes > 1:
             self.fail(_join(where, "modes"), raw["modes"],
                       'expected 0 or 1 with mode_kind = "linear" (one shape function phi = x)')
