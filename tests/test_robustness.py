@@ -318,7 +318,7 @@ def test_plots_return_their_figure_draw_where_asked_and_keep_the_backend(tmp_pat
     from flexarm.sim.plot import plot_run, plot_snapshots
     run = simulate(damaren, t_end=0.02, dt_out=0.01)
     mine = Figure()
-    assert plot_run(run, fig=mine) is mine and len(mine.axes) == 4
+    assert plot_run(run, fig=mine) is mine and len(mine.axes) == 6
     ax = Figure().subplots()
     assert plot_snapshots(run, shape_of(damaren), ax=ax, count=2) is ax.figure
     assert plot_run(run, str(tmp_path / "run.png")).axes and (tmp_path / "run.png").stat().st_size

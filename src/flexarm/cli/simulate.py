@@ -290,7 +290,7 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
     writers = (("--out", results_file, lambda path: save_result(result, path)),
                ("--csv", csv_file, lambda path: export_csv(result, path)),
-               ("--plot", plot_file, lambda path: plot_run(result, path, title)),
+               ("--plot", plot_file, lambda path: plot_run(result, path, title, model=model)),
                ("--snapshots", snapshots_file,
                 lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
                ("--animate", animation_file, lambda path: animate_run(result, shape_of(model), path)))

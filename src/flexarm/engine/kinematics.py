@@ -25,6 +25,7 @@ __all__ = [
     "link_frames",
     "point_position",
     "chain_polylines",
+    "tip_deflections",
     "point_angle",
     "point_velocity",
     "point_jacobian",
@@ -353,6 +354,19 @@ def root_curvature(model: Model, q) -> np.ndarray:
         if qe.size:
             out[i] = float(qe @ model.bases[i].shapes([0.0], 2)[:, 0])
     return out
+
+
+def tip_deflections(model: Model, q) -> np.ndarray:
+    """Each link's signed transverse tip deflection in its own frame, ``w_i(l_i) = phi_i(l_i) .
+    q_e,i`` (m): shape (n_links,) for q : (nq,), (nt, n_links) for rows q : (nt, nq); 0 for rigid
+    links. Positive towards the link frame's y axis (counter-clockwise from the link)."""
+    rows = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.zeros((rows.shape[0], model.n_links))
+    for i in range(model.n_links):
+        body = model.bodies[_body(model, i)]
+        qe = rows[:, body.q_offset:body.q_offset + body.n_modes]
+        out[:, i] = qe @ body.integrals.phi_tip if body.n_modes else 0.0
+    return out[0] if np.ndim(q) == 1 else out
 
 
 def section_y_max(model: Model) -> np.ndarray:

@@ -175,23 +175,25 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
         shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
 
 
-def plot_mode_shapes(result: ModalResult, path, count: int | None = None, scale: float | None = None,
-                     title: str = "") -> None:
-    """Damaren Fig. 6: each mode's deformed arm over the undeformed one (Agg; written atomically).
+def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,
+                     scale: float | None = None, title: str = "", fig=None):
+    """Damaren Fig. 6: each mode's deformed arm over the undeformed one.
 
     ``count``: modes to draw (default all, at most 12); ``scale``: displacement magnification
-    (default: the largest displacement drawn as 15 % of the arm's reach).
+    (default: the largest displacement drawn as 15 % of the arm's reach). Drawn into ``fig`` (a
+    new figure if None), written atomically to ``path`` if given. Returns the Figure.
     """
     from flexarm.sim.plot import _pyplot, save_figure
 
-    plt = _pyplot()
     m = result.n_modes if count is None else min(int(count), result.n_modes)
     m = min(m, 12)
     if m == 0:
         raise ModelError("plot_mode_shapes: the result has no vibration modes (rigid links?)")
     cols = min(m, 4 if m > 4 else m)
     rows = int(np.ceil(m / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
+    if fig is None:
+        fig = _pyplot().figure(figsize=(3.2 * cols, 3.2 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     pts = result.points
     reach = float(np.max(np.linalg.norm(pts.reshape(-1, 2), axis=1))) or 1.0
     for a in range(rows * cols):
@@ -215,10 +217,14 @@ def plot_mode_shapes(result: ModalResult, path, count: int | None = None, scale:
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
+        ax.set_xlabel("x [m]", fontsize=8)
+        ax.set_ylabel("y [m]", fontsize=8)
     fig.suptitle(title or f"{'unconstrained' if result.joints == 'free' else 'constrained'} mode shapes, "
                  f"theta = {np.round(np.degrees(result.theta_rad), 1).tolist()} deg", fontsize=10)
     fig.tight_layout()
-    save_figure(fig, os.fspath(path), option="path")
+    if path is not None:
+        save_figure(fig, os.fspath(path), option="path")
+    return fig
 
 
 def modal_summary(result: "ModalResult") -> dict:

@@ -263,15 +263,18 @@ def bode(system, omega=None, points: int = 1000) -> BodeData:
                     output_names=tuple(system.output_names))
 
 
-def plot_bode(data: BodeData, path, pairs=None, title: str = "") -> None:
-    """Magnitude and phase of the chosen (output, input) index pairs (default: all, at most 6)."""
+def plot_bode(data: BodeData, path=None, pairs=None, title: str = "", fig=None):
+    """Magnitude and phase of the chosen (output, input) index pairs (default: all, at most 6),
+    drawn into ``fig`` (a new 8 x 6 in figure if None), written atomically to ``path`` if given.
+    Returns the Figure."""
     from flexarm.sim.plot import _pyplot, save_figure
 
-    plt = _pyplot()
     ny, nu = data.response.shape[1:]
     if pairs is None:
         pairs = [(i, j) for i in range(ny) for j in range(nu)][:6]
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    if fig is None:
+        fig = _pyplot().figure(figsize=(8, 6))
+    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
     for i, j in pairs:
         label = f"{data.output_names[i]} / {data.input_names[j]}"
         ax_m.semilogx(data.frequency_hz, data.magnitude_db[:, i, j], label=label)
@@ -284,4 +287,6 @@ def plot_bode(data: BodeData, path, pairs=None, title: str = "") -> None:
     ax_m.legend(fontsize=7)
     fig.suptitle(title or "frequency response")
     fig.tight_layout()
-    save_figure(fig, os.fspath(path), option="path")
+    if path is not None:
+        save_figure(fig, os.fspath(path), option="path")
+    return fig

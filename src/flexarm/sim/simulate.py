@@ -242,7 +242,9 @@ def _options_record(trajectory, controller, integrator, q0, v0, prescribed, call
 
     return {
         "trajectory": {"profile": trajectory.profile, "theta0": listed(trajectory.theta0),
-                       "theta1": listed(trajectory.theta1), "duration": float(trajectory.duration)},
+                       "theta1": listed(trajectory.theta1), "duration": float(trajectory.duration),
+                       **{key: listed(getattr(trajectory, key))
+                          for key in ("times", "values", "rates", "accels")}},
         "controller": {"kind": controller.name, "feedback": controller.feedback,
                        "Kp": listed(controller.Kp), "Kd": listed(controller.Kd),
                        "mu": float(controller.mu),
