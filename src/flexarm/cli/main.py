@@ -15,14 +15,14 @@ import sys
 from typing import Callable, Sequence
 
 from flexarm import __version__
-from flexarm.cli import beam, check, codegen, demo, modes, simulate, superpose, warmup, workspace
+from flexarm.cli import beam, check, codegen, demo, docs, modes, simulate, superpose, warmup, workspace
 from flexarm.cli.flags import as_flag
 from flexarm.cli.text import FORMATTER, Parser, UsageError
 from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (check, beam, simulate, modes, workspace, superpose, codegen, demo, warmup)
+COMMANDS = (check, beam, simulate, modes, workspace, superpose, codegen, demo, warmup, docs)
 """The command modules, in the order of ``flexarm --help``; each has ``register(add, arm_args)``."""
 
 _MAIN_EPILOG = """\
@@ -35,8 +35,9 @@ examples:
   flexarm simulate damaren1998 --trajectory cycloidal --to 90,90deg --duration 5 --t-end 10
                                             simulate a manoeuvre (see flexarm simulate --help)
   flexarm demo --out demo-output            the tour: summaries and plots of the Damaren arm
+  flexarm docs arm-file                     print a documentation page (flexarm docs: the list)
 
-An ARM is a TOML file (keys: docs/arm-file.md) or the name of a bundled arm.
+An ARM is a TOML file (keys: flexarm docs arm-file) or the name of a bundled arm.
 Errors print one line and exit with status 2.
 """
 
