@@ -321,13 +321,13 @@ def rhs_jacobian(t, x, args, f0, jac):
 def torques_along(t_out, x_out, args, torques):
     """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
     nq = (x_out.shape[1] - 2) // 2
-    ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch = args
+    scratch = args.scratch
     tau, acc = scratch.tau, scratch.acc
     for k in range(t_out.size):
         q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
-        controller_torque(t_out[k], q, v, ilink, flink, modal, glob, work, control, reference,
-                          scratch, tau)
-        if any_prescribed:      # the torque the driven joints need (no forward dynamics)
+        controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob, args.work,
+                          args.control, args.reference, scratch, tau)
+        if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
             _prescribed_accelerations(args, q, v, tau, acc)
         torques[k, :] = tau
 
