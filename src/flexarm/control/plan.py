@@ -100,10 +100,10 @@ def _sags(model: Model) -> bool:
     return model.nq > model.n_links and bool(np.any(model.gravity != 0.0))
 
 
-def holding_torques(model: Model, theta) -> tuple[np.ndarray, np.ndarray]:
+def holding_torques(model: Model, theta, data=None) -> tuple[np.ndarray, np.ndarray]:
     """Joint torques that hold the arm at rest at ``theta`` (n,): of the flexible arm in its
     static equilibrium under gravity, and of the rigid (undeformed) arm."""
-    data = make_data(model)
+    data = make_data(model) if data is None else data
     q_rigid = np.concatenate([theta, np.zeros(model.nq - model.n_links)])
     flexible = gravity_forces(model, data, static_equilibrium(model, theta, data))
     rigid = gravity_forces(model, data, q_rigid)
@@ -117,7 +117,9 @@ def _with_flexible_holding_torques(model: Model, trajectory: JointTrajectory, la
     rest, a quasi-static correction while moving (Morris & Madani's static offset u_0)."""
     end = max(trajectory.breakpoints, default=0.0)
     times = np.linspace(0.0, end, samples) if end > 0.0 else np.zeros(1)
-    correction = np.array([np.subtract(*holding_torques(model, trajectory(t)[0])) for t in times])
+    data = make_data(model)
+    correction = np.array([np.subtract(*holding_torques(model, trajectory(t)[0], data))
+                           for t in times])
     if law.feedforward is not None:     # a table already there: add the two on a common grid
         table_times, table = (np.asarray(a, float) for a in law.feedforward)
         grid = np.union1d(times, table_times)
