@@ -53,6 +53,13 @@ mount + beta_i``), where ``mount = phi_{i-1} + alpha_{i-1}`` (0 for the first bo
 origin) whose tip carries joint 1 (and the stator of motor 1, and ``psi_1 = phi_0 + alpha_0 +
 N_1 theta_1``); its elastic coordinates follow the joint coordinates in q.
 
+A prescribed base motion (the arm on a vehicle) is entered as three more coordinates in front
+of q, ``b = (X, Y, Phi)``: the chain starts at the world point (X, Y) with the mounting angle
+Phi. The jets over ``(b, q)`` give the extended ``M_ext``, ``(C v)_ext`` and gravity force; the
+arm's rows with ``b'' `` given are its equations of motion on the moving base, and the base's
+rows are the generalised forces (Fx, Fy, moment about (X, Y)) the base exerts on the arm.
+Methods take ``base = (position (3,), velocity (3,), acceleration (3,))`` or None (fixed).
+
 Speed is not a goal (a 5-link, 10-mode arm takes about 10 ms per call on one core).
 """
 
@@ -392,8 +399,9 @@ class LagrangianArm:
         return self._foreshortening(ld.basis, x, m_pts)
 
     # -- kinematics -----------------------------------------------------------------------
-    def _frames(self, qj: Jet, extra: dict[int, np.ndarray] | None = None):
-        """Walk the chain. Returns (particles, bodies, frames, extra_points).
+    def _frames(self, qj: Jet, extra: dict[int, np.ndarray] | None = None, root=None):
+        """Walk the chain from ``root`` = (x, y, angle) jets of the base frame (None: the
+        origin, angle 0). Returns (particles, bodies, frames, extra_points).
 
         particles: list of (px, py, masses) with jets over the mass points;
         bodies: list of (angle jet, inertia) rigid rotations;
@@ -403,10 +411,10 @@ class LagrangianArm:
         """
         particles, bodies, frames, extra_pts = [], [], [], {}
         zero = qj[0] * 0.0
-        px0, py0 = zero, zero
+        px0, py0, angle0 = (zero, zero, zero) if root is None else root
         phi_prev_tip = None   # absolute tip angle of the previous link
         for i, ld in enumerate(self._links):
-            mount = zero if phi_prev_tip is None else phi_prev_tip    # the mounting frame's angle
+            mount = angle0 if phi_prev_tip is None else phi_prev_tip  # the mounting frame's angle
             coord = qj[ld.joint] if ld.joint >= 0 else zero            # the joint coordinate
             if ld.kind == "prismatic":      # the root slides along the mounting frame's x axis
                 px0 = px0 + coord * mount.cos()
@@ -483,11 +491,21 @@ class LagrangianArm:
         return out
 
     # -- dynamics -------------------------------------------------------------------------
-    def _assemble(self, q, v, mixed: int):
-        """M, C v (or C), gravity force, from jets. mixed: 0 (M only), 1 (Jdot v), nq+1 (Jdot)."""
-        nq = self.nq
-        qj = seed_jet(q, v, nq, mixed)
-        particles, bodies, _, _ = self._frames(qj)
+    def _seed(self, q, v, mixed: int, base):
+        """(coordinate jet of the arm, root jets or None, number of directions): over q alone,
+        or over (b, q) on a moving base."""
+        if base is None:
+            return seed_jet(q, v, self.nq, mixed), None, self.nq
+        position, velocity = (np.asarray(part, dtype=float).reshape(3) for part in base[:2])
+        ext = seed_jet(np.concatenate([position, q]),
+                       None if v is None else np.concatenate([velocity, v]), self.nq + 3, mixed)
+        return ext[3:], (ext[0], ext[1], ext[2]), self.nq + 3
+
+    def _assemble(self, q, v, mixed: int, base=None):
+        """M, C v (or C), gravity force, from jets. mixed: 0 (M only), 1 (Jdot v), nq+1 (Jdot);
+        on a moving base, over the extended coordinates (b, q)."""
+        qj, root, nq = self._seed(q, v, mixed, base)
+        particles, bodies, _, _ = self._frames(qj, root=root)
         M = np.zeros((nq, nq))
         Cv = np.zeros(nq)
         C = np.zeros((nq, nq)) if mixed > 1 else None
@@ -523,11 +541,23 @@ class LagrangianArm:
         _, Cv, _, G = self._assemble(q, v, 1)
         return Cv - G + self.K @ q + self.D @ v
 
-    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+    def inverse_dynamics(self, q, v, a, base=None) -> np.ndarray:
         """Generalised forces ``M(q) a + h(q, v)`` (nq,); rows 0..n-1 are the joint torques."""
+        return self._extended_forces(q, v, a, base)[-self.nq:]
+
+    def base_wrench(self, q, v, a, base) -> np.ndarray:
+        """(Fx, Fy, N) (3,): the generalised forces on the base coordinates (X, Y, Phi), i.e.
+        the force and the moment about (X, Y) the base exerts on the arm."""
+        return self._extended_forces(q, v, a, base)[:3]
+
+    def _extended_forces(self, q, v, a, base):
         q, v, a = self._check(q, v, a)
-        M, Cv, _, G = self._assemble(q, v, 1)
-        return M @ a + Cv - G + self.K @ q + self.D @ v
+        M, Cv, _, G = self._assemble(q, v, 1, base)
+        if base is not None:
+            a = np.concatenate([np.asarray(base[2], dtype=float).reshape(3), a])
+        out = M @ a + Cv - G
+        out[-self.nq:] += self.K @ q + self.D @ v
+        return out
 
     def gravity_forces(self, q) -> np.ndarray:
         """``sum m J^T g`` (the generalised gravity force; it enters h with a minus sign)."""
@@ -556,22 +586,33 @@ class LagrangianArm:
             Md += inertia * (np.outer(Jd, J) + np.outer(J, Jd))
         return Md
 
-    def forward_dynamics(self, q, v, tau=None, f=None) -> np.ndarray:
-        """Accelerations ``a = M^{-1} (B tau + f - h)``; tau (n,) joint torques, f (nq,) extra."""
+    def forward_dynamics(self, q, v, tau=None, f=None, base=None) -> np.ndarray:
+        """Accelerations ``a = M^{-1} (B tau + f - h)``; tau (n,) joint torques, f (nq,) extra;
+        on a moving base, h includes ``M_qb b''`` and the velocity terms of b'."""
         q, v = self._check(q, v)
-        M, Cv, _, G = self._assemble(q, v, 1)
-        rhs = -(Cv - G + self.K @ q + self.D @ v)
+        M, Cv, _, G = self._assemble(q, v, 1, base)
+        h = Cv - G
+        if base is not None:
+            h = h[3:] + M[3:, :3] @ np.asarray(base[2], dtype=float).reshape(3)
+            M = M[3:, 3:]
+        rhs = -(h + self.K @ q + self.D @ v)
         if tau is not None:
             rhs[: self.n_links] += np.asarray(tau, dtype=float)
         if f is not None:
             rhs += np.asarray(f, dtype=float)
         return np.linalg.solve(M, rhs)
 
-    def energy(self, q, v) -> LagrangeEnergy:
-        """Kinetic (from the point velocities, not from M), elastic and gravitational energy."""
+    def energy(self, q, v, base=None) -> LagrangeEnergy:
+        """Kinetic (from the point velocities, not from M), elastic and gravitational energy
+        (absolute velocities and world positions on a moving base)."""
         q, v = self._check(q, v)
-        qj = seed_jet(q, v, 0, 0)
-        particles, bodies, _, _ = self._frames(qj)
+        if base is None:
+            qj, root = seed_jet(q, v, 0, 0), None
+        else:
+            position, velocity = (np.asarray(part, dtype=float).reshape(3) for part in base[:2])
+            ext = seed_jet(np.concatenate([position, q]), np.concatenate([velocity, v]), 0, 0)
+            qj, root = ext[3:], (ext[0], ext[1], ext[2])
+        particles, bodies, _, _ = self._frames(qj, root=root)
         T, Vg = 0.0, 0.0
         gx, gy = self.gravity
         for px, py, m in particles:

@@ -23,7 +23,7 @@ from flexarm.files import atomic_write
 
 __all__ = [
     "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
-    "Section", "TipBody", "Motor", "Link", "Payload", "ArmSpec",
+    "Section", "TipBody", "Motor", "Link", "Payload", "MotionChannel", "BaseMotion", "ArmSpec",
     "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
 ]
 
@@ -175,12 +175,42 @@ class Payload:
 
 
 @dataclass(frozen=True)
+class MotionChannel:
+    """One coordinate of the prescribed base motion (m for x and y, rad for the angle).
+
+    ``c(t) = start + velocity t + acceleration t^2 / 2 + amplitude sin(2 pi frequency t + phase)``;
+    or, with ``times`` and ``values``, the cubic spline through those points with zero rate at
+    both ends, held at the end values outside them (docs/arm-file.md, "Base motion").
+    """
+
+    start: float = 0.0
+    velocity: float = 0.0
+    acceleration: float = 0.0
+    amplitude: float = 0.0
+    frequency: float = 0.0
+    phase: float = 0.0
+    times: tuple[float, ...] | None = None
+    values: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class BaseMotion:
+    """The prescribed planar motion of the base frame in the world: its origin (x, y) and its
+    angle, each a MotionChannel of time. Gravity stays in the world frame."""
+
+    x: MotionChannel = field(default_factory=MotionChannel)
+    y: MotionChannel = field(default_factory=MotionChannel)
+    angle: MotionChannel = field(default_factory=MotionChannel)
+
+
+@dataclass(frozen=True)
 class ArmSpec:
     """A planar serial chain of flexible links with revolute or prismatic joints.
 
     gravity: (gx, gy) in m/s^2 in the arm's plane; initial_theta: joint coordinates (rad, or m
     for a prismatic joint) the simulations start from; base: an optional flexible base (a Link
     embedded at the ground at its joint_angle, carrying joint 1 at its tip; no joint of its own);
+    base_motion: an optional prescribed motion of the base frame (a vehicle; None: fixed base);
     source: the file it was read from (None if built in code; not compared by ``==``, so a spec
     equals its own dump_arm/loads_arm round trip).
     """
@@ -192,6 +222,7 @@ class ArmSpec:
     name: str = ""
     source: str | None = field(default=None, compare=False)
     base: Link | None = None
+    base_motion: BaseMotion | None = None
 
     @property
     def n_links(self) -> int:
@@ -238,6 +269,14 @@ BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root"))
 SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
                 "tube": ("diameter", "inner_diameter")}
 BODY_KEYS = ("mass", "inertia", "radius")
+MOTION_CHANNELS = {"x": ("m", "m/s", "m/s^2"), "y": ("m", "m/s", "m/s^2"),
+                   "angle": ("rad", "rad/s", "rad/s^2")}
+"""The coordinates of [base.motion] and the units of a value, a rate and an acceleration."""
+MOTION_SHAPE_KEYS = ("start", "velocity", "acceleration", "amplitude", "frequency", "phase")
+MOTION_TABLE_KEYS = ("times", "values")
+MOTION_MAX = 1e4           # per coefficient of a base motion (m, m/s, m/s^2, rad, ...)
+MOTION_FREQUENCY_MAX = 1e3  # Hz
+MOTION_TABLE_MAX = 10_000   # points of a [base.motion] table
 MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
 
 # (lower, upper, unit) of every number; a lower bound of 0 is exclusive for the strictly positive
@@ -599,6 +638,62 @@ class _Reader:
                     joint_angle=self.angle(raw, "joint_angle", where),
                     root=self.body(raw, "root", where, "[link.root]"))
 
+    def motion_channel(self, raw: dict, key: str, where: str) -> MotionChannel:
+        """One coordinate of [base.motion]: the shape keys, or a times/values table."""
+        units = MOTION_CHANNELS[key]
+        t = self.table(raw, key, where, MOTION_SHAPE_KEYS + MOTION_TABLE_KEYS,
+                       f"[{where}.{key}]: {', '.join(MOTION_SHAPE_KEYS + MOTION_TABLE_KEYS)}")
+        if t is None:
+            return MotionChannel()
+        w = _join(where, key)
+        if any(k in t for k in MOTION_TABLE_KEYS):
+            return self.motion_table(t, w, units[0])
+        unit_of = dict(zip(MOTION_SHAPE_KEYS, (*units, units[0], "Hz", "rad")))
+        values = {}
+        for name in MOTION_SHAPE_KEYS:
+            hi = MOTION_FREQUENCY_MAX if name == "frequency" else MOTION_MAX
+            lo = 0.0 if name == "frequency" else -hi
+            values[name] = self.bounded(t, name, w, lo, hi, unit_of[name])
+        return MotionChannel(**values)
+
+    def motion_table(self, t: dict, where: str, unit: str) -> MotionChannel:
+        """A general profile: strictly increasing times (s) and as many values."""
+        for name in MOTION_SHAPE_KEYS:
+            if name in t:
+                self.fail(_join(where, name), t[name], "expected either times and values (a "
+                          "table) or the shape keys, not both")
+        for name in MOTION_TABLE_KEYS:
+            if name not in t:
+                self.fail(_join(where, name), _MISSING, "expected times and values together")
+        count = len(t["times"]) if isinstance(t["times"], list) else 0
+        if not 2 <= count <= MOTION_TABLE_MAX:
+            self.fail(_join(where, "times"), t["times"],
+                      f"expected an array of 2..{MOTION_TABLE_MAX} times (s)")
+        at = {_join(where, k): t[k] for k in MOTION_TABLE_KEYS}   # vector() names its key
+        times = self.vector(at, _join(where, "times"), count, 0.0, MOTION_MAX, "s, from 0")
+        values = self.vector(at, _join(where, "values"), count, -MOTION_MAX, MOTION_MAX, unit)
+        if any(b <= a for a, b in zip(times, times[1:])):
+            self.fail(_join(where, "times"), t["times"], "expected strictly increasing times (s)")
+        return MotionChannel(times=times, values=values)
+
+    def bounded(self, table: dict, key: str, where: str, lo: float, hi: float, unit: str) -> float:
+        """An optional finite number in [lo, hi] (default 0)."""
+        if key not in table:
+            return 0.0
+        path = _join(where, key)
+        expect = f"expected a finite number in [{_g(lo)}, {_g(hi)}] ({unit})"
+        x = self._float(path, table[key], expect)
+        if not (math.isfinite(x) and lo <= x <= hi):
+            self.fail(path, table[key], expect)
+        return x
+
+    def base_motion(self, raw: Any) -> BaseMotion:
+        where = "base.motion"
+        if not isinstance(raw, dict):
+            self.fail(where, raw, f"expected a table ([base.motion]), not {_type_name(raw)}")
+        self.keys(raw, tuple(MOTION_CHANNELS), where)
+        return BaseMotion(**{key: self.motion_channel(raw, key, where) for key in MOTION_CHANNELS})
+
     def arm(self, doc: dict) -> ArmSpec:
         self.keys(doc, TOP_KEYS, "")
         if "link" not in doc:
@@ -611,8 +706,12 @@ class _Reader:
         if len(links_raw) > MAX_LINKS:
             self.fail("link", links_raw, f"expected at most {MAX_LINKS} [[link]] tables, got {len(links_raw)}")
         links = tuple(self.link(raw, f"link[{i}]") for i, raw in enumerate(links_raw, start=1))
-        base = (self.link(doc["base"], "base", BASE_KEYS, "a [base] section: the flexible base")
-                if "base" in doc else None)
+        base_raw, motion = doc.get("base"), None
+        if isinstance(base_raw, dict) and "motion" in base_raw:
+            base_raw = {k: v for k, v in base_raw.items() if k != "motion"}
+            motion = self.base_motion(doc["base"]["motion"])
+        base = (self.link(base_raw, "base", BASE_KEYS, "a [base] section: the flexible base")
+                if "base" in doc and (base_raw or motion is None) else None)
         gravity = (self.vector(doc, "gravity", 2, -GRAVITY_MAX, GRAVITY_MAX, "[gx, gy] in m/s^2")
                    if "gravity" in doc else (0.0, 0.0))
         theta = (self.vector(doc, "initial_theta", len(links), -THETA_MAX, THETA_MAX,
@@ -627,7 +726,7 @@ class _Reader:
                 self.fail("name", name, "expected a one-line string of at most 200 characters"
                           + ("" if isinstance(name, str) else f", not {_type_name(name)}"))
         return ArmSpec(links=links, gravity=gravity, payload=payload, initial_theta=theta, name=name,
-                       source=None, base=base)
+                       source=None, base=base, base_motion=motion)
 
 
 def _poisson(E: float | None, G: float) -> float:
@@ -798,6 +897,8 @@ def dump_arm(spec: ArmSpec) -> str:
                    ("initial_theta", None if spec.initial_theta is None else [float(t) for t in spec.initial_theta])])
     if spec.base is not None:
         out += ["", "[base]"] + _link_lines(spec.base, "base")
+    if spec.base_motion is not None:
+        out += _motion_lines(spec.base_motion)
     for link in spec.links:
         out += ["", "[[link]]"] + _link_lines(link, "link")
     out += ["", "[payload]"] + _lines([(k, float(getattr(spec.payload, k))) for k in BODY_KEYS])
@@ -824,6 +925,19 @@ def _link_lines(link: Link, table: str) -> list[str]:
             out += [f"[{table}.{key}]"] + _lines([(k, float(getattr(body, k))) for k in BODY_KEYS])
     if link.motor is not None and table == "link":
         out += ["[link.motor]"] + _lines([(k, float(getattr(link.motor, k))) for k in MOTOR_KEYS])
+    return out
+
+
+def _motion_lines(motion: BaseMotion) -> list[str]:
+    """The [base.motion.x], [base.motion.y], [base.motion.angle] tables that are not at rest."""
+    out = []
+    for key in MOTION_CHANNELS:
+        channel = getattr(motion, key)
+        if channel.times is not None:
+            pairs = [(k, [float(x) for x in getattr(channel, k)]) for k in MOTION_TABLE_KEYS]
+        else:
+            pairs = [(k, float(getattr(channel, k))) for k in MOTION_SHAPE_KEYS if getattr(channel, k)]
+        out += ["", f"[base.motion.{key}]"] + _lines(pairs)
     return out
 
 

@@ -9,6 +9,12 @@ The equation of motion, ``q = (theta, q_e)``::
     M(q) a + c(q, v) + K q + D v - Q_g(q) = [tau; 0]
 
 ``rnea`` returns the left-hand side (with the gravity term when ``gravity=True``).
+
+On a moving base (``base``: a :class:`flexarm.engine.base_motion.BaseState`, the base frame's
+pose, rates and accelerations at the instant; None: fixed) q stays relative to the base frame,
+gravity stays in the world, and the base's motion adds its inertial terms (docs/dynamics.md
+section 9); the energy is then the absolute (world) one and :func:`ground_power` the power the
+base delivers to the arm.
 """
 
 from __future__ import annotations
@@ -20,7 +26,10 @@ import numpy as np
 from flexarm.errors import ModelError
 from flexarm.engine.inputs import vector
 from flexarm.engine.model import Data, Model
-from flexarm.engine.energy import energy_kernel
+from flexarm.engine.base_motion import BaseState, write_base_state
+from flexarm.engine.energy import energy_pass
+from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
+                                   ROOT_FX, ROOT_FY, ROOT_NZ)
 from flexarm.engine.forward_dynamics import forward_dynamics_kernel
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
@@ -36,6 +45,8 @@ __all__ = [
     "Energy",
     "joint_power",
     "damping_power",
+    "ground_power",
+    "BaseState",
     "ILL_CONDITIONED",
 ]
 
@@ -77,8 +88,10 @@ def _finite(out: np.ndarray, function: str) -> np.ndarray:
     return out
 
 
-def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
-    """Inverse dynamics (recursive Newton-Euler): the generalised forces that produce ``a``.
+def rnea(model: Model, data: Data, q, v, a, gravity: bool = True,
+         base: BaseState | None = None) -> np.ndarray:
+    """Inverse dynamics (recursive Newton-Euler): the generalised forces that produce ``a``
+    (on the base frame ``base``, None: fixed).
 
     Returns
     -------
@@ -89,6 +102,7 @@ def rnea(model: Model, data: Data, q, v, a, gravity: bool = True) -> np.ndarray:
     _check_data(model, data)
     q, v, a = vector(model, q, "q"), vector(model, v, "v"), vector(model, a, "a")
     out = np.empty(model.nq)
+    write_base_state(data.work, base)
     rnea_kernel(*model.kernel_args, data.work, q, v, a, bool(gravity), out)
     return _finite(out, "rnea")
 
@@ -100,15 +114,18 @@ def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
     """The symmetric mass matrix M(q), shape (nq, nq) (a new array; ``data.M`` holds a copy)."""
     _check_data(model, data)
     q = vector(model, q, "q")
+    write_base_state(data.work, None)   # M does not depend on the base's motion
     mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
     return _finite(data.M.copy(), "mass_matrix")
 
 
-def bias_forces(model: Model, data: Data, q, v) -> np.ndarray:
-    """``rnea(q, v, 0)``: Coriolis/centrifugal + K q + D v + gravity, shape (nq,)."""
+def bias_forces(model: Model, data: Data, q, v, base: BaseState | None = None) -> np.ndarray:
+    """``rnea(q, v, 0)``: Coriolis/centrifugal + K q + D v + gravity [+ the base's inertial
+    terms], shape (nq,)."""
     _check_data(model, data)
     q, v = vector(model, q, "q"), vector(model, v, "v")
     out = np.empty(model.nq)
+    write_base_state(data.work, base)
     bias_kernel(*model.kernel_args, data.work, q, v, out)
     return _finite(out, "bias_forces")
 
@@ -119,12 +136,15 @@ def gravity_forces(model: Model, data: Data, q) -> np.ndarray:
     _check_data(model, data)
     q = vector(model, q, "q")
     out = np.empty(model.nq)
+    write_base_state(data.work, None)
     rnea_kernel(*model.kernel_args, data.work, q, data.zeros, data.zeros, True, out)
     return _finite(out - model.K @ q, "gravity_forces")
 
 
-def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
-    """Accelerations ``a = M^{-1}([tau; 0] - bias(q, v))`` (Cholesky), shape (nq,).
+def forward_dynamics(model: Model, data: Data, q, v, tau,
+                     base: BaseState | None = None) -> np.ndarray:
+    """Accelerations ``a = M^{-1}([tau; 0] - bias(q, v))`` (Cholesky), shape (nq,), on the base
+    frame ``base`` (None: fixed).
 
     ``tau`` is the (n_links,) joint torques, or an (nq,) full generalised force (so that
     ``forward_dynamics(q, v, rnea(q, v, a)) == a``).
@@ -140,6 +160,7 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
     tau = vector(model, tau, "tau", model.nq if tau_size == model.nq and model.nq != model.n_links
                   else model.n_links)
     out = np.empty(model.nq)
+    write_base_state(data.work, base)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
         raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
@@ -167,12 +188,15 @@ def singular_mass_error(model: Model, index: int, mass=None) -> ModelError:
                       + what.format(link) + " (a massless free end?)")
 
 
-def energy(model: Model, data: Data, q, v) -> Energy:
+def energy(model: Model, data: Data, q, v, base: BaseState | None = None) -> Energy:
     """Kinetic, elastic and gravitational energy at (q, v), computed from the point velocities
-    (independently of the mass-matrix recursion)."""
+    (independently of the mass-matrix recursion); on a moving ``base``, the absolute (world)
+    kinetic energy and the gravitational energy of the world positions."""
     _check_data(model, data)
     q, v = vector(model, q, "q"), vector(model, v, "v")
-    energy_kernel(*model.kernel_args, q, v, data.energy)
+    write_base_state(data.work, base)
+    energy_pass(*model.kernel_args, data.work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE], q, v,
+                data.energy)
     _finite(data.energy, "energy")
     return Energy(float(data.energy[0]), float(data.energy[1]), float(data.energy[2]))
 
@@ -182,6 +206,16 @@ def joint_power(tau, v) -> float:
     tau = np.asarray(tau, dtype=float).reshape(-1)
     v = np.asarray(v, dtype=float).reshape(-1)
     return float(tau @ v[: tau.size])
+
+
+def ground_power(model: Model, data: Data, q, v, a, base: BaseState | None = None) -> float:
+    """Power the base delivers to the arm moving with acceleration ``a``: ``F . V + N w``, the
+    wrench of the base on the arm (inverse dynamics with gravity, about the base origin, world)
+    times the base's velocity V and rate w (docs/dynamics.md section 9). The energy balance is
+    ``dE/dt = tau . theta' - v . D v + ground_power``; 0 on a fixed base."""
+    rnea(model, data, q, v, a, True, base)
+    w = data.work[BASE_STATE:]
+    return float(w[ROOT_FX] * w[BASE_VX] + w[ROOT_FY] * w[BASE_VY] + w[ROOT_NZ] * w[BASE_W])
 
 
 def damping_power(model: Model, v) -> float:

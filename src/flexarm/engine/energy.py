@@ -2,7 +2,8 @@
 of the recursions (from the point velocities), generic in the number type (float64 or
 complex128: complex-step derivatives in the tests).
 
-    energy_kernel(ilink, flink, modal, glob, q, v, out)   -> None
+    energy_kernel(ilink, flink, modal, glob, q, v, out)         -> None   (a fixed base)
+    energy_pass(ilink, flink, modal, glob, base, q, v, out)     -> None   (a moving base)
 """
 
 from __future__ import annotations
@@ -10,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.jit import njit
-from flexarm.engine.layout import (COMPLETE_MOTOR, FIRST_MOMENT, GEAR_RATIO, GRAVITY_X, GRAVITY_Y,
+from flexarm.engine.layout import (BASE_ANGLE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
+                                   BASE_X, BASE_Y, COMPLETE_MOTOR, FIRST_MOMENT, GEAR_RATIO, GRAVITY_X, GRAVITY_Y,
                                    JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC, JOINT_Q,
                                    JOINT_REVOLUTE, LENGTH, MASS, N_MODES, OFF_DPHI_TIP, OFF_G1, OFF_G2, OFF_G3,
                                    OFF_G4, OFF_H, OFF_KEE, OFF_MEE, OFF_P, OFF_PHI_TIP, OFF_S_TIP,
@@ -20,6 +22,14 @@ from flexarm.engine.layout import (COMPLETE_MOTOR, FIRST_MOMENT, GEAR_RATIO, GRA
 @njit(cache=True)
 def energy_kernel(ilink, flink, modal, glob, q, v, out):
     """out[0..2] = kinetic, elastic, gravitational energy (gravitational = -sum m g . p_cm)."""
+    energy_pass(ilink, flink, modal, glob, np.zeros(BASE_STATE_SIZE), q, v, out)
+
+
+@njit(cache=True)
+def energy_pass(ilink, flink, modal, glob, base, q, v, out):
+    """:func:`energy_kernel` on a moving base: ``base`` (BASE_STATE_SIZE,) the base frame's
+    pose and rates (layout slots BASE_*); the velocities are absolute (world), the chain starts
+    at the base origin, its angles at the base angle (docs/dynamics.md section 9)."""
     nl = ilink.shape[0]
     complete = glob[COMPLETE_MOTOR] > 0.5
     gx = glob[GRAVITY_X]
@@ -28,12 +38,12 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
     T = zero
     Ve = zero
     Vg = zero
-    px = zero
-    py = zero
-    vx = zero
-    vy = zero
-    phi0 = zero      # phi_{i-1} + alpha_{i-1}
-    w0 = zero        # its rate
+    px = zero + base[BASE_X]
+    py = zero + base[BASE_Y]
+    vx = zero + base[BASE_VX]
+    vy = zero + base[BASE_VY]
+    phi0 = zero + base[BASE_ANGLE]   # phi_{i-1} + alpha_{i-1}
+    w0 = zero + base[BASE_W]         # its rate
     for i in range(nl):
         n = ilink[i, N_MODES]
         qo = ilink[i, Q0]

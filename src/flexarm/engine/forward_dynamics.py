@@ -10,10 +10,10 @@ import numpy as np
 
 from flexarm.engine.mass_matrix import mass_pass
 from flexarm.engine.positions import position_pass
-from flexarm.engine.rnea import rnea_pass
+from flexarm.engine.rnea import rnea_pass, root_acceleration
 
 from flexarm.jit import njit
-from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, MASS_MATRIX_HEAD
+from flexarm.engine.layout import MASS_MATRIX_HEAD
 
 PIVOT_RTOL = 1e-11
 """A Cholesky pivot <= PIVOT_RTOL x its diagonal entry of M counts as zero (M not positive definite)."""
@@ -62,8 +62,9 @@ def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
     (M not positive definite); ``out`` is then undefined.
     """
     nq = q.size
+    a0x, a0y = root_acceleration(glob, work, True)   # the base state at the head of work
     position_pass(ilink, flink, modal, glob, q, work)
-    rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, -glob[GRAVITY_X], -glob[GRAVITY_Y], True, out)
+    rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     for i in range(nq):
         out[i] = -out[i]
     for i in range(min(tau.size, nq)):

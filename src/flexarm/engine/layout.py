@@ -26,8 +26,11 @@ joint), then the links.
     ``GRAVITY_X``, ``GRAVITY_Y``, and the switches ``STIFFENING`` and ``COMPLETE_MOTOR`` (1.0 on, 0.0 off;
     kernels test ``glob[STIFFENING] > 0.5``).
 ``work`` float64 (work_size,)
-    ``MASS_MATRIX_HEAD``: the first nq^2 entries hold the mass matrix that forward dynamics
-    factors; then one scratch block per link (its scalars ``W_*`` and its modal vectors).
+    ``BASE_STATE``: the base frame's pose, velocity and acceleration (world) at the time of the
+    evaluation (slots ``BASE_*``; zeros: a fixed base), written by the caller, and the wrench
+    the base exerts on the arm (``ROOT_*``), written by inverse dynamics; then
+    ``MASS_MATRIX_HEAD``: nq^2 entries for the mass matrix that forward dynamics factors; then
+    one scratch block per link (its scalars ``W_*`` and its modal vectors).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["ILINK_COLUMNS", "FLINK_COLUMNS", "GLOB_SIZE", "WORK_SCALARS", "MASS_MATRIX_HEAD",
+           "BASE_STATE", "BASE_STATE_SIZE",
            "modal_block_size", "work_block_size", "link_offsets", "pack_glob"]
 
 # ---- ilink columns --------------------------------------------------------------------------
@@ -79,7 +83,17 @@ W_MC, W_MS = 21, 22        # cos, sin of the mounting frame's angle (prismatic j
 W_JD = 23                  # the prismatic joint's displacement (m)
 WORK_SCALARS = 24
 
-MASS_MATRIX_HEAD = 0
+# ---- the base state at the head of work (docs/dynamics.md, "Base motion") -----------------
+BASE_STATE = 0             # offset of the block; its slots:
+BASE_X, BASE_Y, BASE_ANGLE = 0, 1, 2     # the base frame's origin (world) and angle
+BASE_VX, BASE_VY, BASE_W = 3, 4, 5       # their rates
+BASE_AX, BASE_AY, BASE_WD = 6, 7, 8      # their accelerations
+BASE_STATE_SIZE = 9        # what the caller writes (flexarm.engine.base_motion)
+ROOT_FX, ROOT_FY, ROOT_NZ = 9, 10, 11    # the wrench the base exerts on the arm (world, about
+                                         # the base origin), from the last inverse dynamics
+BASE_SLOTS = 12
+
+MASS_MATRIX_HEAD = BASE_STATE + BASE_SLOTS
 """Offset in ``work`` of the nq x nq mass matrix forward dynamics factors in place."""
 
 # order of the blocks in modal and their sizes for n modes

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.jit import njit
-from flexarm.engine.layout import (FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC,
+from flexarm.engine.layout import (BASE_ANGLE, BASE_STATE, FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC,
                                    JOINT_Q, JOINT_REVOLUTE, LENGTH, N_MODES, OFF_DPHI_TIP, OFF_E,
                                    OFF_G1, OFF_G1Q, OFF_G2, OFF_G3, OFF_G3Q, OFF_G4, OFF_H, OFF_HQ,
                                    OFF_JG, OFF_MEE, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SQ,
@@ -17,11 +17,11 @@ from flexarm.engine.layout import (FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_
 
 @njit(cache=True)
 def position_pass(ilink, flink, modal, glob, q, work):
-    """Everything that depends on q only: body angles, mounting frames of prismatic joints, tip
-    vectors, s, J, Hq, Jg, Meff, E, G3q."""
+    """Everything that depends on q only: body angles (from the base frame's angle at the head of
+    work), mounting frames of prismatic joints, tip vectors, s, J, Hq, Jg, Meff, E, G3q."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
-    prev = 0.0  # phi_{i-1} + alpha_{i-1}
+    prev = work[BASE_STATE + BASE_ANGLE]  # phi_{i-1} + alpha_{i-1}; the base frame's angle first
     for i in range(nl):
         n = ilink[i, N_MODES]
         qo = ilink[i, Q0]

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
-from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, JOINT_KIND,
+from flexarm.engine.layout import (BASE_AX, BASE_AY, BASE_STATE, BASE_W, BASE_WD, ROOT_FX,
+                                   ROOT_FY, ROOT_NZ, COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, JOINT_KIND,
                                    JOINT_PRISMATIC, JOINT_Q, JOINT_REVOLUTE, MASS, W_JD, W_MC, W_MS,
                                    N_MODES, OFF_DAMPING, OFF_DPHI_TIP, OFF_E, OFF_G1, OFF_G1Q,
                                    OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF,
@@ -71,8 +72,8 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     # ---------------- forward: kinematics and each link's own inertial loads ----------------
     ax = a0x
     ay = a0y
-    wd_prev = 0.0   # phi_{i-1}' + alpha_{i-1}'
-    wdd_prev = 0.0  # phi_{i-1}'' + alpha_{i-1}''
+    wd_prev = work[BASE_STATE + BASE_W]    # phi_{i-1}' + alpha_{i-1}': the base frame's first
+    wdd_prev = work[BASE_STATE + BASE_WD]  # phi_{i-1}'' + alpha_{i-1}''
     for i in range(nl):
         n = ilink[i, N_MODES]
         qo = ilink[i, Q0]
@@ -233,19 +234,36 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
                                            out, ilink[i, Q0], 1)
         if ilink[i, JOINT_Q] >= 0:
             out[ilink[i, JOINT_Q]] = torque
+    # the wrench of the base on the arm, with the inertia of the rotor the base carries
+    if complete:
+        nz += flink[0, ROTOR_INERTIA] * work[ilink[0, OFF_WORK] + W_PSIDD]
+    work[BASE_STATE + ROOT_FX] = fx
+    work[BASE_STATE + ROOT_FY] = fy
+    work[BASE_STATE + ROOT_NZ] = nz
+
+
+@njit(cache=True)
+def root_acceleration(glob, work, gravity):
+    """The acceleration the recursion starts from (world): the base frame's linear
+    acceleration, minus gravity when ``gravity`` (docs/dynamics.md sections 4 and 9)."""
+    gx = glob[GRAVITY_X] if gravity else 0.0
+    gy = glob[GRAVITY_Y] if gravity else 0.0
+    return work[BASE_STATE + BASE_AX] - gx, work[BASE_STATE + BASE_AY] - gy
 
 
 @njit(cache=True)
 def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
-    """Inverse dynamics: out = M(q) a + c(q, v) + K q + D v [+ gravity]; tau = out[:n]."""
-    gx = -glob[GRAVITY_X] if gravity else 0.0
-    gy = -glob[GRAVITY_Y] if gravity else 0.0
+    """Inverse dynamics: out = M(q) a + c(q, v) + K q + D v [+ gravity]; tau = out[:n]; with the
+    base state at the head of work (its inertial terms are there with or without gravity) and
+    the base's wrench on the arm left in its ROOT_* slots."""
+    a0x, a0y = root_acceleration(glob, work, gravity)
     position_pass(ilink, flink, modal, glob, q, work)
-    rnea_pass(ilink, flink, modal, glob, work, q, v, a, True, gx, gy, True, out)
+    rnea_pass(ilink, flink, modal, glob, work, q, v, a, True, a0x, a0y, True, out)
 
 
 @njit(cache=True)
 def bias_kernel(ilink, flink, modal, glob, work, q, v, out):
     """out = rnea(q, v, 0) with gravity: Coriolis/centrifugal + K q + D v + gravity."""
+    a0x, a0y = root_acceleration(glob, work, True)
     position_pass(ilink, flink, modal, glob, q, work)
-    rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, -glob[GRAVITY_X], -glob[GRAVITY_Y], True, out)
+    rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)

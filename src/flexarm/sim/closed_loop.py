@@ -11,7 +11,13 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
              reference=ReferenceArgs(...),           the joint reference
              prescribed, any_prescribed,             joints driven along the reference
              scratch=Scratch(...),                   preallocated vectors
+             base=BaseMotionArgs(...),               the prescribed base motion
              forward_dynamics=None)                  or the generated C forward dynamics
+
+On a moving base the base state at t is written at the head of ``work`` before anything else
+reads it (:func:`_move_base`), and the power the ground delivers to the arm (the base's wrench
+times its velocity) is added to the integrated work W, so that E(t) - E(0) = W - D still
+closes (docs/dynamics.md section 9).
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
@@ -34,9 +40,12 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.choices import FEEDBACKS
-from flexarm.engine.energy import energy_kernel
+from flexarm.engine.base_motion import BaseMotionArgs, base_to_world, evaluate_base
+from flexarm.engine.energy import energy_pass
 from flexarm.engine.forward_dynamics import cholesky_solve, forward_dynamics_kernel
-from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0
+from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
+                                   GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0, ROOT_FX,
+                                   ROOT_FY, ROOT_NZ)
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 from flexarm.engine.tips import link_tips, rigid_jacobian
@@ -117,6 +126,7 @@ class LoopArgs(NamedTuple):
     prescribed: np.ndarray        # (n,) bool
     any_prescribed: bool
     scratch: Scratch
+    base: BaseMotionArgs
     forward_dynamics: object = None   # None: the engine; else fa_forward_dynamics (ctypes)
 
 
@@ -255,12 +265,31 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, t
 
 
 @njit(cache=True, inline="always")
+def _move_base(base, t, work):
+    """The base state at time t into the head of work (nothing to do on a fixed base)."""
+    if base.moving:
+        evaluate_base(base.shapes, base.knots, base.splines, base.counts, t,
+                      work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE])
+
+
+@njit(cache=True, inline="always")
+def _ground_power(ilink, flink, modal, glob, work, q, v, acc, generalized):
+    """Power the moving base delivers to the arm at acceleration acc: its wrench (inverse
+    dynamics with gravity, left in the ROOT_* slots) times the base's velocity and rate."""
+    rnea_kernel(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
+    return (work[BASE_STATE + ROOT_FX] * work[BASE_STATE + BASE_VX]
+            + work[BASE_STATE + ROOT_FY] * work[BASE_STATE + BASE_VY]
+            + work[BASE_STATE + ROOT_NZ] * work[BASE_STATE + BASE_W])
+
+
+@njit(cache=True, inline="always")
 def _torques_and_accelerations(t, q, v, args, tau, acc):
     """Controller torques into tau and accelerations into acc; returns 0 or a Cholesky failure
     code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
     (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
-     forward_dynamics) = args
+     base, forward_dynamics) = args
+    _move_base(base, t, work)
     controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
     if any_prescribed:
         return _prescribed_accelerations(args, q, v, tau, acc)
@@ -283,6 +312,9 @@ def arm_rhs(t, x, args, xdot):
     for j in range(tau.size):
         power += tau[j] * v[j]
     ilink, modal = args.ilink, args.modal
+    if args.base.moving:
+        power += _ground_power(ilink, args.flink, modal, args.glob, args.work, q, v, acc,
+                               args.scratch.generalized)
     dissipation = 0.0
     for i in range(ilink.shape[0]):
         qo = ilink[i, Q0]
@@ -325,6 +357,7 @@ def torques_along(t_out, x_out, args, torques):
     tau, acc = scratch.tau, scratch.acc
     for k in range(t_out.size):
         q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
+        _move_base(args.base, t_out[k], args.work)
         controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob, args.work,
                           args.control, args.reference, scratch, tau)
         if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
@@ -352,12 +385,18 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # post-processing
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True)
-def along_the_run(ilink, flink, modal, glob, x, energies, tips, rigid):
-    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) at every output row."""
+def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
+    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
+    row (times t (nt,), on the base motion ``base``)."""
     nq = (x.shape[1] - 2) // 2
+    state = np.zeros(BASE_STATE_SIZE)
     for k in range(x.shape[0]):
         q = x[k, :nq]
         v = x[k, nq: 2 * nq]
-        energy_kernel(ilink, flink, modal, glob, q, v, energies[k])
+        evaluate_base(base.shapes, base.knots, base.splines, base.counts, t[k], state)
+        energy_pass(ilink, flink, modal, glob, state, q, v, energies[k])
         link_tips(ilink, flink, modal, q, v, True, tips[k])
         link_tips(ilink, flink, modal, q, v, False, rigid[k])
+        if base.moving:
+            base_to_world(state, tips[k])
+            base_to_world(state, rigid[k])

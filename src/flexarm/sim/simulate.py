@@ -15,9 +15,10 @@ from datetime import datetime, timezone
 import numpy as np
 
 from flexarm import __version__
-from flexarm.arm.spec import dump_arm
+from flexarm.arm.spec import BaseMotion, dump_arm
 from flexarm.choices import ENGINES, METHODS
 from flexarm.engine import kinematics
+from flexarm.engine.base_motion import pack_base_motion
 from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
@@ -58,16 +59,19 @@ def integrator_carry(method: str, nx: int):
 # the Python driver
 # ---------------------------------------------------------------------------------------------
 def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
-              prescribed=None, forward_dynamics=None) -> LoopArgs:
+              prescribed=None, forward_dynamics=None, base_motion=None) -> LoopArgs:
     """Everything the compiled closed loop reads, packed (``prescribed``: joint indices;
-    ``forward_dynamics``: None for the engine, or the generated C function)."""
+    ``forward_dynamics``: None for the engine, or the generated C function; ``base_motion``:
+    a BaseMotion, None: the arm file's)."""
     n, nq = model.n_links, model.nq
     mask = np.zeros(n, dtype=np.bool_)
     if prescribed is not None:
         mask[list(prescribed)] = True
     return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
                     ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
-                    make_scratch(n, nq), forward_dynamics)
+                    make_scratch(n, nq),
+                    pack_base_motion(base_motion if base_motion is not None
+                                     else model.spec.base_motion), forward_dynamics)
 
 
 def generated_model(model: Model):
@@ -109,7 +113,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
              max_steps: int = 10_000_000, progress=None, method: str = "dopri5",
              callback=None, control_rate: float = 1000.0,
              max_deflection: float | None = DIVERGENCE_LIMIT, max_wall_s: float = 3600.0,
-             engine: str = "engine") -> Result:
+             engine: str = "engine", base_motion: BaseMotion | None = None) -> Result:
     """Simulate the arm from (q0, v0) to ``t_end`` and sample the run every ``dt_out`` seconds.
 
     Parameters
@@ -137,6 +141,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     engine : 'engine' (the compiled recursive kernels, the default) or 'generated' (the arm's
         generated C forward dynamics, :func:`generated_model`; the controller law and prescribed
         joints stay on the engine's kernels; revolute chains on a fixed base only)
+    base_motion : the prescribed motion of the base frame (a vehicle), a
+        :class:`flexarm.arm.spec.BaseMotion`; None: the arm file's ``[base.motion]`` (or a fixed
+        base). q, v and the controller live in the base frame; energies and tips in
+        ``Result`` are the world's, and ``Result.work`` includes the work of the ground on the
+        arm, so that E(t) - E(0) = work - dissipated still holds (docs/dynamics.md section 9)
 
     Returns
     -------
@@ -175,9 +184,10 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     _check_trajectory(trajectory, n)
     prescribed = _check_prescribed(prescribed, n)
+    base_motion = _check_base_motion(model, base_motion, engine)
     generated = generated_model(model) if engine == "generated" else None  # alive for the run
     args = loop_args(model, controller, trajectory, prescribed,
-                     generated and generated.forward_dynamics_cfunc())
+                     generated and generated.forward_dynamics_cfunc(), base_motion)
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
     if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end
@@ -234,7 +244,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         torques = [_torques(t_all, x_all, args, n)]
     message = _status_message(model, status, reached, x_all, failures, method, beyond,
                               max_deflection, max_wall_s)
-    result = _result(model, t_all, x_all, np.concatenate(torques), message)
+    result = _result(model, args, t_all, x_all, np.concatenate(torques), message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
                        t_end=float(t_end), method=method, engine=engine,
@@ -242,7 +252,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
                        gains=controller.gains,
                        trajectory=trajectory.profile, max_deflection=max_deflection,
-                       max_wall_s=float(max_wall_s), arm_file=dump_arm(model.spec),
+                       max_wall_s=float(max_wall_s),
+                       arm_file=dump_arm(replace(model.spec, base_motion=base_motion)),
                        flexarm_version=__version__,
                        date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                        options=_options_record(trajectory, controller, dict(
@@ -389,6 +400,19 @@ def _check_kinds(model, trajectory, controller) -> None:
                           f"it with make_controller(model, ...) for the model you simulate")
 
 
+def _check_base_motion(model: Model, base_motion, engine: str) -> BaseMotion | None:
+    """The base motion of the run: the argument, else the arm file's; refused with the
+    generated engine (its C code knows a fixed base only)."""
+    if base_motion is not None and not isinstance(base_motion, BaseMotion):
+        raise OptionError("base_motion", repr(base_motion),
+                          "expected a flexarm.arm.spec.BaseMotion or None (the arm file's)")
+    motion = base_motion if base_motion is not None else model.spec.base_motion
+    if engine == "generated" and pack_base_motion(motion).moving:
+        raise OptionError("engine", engine, "expected 'engine' for an arm on a moving base "
+                          "(the generated C code has a fixed base)")
+    return motion
+
+
 def _check_budgets(max_deflection, max_wall_s) -> None:
     if max_deflection is not None and not (np.isfinite(max_deflection) and max_deflection > 0):
         raise OptionError("max_deflection", max_deflection,
@@ -465,11 +489,11 @@ def _torques(t, x, args, n) -> np.ndarray:
     return out
 
 
-def _result(model: Model, t, x, torques, status: str) -> Result:
+def _result(model: Model, args, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
     energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
-    along_the_run(*model.kernel_args, x, energies, tips, rigid)
+    along_the_run(*model.kernel_args, args.base, t, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
     curvatures = np.zeros((t.size, n))

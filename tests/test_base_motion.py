@@ -1,0 +1,163 @@
+"""A prescribed base motion (issue 11): the arm on a vehicle. The base frame's translation and
+rotation enter the recursions at their root; the engine is held to the independent Lagrangian
+reference extended with three base coordinates (reference.lagrange), to Galilean invariance,
+to the equivalence of a uniformly accelerated base with changed gravity, and to the energy
+balance with the work of the ground (docs/dynamics.md section 9)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from reference.lagrange import LagrangianArm
+from test_chains import CONFIGS, random_state, rel
+from flexarm.arm.spec import BaseMotion, MotionChannel, dump_arm, loads_arm
+from flexarm.errors import ArmFileError
+from flexarm.engine import dynamics
+from flexarm.engine.base_motion import BaseState, base_state
+from flexarm.engine.model import build_model, make_data
+
+TOL = 1e-10   # both sides exact to round-off (as tests/test_chains.py: the reference's Gauss
+              # rules integrate the mode products to ~1e-14)
+
+
+def random_base(rng) -> BaseState:
+    """A base frame somewhere, moving and turning, accelerating: every term of section 9 on."""
+    return BaseState(rng.uniform(-2, 2, 3), rng.normal(size=3) * (1.0, 1.0, 2.0),
+                     rng.normal(size=3) * (3.0, 3.0, 5.0))
+
+
+@pytest.fixture(scope="module", params=range(len(CONFIGS)))
+def pair(request):
+    spec, st, mm = CONFIGS[request.param]
+    model = build_model(spec, geometric_stiffening=st, motor_model=mm)
+    return LagrangianArm(spec, geometric_stiffening=st, motor_model=mm), model, make_data(model)
+
+
+def test_moving_base_dynamics_agree_with_the_extended_lagrangian(pair):
+    """Inverse dynamics, forward dynamics, the base's wrench and the energies on a base that
+    translates and rotates with random rates and accelerations, 1-4 links, 0-6 modes, revolute
+    and prismatic joints, flexible bases, both motor models (the CONFIGS of test_chains)."""
+    ref, model, data = pair
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q, v, a = random_state(rng, model.spec)
+        base = random_base(rng)
+        tau = rng.normal(size=model.n_links)
+        assert rel(dynamics.rnea(model, data, q, v, a, base=base), ref.inverse_dynamics(q, v, a, base)) < TOL
+        assert rel(dynamics.forward_dynamics(model, data, q, v, tau, base=base),
+                   ref.forward_dynamics(q, v, tau, base=base)) < TOL
+        mine = dynamics.energy(model, data, q, v, base=base)
+        theirs = ref.energy(q, v, base)
+        assert abs(mine.kinetic - theirs.kinetic) < TOL * max(theirs.kinetic, 1e-12)
+        assert abs(mine.gravitational - theirs.gravitational) < TOL * (abs(theirs.gravitational) + theirs.kinetic)
+        # the ground's power: the reference's wrench on the base coordinates times their rates
+        wrench = ref.base_wrench(q, v, a, base)
+        expected = float(wrench @ base.velocity)
+        got = dynamics.ground_power(model, data, q, v, a, base)
+        assert abs(got - expected) < TOL * np.linalg.norm(wrench) * np.linalg.norm(base.velocity)
+
+
+def test_the_base_terms_have_teeth(pair):
+    """The reference with a fixed base differs from the engine with a moving one by far more
+    than TOL (so the comparison above is not passing trivially; the stiff elastic rows K q
+    dominate the norm, hence 1e3 x TOL, not O(1))."""
+    ref, model, data = pair
+    rng = np.random.default_rng(12)
+    q, v, a = random_state(rng, model.spec)
+    base = random_base(rng)
+    assert rel(dynamics.rnea(model, data, q, v, a, base=base), ref.inverse_dynamics(q, v, a)) > 1e3 * TOL
+
+
+def test_galilean_invariance_and_uniform_acceleration():
+    """A base at any place moving at constant velocity gives exactly the fixed-base dynamics;
+    a base at constant acceleration A gives the fixed base with gravity g - A (Einstein's
+    elevator); a turned base gives the fixed base with gravity turned the other way."""
+    spec, st, mm = CONFIGS[5]
+    spec = replace(spec, gravity=(0.3, -9.81))
+    model = build_model(spec, st, mm)
+    data = make_data(model)
+    rng = np.random.default_rng(13)
+    q, v, a = random_state(rng, spec)
+    tau = rng.normal(size=model.n_links)
+    fixed = dynamics.forward_dynamics(model, data, q, v, tau)
+    drifting = BaseState(np.array([3.0, -1.0, 0.0]), np.array([2.5, 1.5, 0.0]), np.zeros(3))
+    np.testing.assert_array_equal(dynamics.forward_dynamics(model, data, q, v, tau, base=drifting), fixed)
+    A = np.array([1.7, -4.0])
+    lifted = build_model(replace(spec, gravity=tuple(np.array(spec.gravity) - A)), st, mm)
+    accelerating = BaseState(np.zeros(3), np.zeros(3), np.array([*A, 0.0]))
+    np.testing.assert_allclose(dynamics.forward_dynamics(model, data, q, v, tau, base=accelerating),
+                               dynamics.forward_dynamics(lifted, make_data(lifted), q, v, tau),
+                               rtol=0, atol=1e-12 * np.abs(fixed).max())
+    turn = 0.7
+    c, s = np.cos(turn), np.sin(turn)
+    g_base = np.array([[c, s], [-s, c]]) @ np.array(spec.gravity)
+    turned = build_model(replace(spec, gravity=tuple(g_base)), st, mm)
+    np.testing.assert_allclose(
+        dynamics.forward_dynamics(model, data, q, v, tau, base=BaseState(np.array([0, 0, turn]), np.zeros(3), np.zeros(3))),
+        dynamics.forward_dynamics(turned, make_data(turned), q, v, tau),
+        rtol=0, atol=1e-11 * np.abs(fixed).max())
+
+
+def test_profiles_evaluate_to_their_formulas():
+    """Each channel's value, rate and acceleration against the closed forms (and the spline
+    table against its own points and a finite difference)."""
+    motion = BaseMotion(x=MotionChannel(start=0.5, velocity=2.0, acceleration=-0.6),
+                        y=MotionChannel(amplitude=0.1, frequency=1.5, phase=0.3),
+                        angle=MotionChannel(times=(0.0, 1.0, 2.5), values=(0.0, 0.4, -0.2)))
+    t = 0.8
+    state = base_state(motion, t)
+    w = 2 * np.pi * 1.5
+    np.testing.assert_allclose(state.position[:2], [0.5 + 2.0 * t - 0.3 * t * t, 0.1 * np.sin(w * t + 0.3)], rtol=1e-15)
+    np.testing.assert_allclose(state.velocity[:2], [2.0 - 0.6 * t, 0.1 * w * np.cos(w * t + 0.3)], rtol=1e-14)
+    np.testing.assert_allclose(state.acceleration[:2], [-0.6, -0.1 * w * w * np.sin(w * t + 0.3)], rtol=1e-14)
+    for t_knot, value in ((0.0, 0.0), (1.0, 0.4), (2.5, -0.2), (3.0, -0.2)):
+        assert abs(base_state(motion, t_knot).position[2] - value) < 1e-14
+    for t_end in (0.0, 2.5):    # clamped: the table starts and ends at rest
+        assert abs(base_state(motion, t_end).velocity[2]) < 1e-13
+    h = 1e-5
+    for which, part in ((0, "position"), (1, "velocity")):
+        plus = getattr(base_state(motion, 1.7 + h), part)[2]
+        minus = getattr(base_state(motion, 1.7 - h), part)[2]
+        derivative = (base_state(motion, 1.7).velocity if which == 0 else base_state(motion, 1.7).acceleration)[2]
+        assert abs((plus - minus) / (2 * h) - derivative) < 1e-8
+
+
+def test_base_motion_table_round_trips_and_names_mistakes():
+    text = """
+[[link]]
+length = 1.0
+EI = 10.0
+mass = 1.0
+
+[base.motion.x]
+velocity = 1.5
+[base.motion.angle]
+amplitude = 0.2
+frequency = 0.5
+"""
+    spec = loads_arm(text)
+    assert spec.base is None
+    assert spec.base_motion == BaseMotion(x=MotionChannel(velocity=1.5),
+                                          angle=MotionChannel(amplitude=0.2, frequency=0.5))
+    assert loads_arm(dump_arm(spec)) == spec
+    tabled = loads_arm(text + "[base.motion.y]\ntimes = [0.0, 1.0]\nvalues = [0.0, 0.3]\n")
+    assert tabled.base_motion.y.values == (0.0, 0.3)
+    assert loads_arm(dump_arm(tabled)) == tabled
+    mast = loads_arm(text.replace("[base.motion.x]", "[base]\nlength = 0.5\nEI = 100.0\nmass = 1.0\n"
+                                  "[base.motion.x]"))
+    assert mast.base is not None and mast.base.length == 0.5 and mast.base_motion.x.velocity == 1.5
+    assert loads_arm(dump_arm(mast)) == mast
+    for bad, where in ((text + "[base.motion.z]\nvelocity = 1.0\n", "base.motion.z"),
+                       (text.replace("velocity = 1.5", "speed = 1.5"), "base.motion.x.speed"),
+                       (text.replace("frequency = 0.5", "frequency = -0.5"), "base.motion.angle.frequency"),
+                       (text + "[base.motion.y]\ntimes = [0.0, 0.0]\nvalues = [0.0, 0.3]\n", "base.motion.y.times"),
+                       (text + "[base.motion.y]\ntimes = [0.0, 1.0]\nvalues = [0.3]\n", "base.motion.y.values"),
+                       (text + "[base.motion.y]\ntimes = [0.0, 1.0]\nvalues = [0.0, 0.3]\nvelocity = 1.0\n",
+                        "base.motion.y.velocity")):
+        with pytest.raises(ArmFileError) as info:
+            loads_arm(bad)
+        message = str(info.value)
+        assert where in message and "\n" not in message
