@@ -161,3 +161,81 @@ frequency = 0.5
             loads_arm(bad)
         message = str(info.value)
         assert where in message and "\n" not in message
+
+
+# ---------------------------------------------------------------------------------------------
+# simulation on a moving base
+# ---------------------------------------------------------------------------------------------
+VEHICLE = BaseMotion(x=MotionChannel(velocity=0.3, acceleration=0.5),
+                     y=MotionChannel(amplitude=0.02, frequency=2.0),
+                     angle=MotionChannel(times=(0.0, 0.5, 1.0), values=(0.0, 0.3, 0.1)))
+
+
+def _bascetta():
+    from flexarm.arm.examples import load_example
+    return build_model(replace(load_example("bascetta_prototype"), gravity=(0.0, -9.81)))
+
+
+def test_energy_balance_closes_with_the_work_of_the_ground():
+    """E(t) - E(0) = W - D on a base that accelerates, shakes and turns, with a joint PD
+    controller doing work too: W integrates tau . theta' plus the ground's power. Measured
+    1.3e-10 of the energy scale at rtol 1e-11 (the integrator's drift); 1e-9 leaves margin. The
+    ground's share is large (without it the balance misses by ~1 J), so the check has teeth."""
+    from flexarm.control import make_controller
+    from flexarm.sim.simulate import simulate
+    from flexarm.sim.trajectory import JointTrajectory
+    model = _bascetta()
+    move = JointTrajectory("quintic", np.zeros(2), np.array([0.5, -0.4]), 0.8)
+    controller = make_controller(model, move, "joint-pd")
+    run = simulate(model, move, controller, t_end=1.5, dt_out=0.01, rtol=1e-11, atol=1e-13,
+                   base_motion=VEHICLE)
+    assert run.status == "ok"
+    E = run.kinetic + run.elastic + run.gravitational
+    scale = np.abs(E).max() + np.abs(run.work).max()
+    assert np.abs(E - E[0] - (run.work - run.dissipated)).max() < 1e-9 * scale
+    joint_work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(run.t) * (
+        (run.tau * run.v[:, :2])[1:] + (run.tau * run.v[:, :2])[:-1]).sum(axis=1))])
+    assert np.abs(run.work - joint_work).max() > 0.1 * scale   # the ground did real work
+
+
+def test_a_drifting_base_moves_the_arm_along_and_nothing_else():
+    """Galilean invariance in the closed loop: on a base at constant velocity the joint and
+    elastic motion equals the fixed base's (to the integrators' tolerance: the step sizes differ
+    through the work integral), and the world tips are the fixed-base tips carried along."""
+    from flexarm.sim.simulate import simulate
+    model = _bascetta()
+    drift = BaseMotion(x=MotionChannel(start=1.0, velocity=2.0), y=MotionChannel(velocity=-0.5))
+    q0 = np.zeros(model.nq)
+    q0[:2] = (0.3, 0.5)
+    still = simulate(model, t_end=0.5, dt_out=0.01, q0=q0, rtol=1e-11, atol=1e-13)
+    moving = simulate(model, t_end=0.5, dt_out=0.01, q0=q0, rtol=1e-11, atol=1e-13, base_motion=drift)
+    np.testing.assert_allclose(moving.q, still.q, rtol=0, atol=1e-8 * np.abs(still.q).max())
+    carried = still.tip_xy + np.stack([1.0 + 2.0 * still.t, -0.5 * still.t], axis=1)[:, None, :]
+    np.testing.assert_allclose(moving.tip_xy, carried, rtol=0, atol=1e-8)
+
+
+def test_a_uniformly_accelerated_base_is_changed_gravity_in_the_closed_loop():
+    from flexarm.sim.simulate import simulate
+    model = _bascetta()
+    A = np.array([2.0, 3.0])
+    lifted = build_model(replace(model.spec, gravity=tuple(np.array(model.spec.gravity) - A)))
+    pushed = simulate(model, t_end=0.5, dt_out=0.01, rtol=1e-11, atol=1e-13,
+                      base_motion=BaseMotion(x=MotionChannel(acceleration=A[0]),
+                                             y=MotionChannel(acceleration=A[1])))
+    heavier = simulate(lifted, t_end=0.5, dt_out=0.01, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(pushed.q, heavier.q, rtol=0, atol=1e-8 * np.abs(heavier.q).max())
+
+
+def test_simulate_reads_the_arm_files_base_motion_and_refuses_the_generated_engine():
+    from flexarm.errors import OptionError
+    from flexarm.sim.simulate import simulate
+    model = _bascetta()
+    on_vehicle = build_model(replace(model.spec, base_motion=VEHICLE))
+    from_file = simulate(on_vehicle, t_end=0.2, dt_out=0.01)
+    from_argument = simulate(model, t_end=0.2, dt_out=0.01, base_motion=VEHICLE)
+    np.testing.assert_array_equal(from_file.q, from_argument.q)
+    assert "[base.motion.x]" in from_file.meta["arm_file"]
+    with pytest.raises(OptionError, match="engine"):
+        simulate(on_vehicle, t_end=0.2, engine="generated")
+    with pytest.raises(OptionError, match="base_motion"):
+        simulate(model, t_end=0.2, base_motion={"x": {"velocity": 1.0}})
