@@ -239,3 +239,24 @@ def test_simulate_reads_the_arm_files_base_motion_and_refuses_the_generated_engi
         simulate(on_vehicle, t_end=0.2, engine="generated")
     with pytest.raises(OptionError, match="base_motion"):
         simulate(model, t_end=0.2, base_motion={"x": {"velocity": 1.0}})
+
+
+def test_the_cli_picks_the_base_motion_up_from_the_arm_file(tmp_path):
+    """flexarm simulate on a rigid pendulum whose base accelerates upwards at 2 m/s^2 in a
+    horizontal plane swings like the same pendulum under gravity (0, -2) on a fixed base; the
+    energy audit, with the ground's work, closes; the default joint PD's rigid feedforward
+    knows the base's motion and holds the link as it holds it under gravity."""
+    import json
+    from test_cli import run_ok
+    from test_cli_run import RIGID_LINK
+    (tmp_path / "lift.toml").write_text(RIGID_LINK + "\n[base.motion.y]\nacceleration = 2.0\n")
+    (tmp_path / "heavy.toml").write_text("gravity = [0.0, -2.0]\n" + RIGID_LINK)
+    argv = ("--t-end", "1.0", "--json", "--rtol", "1e-11", "--controller", "none")
+    lifted = json.loads(run_ok("simulate", str(tmp_path / "lift.toml"), *argv))
+    heavy = json.loads(run_ok("simulate", str(tmp_path / "heavy.toml"), *argv))
+    assert lifted["final_joint_coordinates"][0] == pytest.approx(heavy["final_joint_coordinates"][0], abs=1e-9)
+    assert heavy["final_joint_coordinates"][0] < -0.1          # it did swing
+    assert lifted["final_tip_xy_m"][1] == pytest.approx(heavy["final_tip_xy_m"][1] + 0.5 * 2.0 * 1.0 ** 2, abs=1e-9)
+    assert lifted["energy_error_max_percent"] < 1e-6
+    held = json.loads(run_ok("simulate", str(tmp_path / "lift.toml"), *argv[:-2]))
+    assert abs(held["final_joint_coordinates"][0]) < 1e-9

@@ -265,11 +265,16 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, t
 
 
 @njit(cache=True, inline="always")
-def _move_base(base, t, work):
-    """The base state at time t into the head of work (nothing to do on a fixed base)."""
+def _move_base(base, t, work, control):
+    """The base state at time t into the head of work, and of the rigid model's work when the
+    controller's feedforward uses it (nothing to do on a fixed base): the controller knows
+    the prescribed motion of its vehicle."""
     if base.moving:
         evaluate_base(base.shapes, base.knots, base.splines, base.counts, t,
                       work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE])
+        if control.inverse_dynamics:
+            control.rigid.work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE] = \
+                work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE]
 
 
 @njit(cache=True, inline="always")
@@ -289,7 +294,7 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
     (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
      base, forward_dynamics) = args
-    _move_base(base, t, work)
+    _move_base(base, t, work, control)
     controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
     if any_prescribed:
         return _prescribed_accelerations(args, q, v, tau, acc)
@@ -357,7 +362,7 @@ def torques_along(t_out, x_out, args, torques):
     tau, acc = scratch.tau, scratch.acc
     for k in range(t_out.size):
         q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
-        _move_base(args.base, t_out[k], args.work)
+        _move_base(args.base, t_out[k], args.work, args.control)
         controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob, args.work,
                           args.control, args.reference, scratch, tau)
         if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
