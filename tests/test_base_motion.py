@@ -2,7 +2,7 @@
 rotation enter the recursions at their root; the engine is held to the independent Lagrangian
 reference extended with three base coordinates (reference.lagrange), to Galilean invariance,
 to the equivalence of a uniformly accelerated base with changed gravity, and to the energy
-balance with the work of the ground (docs/dynamics.md section 9)."""
+balance with the work of the ground (docs/dynamics.md section 13)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ TOL = 1e-10   # both sides exact to round-off (as tests/test_chains.py: the refe
 
 
 def random_base(rng) -> BaseState:
-    """A base frame somewhere, moving and turning, accelerating: every term of section 9 on."""
+    """A base frame somewhere, moving and turning, accelerating: every term of docs/dynamics.md section 13 on."""
     return BaseState(rng.uniform(-2, 2, 3), rng.normal(size=3) * (1.0, 1.0, 2.0),
                      rng.normal(size=3) * (3.0, 3.0, 5.0))
 

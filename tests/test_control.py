@@ -390,3 +390,33 @@ def test_default_mu_is_damarens_on_his_arm_and_stabilises_the_mast_arm():
     assert np.max(np.abs(run.theta[-1] - target)) < 1e-4
     rho_d = tip_positions(mast, np.concatenate([target, np.zeros(mast.nq - 2)]), deflected=False)[-1]
     assert np.linalg.norm(run.end_effector_xy[-1] - rho_d) < 1e-4
+
+
+def test_morris_default_mu_tip_gains_beat_gravity_and_admit_a_stable_mu():
+    """Morris & Madani's vertical arm at theta_d = (30, 30) deg: the free arm falls away at
+    sigma = 4.64 1/s (its linearised open loop's real pole), faster than Damaren's gain rate of
+    4 rad/s, so at those gains every mu grows, collocated mu = 0 included (+1.03 1/s): it is not
+    the passivity bound (without gravity the 4 rad/s loop is stable at mu = 0.9, -2.3 1/s, and
+    only mu = 0.96 grows). The default rate is raised to 2 sigma and then default_mu finds a
+    stable loop (measured -3.03 1/s at mu = 0.9); Damaren's arm (no gravity) keeps 4 and 8."""
+    from dataclasses import replace
+
+    from flexarm.control import default_mu, divergence_rate, mu_tip_closed_loop_growth
+
+    morris = build_model(load_example("morris_madani"))
+    theta = np.radians([30.0, 30.0])
+    sigma = divergence_rate(morris, theta)
+    assert 4.0 < sigma < 5.0
+    damaren_rates = mu_tip_gains(morris, theta, 4.0, 8.0)
+    assert all(mu_tip_closed_loop_growth(morris, theta, *damaren_rates, mu) > 0.5 for mu in (0.96, 0.5, 0.0))
+    weightless = build_model(replace(load_example("morris_madani"), gravity=(0.0, 0.0)))
+    assert mu_tip_closed_loop_growth(weightless, theta, *mu_tip_gains(weightless, theta, 4.0, 8.0), 0.9) < -1.0
+    gains = mu_tip_gains(morris, theta)
+    rate = np.sqrt(np.linalg.eigvals(np.linalg.solve(damaren_rates.Kp, gains.Kp)).real)
+    np.testing.assert_allclose(rate, 2.0 * sigma / 4.0, rtol=1e-12)     # Kp = (2 sigma)^2 M
+    np.testing.assert_allclose(gains.Kd, damaren_rates.Kd * 2.0 * sigma / 8.0 * 2.0, rtol=1e-12)
+    mu, rule = default_mu(morris, theta, *gains)
+    assert mu_tip_closed_loop_growth(morris, theta, *gains, mu) < -1.0 and "raise them" not in rule
+    damaren = build_model(load_example("damaren1998"))
+    L_shape = np.radians([90.0, 90.0])
+    np.testing.assert_allclose(mu_tip_gains(damaren, L_shape).Kp, mu_tip_gains(damaren, L_shape, 4.0, 8.0).Kp, rtol=0)

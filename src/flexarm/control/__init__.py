@@ -23,6 +23,7 @@ from flexarm.control.feedforward import (FeedforwardTable, default_times, end_ef
                           oscillation_amplitude, reference_samples, rigid_end_effector,
                           rigid_inverse_dynamics, rigid_model, rigid_spec)
 from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, default_mu, joint_inertia,
+                                   default_mu_tip_rate, divergence_rate,
                                    joint_pd_gains, mu_tip_closed_loop_growth,
                                    joint_stiffness, mu_tip_gains, rigid_closed_loop_poles, task_inertia)
 from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
@@ -34,7 +35,8 @@ __all__ = [
     "reference_samples", "rigid_end_effector", "end_effector_line", "end_effector_errors",
     "oscillation_amplitude",
     "Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "joint_pd_gains",
-    "default_joint_pd_gains", "default_mu", "mu_tip_closed_loop_growth", "joint_stiffness", "rigid_closed_loop_poles",
+    "default_joint_pd_gains", "default_mu", "default_mu_tip_rate", "divergence_rate",
+    "mu_tip_closed_loop_growth", "joint_stiffness", "rigid_closed_loop_poles",
     "Shaper", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode", "residual_vibration",
     "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper",
 ]
@@ -53,7 +55,7 @@ def gain_configuration(trajectory: JointTrajectory) -> np.ndarray:
 
 def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feedforward",
                     mu: float | None = None, kp=None, kd=None, *, theta_gains=None,
-                    kp_rate: float = 4.0, kd_rate: float = 8.0, inertia: str = "task",
+                    kp_rate: float | None = None, kd_rate: float | None = None, inertia: str = "task",
                     bandwidth_hz: float | None = None, zeta: float | None = None,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
                     gravity_compensation: bool = False, torque_table=None) -> Controller:
@@ -66,7 +68,9 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         ``mu``, Fig. 8; None: :func:`default_mu`, the mu whose linearised loop decays fastest:
         Damaren's 0.96 on his arm).
     kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', n x n for 'joint-pd'; a vector means a
-        diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia) or
+        diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia; rates None:
+        Damaren's 4 and 8 rad/s, raised to 2 sigma and 4 sigma where gravity makes the arm fall
+        at the rate sigma > 2 1/s, :func:`default_mu_tip_rate`) or
         :func:`default_joint_pd_gains` (bandwidth_hz, zeta; where None, half the first
         joints-locked mode, at most 2 Hz, and 0.7) at ``theta_gains`` (default
         :func:`gain_configuration`: the reference's final angles). ``Controller.gains`` records

@@ -25,7 +25,8 @@ from flexarm.linear.modal import modes
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
            "mu_tip_closed_loop_growth", "DAMAREN_MU", "MU_CANDIDATES", "joint_pd_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
-           "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA"]
+           "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA", "DAMAREN_RATE",
+           "GRAVITY_RATE_MARGIN", "divergence_rate", "default_mu_tip_rate"]
 
 INERTIAS = ("task", "joint")
 
@@ -44,6 +45,14 @@ DEFAULT_ZETA = 0.7
 # dominate the links' mass (bascetta_prototype, mast_arm) the loop is unstable at every gain
 # (docs/control.md, section 4b); mu = 0 is the rigid tip, collocated through J_theta^T
 DAMAREN_MU = 0.96
+
+# the default rates of the mu-tip gains: Damaren's Kp = (4 rad/s)^2 M, Kd = (8 rad/s) M, raised to
+# GRAVITY_RATE_MARGIN x the rate sigma at which the free arm falls away from the gain
+# configuration under gravity (its linearised open loop's largest real pole): the rigid loop
+# M (s^2 + 2 k s + k^2 - sigma^2) = 0 is stable only for k > sigma, and k = 2 sigma keeps 87 % of
+# its rate (docs/control.md, section 4c: Morris's vertical arm, sigma = 4.6 rad/s at 30, 30 deg)
+DAMAREN_RATE = 4.0
+GRAVITY_RATE_MARGIN = 2.0
 MU_CANDIDATES = (DAMAREN_MU, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0)
 
 
@@ -119,16 +128,44 @@ def task_inertia(model: Model, theta) -> np.ndarray:
     return np.linalg.inv(0.5 * (A + A.T))
 
 
-def mu_tip_gains(model: Model, theta_d, kp_rate: float = 4.0, kd_rate: float = 8.0,
+def divergence_rate(model: Model, theta) -> float:
+    """sigma (1/s): how fast the free arm (no torque) falls away from the undeformed arm at
+    theta, the largest real part of its linearised open loop's poles (0 when none is
+    positive: no gravity, or a hanging arm)."""
+    from flexarm.linear.state_space import linearize
+
+    poles = np.linalg.eigvals(linearize(model, _theta(model, theta)).A)
+    return max(0.0, float(np.max(poles.real)))
+
+
+def default_mu_tip_rate(model: Model, theta) -> tuple[float, str]:
+    """(k, rule): the rate of the default mu-tip gains ``K_p = k^2 M``, ``K_d = 2 k M``:
+    Damaren's 4 rad/s, or ``GRAVITY_RATE_MARGIN x sigma`` (:func:`divergence_rate`) where
+    gravity makes the arm fall faster than 4 / GRAVITY_RATE_MARGIN 1/s at theta."""
+    sigma = divergence_rate(model, theta)
+    if GRAVITY_RATE_MARGIN * sigma <= DAMAREN_RATE:
+        return DAMAREN_RATE, f"Damaren's {DAMAREN_RATE:g} rad/s"
+    rate = GRAVITY_RATE_MARGIN * sigma
+    return rate, (f"{GRAVITY_RATE_MARGIN:g} x the rate {sigma:.4g} 1/s at which gravity makes "
+                  f"the free arm fall at theta (above Damaren's {DAMAREN_RATE:g} rad/s)")
+
+
+def mu_tip_gains(model: Model, theta_d, kp_rate: float | None = None, kd_rate: float | None = None,
                  inertia: str = "task") -> Gains:
     """Damaren section 5 gains for the mu-tip PD of eq. 39.
 
     ``K_p = kp_rate^2 M``, ``K_d = kd_rate M`` with ``M = M_rhorho(theta_d, 0)`` (``inertia='task'``,
     the dimensionally consistent reading, default) or ``M = M_thth(theta_d, 0)`` (``'joint'``, the
-    paper's typography; two-link arms only). Rates in rad/s (defaults: the paper's 4 and 8).
+    paper's typography; two-link arms only). Rates in rad/s; ``kp_rate`` None:
+    :func:`default_mu_tip_rate` (the paper's 4, raised where gravity makes the arm fall faster);
+    ``kd_rate`` None: twice kp_rate (the paper's 8 for 4: critical damping).
     """
     if inertia not in INERTIAS:
         raise OptionError("inertia", repr(inertia), f"expected one of {', '.join(INERTIAS)}")
+    why = "given"
+    if kp_rate is None:
+        kp_rate, why = default_mu_tip_rate(model, theta_d)
+    kd_rate = 2.0 * kp_rate if kd_rate is None else kd_rate
     for name, val in (("kp_rate", kp_rate), ("kd_rate", kd_rate)):
         if not (np.isfinite(val) and val >= 0):
             raise OptionError(name, val, "expected a finite rate >= 0 rad/s")
@@ -141,8 +178,8 @@ def mu_tip_gains(model: Model, theta_d, kp_rate: float = 4.0, kd_rate: float = 8
                               "(the gains are 2 x 2 Cartesian)")
         M = joint_inertia(model, theta)
     return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", inertia, theta,
-                 rule=f"Damaren section 5: Kp = ({kp_rate:g} rad/s)^2 M, Kd = {kd_rate:g} rad/s M, "
-                      f"M = the {inertia}-space inertia at theta")
+                 rule=f"Damaren section 5: Kp = ({kp_rate:.4g} rad/s)^2 M, Kd = {kd_rate:.4g} rad/s M, "
+                      f"M = the {inertia}-space inertia at theta; rate: {why}")
 
 
 def mu_tip_closed_loop_growth(model: Model, theta, Kp, Kd, mu: float) -> float:

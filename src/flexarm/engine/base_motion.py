@@ -1,4 +1,4 @@
-"""Prescribed base motion (docs/dynamics.md section 9): the base frame's pose, rates and
+"""Prescribed base motion (docs/dynamics.md section 13): the base frame's pose, rates and
 accelerations in the world at time t, from an arm file's ``[base.motion]``.
 
 The recursions read the base state from the head of their workspace (``BASE_*`` slots of

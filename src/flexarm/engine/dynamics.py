@@ -13,7 +13,7 @@ The equation of motion, ``q = (theta, q_e)``::
 On a moving base (``base``: a :class:`flexarm.engine.base_motion.BaseState`, the base frame's
 pose, rates and accelerations at the instant; None: fixed) q stays relative to the base frame,
 gravity stays in the world, and the base's motion adds its inertial terms (docs/dynamics.md
-section 9); the energy is then the absolute (world) one and :func:`ground_power` the power the
+section 13); the energy is then the absolute (world) one and :func:`ground_power` the power the
 base delivers to the arm.
 """
 
@@ -211,7 +211,7 @@ def joint_power(tau, v) -> float:
 def ground_power(model: Model, data: Data, q, v, a, base: BaseState | None = None) -> float:
     """Power the base delivers to the arm moving with acceleration ``a``: ``F . V + N w``, the
     wrench of the base on the arm (inverse dynamics with gravity, about the base origin, world)
-    times the base's velocity V and rate w (docs/dynamics.md section 9). The energy balance is
+    times the base's velocity V and rate w (docs/dynamics.md section 13). The energy balance is
     ``dE/dt = tau . theta' - v . D v + ground_power``; 0 on a fixed base."""
     rnea(model, data, q, v, a, True, base)
     w = data.work[BASE_STATE:]

@@ -29,7 +29,7 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
 def energy_pass(ilink, flink, modal, glob, base, q, v, out):
     """:func:`energy_kernel` on a moving base: ``base`` (BASE_STATE_SIZE,) the base frame's
     pose and rates (layout slots BASE_*); the velocities are absolute (world), the chain starts
-    at the base origin, its angles at the base angle (docs/dynamics.md section 9)."""
+    at the base origin, its angles at the base angle (docs/dynamics.md section 13)."""
     nl = ilink.shape[0]
     complete = glob[COMPLETE_MOTOR] > 0.5
     gx = glob[GRAVITY_X]

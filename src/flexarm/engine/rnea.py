@@ -245,7 +245,7 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
 @njit(cache=True)
 def root_acceleration(glob, work, gravity):
     """The acceleration the recursion starts from (world): the base frame's linear
-    acceleration, minus gravity when ``gravity`` (docs/dynamics.md sections 4 and 9)."""
+    acceleration, minus gravity when ``gravity`` (docs/dynamics.md sections 4 and 13)."""
     gx = glob[GRAVITY_X] if gravity else 0.0
     gy = glob[GRAVITY_Y] if gravity else 0.0
     return work[BASE_STATE + BASE_AX] - gx, work[BASE_STATE + BASE_AY] - gy

@@ -17,7 +17,7 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
 On a moving base the base state at t is written at the head of ``work`` before anything else
 reads it (:func:`_move_base`), and the power the ground delivers to the arm (the base's wrench
 times its velocity) is added to the integrated work W, so that E(t) - E(0) = W - D still
-closes (docs/dynamics.md section 9).
+closes (docs/dynamics.md section 13).
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.

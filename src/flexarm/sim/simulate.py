@@ -145,7 +145,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         :class:`flexarm.arm.spec.BaseMotion`; None: the arm file's ``[base.motion]`` (or a fixed
         base). q, v and the controller live in the base frame; energies and tips in
         ``Result`` are the world's, and ``Result.work`` includes the work of the ground on the
-        arm, so that E(t) - E(0) = work - dissipated still holds (docs/dynamics.md section 9)
+        arm, so that E(t) - E(0) = work - dissipated still holds (docs/dynamics.md section 13)
 
     Returns
     -------
