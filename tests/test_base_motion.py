@@ -260,3 +260,31 @@ def test_the_cli_picks_the_base_motion_up_from_the_arm_file(tmp_path):
     assert lifted["energy_error_max_percent"] < 1e-6
     held = json.loads(run_ok("simulate", str(tmp_path / "lift.toml"), *argv[:-2]))
     assert abs(held["final_joint_coordinates"][0]) < 1e-9
+
+
+def test_world_tips_include_the_base_pose(pair):
+    """Tip positions on a placed and turned base against the reference's own chain started at
+    the base pose (reference.lagrange builds it from (X, Y, Phi)); the closed loop's compiled
+    transform (base_to_world, positions and velocities) against the same, velocities through
+    the reference's jets."""
+    from reference.lagrange import seed_jet
+    from flexarm.engine.base_motion import base_to_world
+    from flexarm.engine.kinematics import end_effector, tip_positions
+    from flexarm.engine.layout import BASE_STATE_SIZE
+    from flexarm.engine.tips import link_tips
+    ref, model, data = pair
+    rng = np.random.default_rng(14)
+    q, v, _ = random_state(rng, model.spec)
+    base = random_base(rng)
+    ext = seed_jet(np.concatenate([base.position, q]), np.concatenate([base.velocity, v]), 0, 0)
+    frames = ref._frames(ext[3:], root=(ext[0], ext[1], ext[2]))[2]
+    expected = np.array([[float(f[3].val), float(f[4].val)] for f in frames])
+    rates = np.array([[float(f[3].d1[-1]), float(f[4].d1[-1])] for f in frames])
+    scale = 1.0 + np.abs(expected).max()
+    np.testing.assert_allclose(tip_positions(model, q, base=base), expected, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(end_effector(model, q, base=base), expected[-1], rtol=0, atol=1e-13 * scale)
+    tips = np.zeros((model.n_links, 4))
+    link_tips(*model.kernel_args[:3], q, v, True, tips)
+    base_to_world(base.packed()[:BASE_STATE_SIZE], tips)
+    np.testing.assert_allclose(tips[:, :2], expected, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(tips[:, 2:], rates, rtol=0, atol=1e-12 * (1.0 + np.abs(rates).max()))

@@ -21,6 +21,7 @@ from flexarm.engine.inputs import vector
 from flexarm.engine.model import Model
 
 __all__ = [
+    "in_world",
     "Frames",
     "link_frames",
     "point_position",
@@ -180,9 +181,20 @@ def link_frames(model: Model, q, deflected: bool = True) -> Frames:
     return _link_rows(model, _frames(model, q if deflected else _undeformed(model, q))[0])
 
 
-def tip_positions(model: Model, q, deflected: bool = True) -> np.ndarray:
-    """World positions of all link tips, shape (n_links, 2) (the last row is the end effector)."""
-    return link_frames(model, q, deflected).tips
+def tip_positions(model: Model, q, deflected: bool = True, base=None) -> np.ndarray:
+    """World positions of all link tips, shape (n_links, 2) (the last row is the end effector);
+    on a moving base, ``base`` (a :class:`flexarm.engine.base_motion.BaseState`) places them."""
+    return in_world(link_frames(model, q, deflected).tips, base)
+
+
+def in_world(points, base=None) -> np.ndarray:
+    """Points (..., 2) of the base frame in the world: ``P + R(angle) p`` for the base pose
+    ``base.position = (P_x, P_y, angle)``; unchanged (a copy) for base None (a fixed base)."""
+    points = np.array(points, dtype=float)
+    if base is None:
+        return points
+    x, y, angle = np.asarray(base.position, dtype=float)
+    return np.array([x, y]) + points @ _rot(angle).T
 
 
 def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.ndarray:
@@ -280,9 +292,10 @@ def point_velocity(model: Model, q, v, link: int, x, deflected: bool = True) -> 
     return J @ v
 
 
-def end_effector(model: Model, q, deflected: bool = True) -> np.ndarray:
-    """World position (2,) of the tip of the last link, ``F(theta, q_e)`` (Damaren eq. 3)."""
-    return link_frames(model, q, deflected).tips[-1].copy()
+def end_effector(model: Model, q, deflected: bool = True, base=None) -> np.ndarray:
+    """World position (2,) of the tip of the last link, ``F(theta, q_e)`` (Damaren eq. 3), on
+    the base frame ``base`` (None: fixed at the origin)."""
+    return in_world(link_frames(model, q, deflected).tips[-1], base)
 
 
 def end_effector_angle(model: Model, q, deflected: bool = True) -> float:
