@@ -196,6 +196,15 @@ def test_energy_balance_closes_with_the_work_of_the_ground():
     joint_work = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(run.t) * (
         (run.tau * run.v[:, :2])[1:] + (run.tau * run.v[:, :2])[:-1]).sum(axis=1))])
     assert np.abs(run.work - joint_work).max() > 0.1 * scale   # the ground did real work
+    # joint 1 driven exactly along the reference (the prescribed-joint route of the dynamics:
+    # mass matrix and bias on the moving base); its torque's work is in W as well
+    driven = simulate(model, move, controller, t_end=1.5, dt_out=0.01, rtol=1e-11, atol=1e-13,
+                      base_motion=VEHICLE, prescribed=[0])
+    assert driven.status == "ok"
+    np.testing.assert_allclose(driven.q[:, 0], [move(t)[0][0] for t in driven.t], atol=1e-9)
+    E = driven.kinetic + driven.elastic + driven.gravitational
+    scale = np.abs(E).max() + np.abs(driven.work).max()
+    assert np.abs(E - E[0] - (driven.work - driven.dissipated)).max() < 1e-9 * scale
 
 
 def test_a_drifting_base_moves_the_arm_along_and_nothing_else():
