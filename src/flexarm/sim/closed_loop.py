@@ -11,13 +11,14 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
              reference=ReferenceArgs(...),           the joint reference
              prescribed, any_prescribed,             joints driven along the reference
              scratch=Scratch(...),                   preallocated vectors
-             base=BaseMotionArgs(...),               the prescribed base motion
-             forward_dynamics=None)                  or the generated C forward dynamics
+             forward_dynamics=None,                  or the generated C forward dynamics
+             base=None)                              or the prescribed base motion
 
-On a moving base the base state at t is written at the head of ``work`` before anything else
-reads it (:func:`_move_base`), and the power the ground delivers to the arm (the base's wrench
-times its velocity) is added to the integrated work W, so that E(t) - E(0) = W - D still
-closes (docs/dynamics.md section 13).
+On a moving base (``base`` a BaseMotionArgs) the base state at t is written at the head of
+``work`` before anything else reads it (:func:`_move_base`), and the power the ground delivers
+to the arm (the base's wrench times its velocity) is added to the integrated work W, so that
+E(t) - E(0) = W - D still closes (docs/dynamics.md section 13). Like the engine, this is picked
+by the field's type when Numba compiles: on a fixed base (None) both compile to nothing.
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
@@ -40,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.choices import FEEDBACKS
-from flexarm.engine.base_motion import BaseMotionArgs, base_to_world, evaluate_base
+from flexarm.engine.base_motion import base_to_world, evaluate_base
 from flexarm.engine.energy import energy_pass
 from flexarm.engine.forward_dynamics import cholesky_solve, forward_dynamics_kernel
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
@@ -126,8 +127,8 @@ class LoopArgs(NamedTuple):
     prescribed: np.ndarray        # (n,) bool
     any_prescribed: bool
     scratch: Scratch
-    base: BaseMotionArgs
     forward_dynamics: object = None   # None: the engine; else fa_forward_dynamics (ctypes)
+    base: object = None               # None: a fixed base; else BaseMotionArgs
 
 
 def make_scratch(n: int, nq: int) -> Scratch:
@@ -264,27 +265,43 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, t
     return generated
 
 
-@njit(cache=True, inline="always")
 def _move_base(base, t, work, control):
     """The base state at time t into the head of work, and of the rigid model's work when the
-    controller's feedforward uses it (nothing to do on a fixed base): the controller knows
-    the prescribed motion of its vehicle."""
-    if base.moving:
+    controller's feedforward uses it: the controller knows the prescribed motion of its
+    vehicle (nothing on a fixed base, ``base`` None)."""
+
+
+@overload(_move_base, inline="always")
+def _move_base_of(base, t, work, control):
+    if isinstance(base, types.NoneType):
+        return lambda base, t, work, control: None
+
+    def move(base, t, work, control):
         evaluate_base(base.shapes, base.knots, base.splines, base.counts, t,
                       work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE])
         if control.inverse_dynamics:
             control.rigid.work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE] = \
                 work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE]
+    return move
 
 
-@njit(cache=True, inline="always")
-def _ground_power(ilink, flink, modal, glob, work, q, v, acc, generalized):
+def _ground_power(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
     """Power the moving base delivers to the arm at acceleration acc: its wrench (inverse
-    dynamics with gravity, left in the ROOT_* slots) times the base's velocity and rate."""
-    rnea_kernel(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
-    return (work[BASE_STATE + ROOT_FX] * work[BASE_STATE + BASE_VX]
-            + work[BASE_STATE + ROOT_FY] * work[BASE_STATE + BASE_VY]
-            + work[BASE_STATE + ROOT_NZ] * work[BASE_STATE + BASE_W])
+    dynamics with gravity, left in the ROOT_* slots) times the base's velocity and rate (0 on
+    a fixed base, ``base`` None)."""
+
+
+@overload(_ground_power, inline="always")
+def _ground_power_of(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
+    if isinstance(base, types.NoneType):
+        return lambda base, ilink, flink, modal, glob, work, q, v, acc, generalized: 0.0
+
+    def power(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
+        rnea_kernel(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
+        return (work[BASE_STATE + ROOT_FX] * work[BASE_STATE + BASE_VX]
+                + work[BASE_STATE + ROOT_FY] * work[BASE_STATE + BASE_VY]
+                + work[BASE_STATE + ROOT_NZ] * work[BASE_STATE + BASE_W])
+    return power
 
 
 @njit(cache=True, inline="always")
@@ -293,7 +310,7 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
     (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
-     base, forward_dynamics) = args
+     forward_dynamics, base) = args
     _move_base(base, t, work, control)
     controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
     if any_prescribed:
@@ -317,9 +334,8 @@ def arm_rhs(t, x, args, xdot):
     for j in range(tau.size):
         power += tau[j] * v[j]
     ilink, modal = args.ilink, args.modal
-    if args.base.moving:
-        power += _ground_power(ilink, args.flink, modal, args.glob, args.work, q, v, acc,
-                               args.scratch.generalized)
+    power += _ground_power(args.base, ilink, args.flink, modal, args.glob, args.work, q, v, acc,
+                           args.scratch.generalized)
     dissipation = 0.0
     for i in range(ilink.shape[0]):
         qo = ilink[i, Q0]

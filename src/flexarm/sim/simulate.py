@@ -69,9 +69,14 @@ def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
         mask[list(prescribed)] = True
     return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
                     ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
-                    make_scratch(n, nq),
-                    pack_base_motion(base_motion if base_motion is not None
-                                     else model.spec.base_motion), forward_dynamics)
+                    make_scratch(n, nq), forward_dynamics,
+                    _moving(base_motion if base_motion is not None else model.spec.base_motion))
+
+
+def _moving(motion: BaseMotion | None):
+    """The packed base motion the closed loop reads, None on a fixed base."""
+    packed = pack_base_motion(motion)
+    return packed if packed.moving else None
 
 
 def generated_model(model: Model):
@@ -493,7 +498,8 @@ def _result(model: Model, args, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
     energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
-    along_the_run(*model.kernel_args, args.base, t, x, energies, tips, rigid)
+    base = pack_base_motion(None) if args.base is None else args.base
+    along_the_run(*model.kernel_args, base, t, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
     curvatures = np.zeros((t.size, n))
