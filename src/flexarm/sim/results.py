@@ -61,9 +61,11 @@ class Result:
     """A simulated run. Arrays are indexed by time first.
 
     t : (nt,) s; q, v : (nt, nq) coordinates and rates (order in ``q_names``); tau : (nt, n)
-    joint torques N m; work : (nt,) J done by the joint torques since t = 0; dissipated : (nt,) J
+    joint torques N m; work : (nt,) J done by the joint torques since t = 0 (and on a moving
+    base by the ground, docs/dynamics.md section 13); dissipated : (nt,) J
     taken by damping; kinetic, elastic, gravitational : (nt,) J; tip_xy, tip_rigid_xy :
-    (nt, n, 2) m deflected and rigid positions of every link tip (the last is the end effector);
+    (nt, n, 2) m deflected and rigid world positions of every link tip (the last is the end
+    effector);
     root_strain : (nt, n) bending strain at each link root (0 for links without a section);
     root_curvature : (nt, n) bending curvature w''(0) at each link root (1/m); status : how the run ended; meta :
     JSON-able description: ``arm_file`` (the arm's TOML text), ``options`` (every option of
