@@ -297,3 +297,20 @@ def test_world_tips_include_the_base_pose(pair):
     base_to_world(base.packed()[:BASE_STATE_SIZE], tips)
     np.testing.assert_allclose(tips[:, :2], expected, rtol=0, atol=1e-13 * scale)
     np.testing.assert_allclose(tips[:, 2:], rates, rtol=0, atol=1e-12 * (1.0 + np.abs(rates).max()))
+
+
+def test_snapshots_draw_the_arm_on_the_moving_base():
+    """The snapshot figure of a run on a moving base: every drawn arm ends at the run's world
+    end-effector position of its row (the drawing and the trace agree)."""
+    from flexarm.engine.kinematics import chain_polylines
+    from flexarm.sim.plot import _instants, plot_snapshots
+    from flexarm.sim.simulate import simulate
+    model = _bascetta()
+    run = simulate(model, t_end=0.5, dt_out=0.01, base_motion=VEHICLE)
+    fig = plot_snapshots(run, lambda q: chain_polylines(model, q), count=4)
+    drawn = [line.get_xydata() for line in fig.axes[0].lines[:-1]]   # the last is the trace
+    per_row = len(chain_polylines(model, run.q[0]))
+    ends = np.array([lines[-1] for lines in drawn[per_row - 1::per_row]])
+    rows = _instants(run, 4)            # the rows the figure draws
+    np.testing.assert_allclose(ends, run.end_effector_xy[rows], atol=1e-9)
+    assert np.ptp(ends[:, 0]) > 0.05    # the base did carry the arm along

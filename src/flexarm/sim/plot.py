@@ -74,6 +74,21 @@ def _model_of(result):
     return build_model(loads_arm(result.meta["arm_file"], "the run's arm file"))
 
 
+def _placement(result):
+    """``place(k, polylines)``: the base-frame polylines of row k in the world, for a run on a
+    moving base (its arm file's [base.motion]); unchanged otherwise."""
+    from flexarm.arm.spec import loads_arm
+
+    text = result.meta.get("arm_file")
+    motion = loads_arm(text, "the run's arm file").base_motion if text else None
+    if motion is None:
+        return lambda k, lines: lines
+    from flexarm.engine.base_motion import base_state
+    from flexarm.engine.kinematics import in_world
+
+    return lambda k, lines: [in_world(points, base_state(motion, result.t[k])) for points in lines]
+
+
 def _joint_unit(model) -> tuple[str, float, str]:
     """Angles in degrees; an arm with a prismatic joint keeps SI units (rad, m); the unit of
     the joint efforts."""
@@ -156,8 +171,9 @@ def plot_snapshots(result, shape_of: Callable[[np.ndarray], list], path: str | N
     fig = ax.figure
     rows = _instants(result, count)
     colours = colormaps["viridis"](np.linspace(0, 1, rows.size))
+    place = _placement(result)
     for colour, k in zip(colours, rows):
-        for j, points in enumerate(shape_of(result.q[k])):
+        for j, points in enumerate(place(k, shape_of(result.q[k]))):
             ax.plot(points[:, 0], points[:, 1], color=colour, lw=2,
                     label=f"t = {result.t[k]:.2f} s" if j == 0 else None)
     ax.plot(result.end_effector_xy[:, 0], result.end_effector_xy[:, 1], "k:", lw=1,
@@ -232,10 +248,11 @@ def _render_frames(result, shape_of, rows):
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     tip = result.end_effector_xy
+    place = _placement(result)
     for k in rows:
         canvas.restore_region(background)
         for artists, q in ((ghosts, _rigid(result, result.q[k])), (lines, result.q[k])):
-            for line, points in zip(artists, shape_of(q)):
+            for line, points in zip(artists, place(k, shape_of(q))):
                 line.set_data(points[:, 0], points[:, 1])
         trace.set_data(tip[: k + 1, 0], tip[: k + 1, 1])
         label.set_text(f"t = {result.t[k]:.2f} s")
