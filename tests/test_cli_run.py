@@ -68,7 +68,7 @@ def test_simulate_with_the_compiled_radau_matches_dopri5():
             "--duration", "5", "--t-end", "6", "--rtol", "1e-7", "--json", "--bandwidth", "2",
             "--damping", "0.7"]
     implicit = json.loads(run_ok(*argv, "--method", "radau"))
-    explicit = json.loads(run_ok(*argv))
+    explicit = json.loads(run_ok(*argv, "--method", "dopri5"))
     assert implicit["final_tip_xy_m"] == pytest.approx(explicit["final_tip_xy_m"], abs=1e-8)
     assert 3 * implicit["steps"] < explicit["steps"]
 

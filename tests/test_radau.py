@@ -286,8 +286,10 @@ def test_stiff_joint_pd_run_agrees_with_dopri5(damaren_l_shape):
     model, trajectory, inertia = damaren_l_shape
     controller = Controller("joint-pd", Kp=16 * inertia, Kd=8 * inertia)
     options = dict(t_end=10.0, dt_out=0.01)
-    reference = simulate(model, trajectory, controller, rtol=1e-11, atol=1e-14, **options)
-    explicit = simulate(model, trajectory, controller, rtol=1e-6, atol=1e-9, **options)
+    reference = simulate(model, trajectory, controller, rtol=1e-11, atol=1e-14,
+                         method="dopri5", **options)
+    explicit = simulate(model, trajectory, controller, rtol=1e-6, atol=1e-9, method="dopri5",
+                        **options)
     for rtol, bound in ((1e-6, 3e-8), (1e-9, 2e-11)):
         run_ = simulate(model, trajectory, controller, rtol=rtol, atol=rtol * 1e-3,
                         method="radau", **options)
@@ -373,8 +375,8 @@ def test_prescribed_spin_up_and_divergence_with_radau():
 
     spec = loads_arm(SPIN_UP_BEAM)
     spin = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
-    options = dict(t_end=20.0, dt_out=0.05, prescribed=[0])
-    explicit = simulate(build_model(spec), spin, **options)
+    options = dict(t_end=20.0, dt_out=0.05, prescribed=[0], rtol=1e-9, atol=1e-12)
+    explicit = simulate(build_model(spec), spin, method="dopri5", **options)
     implicit = simulate(build_model(spec), spin, method="radau", **options)
     assert implicit.status == "ok"
     assert np.abs(implicit.tip_xy - explicit.tip_xy).max() < 1e-9

@@ -92,7 +92,9 @@ def test_energy_balance_with_gravity_damping_and_torques():
     model = build_model(replace(text, links=links))
     target = np.radians([30.0, -30.0])
     trajectory = JointTrajectory("quintic", np.zeros(2), target, 1.0)
-    run = simulate(model, trajectory, _pd_controller(model, target, 1.0), t_end=3.0)
+    # the 1e-6 % bound is for rtol 1e-9 (the audit error follows the tolerance)
+    run = simulate(model, trajectory, _pd_controller(model, target, 1.0), t_end=3.0,
+                   rtol=1e-9, atol=1e-12)
     assert run.dissipated[-1] > 0 and np.all(np.diff(run.dissipated) >= -1e-15)
     assert run.audit().rms_percent < 1e-6
     assert abs(run.gravitational[-1] - run.gravitational[0]) > 0.1  # gravity did real work
@@ -101,7 +103,8 @@ def test_energy_balance_with_gravity_damping_and_torques():
 def test_prescribed_joint_follows_its_angle_exactly():
     model = build_model(loads_arm(SPIN_UP_BEAM))
     trajectory = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
-    run = simulate(model, trajectory, t_end=4.0, dt_out=0.1, prescribed=[0])
+    run = simulate(model, trajectory, t_end=4.0, dt_out=0.1, prescribed=[0], rtol=1e-9,
+                   atol=1e-12)   # the audit bound below is for rtol 1e-9
     expected = np.array([trajectory(t)[0][0] for t in run.t])
     np.testing.assert_allclose(run.theta[:, 0], expected, rtol=1e-7, atol=1e-9)
     # the torque that drives it does all the work: W = E(t) - E(0)

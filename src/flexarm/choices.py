@@ -26,8 +26,9 @@ MOTOR_MODELS = ("complete", "approximate")
 PROFILES = ("quintic", "step", "cycloidal", "spinup", "table", "hold")
 """Joint reference profiles (:class:`flexarm.sim.trajectory.JointTrajectory`)."""
 
-METHODS = ("dopri5", "radau", "bdf")
-"""Integrators of :func:`flexarm.sim.simulate.simulate`."""
+METHODS = ("auto", "dopri5", "radau", "bdf")
+"""Integrators of :func:`flexarm.sim.simulate.simulate` ('auto': Dormand-Prince that switches to
+Radau where it detects stiffness, the default)."""
 
 ENGINES = ("engine", "generated")
 """Forward dynamics of the closed loop: the engine's recursive kernels, or the arm's generated C

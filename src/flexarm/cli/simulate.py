@@ -54,8 +54,9 @@ max_link_deflection_ratio (each link's largest tip deflection in its own frame o
 warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
 range, gives a warning line on stderr (in the JSON: "warnings").
 
-Stiff loops (a PD on a light rotor, many modes) hold the explicit default to tiny steps: use
---method radau, fastest at loose tolerances (--rtol 1e-5 or 1e-4).
+The default integrator (--method auto) runs Dormand-Prince and changes to Radau where the
+step is held by stability (a PD on a light rotor, many modes); --method dopri5 or radau
+forces one.
 """
 
 
@@ -88,15 +89,18 @@ def register(add, arm_args) -> None:
                         "feedforward holds the flexible arm (default); undeformed: straight links")
     p.add_argument("--prescribe", action="store_true", help="drive the joints exactly along the reference")
     p.add_argument("--method", choices=METHODS, default=None,
-                   help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
-                        "radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a light "
-                        "rotor, many modes), fastest at loose --rtol; bdf = SciPy's BDF")
+                   help="integrator: auto = Dormand-Prince that switches to Radau where it "
+                        "detects stiffness (default); dopri5 = compiled explicit Dormand-Prince "
+                        "5(4); radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a "
+                        "light rotor, many modes); bdf = SciPy's BDF")
     p.add_argument("--engine", choices=ENGINES, default="engine",
                    help="forward dynamics: engine = the compiled recursive kernels (default); "
                         "generated = the arm's generated C model (flexarm codegen; generated "
                         "and compiled once per arm, then cached; revolute chains on a fixed base)")
-    p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
-    p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
+    p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-6: end effector "
+                   "within 1e-5 m of a tight run on the bundled cases, docs/simulation.md)")
+    p.add_argument("--atol", metavar="A", help="absolute tolerance, every state entry (default: "
+                   "rtol x 1 rad per joint angle, rtol x the link length per elastic coordinate)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
     p.add_argument("--max-wall", metavar="S", default="3600",
                    help="wall-clock budget in s: the run stops (its rows kept) when spent (3600)")
@@ -197,11 +201,16 @@ def run_options(model, options: Options) -> dict:
         gravity_compensation=compensate, shaper=get("--shaper", "controller", "shaper"),
         torque_table=None if table is None else _read_torque_table(o("--torque-table"), table, n),
         prescribe=bool(get("--prescribe")),
-        rtol=number(o("--rtol"), get("--rtol", "integrator", "rtol", 1e-9), 0.0, 0.1, True),
-        atol=number(o("--atol"), get("--atol", "integrator", "atol", 1e-12), 0.0, 0.1, True),
+        rtol=_tolerance(o("--rtol"), get("--rtol", "integrator", "rtol")),
+        atol=_tolerance(o("--atol"), get("--atol", "integrator", "atol")),
         dt_out=None if dt is None else number(o("--dt"), dt, 0.0, t_end, True),
-        method=get("--method", "integrator", "method", "dopri5"),
+        method=get("--method", "integrator", "method", "auto"),
         start_state=get("--start"))
+
+
+def _tolerance(option: str, value):
+    """A tolerance in (0, 0.1], or None for simulate's default."""
+    return None if value is None else number(option, value, 0.0, 0.1, True)
 
 
 def _first_run_notice(method: str) -> None:

@@ -48,8 +48,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
              mu: float | None = None, kp=None, kd=None, bandwidth_hz: float | None = None,
              zeta: float | None = None,
              gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
-             prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
-             dt_out: float | None = None, method: str = "dopri5",
+             prescribe: bool = False, rtol: float | None = None, atol: float | None = None,
+             dt_out: float | None = None, method: str = "auto",
              start_state: str = "equilibrium") -> RunPlan:
     """Plan a run of ``model``.
 
@@ -66,7 +66,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
         ((times, torques))
     shaper : an input shaper (``SHAPER_KINDS``) on the arm's first mode at the target
     prescribe : drive every joint exactly along the reference
-    rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))
+    rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end);
+        None and 'auto': :func:`flexarm.sim.simulate.simulate`'s defaults)
     start_state : 'equilibrium' (default: the links start in their static equilibrium under
         gravity at ``start``, and the rigid feedforward is corrected to the flexible arm's holding
         torques, so an arm at rest stays at rest) or 'undeformed' (q_e = 0)

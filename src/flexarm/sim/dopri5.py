@@ -7,15 +7,26 @@ The integrator is an ``@njit`` function that takes the right-hand side as a comp
 from __future__ import annotations
 
 import numpy as np
-from flexarm.jit import njit
+from flexarm.jit import njit, overload, types
 
-__all__ = ["dopri5_loop", "stage_state", "advance", "first_step", "begin_run", "should_stop", "step_too_small", "STAGE_C", "STATUS_OK", "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["dopri5_loop", "dopri5_carry", "stage_state", "advance", "first_step", "begin_run",
+           "should_stop", "step_too_small", "tolerance_at", "STAGE_C", "STATUS_OK",
+           "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL", "STATUS_STIFF"]
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1  # the state or its derivative stopped being finite
 STATUS_MAX_STEPS = 2
 STATUS_STEP_TOO_SMALL = 3
+STATUS_STIFF = 4      # stiffness detected (only when the carry asks for the test)
 EPS = 2.220446049250313e-16
+
+# Hairer's stiffness test (HNW I, IV.2 and DOPRI5's "nstiff"): h |lambda| estimated at each
+# accepted step; beyond the stability boundary (3.3 on the negative real axis) 15 times
+# without 6 calm steps in between, the step is held by stability, not accuracy
+STIFF_H_LAMBDA = 3.25
+STIFF_STEPS, CALM_STEPS = 15, 6
+# the carry between segments: proposed step, test on (1) or off (0), and the test's counters
+CARRY_STEP, CARRY_DETECT, CARRY_STIFF, CARRY_CALM = range(4)
 
 # Dormand & Prince (1980) tableau; FSAL: the 7th stage is f at the new point.
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -33,6 +44,22 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
 D1, D3, D4, D5, D6, D7 = (-12715105075.0 / 11282082432.0, 87487479700.0 / 32700410799.0,
                           -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0,
                           -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0)
+
+
+def tolerance_at(atol, i):
+    """atol of state entry i: ``atol`` itself when a number, ``atol[i]`` when an array (nx,)."""
+
+
+@overload(tolerance_at, inline="always")
+def _tolerance_at(atol, i):
+    if isinstance(atol, types.Array):
+        return lambda atol, i: atol[i]
+    return lambda atol, i: atol
+
+
+def dopri5_carry(detect_stiffness: bool = False) -> np.ndarray:
+    """A fresh carry for :func:`dopri5_loop`: no proposed step, the stiffness test on or off."""
+    return np.array([0.0, 1.0 if detect_stiffness else 0.0, 0.0, 0.0])
 
 
 @njit(cache=True)
@@ -79,9 +106,36 @@ def _step_error(k, x, x_new, h, rtol, atol):
     for i in range(x.size):
         err = h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i]
                    + E7 * k[6, i])
-        scale = atol + rtol * max(abs(x[i]), abs(x_new[i]))
+        scale = tolerance_at(atol, i) + rtol * max(abs(x[i]), abs(x_new[i]))
         total += (err / scale) ** 2
     return np.sqrt(total / x.size)
+
+
+@njit(cache=True)
+def _h_lambda(k, h):
+    """h |lambda| ~ h |f(x_new) - f(x_6)| / |x_new - x_6|, from the two stages at t + h (the
+    6th and the FSAL 7th; HNW's DOPRI5), before the step is accepted."""
+    num = 0.0
+    den = 0.0
+    for i in range(k.shape[1]):
+        num += (k[6, i] - k[5, i]) ** 2
+        d = h * ((B1 - A61) * k[0, i] - A62 * k[1, i] + (B3 - A63) * k[2, i]
+                 + (B4 - A64) * k[3, i] + (B5 - A65) * k[4, i] + B6 * k[5, i])
+        den += d * d
+    return h * np.sqrt(num / den) if den > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _stiffness_verdict(carry, h_lambda):
+    """Count an accepted step in Hairer's test; True once the arm is judged stiff."""
+    if h_lambda > STIFF_H_LAMBDA:
+        carry[CARRY_CALM] = 0.0
+        carry[CARRY_STIFF] += 1.0
+        return carry[CARRY_STIFF] >= STIFF_STEPS
+    carry[CARRY_CALM] += 1.0
+    if carry[CARRY_CALM] >= CALM_STEPS:
+        carry[CARRY_STIFF] = 0.0
+    return False
 
 
 @njit(cache=True)
@@ -103,7 +157,7 @@ def first_step(f, x, rtol, atol, t_span, h_max):
     d0 = 0.0
     d1 = 0.0
     for i in range(x.size):
-        scale = atol + rtol * abs(x[i])
+        scale = tolerance_at(atol, i) + rtol * abs(x[i])
         d0 += (x[i] / scale) ** 2
         d1 += (f[i] / scale) ** 2
     d0 = np.sqrt(d0 / x.size)
@@ -178,7 +232,8 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     The one Dormand-Prince driver. It is inlined into each caller (``inline="always"``), so that
     a caller that names its right-hand side, such as :func:`flexarm.sim.closed_loop.integrate_arm`,
     is compiled and cached on disk as one function (Numba does not cache a function that takes
-    another as an argument).
+    another as an argument). ``rhs`` is called from one place only (the start is stage 0), so
+    that an inlined right-hand side is compiled once.
 
     Parameters
     ----------
@@ -186,12 +241,15 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     args : passed through to ``rhs``
     x0 : (nx,) state at ``t_out[0]``
     t_out : (nt,) increasing output times
-    rtol, atol : relative and absolute tolerances (error per step, RMS norm)
+    rtol : relative tolerance; atol : absolute tolerance, a number or (nx,) per entry (error
+        per step, RMS norm)
     max_steps : step budget (accepted + rejected)
     h_max : largest step allowed (``inf`` for none)
     x_out : (nt, nx) written in place
     carry : (1,) the step proposed at the end of the previous segment (0 for a fresh start),
-        updated, so that a restart where nothing jumps does not start again from a tiny step
+        updated, so that a restart where nothing jumps does not start again from a tiny step;
+        or (4,) from :func:`dopri5_carry`, which adds Hairer's stiffness test: the run stops
+        with STATUS_STIFF after the accepted step that decides it
 
     Returns
     -------
@@ -202,22 +260,39 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     """
     k = np.empty((7, x0.size))
     x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
-    rhs(t, x, args, k[0])
-    if not _all_finite(k[0]):
-        return STATUS_NONFINITE, 1, 0, 0, t
-    h = min(carry[0], h_max) if carry[0] > 0.0 else first_step(k[0], x, rtol, atol, t_end - t, h_max)
+    detect = carry.size > CARRY_DETECT and carry[CARRY_DETECT] > 0.0
     status = STATUS_OK
-    while t < t_end and status == STATUS_OK:
+    h = 0.0
+    unclipped = 0.0
+    s = 0
+    while True:
+        if s > 0:
+            stage_state(k, x, h, s, stage)
+        rhs(t + STAGE_C[s] * h, x if s == 0 else stage, args, k[s])
+        if s == 0:   # the start: f(t0, x0) and the first step
+            if not _all_finite(k[0]):
+                return STATUS_NONFINITE, 1, 0, 0, t
+            h = min(carry[0], h_max) if carry[0] > 0.0 else first_step(k[0], x, rtol, atol,
+                                                                       t_end - t, h_max)
+        elif s < 6:
+            s += 1
+            continue
+        else:        # all stages in: accept or reject
+            taken = h
+            h_lambda = _h_lambda(k, h) if detect else 0.0
+            accepted = counters[1]
+            status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, h_max)
+            # a final step clipped to the end whose error asked for no smaller step hands on
+            # the step it was clipped from, if larger
+            carry[0] = max(h, unclipped) if t >= t_end and unclipped > taken and h >= taken else h
+            if (detect and status == STATUS_OK and counters[1] > accepted
+                    and _stiffness_verdict(carry, h_lambda)):
+                status = STATUS_STIFF
+        if status != STATUS_OK or not t < t_end:
+            break
         status = should_stop(h, t, counters, max_steps)
         if status != STATUS_OK:
             break
         unclipped, h = h, min(h, t_end - t)
-        for s in range(1, 7):
-            stage_state(k, x, h, s, stage)
-            rhs(t + STAGE_C[s] * h, stage, args, k[s])
-        taken = h
-        status, t, h = advance(k, x, stage, h, t, t_out, x_out, counters, rtol, atol, h_max)
-        # a final step clipped to the end whose error asked for no smaller step hands on the
-        # step it was clipped from, if larger
-        carry[0] = max(h, unclipped) if t >= t_end and unclipped > taken and h >= taken else h
+        s = 1
     return status, counters[0], counters[1], counters[2], t

@@ -26,7 +26,7 @@ import numpy as np
 from flexarm.jit import njit
 
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
-                          begin_run, first_step, should_stop, step_too_small)
+                                begin_run, first_step, should_stop, step_too_small, tolerance_at)
 
 __all__ = ["radau5_loop", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
@@ -211,7 +211,7 @@ def radau_begin_step(ws, x, h, rtol, atol, new_jacobian):
     Zs, Ws, Q, scale = ws[Z], ws[W], ws[DENSE_Q], ws[SCALE]
     n = x.size
     for i in range(n):
-        scale[i] = atol + rtol * abs(x[i])
+        scale[i] = tolerance_at(atol, i) + rtol * abs(x[i])
         for s in range(3):
             if it[DENSE_VALID]:
                 end = _dense_value(Q, 1.0, i)
@@ -308,7 +308,7 @@ def _error_norm(ws, x, rtol, atol):
     Zs, err = ws[Z], ws[ERR]
     total = 0.0
     for i in range(x.size):
-        scale = atol + rtol * max(abs(x[i]), abs(x[i] + Zs[2, i]))
+        scale = tolerance_at(atol, i) + rtol * max(abs(x[i]), abs(x[i] + Zs[2, i]))
         total += (err[i] / scale) ** 2
     return np.sqrt(total / x.size)
 
@@ -418,6 +418,10 @@ def newton_tolerance(rtol):
     return max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, rtol ** 0.5))
 
 
+# what the driver's one right-hand-side evaluation is for
+EVAL_F0, EVAL_STAGE, EVAL_PROBE = 0, 1, 2
+
+
 @njit(inline="always")
 def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, ws):
     """Integrate ``x' = rhs(t, x)`` from ``t_out[0]`` and write the state at every ``t_out``.
@@ -428,41 +432,66 @@ def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_
     ``jacobian(t, x, args, f0, out)`` (f0 = rhs at (t, x)). ``ws`` is the workspace of
     :func:`radau_workspace`: fresh for a new run, or the previous segment's, whose step,
     Jacobian and last collocation polynomial go on into this one.
+
+    ``rhs`` is called from one place (what it evaluates, f at the step's start, a stage or the
+    error probe, is in ``what``), so that an inlined right-hand side is compiled once.
     """
     x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
     f0, stage_f = ws[F0], ws[F]
-    rhs(t, x, args, f0)
-    if not _all_finite(f0):
-        return STATUS_NONFINITE, 1, 0, 0, t
-    h, need_jacobian = radau_resume(ws)
-    h = min(h, h_max) if h > 0.0 else first_step(f0, x, rtol, atol, t_end - t, h_max)
-    tolerance = newton_tolerance(rtol)
     status = STATUS_OK
-    while t < t_end and status == STATUS_OK:
-        status = should_stop(h, t, counters, max_steps)
-        if status != STATUS_OK:
-            break
-        h = radau_clip_step(ws, h, t_end - t)
-        if need_jacobian:
-            jacobian(t, x, args, f0, ws[JAC])
-        radau_begin_step(ws, x, h, rtol, atol, need_jacobian)
-        newton = NEWTON_CONTINUE
-        while newton == NEWTON_CONTINUE:
-            for s in range(3):
-                radau_stage(ws, x, s, stage)
-                rhs(t + NODES[s] * h, stage, args, stage_f[s])
+    h, need_jacobian = radau_resume(ws)
+    tolerance = newton_tolerance(rtol)
+    what, s, started, begin = EVAL_F0, 0, False, False
+    while True:
+        if begin:    # a new step (or the retry of a rejected one) from (t, x)
+            begin = False
+            if not t < t_end:
+                break
+            status = should_stop(h, t, counters, max_steps)
+            if status != STATUS_OK:
+                break
+            h = radau_clip_step(ws, h, t_end - t)
+            if need_jacobian:
+                jacobian(t, x, args, f0, ws[JAC])
+            radau_begin_step(ws, x, h, rtol, atol, need_jacobian)
+            what, s = EVAL_STAGE, 0
+        if what == EVAL_STAGE:
+            radau_stage(ws, x, s, stage)
+        rhs(t + NODES[s] * h if what == EVAL_STAGE else t, x if what == EVAL_F0 else stage, args,
+            f0 if what == EVAL_F0 else stage_f[s])
+        if what == EVAL_F0:       # f at the start of the run or of an accepted step's end
+            if not _all_finite(f0):
+                if not started:
+                    return STATUS_NONFINITE, 1, 0, 0, t
+                status = STATUS_NONFINITE
+                break
+            if not started:
+                started = True
+                h = min(h, h_max) if h > 0.0 else first_step(f0, x, rtol, atol, t_end - t, h_max)
+            begin = True
+            continue
+        if what == EVAL_STAGE:
+            if s < 2:
+                s += 1
+                continue
+            s = 0
             newton = radau_newton(ws, h, tolerance)
-        error = np.inf
-        if newton == NEWTON_CONVERGED:
-            error = radau_error(ws, x, h, rtol, atol)
-            if error > 1.0 and (counters[1] == 0 or ws[INTS][REJECTED]):
-                radau_error_probe(ws, x, stage)
-                rhs(t, stage, args, stage_f[0])
-                error = radau_refine_error(ws, x, stage_f[0], h, rtol, atol)
+            if newton == NEWTON_CONTINUE:
+                continue
+            error = np.inf
+            if newton == NEWTON_CONVERGED:
+                error = radau_error(ws, x, h, rtol, atol)
+                if error > 1.0 and (counters[1] == 0 or ws[INTS][REJECTED]):
+                    radau_error_probe(ws, x, stage)   # f(x + err) at s = 0's slot, then refine
+                    what = EVAL_PROBE
+                    continue
+        else:                     # EVAL_PROBE
+            newton = NEWTON_CONVERGED
+            error = radau_refine_error(ws, x, stage_f[0], h, rtol, atol)
         status, t, h, need_jacobian, accepted = radau_advance(
             ws, newton, error, x, h, t, t_out, x_out, counters, h_max)
-        if accepted and status == STATUS_OK:
-            rhs(t, x, args, f0)
-            if not _all_finite(f0):
-                status = STATUS_NONFINITE
+        if status != STATUS_OK:
+            break
+        what = EVAL_F0
+        begin = not accepted
     return status, counters[0], counters[1], counters[2], t

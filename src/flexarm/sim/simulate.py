@@ -27,12 +27,14 @@ from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm
                                      integrate_arm, integrate_arm_radau, make_scratch,
                                      rhs_jacobian, torques_along)
 from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
-from flexarm.sim.dopri5 import STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK
+from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, STATUS_STIFF,
+                                dopri5_carry)
 from flexarm.sim.results import Result
 from flexarm.sim.summary import deflection_ratios
 from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
-__all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args"]
+__all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args", "state_scales",
+           "default_atol", "DEFAULT_RTOL"]
 
 MAX_OUTPUT_ROWS = 10_000_000
 STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
@@ -47,11 +49,75 @@ small-deflection model that puts it at twice that describes no arm any more."""
 
 COMPILED = {"dopri5": integrate_arm, "radau": integrate_arm_radau}
 
+DEFAULT_RTOL = 1e-6
+"""Default ``rtol``: the loosest power of ten whose end-effector error stays below 1e-5 m on
+every bundled case against a tight run (table and rule in docs/simulation.md)."""
+
+def state_scales(model: Model) -> np.ndarray:
+    """A size per state entry of x = (q, v, W, D), (2 nq + 2,): 1 rad for a revolute joint, the
+    link's length in m for a prismatic joint and for each elastic coordinate (q_e is a
+    deflection in m: the modes are normalised to unit RMS), the same per second for the rates,
+    1 J for the work and dissipation integrals."""
+    q_scale = np.ones(model.nq)
+    for body in model.bodies:
+        if body.kind == "prismatic":
+            q_scale[body.joint] = body.length
+        q_scale[body.q_offset: body.q_offset + body.n_modes] = body.length
+    return np.concatenate([q_scale, q_scale, [1.0, 1.0]])
+
+
+def default_atol(model: Model, rtol: float) -> np.ndarray:
+    """The default absolute tolerance (2 nq + 2,): ``rtol`` times each entry's size
+    (:func:`state_scales`), so that an error of atol in any coordinate moves a link's tip by
+    about rtol times a link length, however small the coordinate is at the moment."""
+    return rtol * state_scales(model)
+
 
 def integrator_carry(method: str, nx: int):
     """What one segment's integrator hands the next: the proposed step (dopri5, and a placeholder
     for SciPy's bdf) or the whole Radau workspace."""
     return radau.radau_workspace(nx) if method == "radau" else np.zeros(1)
+
+
+class Switching:
+    """Method 'auto': an integrate_arm look-alike that runs Dormand-Prince with Hairer's
+    stiffness test and changes to Radau IIA for the rest of the run where the test reports the
+    step held by stability (why one way only: docs/simulation.md). Radau is compiled (or
+    loaded) only then.
+
+    ``changes``: [(t, method), ...] from t = 0; ``jit_s``, ``jit_cpu_s``: seconds (wall, CPU)
+    spent compiling Radau."""
+
+    def __init__(self):
+        self.changes: list = []
+        self.jit_s = self.jit_cpu_s = 0.0
+        self.workspace = None
+        self.method, self.carry = "dopri5", dopri5_carry(detect_stiffness=True)
+        self.changes.append((0.0, "dopri5"))
+
+    def _start_radau(self, args, x, t: float, rtol, atol) -> None:
+        cpu = time.process_time()
+        self.jit_s += _warm_up(integrate_arm_radau, "radau", args, x, rtol, atol)
+        self.jit_cpu_s += time.process_time() - cpu
+        self.workspace = radau.radau_workspace(x.size)
+        self.method = "radau"
+        self.changes.append((float(t), "radau"))
+
+    def __call__(self, args, x0, grid, rtol, atol, max_steps, x_out, _carry):
+        if self.method == "radau":
+            return integrate_arm_radau(args, x0, grid, rtol, atol, max_steps, x_out,
+                                       self.workspace)
+        status, written, accepted, rejected, reached = integrate_arm(
+            args, x0, grid, rtol, atol, max_steps, x_out, self.carry)
+        if status != STATUS_STIFF:
+            return status, written, accepted, rejected, reached
+        # Radau from the last output row (DP5's dense output there) to the segment's end
+        last = written - 1
+        self._start_radau(args, x_out[last], grid[last], rtol, atol)
+        status, more, accepted_r, rejected_r, reached = integrate_arm_radau(
+            args, x_out[last].copy(), grid[last:], rtol, atol, max_steps - accepted - rejected,
+            x_out[last:], self.workspace)
+        return status, last + more, accepted + accepted_r, rejected + rejected_r, reached
 
 
 # ---------------------------------------------------------------------------------------------
@@ -105,8 +171,8 @@ def _segments(t_out, breakpoints):
 
 def simulate(model: Model, trajectory: JointTrajectory | None = None,
              controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
-             q0=None, v0=None, rtol: float = 1e-9, atol: float = 1e-12, prescribed=None,
-             max_steps: int = 10_000_000, progress=None, method: str = "dopri5",
+             q0=None, v0=None, rtol: float | None = None, atol: float | None = None,
+             prescribed=None, max_steps: int = 10_000_000, progress=None, method: str = "auto",
              callback=None, control_rate: float = 1000.0,
              max_deflection: float | None = DIVERGENCE_LIMIT, max_wall_s: float = 3600.0,
              engine: str = "engine") -> Result:
@@ -118,15 +184,19 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     trajectory : joint reference for the controller and for prescribed joints (hold q0 if None)
     controller : torques; default: no torque
     q0, v0 : (nq,) initial state; default: the file's ``initial_theta`` (or zero), at rest
-    rtol, atol : integrator tolerances (per step, RMS norm; atol applies to every state entry)
+    rtol, atol : integrator tolerances (per step, RMS norm). None: ``rtol`` =
+        :data:`DEFAULT_RTOL` (1e-6), ``atol`` = rtol times each state entry's size
+        (:func:`default_atol`); a number given for ``atol`` applies to every state entry
     prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
         beam); the torque they need is reported in ``Result.tau``
     progress : optional callable ``progress(fraction)`` called with 0 when the integration
         starts (after compilation) and between segments
-    method : 'dopri5' (compiled explicit Dormand-Prince 5(4), the default), 'radau' (compiled
-        implicit Radau IIA of order 5, :mod:`flexarm.sim.radau`, for stiff arms: many modes, stiff
-        feedback) or 'bdf' (SciPy's solve_ivp, driven from Python per step with the compiled
-        right-hand side and finite-difference Jacobian)
+    method : 'auto' (the default: Dormand-Prince with Hairer's stiffness test, Radau from where
+        the test finds the step held by stability, :class:`Switching`), 'dopri5' (compiled
+        explicit Dormand-Prince 5(4)), 'radau' (compiled implicit Radau IIA of order 5,
+        :mod:`flexarm.sim.radau`, for stiff arms: many modes, stiff feedback) or 'bdf' (SciPy's
+        solve_ivp, driven from Python per step with the compiled right-hand side and
+        finite-difference Jacobian)
     callback : optional Python controller ``callback(t, q, v) -> tau (n,)`` run at
         ``control_rate`` Hz with zero-order hold (a digital controller); its torque adds to the
         controller's (the integrator restarts at every control tick); ``Result.tau`` at a
@@ -151,8 +221,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         raise OptionError("t_end", t_end, f"expected a finite end time >= {MIN_DURATION:g} s")
     if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
         raise OptionError("dt_out", dt_out, f"expected an output step in (0, {t_end}] s")
+    rtol = DEFAULT_RTOL if rtol is None else rtol
     for name, tol in (("rtol", rtol), ("atol", atol)):
-        if not (np.isfinite(tol) and 0 < tol < 1):
+        if tol is not None and not (np.isfinite(tol) and 0 < tol < 1):
             raise OptionError(name, tol, "expected a tolerance in (0, 1)")
     if method not in METHODS:
         raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
@@ -186,18 +257,19 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
     _check_mass_matrix(model, q0)
+    atol_entries = default_atol(model, rtol) if atol is None else np.full(x.size, float(atol))
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
     beyond = None   # (time, link, ratio) of the first row past max_deflection
-    jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol)
+    jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol_entries)
     carry = integrator_carry(method, x.size)
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     # restart points: where the reference jumps, the control ticks, and 40 chunks to report
     # progress between (always there, so that a run does not depend on who watches it)
     chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
     ticks = _control_ticks(t_end, control_rate) if callback is not None else ()
     next_tick = 0
     failures: list = []
-    integrate = COMPILED.get(method) or _bdf_integrator(failures)
+    integrate = Switching() if method == "auto" else COMPILED.get(method) or _bdf_integrator(failures)
     if progress is not None:
         progress(0.0)
     for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
@@ -209,7 +281,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
             torques.append(_torques(grid[:1], x[None, :], args, n))
         x_seg = np.empty((grid.size, x.size))
         status, written, accepted, rejected, reached = integrate(
-            args, x, grid, rtol, atol, max_steps - steps, x_seg, carry)
+            args, x, grid, rtol, atol_entries, max_steps - steps, x_seg, carry)
         steps += accepted + rejected
         kept = keep[: written - 1]
         times, new_rows = grid[1:written][kept], x_seg[1:written][kept]
@@ -227,7 +299,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         if time.perf_counter() - started > max_wall_s and grid[-1] < t_end:
             status, reached = STATUS_WALL, float(grid[-1])
             break
-    wall = time.perf_counter() - started
+    switched = getattr(integrate, "jit_s", 0.0)    # Radau compiled mid-run (method 'auto')
+    wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
+    cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
     if callback is None:
@@ -236,8 +310,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                               max_deflection, max_wall_s)
     result = _result(model, t_all, x_all, np.concatenate(torques), message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
-    result.meta.update(steps=int(steps), wall_s=wall, jit_s=jit_s, rtol=rtol, atol=atol,
+    # atol: the number given, or the entries of the default (state order q, v, W, D)
+    atol_record = float(atol) if atol is not None else atol_entries.tolist()
+    result.meta.update(steps=int(steps), wall_s=wall, cpu_s=cpu, jit_s=jit_s, rtol=rtol, atol=atol_record,
                        t_end=float(t_end), method=method, engine=engine,
+                       method_changes=[list(c) for c in getattr(integrate, "changes", [(0.0, method)])],
                        controller=controller.name,
                        feedback=controller.feedback, feedforward=controller.feedforward_kind,
                        gains=controller.gains,
