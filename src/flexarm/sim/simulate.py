@@ -111,13 +111,12 @@ class Switching:
             args, x0, grid, rtol, atol, max_steps, x_out, self.carry)
         if status != STATUS_STIFF:
             return status, written, accepted, rejected, reached
-        # Radau from the last output row (DP5's dense output there) to the segment's end
-        last = written - 1
-        self._start_radau(args, x_out[last], grid[last], rtol, atol)
-        status, more, accepted_r, rejected_r, reached = integrate_arm_radau(
-            args, x_out[last].copy(), grid[last:], rtol, atol, max_steps - accepted - rejected,
-            x_out[last:], self.workspace)
-        return status, last + more, accepted + accepted_r, rejected + rejected_r, reached
+        # the segment again, by Radau: DP5's steps at its stability bound leave the stiff
+        # components noisy at the tolerance's level, which Radau would then have to follow
+        self._start_radau(args, x0, grid[0], rtol, atol)
+        status, written, accepted_r, rejected_r, reached = integrate_arm_radau(
+            args, x0, grid, rtol, atol, max_steps - accepted - rejected, x_out, self.workspace)
+        return status, written, accepted + accepted_r, rejected + rejected_r, reached
 
 
 # ---------------------------------------------------------------------------------------------
