@@ -223,7 +223,8 @@ def _first_run_notice(method: str) -> None:
     loop = "integrate_arm_radau" if method == "radau" else "integrate_arm"
     if method != "bdf" and not is_compiled("closed_loop", loop):
         sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
-                         "about a minute on two cores; 'flexarm warmup' does it ahead)\n")
+                         "about 30 s of CPU, 25 s more if the run needs Radau; 'flexarm warmup' "
+                         "does it ahead)\n")
         sys.stderr.flush()
 
 
