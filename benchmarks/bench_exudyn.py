@@ -15,7 +15,7 @@ Exudyn's finer model (16 elements, h = 0.005 s) is printed too (the two formulat
 the beam's axial stretch and shear, which the assumed-mode model leaves out).
 
 Times: the solver alone (CPU, in this process, warm) and the whole process warm (a fresh
-Python that imports, builds and runs the case; wall and CPU of the child, min of 3; flexarm's
+Python that imports, builds and runs the case; wall and CPU of the child, min of 2; flexarm's
 Numba cache filled by a first run). The machine is shared: ratios come from one run.
 
 Run: .venv/bin/python benchmarks/bench_exudyn.py      (needs the 'peer' extra: pip install exudyn)
@@ -78,9 +78,9 @@ def exudyn_run(elements: int = 8, step: float = 0.01):
              for i in range(elements + 1)]
     for a, b in zip(nodes, nodes[1:]):
         mbs.AddObject(ObjectBeamGeometricallyExact2D(
-            nodeNumbers=[a, b], physicsLength=LENGTH / elements, physicsMassPerLength=RHO_A,
-            physicsCrossSectionInertia=RHO_I, physicsBendingStiffness=EI,
-            physicsAxialStiffness=EA, shearStiffness=EA))
+            nodeNumbers=[a, b], length=LENGTH / elements, massPerLength=RHO_A,
+            crossSectionInertia=RHO_I, bendingStiffness=EI, axialStiffness=EA,
+            shearStiffness=EA))
     ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()),
                                                 coordinate=0))
     for coordinate in range(3):   # x = y = 0 at the hub; the root's rotation prescribed
@@ -96,8 +96,8 @@ def exudyn_run(elements: int = 8, step: float = 0.01):
     settings.timeIntegration.endTime = T_END
     settings.timeIntegration.verboseMode = 0
     settings.timeIntegration.newton.useModifiedNewton = True
-    settings.solutionSettings.writeSolutionToFile = False
-    settings.solutionSettings.sensorsWritePeriod = DT_OUT
+    settings.solution.file.write = False
+    settings.solution.sensors.writePeriod = DT_OUT
     started = time.process_time()
     mbs.SolveDynamic(settings)
     cpu = time.process_time() - started
@@ -106,7 +106,7 @@ def exudyn_run(elements: int = 8, step: float = 0.01):
     return rows[:, 0], transverse(rows[:, 1:3], angle), cpu
 
 
-def whole_process(which: str, repeats: int = 3) -> tuple[float, float]:
+def whole_process(which: str, repeats: int = 2) -> tuple[float, float]:
     """(wall s, CPU s) of a fresh Python running one case, min of ``repeats``."""
     walls, cpus = [], []
     for _ in range(repeats):
