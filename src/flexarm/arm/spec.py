@@ -22,7 +22,7 @@ from flexarm.errors import ArmFileError, OptionError
 from flexarm.files import atomic_write
 
 __all__ = [
-    "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
+    "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "MAX_SEGMENTS", "CONSISTENCY_RTOL",
     "Section", "TipBody", "Motor", "Link", "Payload", "ArmSpec",
     "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
 ]
@@ -129,7 +129,10 @@ class Link:
     joint: one of JOINT_KINDS (a prismatic joint slides along the x axis of the frame it is
     mounted on); joint_angle: the fixed angle (rad) of the link's axis from that frame's x axis;
     root: a rigid body fixed at the link's root (hub, carriage, clamp), moving with the joint.
-    For the base of an ArmSpec, joint and root are unused and joint_angle is its mounting angle.
+    segments: the link is cut into this many equal welded pieces, each with ``modes`` assumed
+    modes of its own (large deflections, docs/large-deflection.md); 1 = one floating frame.
+    For the base of an ArmSpec, joint, root and segments are unused and joint_angle is its
+    mounting angle.
     """
 
     length: float
@@ -148,6 +151,7 @@ class Link:
     joint: str = "revolute"
     joint_angle: float = 0.0
     root: TipBody | None = None
+    segments: int = 1
 
     @property
     def mass_per_length(self) -> float:
@@ -199,7 +203,8 @@ class ArmSpec:
 
     @property
     def n_modes(self) -> tuple[int, ...]:
-        return tuple(link.modes for link in self.links)
+        """Elastic coordinates per link: its modes times its segments."""
+        return tuple(link.modes * link.segments for link in self.links)
 
     @property
     def base_modes(self) -> int:
@@ -224,6 +229,10 @@ class ArmSpec:
 MAX_MODES = 30
 """Most assumed modes per link (the beam roots and modal integrals are verified up to here)."""
 MAX_LINKS = 100
+MAX_SEGMENTS = 64
+"""Most welded segments per link (docs/large-deflection.md: 8 already meet the elastica to 1e-4)."""
+WELDABLE_MODE_KINDS = ("clamped-tip", "clamped-free")
+"""Mode kinds a link cut into segments may have (each segment is clamped at its root)."""
 CONSISTENCY_RTOL = 1e-9
 """Relative tolerance when both EI and E + section (or mass and density + section) are given."""
 MAX_FILE_BYTES = 1_000_000
@@ -233,8 +242,9 @@ _MISSING = object()
 
 TOP_KEYS = ("name", "gravity", "initial_theta", "base", "link", "payload")
 LINK_KEYS = ("length", "EI", "E", "mass", "density", "modes", "mode_kind", "damping_ratio",
-             "shear_modulus", "shear_factor", "section", "tip", "motor", "joint", "joint_angle", "root")
-BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root"))
+             "shear_modulus", "shear_factor", "section", "tip", "motor", "joint", "joint_angle", "root",
+             "segments")
+BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root", "segments"))
 SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
                 "tube": ("diameter", "inner_diameter")}
 BODY_KEYS = ("mass", "inertia", "radius")
@@ -591,13 +601,19 @@ class _Reader:
                  if "shear_factor" in raw else None)
         if kappa is None and G is not None and section is not None:
             kappa = default_shear_factor(section, _poisson(E, G))
+        segments = self.integer(raw, "segments", where, 1, MAX_SEGMENTS,
+                                "number of welded segments of the link; 1 = one floating frame", 1)
+        if segments > 1 and kind not in WELDABLE_MODE_KINDS:
+            self.fail(_join(where, "segments"), raw["segments"],
+                      f'expected 1 with mode_kind = "{kind}" (welded segments are clamped at their '
+                      f'roots: use mode_kind = "clamped-tip" or "clamped-free")')
         tip = self.body(raw, "tip", where, "[link.tip]")
         motor = self.motor(raw, where)
         return Link(length=length, EI=EI, mass=mass, modes=modes, mode_kind=kind, damping_ratio=damping,
                     E=E, density=density, section=section, shear_modulus=G, shear_factor=kappa,
                     tip=tip, motor=motor, joint=self.choice(raw, "joint", where, JOINT_KINDS, "revolute"),
                     joint_angle=self.angle(raw, "joint_angle", where),
-                    root=self.body(raw, "root", where, "[link.root]"))
+                    root=self.body(raw, "root", where, "[link.root]"), segments=segments)
 
     def arm(self, doc: dict) -> ArmSpec:
         self.keys(doc, TOP_KEYS, "")
@@ -814,7 +830,8 @@ def _link_lines(link: Link, table: str) -> list[str]:
                    ("shear_modulus", None if link.shear_modulus is None else float(link.shear_modulus)),
                    ("shear_factor", None if link.shear_factor is None else float(link.shear_factor)),
                    ("joint", link.joint if table == "link" and link.joint != "revolute" else None),
-                   ("joint_angle", float(link.joint_angle) if link.joint_angle else None)])
+                   ("joint_angle", float(link.joint_angle) if link.joint_angle else None),
+                   ("segments", int(link.segments) if link.segments != 1 else None)])
     if link.section is not None:
         s = link.section
         out += [f"[{table}.section]", f"shape = {_quote(s.shape)}"]

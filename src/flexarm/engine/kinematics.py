@@ -78,13 +78,25 @@ def _link_index(model: Model, link) -> int:
     return int(link)
 
 
-def _stations(model: Model, b: int, x) -> np.ndarray:
+def _stations(model: Model, link: int, x) -> np.ndarray:
     xs = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
-    length = model.bodies[b].length
-    link = b - len(model.bodies) + model.n_links
+    length = float(model.spec.links[link].length)
     if not np.all(np.isfinite(xs)) or np.any(xs < -1e-12 * length) or np.any(xs > length * (1 + 1e-12)):
         raise ModelError(f"link {link}: station x = {np.asarray(x)!r}: expected 0 <= x <= {length:g} m")
     return np.clip(xs, 0.0, length)
+
+
+def _pieces(model: Model, link: int, x) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """Stations x (0 <= x <= l) of ``link`` cut by its segments: (body, which stations, their x
+    in that segment's frame) for each segment that holds some (one piece for an uncut link)."""
+    xs = _stations(model, link, x)
+    group = model.link_bodies[link]
+    if len(group) == 1:
+        return [(group[0], np.arange(xs.size), xs)]
+    h = model.bodies[group[0]].length
+    k = np.minimum((xs / h).astype(int), len(group) - 1)
+    return [(group[j], np.flatnonzero(k == j), np.clip(xs[k == j] - j * h, 0.0, h))
+            for j in range(len(group)) if np.any(k == j)]
 
 
 def _qe(model: Model, q: np.ndarray, b: int) -> np.ndarray:
@@ -93,8 +105,8 @@ def _qe(model: Model, q: np.ndarray, b: int) -> np.ndarray:
 
 
 def _body(model: Model, link: int) -> int:
-    """Index in model.bodies of link ``link`` (0-based; the flexible base, if any, is body 0)."""
-    return link + len(model.bodies) - model.n_links
+    """Index in model.bodies of link ``link``'s (first) segment (0-based)."""
+    return model.link_bodies[link][0]
 
 
 def _rot(phi: float) -> np.ndarray:
@@ -143,9 +155,19 @@ def _frames(model: Model, q: np.ndarray) -> tuple[Frames, np.ndarray]:
 
 
 def _link_rows(model: Model, fr: Frames) -> Frames:
-    """The frames of the links only (without the flexible base)."""
-    first = len(model.bodies) - model.n_links
-    return Frames(*(np.asarray(getattr(fr, f))[first:] for f in Frames.__dataclass_fields__))
+    """The frames of the links only (without the flexible base): a segmented link from its
+    first segment's origin to its last segment's tip, its tip vector and rotation relative to
+    the first segment's frame."""
+    first = np.array([group[0] for group in model.link_bodies])
+    last = np.array([group[-1] for group in model.link_bodies])
+    tip_vectors = fr.tip_vectors[first].copy()
+    alphas = fr.alphas[first].copy()
+    for i, group in enumerate(model.link_bodies):
+        if len(group) > 1:
+            tip_vectors[i] = _rot(-fr.angles[first[i]]) @ (fr.tips[last[i]] - fr.origins[first[i]])
+            alphas[i] = fr.tip_angles[last[i]] - fr.angles[first[i]]
+    return Frames(fr.origins[first], fr.angles[first], fr.tips[last], fr.tip_angles[last],
+                  tip_vectors, alphas)
 
 
 def _local_points(model: Model, q: np.ndarray, b: int, xs: np.ndarray):
@@ -189,12 +211,13 @@ def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.
     """World position of station x (scalar or array, 0 <= x <= l) of ``link`` (0-based):
     shape (2,) for scalar x, (len(x), 2) otherwise."""
     q = _q(model, q)
-    b = _body(model, _link_index(model, link))
-    xs = _stations(model, b, x)
+    pieces = _pieces(model, _link_index(model, link), x)
     q = q if deflected else _undeformed(model, q)
     fr = _frames(model, q)[0]
-    r, _, _ = _local_points(model, q, b, xs)
-    out = fr.origins[b] + r @ _rot(fr.angles[b]).T
+    out = np.zeros((sum(idx.size for _, idx, _ in pieces), 2))
+    for b, idx, xs in pieces:
+        r, _, _ = _local_points(model, q, b, xs)
+        out[idx] = fr.origins[b] + r @ _rot(fr.angles[b]).T
     return out[0] if np.ndim(x) == 0 else out
 
 
@@ -210,19 +233,21 @@ def chain_polylines(model: Model, q, points: int = 25) -> list[np.ndarray]:
             mount = fr.tips[b - 1] if b else np.zeros(2)
             lines.append(np.stack([mount, fr.origins[b]]))
         r, _, _ = _local_points(model, q, b, np.linspace(0.0, body.length, points))
-        lines.append(fr.origins[b] + r @ _rot(fr.angles[b]).T)
+        line = fr.origins[b] + r @ _rot(fr.angles[b]).T
+        # a welded segment continues its link's polyline (its first point is the previous tip)
+        lines.append(np.vstack([lines.pop(), line[1:]]) if body.segment else line)
     return lines
 
 
 def point_angle(model: Model, q, link: int, x, deflected: bool = True):
     """Absolute tangent angle ``phi_i + w'(x)`` at station x of ``link``: float or (len(x),)."""
     q = _q(model, q)
-    b = _body(model, _link_index(model, link))
-    xs = _stations(model, b, x)
+    pieces = _pieces(model, _link_index(model, link), x)
     q = q if deflected else _undeformed(model, q)
     fr = _frames(model, q)[0]
-    _, slope, _ = _local_points(model, q, b, xs)
-    out = fr.angles[b] + slope
+    out = np.zeros(sum(idx.size for _, idx, _ in pieces))
+    for b, idx, xs in pieces:
+        out[idx] = fr.angles[b] + _local_points(model, q, b, xs)[1]
     return float(out[0]) if np.ndim(x) == 0 else out
 
 
@@ -231,9 +256,18 @@ def point_jacobian(model: Model, q, link: int, x, angle: bool = False) -> np.nda
     with ``angle=True`` a third row d(tangent angle)/dq is added. A revolute joint's column is
     ``k x (P - p_k)`` (angle row 1), a prismatic joint's the unit vector of its slide."""
     q = _q(model, q)
-    b = _body(model, _link_index(model, link))
-    xs = _stations(model, b, x)
+    pieces = _pieces(model, _link_index(model, link), x)
     fr, mounts = _frames(model, q)
+    J = np.zeros((sum(idx.size for _, idx, _ in pieces), 3, model.nq))
+    for b, idx, xs in pieces:
+        J[idx] = _body_jacobian(model, q, fr, mounts, b, xs)
+    J = J if angle else J[:, :2]
+    return J[0] if np.ndim(x) == 0 else J
+
+
+def _body_jacobian(model: Model, q: np.ndarray, fr: Frames, mounts: np.ndarray, b: int,
+                   xs: np.ndarray) -> np.ndarray:
+    """(m, 3, nq): d(position, tangent angle)/dq of stations xs of body b."""
     r, _, dr = _local_points(model, q, b, xs)
     R = _rot(fr.angles[b])
     P = fr.origins[b] + r @ R.T                               # (m, 2)
@@ -265,8 +299,7 @@ def point_jacobian(model: Model, q, link: int, x, angle: bool = False) -> np.nda
         sl = slice(body.q_offset, body.q_offset + body.n_modes)
         J[:, 0:2, sl] = np.einsum("ab,mbn->man", R, dr)
         J[:, 2, sl] = body.basis.shapes(xs, 1).T
-    J = J if angle else J[:, :2]
-    return J[0] if np.ndim(x) == 0 else J
+    return J
 
 
 def point_velocity(model: Model, q, v, link: int, x, deflected: bool = True) -> np.ndarray:
@@ -359,14 +392,40 @@ def root_curvature(model: Model, q) -> np.ndarray:
 def tip_deflections(model: Model, q) -> np.ndarray:
     """Each link's signed transverse tip deflection in its own frame, ``w_i(l_i) = phi_i(l_i) .
     q_e,i`` (m): shape (n_links,) for q : (nq,), (nt, n_links) for rows q : (nt, nq); 0 for rigid
-    links. Positive towards the link frame's y axis (counter-clockwise from the link)."""
+    links. Positive towards the link frame's y axis (counter-clockwise from the link). A
+    segmented link: its tip's offset normal to its first segment's root tangent."""
     rows = np.atleast_2d(np.asarray(q, dtype=float))
     out = np.zeros((rows.shape[0], model.n_links))
-    for i in range(model.n_links):
-        body = model.bodies[_body(model, i)]
-        qe = rows[:, body.q_offset:body.q_offset + body.n_modes]
-        out[:, i] = qe @ body.integrals.phi_tip if body.n_modes else 0.0
+    for i, group in enumerate(model.link_bodies):
+        if len(group) == 1:
+            body = model.bodies[group[0]]
+            qe = rows[:, body.q_offset:body.q_offset + body.n_modes]
+            out[:, i] = qe @ body.integrals.phi_tip if body.n_modes else 0.0
+        else:
+            out[:, i] = _segmented_tip_vectors(model, rows, group)[:, 1]
     return out[0] if np.ndim(q) == 1 else out
+
+
+def _segmented_tip_vectors(model: Model, rows: np.ndarray, group) -> np.ndarray:
+    """(nt, 2): a segmented link's tip relative to its root, in its first segment's frame, at
+    every row of q (the welded chain of its segments' tip vectors d and rotations alpha)."""
+    tip = np.zeros((rows.shape[0], 2))
+    turn = np.zeros(rows.shape[0])
+    for b in group:
+        body = model.bodies[b]
+        qe = rows[:, body.q_offset:body.q_offset + body.n_modes]
+        mi = body.integrals
+        dx = np.full(rows.shape[0], body.length)
+        dy = np.zeros(rows.shape[0])
+        if body.n_modes:
+            dy = qe @ mi.phi_tip
+            if model.geometric_stiffening:
+                dx = dx - 0.5 * np.einsum("tj,jk,tk->t", qe, mi.S_tip, qe)
+        c, s = np.cos(turn), np.sin(turn)
+        tip += np.stack([c * dx - s * dy, s * dx + c * dy], axis=1)
+        if body.n_modes:
+            turn = turn + qe @ mi.dphi_tip
+    return tip
 
 
 def section_y_max(model: Model) -> np.ndarray:

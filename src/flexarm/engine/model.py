@@ -48,18 +48,24 @@ class Model:
         Number of links (joints); number of coordinates ``n_links + sum(n_modes)`` + the modes of
         the flexible base, whose coordinates 'qb.1'.. follow the joint coordinates.
     n_modes : tuple of int
-        Modes per link.
+        Elastic coordinates per link (its modes times its segments).
     q_names : tuple of str
-        'theta1'..'thetaN', then 'q1.1', 'q1.2', ..., 'qN.m'.
+        'theta1'..'thetaN', then 'q1.1', 'q1.2', ..., 'qN.m' ('q1s2.1': mode 1 of segment 2 of
+        a link with ``segments > 1``).
     q_offsets : tuple of int
-        Index in q of each link's first elastic coordinate.
+        Index in q of each link's first elastic coordinate (a link's coordinates, all its
+        segments', are contiguous: :meth:`elastic_slice`).
     bases : tuple of ModalBasis
-        Each link's assumed-mode basis (n = 0 for rigid links).
+        Each link's assumed-mode basis (n = 0 for rigid links); of its first segment for a
+        segmented link.
     integrals : tuple of ModalIntegrals
-        Each link's modal integrals (the true values, also when stiffening is off).
+        Each link's modal integrals (the true values, also when stiffening is off); of its first
+        segment for a segmented link.
     bodies : tuple of Body
         Every packed row of the chain: the flexible base first when the arm has one, then the
-        links (bases, integrals, n_modes and q_offsets above are those of the links only).
+        links, a segmented link as one row per segment (welded: kind 'fixed').
+    link_bodies : tuple of tuple of int
+        The indices in ``bodies`` of each link's segments, root first.
     joint_kinds : tuple of str
         'revolute' or 'prismatic' per link (the coordinate of a prismatic joint is in m).
     tip_mass, tip_inertia : ndarray (n_links,)
@@ -88,6 +94,7 @@ class Model:
     bases: tuple
     integrals: tuple
     bodies: tuple
+    link_bodies: tuple
     joint_kinds: tuple
     tip_mass: np.ndarray
     tip_inertia: np.ndarray
@@ -110,11 +117,12 @@ class Model:
         for i in range(len(self.bodies) - 1, -1, -1):
             body = self.bodies[i]
             if index >= body.q_offset and body.n_modes:
-                return body.joint + 1      # 0 for the flexible base
+                return body.link + 1      # 0 for the flexible base
         raise IndexError(index)
 
     def elastic_slice(self, link: int) -> slice:
-        """Slice of q holding the elastic coordinates of link ``link`` (0-based)."""
+        """Slice of q holding the elastic coordinates of link ``link`` (0-based), all its
+        segments'."""
         o = self.q_offsets[link]
         return slice(o, o + self.n_modes[link])
 
@@ -154,11 +162,15 @@ def make_data(model: Model) -> Data:
 
 
 class Body(NamedTuple):
-    """One packed row of the chain: the flexible base (kind 'fixed') or a link.
+    """One packed row of the chain: the flexible base (kind 'fixed'), a link, or one segment of
+    a segmented link (its first segment carries the link's joint, the others are welded to the
+    tip frame of the one before: kind 'fixed').
 
-    name ('base', 'link 1', ...), kind ('fixed', 'revolute', 'prismatic'), joint (index in q of
-    the joint coordinate, -1 for the base), joint_angle (rad), length (m), n_modes, q_offset
-    (index in q of the first elastic coordinate), basis and integrals (flexarm.link.beam).
+    name ('base', 'link 1', 'link 1 segment 2', ...), kind ('fixed', 'revolute', 'prismatic'),
+    joint (index in q of the joint coordinate, -1 for a fixed body), joint_angle (rad), length
+    (m), n_modes, q_offset (index in q of the first elastic coordinate), basis and integrals
+    (flexarm.link.beam), link (0-based link it belongs to, -1 for the base) and segment
+    (0-based, within the link).
     """
 
     name: str
@@ -170,6 +182,48 @@ class Body(NamedTuple):
     q_offset: int
     basis: object
     integrals: object
+    link: int = -1
+    segment: int = 0
+
+
+class _Row(NamedTuple):
+    """One body of the chain before packing: its name, the Link it is (a piece of), its kind,
+    joint coordinate (-1: none), link index (-1: the base), segment and the link's segment count."""
+
+    name: str
+    link: object
+    kind: str
+    joint: int
+    index: int
+    segment: int
+    of: int
+
+
+def _chain(spec: ArmSpec) -> list[_Row]:
+    """The bodies of the chain: the flexible base, then every link cut into its segments (the
+    first carries the joint, the rest are welded: docs/large-deflection.md)."""
+    rows = [_Row("base", spec.base, "fixed", -1, -1, 0, 1)] if spec.base is not None else []
+    for i, link in enumerate(spec.links):
+        n = int(link.segments)
+        rows.append(_Row(f"link {i + 1}", link, link.joint, i, i, 0, n))
+        rows += [_Row(f"link {i + 1} segment {k + 1}", link, "fixed", -1, i, k, n) for k in range(1, n)]
+    return rows
+
+
+def _coordinate_name(row: _Row, j: int) -> str:
+    """'qb.1' (base), 'q2.1' (link 2), 'q2s3.1' (segment 3 of a segmented link 2)."""
+    owner = "b" if row.index < 0 else str(row.index + 1)
+    return f"q{owner}{f's{row.segment + 1}' if row.of > 1 else ''}.{j + 1}"
+
+
+def _outboard_load(row: _Row, tip_mass: float, tip_inertia: float) -> tuple[float, float]:
+    """Mass and rotary inertia (about the segment's tip) that a segment's clamped-tip modes carry:
+    the link's tip bodies plus, inboard of the last segment, the rest of the link as a rigid
+    body (docs/large-deflection.md, section 3)."""
+    rest = float(row.link.length) * (row.of - 1 - row.segment) / row.of
+    rho = float(row.link.mass) / float(row.link.length)
+    return (tip_mass + rho * rest,
+            tip_inertia + tip_mass * rest**2 + rho * rest**3 / 3.0)
 
 
 _PACKED_KINDS = {"fixed": L.JOINT_FIXED, "revolute": L.JOINT_REVOLUTE, "prismatic": L.JOINT_PRISMATIC}
@@ -249,22 +303,22 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
     if gravity.shape != (2,) or not np.all(np.isfinite(gravity)):
         raise ModelError(f"gravity {spec.gravity!r}: expected two finite numbers (m/s^2)")
 
-    # the bodies: the flexible base (no joint) first, then the links; q = (joints, q_e of the
-    # base, q_e of link 1, ...)
-    chain = ([("base", spec.base, "fixed", -1, -1)] if spec.base is not None else [])
-    chain += [(f"link {i + 1}", link, link.joint, i, i) for i, link in enumerate(spec.links)]
+    # the bodies: the flexible base (no joint) first, then the links, each cut into its welded
+    # segments; q = (joints, q_e of the base, q_e of link 1's segments, ...)
+    chain = _chain(spec)
     nb = len(chain)
-    body_modes = [int(link.modes) for _, link, _, _, _ in chain]
+    body_modes = [int(row.link.modes) for row in chain]
     nq = nl + sum(body_modes)
     q_names = [f"theta{i + 1}" for i in range(nl)]
     body_offsets = []
     off = nl
-    for (name, _, _, _, i), nm in zip(chain, body_modes):
+    for row, nm in zip(chain, body_modes):
         body_offsets.append(off)
-        q_names += [f"q{'b' if i < 0 else i + 1}.{j + 1}" for j in range(nm)]
+        q_names += [_coordinate_name(row, j) for j in range(nm)]
         off += nm
     ilink, modal_size, work_size = L.link_offsets(
-        body_modes, body_offsets, [_PACKED_KINDS[c[2]] for c in chain], [c[3] for c in chain], nq)
+        body_modes, body_offsets, [_PACKED_KINDS[row.kind] for row in chain],
+        [row.joint for row in chain], nq)
     flink = np.zeros((nb, L.FLINK_COLUMNS))
     modal_parts = []
     bodies = []
@@ -274,21 +328,23 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
     tip_J = np.zeros(nl)
     rotor_J = np.zeros(nl)
     ratio = np.ones(nl)
-    for b, (name, link, kind, joint, i) in enumerate(chain):
-        l, mass, EI, nm = float(link.length), float(link.mass), float(link.EI), body_modes[b]
+    for b, row in enumerate(chain):
+        name, i, nm = row.name, row.index, body_modes[b]
+        link = row.link
+        l, mass, EI = float(link.length) / row.of, float(link.mass) / row.of, float(link.EI)
         for key, val in (("length", l), ("mass", mass), ("EI", EI), ("damping_ratio", link.damping_ratio),
                          ("joint_angle", link.joint_angle)):
             if not np.isfinite(val) or (key != "joint_angle" and val < 0) or (key == "length" and val == 0):
                 raise ModelError(f"{name}: {key} = {val!r}: expected a finite number "
                                  f"{'> 0' if key == 'length' else '' if key == 'joint_angle' else '>= 0'}")
         mt, Jt = _tip_bodies(spec, i)
-        root = link.root if i >= 0 and link.root is not None else None
+        root = link.root if i >= 0 and link.root is not None and row.segment == 0 else None
         m_root, J_root = (float(root.mass), float(root.inertia)) if root is not None else (0.0, 0.0)
         for what, m_, J_ in (("tip", mt, Jt), ("root", m_root, J_root)):
             if not (np.isfinite(m_) and np.isfinite(J_) and m_ >= 0 and J_ >= 0):
                 raise ModelError(f"{name}: {what} mass {m_!r} / inertia {J_!r}: expected finite numbers >= 0")
         J_r, N = 0.0, 1.0
-        if i >= 0:
+        if i >= 0 and row.segment == 0:
             tip_m[i], tip_J[i] = mt, Jt
             if link.motor is not None:
                 J_r, N = float(link.motor.rotor_inertia), float(link.motor.gear_ratio)
@@ -297,15 +353,23 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
                                      f"{N!r}: expected finite numbers, inertia >= 0")
             rotor_J[i], ratio[i] = J_r, N
         rho = mass / l
-        if link.mode_kind == "clamped-tip" and nm > 0:
+        # a segment welded to the next is clamped at both frames: clamped-tip modes carrying the
+        # outboard rest; the last segment has the link's own tip conditions (its mode_kind)
+        kind = link.mode_kind if row.segment == row.of - 1 else "clamped-tip"
+        if kind == "clamped-tip" and nm > 0:
             if rho <= 0:
-                raise ModelError(f"{name}: mode_kind 'clamped-tip' needs a link with mass > 0")
-            basis = make_basis("clamped-tip", nm, l, mt / (rho * l), Jt / (rho * l**3))
+                raise ModelError(f"{name}: mode_kind 'clamped-tip' (and segments > 1) needs a "
+                                 f"link with mass > 0")
+            m_out, J_out = _outboard_load(row, mt, Jt)
+            basis = make_basis("clamped-tip", nm, l, m_out / (rho * l), J_out / (rho * l**3))
         else:
-            basis = make_basis(link.mode_kind, nm, l)
+            basis = make_basis(kind, nm, l)
+        if row.segment < row.of - 1:   # the next segment is welded here: no tip bodies
+            mt, Jt = 0.0, 0.0
         mi = modal_integrals(basis, rho, EI)
         qo = body_offsets[b]
-        bodies.append(Body(name, kind, joint, float(link.joint_angle), l, nm, qo, basis, mi))
+        bodies.append(Body(name, row.kind, row.joint, float(link.joint_angle) if row.segment == 0 else 0.0,
+                           l, nm, qo, basis, mi, i, row.segment))
         flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), bool(geometric_stiffening))
         if not np.all(np.isfinite(flat)):
             raise ModelError(f"{name}: modal integrals are not finite")
@@ -316,15 +380,16 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         flink[b, L.FIRST_MOMENT], flink[b, L.SECOND_MOMENT] = mi.first_moment, mi.second_moment + J_root
         flink[b, L.TIP_MASS], flink[b, L.TIP_INERTIA] = mt, Jt
         flink[b, L.ROTOR_INERTIA], flink[b, L.GEAR_RATIO] = J_r, N
-        flink[b, L.JOINT_ANGLE] = link.joint_angle
-    first = nb - nl
-    links = bodies[first:]
+        flink[b, L.JOINT_ANGLE] = bodies[-1].joint_angle
+    link_bodies = tuple(tuple(b for b, row in enumerate(chain) if row.index == i) for i in range(nl))
+    links = [bodies[group[0]] for group in link_bodies]
     modal = np.concatenate(modal_parts) if modal_size else np.zeros(1)
     glob = L.pack_glob(gravity, geometric_stiffening, motor_model == "complete")
     ilink, flink, modal, glob = (_readonly(a) for a in (ilink, flink, modal, glob))
     return Model(
         spec=spec, geometric_stiffening=bool(geometric_stiffening), motor_model=motor_model,
-        n_links=nl, nq=nq, n_modes=tuple(b.n_modes for b in links), q_names=tuple(q_names),
+        n_links=nl, nq=nq, n_modes=tuple(sum(body_modes[b] for b in group) for group in link_bodies),
+        q_names=tuple(q_names), link_bodies=link_bodies,
         q_offsets=tuple(b.q_offset for b in links), bases=tuple(b.basis for b in links),
         integrals=tuple(b.integrals for b in links), bodies=tuple(bodies),
         joint_kinds=tuple(b.kind for b in links),

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.jit import njit
-from flexarm.engine.layout import (JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC, JOINT_Q,
+from flexarm.engine.layout import (JOINT_ANGLE, JOINT_FIXED, JOINT_KIND, JOINT_PRISMATIC, JOINT_Q,
                                    JOINT_REVOLUTE, LENGTH, N_MODES, OFF_DPHI_TIP, OFF_PHI_TIP,
                                    OFF_S_TIP, Q0)
 
@@ -15,10 +15,11 @@ from flexarm.engine.layout import (JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC, JOI
 @njit(cache=True)
 def link_tips(ilink, flink, modal, q, v, deflected, out):
     """Every link tip's position and velocity, out[i] = (x, y, x', y') (the last row is the end
-    effector; a flexible base has no row); rigid kinematics (q_e = 0) if not deflected, when q
-    and v may hold the joint coordinates only."""
+    effector; a flexible base has no row; a segmented link's row is its last segment's tip);
+    rigid kinematics (q_e = 0) if not deflected, when q and v may hold the joint coordinates
+    only."""
     nb = ilink.shape[0]
-    first = nb - out.shape[0]
+    row = -1   # the link the body belongs to: a jointed body starts one, a fixed one continues
     px = 0.0; py = 0.0; vx = 0.0; vy = 0.0
     phi = 0.0; rate = 0.0
     for i in range(nb):
@@ -58,9 +59,11 @@ def link_tips(ilink, flink, modal, q, v, deflected, out):
         vy += rate * rx + s_ * ddx + c * ddy
         phi += alpha
         rate += alpha_rate
-        if i >= first:
-            out[i - first, 0] = px; out[i - first, 1] = py
-            out[i - first, 2] = vx; out[i - first, 3] = vy
+        if kind != JOINT_FIXED:
+            row += 1
+        if row >= 0 and (i == nb - 1 or ilink[i + 1, JOINT_KIND] != JOINT_FIXED):
+            out[row, 0] = px; out[row, 1] = py
+            out[row, 2] = vx; out[row, 3] = vy
 
 
 @njit(cache=True)
