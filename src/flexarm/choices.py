@@ -5,7 +5,7 @@ from __future__ import annotations
 
 __all__ = ["MODE_KINDS", "JOINT_KINDS", "JOINT_UNITS", "JOINT_EFFORT_UNITS", "MOTOR_MODELS",
            "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES",
-           "ENGINES"]
+           "ENGINES", "FEEDFORWARD_KINDS"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -38,6 +38,11 @@ FEEDBACKS = ("none", "joint-pd", "mu-tip")
 
 CONTROLLER_KINDS = ("none", "torque-table", "feedforward", "joint-pd", "mu-tip")
 """Controllers :func:`flexarm.control.make_controller` builds."""
+
+FEEDFORWARD_KINDS = ("rigid", "none")
+"""Feedforward of the joint-pd and mu-tip controllers: the rigid arm's inverse dynamics along the
+reference (Damaren section 5), or none (the plain PD other codes run: the reference enters only
+through its angles and rates in the feedback)."""
 
 SHAPER_KINDS = ("zv", "zvd", "ei")
 """Input shapers (:mod:`flexarm.control.shaping`)."""

@@ -28,7 +28,7 @@ __all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "numb
 RUN_FILE_KEYS = {
     "trajectory": {"profile", "from", "to", "to_xy", "duration"},
     "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
-                   "gravity_compensation"},
+                   "gravity_compensation", "feedforward"},
     "integrator": {"rtol", "atol", "dt", "t_end", "method"},
 }
 MAX_RUN_FILE_BYTES = 1_000_000

@@ -9,8 +9,8 @@ import warnings
 
 import numpy as np
 
-from flexarm.choices import (CONTROLLER_KINDS, ENGINES, METHODS, PROFILES, SHAPER_KINDS,
-                             START_STATES)
+from flexarm.choices import (CONTROLLER_KINDS, ENGINES, FEEDFORWARD_KINDS, METHODS, PROFILES,
+                             SHAPER_KINDS, START_STATES)
 from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
@@ -41,18 +41,21 @@ w = 2 pi --bandwidth, zeta = --damping; by default the bandwidth is half the arm
 joints-locked mode at the target, at most 2 Hz, and zeta 0.7: a PD faster than that mode
 clamps the joints and leaves the links ringing), mu-tip (feedforward + Damaren eq. 39 with
 --mu; default gains (4 rad/s)^2 and 8 rad/s times the task-space inertia at the target).
+--feedforward none drops the rigid inverse dynamics from joint-pd and mu-tip: the plain PD
+on the reference's angles and rates that other codes run.
 --json names the controller, its feedback and its feedforward apart, and gives the gains
 chosen and why ("gains": Kp, Kd, bandwidth_hz, zeta, rule). --shaper zv|zvd|ei shapes the reference with the arm's
 first unconstrained mode at the target configuration. --prescribe drives the joints exactly
 along the reference instead (their torque is reported).
 
 A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
-[controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation and
+[controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation/feedforward and
 [integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
 steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
 max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
 warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
-range, gives a warning line on stderr (in the JSON: "warnings").
+range, gives a warning line on stderr (in the JSON: "warnings") that names the large-deflection
+model: segments = N in the link's [[link]] table (docs/large-deflection.md).
 
 Stiff loops (a PD on a light rotor, many modes) hold the explicit default to tiny steps: use
 --method radau, fastest at loose tolerances (--rtol 1e-5 or 1e-4).
@@ -75,6 +78,9 @@ def register(add, arm_args) -> None:
     p.add_argument("--t-end", metavar="S", help="simulated time in s (default 2 x duration)")
     p.add_argument("--controller", choices=CONTROLLER_KINDS, default=None, help="default joint-pd")
     p.add_argument("--torque-table", metavar="FILE.csv", help="t,tau1..tauN table (torque-table)")
+    p.add_argument("--feedforward", choices=FEEDFORWARD_KINDS, default=None,
+                   help="joint-pd, mu-tip: rigid = the rigid arm's inverse dynamics along the "
+                        "reference (default); none = plain feedback (the PD other codes run)")
     p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
     p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
@@ -175,6 +181,10 @@ def run_options(model, options: Options) -> dict:
                         get("--to-xy", "trajectory", "to_xy"))
     kp, kd = get("--kp", "controller", "kp"), get("--kd", "controller", "kd")
     table = get("--torque-table", "controller", "torque_table")
+    feedforward = get("--feedforward", "controller", "feedforward", "rigid")
+    if feedforward not in FEEDFORWARD_KINDS:
+        raise OptionError(o("--feedforward"), repr(feedforward),
+                          f"expected one of {', '.join(FEEDFORWARD_KINDS)}")
     compensate = get("--gravity-compensation", "controller", "gravity_compensation", False)
     if not isinstance(compensate, bool):
         raise OptionError(o("--gravity-compensation"), repr(compensate), "expected true or false")
@@ -194,7 +204,7 @@ def run_options(model, options: Options) -> dict:
         bandwidth_hz=None if bandwidth is None else number(o("--bandwidth"), bandwidth, 0.0, 1e4,
                                                            True),
         zeta=None if damping is None else number(o("--damping"), damping, 0.0, 10.0),
-        gravity_compensation=compensate, shaper=get("--shaper", "controller", "shaper"),
+        gravity_compensation=compensate, rigid_feedforward=feedforward == "rigid", shaper=get("--shaper", "controller", "shaper"),
         torque_table=None if table is None else _read_torque_table(o("--torque-table"), table, n),
         prescribe=bool(get("--prescribe")),
         rtol=number(o("--rtol"), get("--rtol", "integrator", "rtol", 1e-9), 0.0, 0.1, True),

@@ -507,6 +507,8 @@ def check_supported(model: Model) -> None:
                     if link.root is not None]
     unsupported += [f"link {i + 1} has joint_angle {link.joint_angle:g}"
                     for i, link in enumerate(spec.links) if link.joint_angle]
+    unsupported += [f"link {i + 1} has {link.segments} segments"
+                    for i, link in enumerate(spec.links) if link.segments > 1]
     if spec.base is not None:
         unsupported.append("the arm has a flexible base")
     if unsupported:

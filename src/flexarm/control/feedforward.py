@@ -80,7 +80,7 @@ def rigid_spec(spec: ArmSpec) -> ArmSpec:
     payload, gravity kept."""
     if not isinstance(spec, ArmSpec):
         raise ModelError(f"rigid_spec needs an ArmSpec, got {type(spec).__name__}")
-    links = tuple(replace(link, modes=0) for link in spec.links)
+    links = tuple(replace(link, modes=0, segments=1) for link in spec.links)
     name = f"{spec.name} (rigid)" if spec.name else "rigid arm"
     base = None if spec.base is None else replace(spec.base, modes=0)
     return replace(spec, links=links, name=name, base=base)

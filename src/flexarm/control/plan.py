@@ -47,7 +47,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
              duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
              mu: float | None = None, kp=None, kd=None, bandwidth_hz: float | None = None,
              zeta: float | None = None,
-             gravity_compensation: bool = False, shaper: str | None = None, torque_table=None,
+             gravity_compensation: bool = False, rigid_feedforward: bool = True,
+             shaper: str | None = None, torque_table=None,
              prescribe: bool = False, rtol: float = 1e-9, atol: float = 1e-12,
              dt_out: float | None = None, method: str = "dopri5",
              start_state: str = "equilibrium") -> RunPlan:
@@ -63,7 +64,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     controller : one of ``CONTROLLER_KINDS``; its options ``mu``, ``kp``, ``kd`` (matrices),
         ``bandwidth_hz``, ``zeta`` (joint PD; None: :func:`flexarm.control.default_joint_pd_gains`,
         from the arm's first joints-locked mode), ``gravity_compensation``, ``torque_table``
-        ((times, torques))
+        ((times, torques)), ``rigid_feedforward`` (joint-pd and mu-tip: the rigid arm's inverse
+        dynamics along the reference, default True; False: plain feedback on the reference)
     shaper : an input shaper (``SHAPER_KINDS``) on the arm's first mode at the target
     prescribe : drive every joint exactly along the reference
     rtol, atol, dt_out, method : integrator settings (``dt_out`` defaults to min(1 ms, t_end))
@@ -89,7 +91,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
                     dt_out=min(1e-3, t_end) if dt_out is None else dt_out)
     law = _controller(model, trajectory, controller, mu=mu, kp=kp, kd=kd,
                       bandwidth_hz=bandwidth_hz, zeta=zeta, torque_table=torque_table,
-                      gravity_compensation=gravity_compensation)
+                      gravity_compensation=gravity_compensation,
+                      rigid_feedforward=rigid_feedforward)
     if at_rest and law.inverse_dynamics is not None:
         law = _with_flexible_holding_torques(model, trajectory, law)
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
@@ -155,12 +158,18 @@ def _reference(model: Model, profile: str, start, to, to_xy, duration) -> JointT
 
 
 def _controller(model: Model, trajectory: JointTrajectory, kind: str, *, mu, kp, kd,
-                bandwidth_hz, zeta, torque_table, gravity_compensation) -> Controller:
+                bandwidth_hz, zeta, torque_table, gravity_compensation,
+                rigid_feedforward) -> Controller:
     if kind not in CONTROLLER_KINDS:
         raise OptionError("controller", kind, f"expected one of {', '.join(CONTROLLER_KINDS)}")
+    if not isinstance(rigid_feedforward, bool):
+        raise OptionError("rigid_feedforward", repr(rigid_feedforward), "expected True or False")
+    if not rigid_feedforward and kind not in ("joint-pd", "mu-tip"):
+        raise OptionError("rigid_feedforward", "False", f"the feedforward of controller {kind!r} "
+                          f"cannot be turned off; expected controller 'joint-pd' or 'mu-tip'")
     if torque_table is not None and kind != "torque-table":
         raise OptionError("torque_table", "given", f"a torque table is the 'torque-table' "
                           f"controller's input; expected controller 'torque-table', not {kind!r}")
     return make_controller(model, trajectory, kind, mu=mu, kp=kp, kd=kd, bandwidth_hz=bandwidth_hz,
                            zeta=zeta, gravity_compensation=gravity_compensation,
-                           torque_table=torque_table)
+                           torque_table=torque_table, feedforward=rigid_feedforward)

@@ -37,6 +37,7 @@ __all__ = [
     "mu_tip_position",
     "mu_tip_rate",
     "root_curvature",
+    "root_curvatures",
     "root_strain",
     "section_y_max",
 ]
@@ -380,12 +381,18 @@ def _mu(mu) -> float:
 def root_curvature(model: Model, q) -> np.ndarray:
     """Bending curvature ``w''(0)`` at each link's root (1/m), shape (n_links,) (0 for rigid
     links and for pinned-free modes)."""
-    q = _q(model, q)
-    out = np.zeros(model.n_links)
+    return root_curvatures(model, _q(model, q)[None])[0]
+
+
+def root_curvatures(model: Model, rows) -> np.ndarray:
+    """(nt, n_links) root curvatures ``w''(0)`` (of each link's first segment) at every row of
+    ``rows`` (nt, nq)."""
+    rows = np.asarray(rows, dtype=float)
+    out = np.zeros((rows.shape[0], model.n_links))
     for i in range(model.n_links):
-        qe = _qe(model, q, _body(model, i))
-        if qe.size:
-            out[i] = float(qe @ model.bases[i].shapes([0.0], 2)[:, 0])
+        body = model.bodies[_body(model, i)]
+        if body.n_modes:
+            out[:, i] = rows[:, body.q_offset:body.q_offset + body.n_modes] @ body.basis.shapes([0.0], 2)[:, 0]
     return out
 
 

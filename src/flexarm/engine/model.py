@@ -353,9 +353,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
                                      f"{N!r}: expected finite numbers, inertia >= 0")
             rotor_J[i], ratio[i] = J_r, N
         rho = mass / l
-        # a segment welded to the next is clamped at both frames: clamped-tip modes carrying the
-        # outboard rest; the last segment has the link's own tip conditions (its mode_kind)
-        kind = link.mode_kind if row.segment == row.of - 1 else "clamped-tip"
+        # the segments of a cut link carry clamped-tip modes for the load outboard of them (the
+        # link's mode_kind sets the basis of an uncut link: docs/large-deflection.md, section 3)
+        kind = link.mode_kind if row.of == 1 else "clamped-tip"
         if kind == "clamped-tip" and nm > 0:
             if rho <= 0:
                 raise ModelError(f"{name}: mode_kind 'clamped-tip' (and segments > 1) needs a "

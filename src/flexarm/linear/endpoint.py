@@ -157,13 +157,16 @@ def _rigid_jacobians(model: Model, thetas: np.ndarray, angle: bool) -> tuple[np.
     if angle:
         Jt[:, 2] = 1.0
     Je = np.zeros((Bn, rows, model.nq - n))
-    for i in range(n):
-        sl = model.elastic_slice(i)
-        if sl.stop == sl.start:
+    for body in model.bodies:
+        i = body.link
+        if i < 0 or not body.n_modes:
             continue
-        cols = slice(sl.start - n, sl.stop - n)
-        pt, dpt = model.integrals[i].phi_tip, model.integrals[i].dphi_tip
-        r2 = end - origins[:, i + 1]                                  # (B, 2)
+        cols = slice(body.q_offset - n, body.q_offset + body.n_modes - n)
+        pt, dpt = body.integrals.phi_tip, body.integrals.dphi_tip
+        # the body's tip (a segment's: (segment + 1) segment lengths along the straight link)
+        tip = (origins[:, i + 1] if body.segment == len(model.link_bodies[i]) - 1 else
+               origins[:, i] + (body.segment + 1) * body.length * np.stack([c[:, i], s[:, i]], axis=1))
+        r2 = end - tip                                                # (B, 2)
         Je[:, 0, cols] = -s[:, i, None] * pt - r2[:, 1, None] * dpt
         Je[:, 1, cols] = c[:, i, None] * pt + r2[:, 0, None] * dpt
         if angle:

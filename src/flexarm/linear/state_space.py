@@ -26,7 +26,7 @@ import scipy.linalg
 
 from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
 from flexarm.errors import ModelError, OptionError
-from flexarm.engine.kinematics import end_effector_jacobians, link_frames
+from flexarm.engine.kinematics import end_effector_jacobians, link_frames, point_jacobian, tip_deflections
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model
 from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity
@@ -225,15 +225,30 @@ def _output_rows(model: Model, q: np.ndarray, name: str, mu: float, y_max) -> tu
                 continue
             basis = model.bases[i]
             if name == "tip_deflection":
-                C[i, sl] = model.integrals[i].phi_tip
+                C[i, sl] = _tip_deflection_row(model, q, i)
             else:
+                sl = slice(sl.start, sl.start + basis.n)   # the root is the first segment's
                 if not (np.isfinite(ym[i]) and ym[i] >= 0):
                     raise ModelError(f"link {i + 1}: root strain needs y_max: the link has no section; "
                                      "pass y_max= (m) or give the link a section")
                 C[i, sl] = ym[i] * basis.shapes([0.0], 2)[:, 0]
         label = "w_tip" if name == "tip_deflection" else "strain"
-        return C, Z(n), [f"{label}{i + 1}" for i in range(n)], C @ q
+        y_bar = C @ q
+        if name == "tip_deflection":   # a segmented link's deflection is not linear in q_e
+            cut = [i for i in range(n) if len(model.link_bodies[i]) > 1]
+            y_bar[cut] = tip_deflections(model, q)[cut]
+        return C, Z(n), [f"{label}{i + 1}" for i in range(n)], y_bar
     raise OptionError("outputs", repr(name), "expected some of: " + ", ".join(OUTPUTS))
+
+
+def _tip_deflection_row(model: Model, q: np.ndarray, i: int) -> np.ndarray:
+    """d w_i(l_i) / d q_e,i: ``phi_i(l_i)``; for a segmented link, the tip's motion normal to the
+    first segment's root tangent (the root frame does not move with the link's own q_e)."""
+    if len(model.link_bodies[i]) == 1:
+        return model.integrals[i].phi_tip
+    J = point_jacobian(model, q, i, float(model.spec.links[i].length))[:, model.elastic_slice(i)]
+    phi = link_frames(model, q).angles[i]
+    return -np.sin(phi) * J[0] + np.cos(phi) * J[1]
 
 
 # ============================================================================================

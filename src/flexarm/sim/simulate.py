@@ -472,10 +472,7 @@ def _result(model: Model, t, x, torques, status: str) -> Result:
     along_the_run(*model.kernel_args, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
-    curvatures = np.zeros((t.size, n))
-    for i, basis in enumerate(model.bases):
-        if basis.n:
-            curvatures[:, i] = q[:, model.elastic_slice(i)] @ basis.shapes([0.0], 2)[:, 0]
+    curvatures = kinematics.root_curvatures(model, q)
     return Result(t=t, q=q, v=v, tau=torques, work=x[:, 2 * nq], dissipated=x[:, 2 * nq + 1],
                   kinetic=energies[:, 0], elastic=energies[:, 1], gravitational=energies[:, 2],
                   tip_xy=tips[:, :, :2].copy(), tip_rigid_xy=rigid[:, :, :2].copy(),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.choices import JOINT_EFFORT_UNITS, JOINT_UNITS
+from flexarm.engine.kinematics import tip_deflections
 
 __all__ = ["run_summary", "deflection_ratios", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
 
@@ -41,7 +42,7 @@ def run_summary(model, result) -> dict:
         "gains": result.meta.get("gains"),
         "trajectory": result.meta["trajectory"],
         "max_link_deflection_ratio": ratios,
-        "warnings": deflection_warnings(ratios or []),
+        "warnings": deflection_warnings(ratios or [], [link.segments for link in model.spec.links]),
     }
 
 
@@ -54,12 +55,8 @@ SMALL_DEFLECTION_LIMIT = 0.2
 def deflection_ratios(model, q) -> np.ndarray:
     """(nt, n) w_i(l_i) / l_i: each link's signed elastic tip deflection in its own frame as a
     fraction of its length (0 for a rigid link), at every row of ``q`` (nt, nq)."""
-    q = np.atleast_2d(q)
-    ratios = np.zeros((q.shape[0], model.n_links))
-    for i, (basis, link) in enumerate(zip(model.bases, model.spec.links)):
-        if basis.n:
-            ratios[:, i] = q[:, model.elastic_slice(i)] @ basis.shapes([link.length], 0)[:, 0] / link.length
-    return ratios
+    lengths = np.array([float(link.length) for link in model.spec.links])
+    return tip_deflections(model, np.atleast_2d(q)) / lengths
 
 
 def link_deflection_ratios(model, result) -> list:
@@ -67,11 +64,19 @@ def link_deflection_ratios(model, result) -> list:
     return np.max(np.abs(deflection_ratios(model, result.q)), axis=0).tolist()
 
 
-def deflection_warnings(ratios) -> list:
+def deflection_warnings(ratios, segments=None) -> list:
+    """One line per link whose largest deflection ratio passes SMALL_DEFLECTION_LIMIT, naming the
+    option that models it (``segments`` (n,): each link's segments, default 1: docs/large-deflection.md)."""
+    segments = [1] * len(ratios) if segments is None else list(segments)
     return [f"link {i + 1}'s tip deflects up to {100 * r:.0f} % of its length, beyond the "
-            f"small-deflection model's range (against the exact elastica its error is ~0.4 % at "
-            f"4 %, ~10 % at 35 %): read this run as qualitative"
-            for i, r in enumerate(ratios) if r > SMALL_DEFLECTION_LIMIT]
+            f"small-deflection range of {_segment_words(n)} (against the exact elastica one "
+            f"floating frame is off by ~0.4 % at 4 %, ~10 % at 35 %): set segments = "
+            f"{max(8, 2 * n)} in the link's [[link]] table for a large-deflection model"
+            for i, (r, n) in enumerate(zip(ratios, segments)) if r > SMALL_DEFLECTION_LIMIT * n]
+
+
+def _segment_words(n: int) -> str:
+    return "one floating frame" if n == 1 else f"{n} segments"
 
 
 def residual_deflection(result):
