@@ -1,0 +1,207 @@
+"""Links cut into welded segments (``segments = N``, docs/large-deflection.md) against references
+that share nothing with the engine's segment expansion: the exact elastica (statics), the
+finite-element frame (vibration), the rigid body of the whole link (a cut rigid link is the same
+body), conservation of energy, and convergence as segments are added."""
+
+import os
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from flexarm import linear as fl
+from flexarm.arm.examples import load_example
+from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody, dump_arm, loads_arm
+from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
+from flexarm.engine.kinematics import (chain_polylines, end_effector, point_position, tip_deflections,
+                                       tip_positions)
+from flexarm.engine.model import build_model, make_data
+from flexarm.errors import ArmFileError
+from flexarm.link.statics import elastica_deflection
+from flexarm.sim.simulate import simulate
+from flexarm.sim.trajectory import JointTrajectory
+
+sys.path.insert(0, os.path.dirname(__file__))
+from reference.fe_frame import arm_frequencies_hz  # noqa: E402
+from test_linear import fe_links  # noqa: E402
+
+G = 9.81
+
+
+def cut(spec: ArmSpec, n: int) -> ArmSpec:
+    """The arm with every link cut into n segments."""
+    return replace(spec, links=tuple(replace(link, segments=n) for link in spec.links))
+
+
+# --------------------------------------------------------------------------------------------
+# statics against the exact elastica
+# --------------------------------------------------------------------------------------------
+# dimensionless loads P l^2 / EI = 1.2044 (tip) and q l^3 / EI = 3.1120 (own weight) bend a
+# cantilever to a tip deflection of 35.0 % of its length (the elastica below confirms it)
+TIP_LOAD, WEIGHT = 1.2044, 3.1120
+
+
+def _cantilever(n: int, load: str) -> ArmSpec:
+    """A horizontal 1 m cantilever (EI = 1 N m^2) under gravity: a tip mass with a nearly
+    massless link, or the link's own weight; n segments of 3 modes."""
+    if load == "tip":
+        link = Link(length=1.0, EI=1.0, mass=1e-9, modes=3, tip=TipBody(TIP_LOAD / G), segments=n)
+    else:
+        link = Link(length=1.0, EI=1.0, mass=WEIGHT / G, modes=3, segments=n)
+    return ArmSpec(links=(link,), gravity=(0.0, -G))
+
+
+def _sag_error(n: int, load: str) -> float:
+    model = build_model(_cantilever(n, load))
+    tip = tip_positions(model, fl.static_equilibrium(model, [0.0]))[0]
+    exact = elastica_deflection(1.0, 1.0, P=TIP_LOAD if load == "tip" else 0.0,
+                                q=WEIGHT if load == "weight" else 0.0)
+    assert exact.tip_deflection == pytest.approx(0.35, abs=5e-4)      # the 35 % case
+    return abs(tip[1] / exact.tip[1] - 1.0)
+
+
+@pytest.mark.parametrize("load", ["tip", "weight"])
+def test_segmented_sag_meets_the_elastica_at_35_percent(load):
+    # one floating frame over-predicts the sag by 13-17 % here (quadratic foreshortening);
+    # each welded segment turns by 1/N of the tip angle, so its own geometric error, O(angle^2),
+    # falls like N^-2 and the sum over N segments like N^-3 (measured: 8.2x per doubling).
+    # 8 segments meet the issue's 0.1 % (measured 3.0e-4 tip load, 7.0e-4 own weight)
+    errors = [_sag_error(n, load) for n in (1, 4, 8)]
+    assert errors[0] > 0.1
+    assert errors[2] < 1e-3
+    assert errors[1] / errors[2] > 6.0          # third order: 8 in the limit
+
+
+def test_a_segmented_link_reports_its_deflection_across_all_segments():
+    # the link's deflection is its last segment's tip, normal to the root tangent: against the
+    # elastica's tip deflection (0.35 m) to the same accuracy as the sag
+    model = build_model(_cantilever(8, "tip"))
+    q = fl.static_equilibrium(model, [0.0])
+    assert tip_deflections(model, q)[0] == pytest.approx(-0.35, rel=1e-3)
+    # the drawn shape runs through every segment, root to tip, as one polyline per link
+    line, = chain_polylines(model, q, points=5)
+    assert line.shape == (8 * 4 + 1, 2)
+    np.testing.assert_allclose(line[-1], tip_positions(model, q)[0], atol=1e-14)
+    exact = elastica_deflection(1.0, 1.0, P=TIP_LOAD, samples=9)
+    stations = point_position(model, q, 0, np.linspace(0.0, 1.0, 9))
+    np.testing.assert_allclose(stations[:, 1], exact.y, atol=3e-4)   # the whole curve, not the tip
+
+
+# --------------------------------------------------------------------------------------------
+# one segment is today's model; rigid segments are one rigid body
+# --------------------------------------------------------------------------------------------
+def test_cutting_a_rigid_link_changes_nothing():
+    # N rigid pieces welded end to end are one rigid bar: same mass matrix and gravity torque
+    # (an independent fact: m, s = m l/2, J = m l^2/3 of the pieces add up to the bar's)
+    spec = replace(load_example("bascetta_prototype"), gravity=(0.0, -G))
+    rigid = replace(spec, links=tuple(replace(link, modes=0) for link in spec.links))
+    q = np.array([0.4, -1.1])
+    one, five = build_model(rigid), build_model(cut(rigid, 5))
+    np.testing.assert_allclose(mass_matrix(five, make_data(five), q),
+                               mass_matrix(one, make_data(one), q), rtol=1e-12)
+    np.testing.assert_allclose(gravity_forces(five, make_data(five), q),
+                               gravity_forces(one, make_data(one), q), rtol=1e-12)
+
+
+def test_the_arm_file_takes_segments_and_writes_them_back():
+    spec = loads_arm("""
+[[link]]
+length = 0.5
+EI = 1.0
+mass = 0.1
+modes = 2
+segments = 4
+""")
+    assert spec.links[0].segments == 4 and spec.nq == 1 + 8
+    assert loads_arm(dump_arm(spec)) == spec
+    assert "segments" not in dump_arm(load_example("damaren1998"))   # 1 is not written
+    model = build_model(spec)
+    assert model.q_names[1:4] == ("q1s1.1", "q1s1.2", "q1s2.1") and model.n_modes == (8,)
+    with pytest.raises(ArmFileError, match=r"link\[1\]\.segments = 4: expected 1 with mode_kind"):
+        loads_arm('[[link]]\nlength = 1.0\nEI = 1.0\nmass = 1.0\nmode_kind = "pinned-free"\n'
+                  'segments = 4\n')
+    with pytest.raises(ArmFileError, match=r"link\[1\]\.segments = 0"):
+        loads_arm("[[link]]\nlength = 1.0\nEI = 1.0\nmass = 1.0\nsegments = 0\n")
+
+
+# --------------------------------------------------------------------------------------------
+# vibration against the finite-element frame
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("joints", ["free", "locked"])
+def test_segmented_frequencies_converge_to_finite_elements(joints):
+    # Damaren's arm (clamped-free modes, heavy tips) at (90, 90) deg: one floating frame is
+    # 6-30 % off; cut links carry clamped-tip modes for their outboard load and converge fast
+    # (measured max error over the first four: 4e-4, 4e-5, 3e-6 for 2, 4, 8 segments; the FE
+    # frame's own discretisation error with 48 elements is ~1e-7)
+    spec = load_example("damaren1998")
+    theta = (np.pi / 2, np.pi / 2)
+    fe = arm_frequencies_hz(fe_links(spec), theta, joints, elements=48)[:4]
+    errors = [np.abs(fl.modes(build_model(cut(spec, n)), theta, joints).frequencies_hz[:4] / fe - 1).max()
+              for n in (1, 2, 4)]
+    assert errors[0] > 0.04
+    assert errors[1] < 1e-3 and errors[2] < 1e-4
+
+
+def _elastica_tip_frequencies(force) -> np.ndarray:
+    """Small vibrations of a point mass on a massless elastica cantilever (1 m, EI = 1) bent by
+    a dead tip force: the tip's tangent compliance C = d(tip)/d(force) by central differences of
+    the exact elastica, then omega^2 = eig(C^-1) / m (a dead load adds no load stiffness)."""
+    def tip(f):
+        size = np.hypot(*f)
+        return elastica_deflection(1.0, 1.0, P=size, direction=f / size).tip
+
+    h = 1e-4
+    C = np.column_stack([(tip(force + h * e) - tip(force - h * e)) / (2 * h) for e in np.eye(2)])
+    stiffness = np.linalg.inv(0.5 * (C + C.T))
+    return np.sqrt(np.linalg.eigvalsh(stiffness) / (np.hypot(*force) / G)) / (2 * np.pi)
+
+
+def test_modes_linearised_about_a_large_sag_meet_the_elastica():
+    # the cantilever at 35 % sag under its tip mass, linearised about that deformed equilibrium
+    # (locked joint): its two tip modes against the elastica's tangent stiffness. The link
+    # weighs 1e-4 of the tip mass (the reference's massless beam shifts the frequencies by ~1e-5;
+    # a lighter link leaves the mass matrix too ill-conditioned for the eigen-solver). One frame
+    # is 19 % low; 8 segments meet the first frequency to 4e-4 (measured; 8x per doubling) and
+    # the second to 1.5e-3. The undeformed linearisation (3 EI / l^3 / m) is 10 % off
+    exact = _elastica_tip_frequencies(np.array([0.0, -TIP_LOAD]))
+    spec = _cantilever(8, "tip")
+    spec = replace(spec, links=(replace(spec.links[0], mass=1e-4 * TIP_LOAD / G),))
+    f = fl.modes(build_model(spec), [0.0], "locked", equilibrium="gravity").frequencies_hz[:2]
+    assert f[0] == pytest.approx(exact[0], rel=1e-3)
+    assert f[1] == pytest.approx(exact[1], rel=3e-3)
+    undeformed = fl.modes(build_model(spec), [0.0], "locked").frequencies_hz[0]
+    assert abs(undeformed / exact[0] - 1) > 0.05
+
+
+# --------------------------------------------------------------------------------------------
+# dynamics
+# --------------------------------------------------------------------------------------------
+def test_free_motion_at_large_deflection_conserves_energy():
+    # Damaren's arm, each link in 2 segments, released from a 49 % / 11 % static sag (gravity
+    # then switched off) with a hub rate: no torque, damping or gravity, so E(t) = E(0); the
+    # issue asks 1e-9 over 10 s (measured 1.4e-10: benchmarks/large_deflection_energy.py); 1 s
+    # here (52,000 steps) keeps the suite fast
+    spec = replace(cut(load_example("damaren1998"), 2), gravity=(0.0, -2.5))
+    q0 = fl.static_equilibrium(build_model(spec), [0.0, 0.0])
+    free = build_model(replace(spec, gravity=(0.0, 0.0)))
+    assert abs(tip_deflections(free, q0)[0]) > 0.2 * 0.5
+    v0 = np.zeros(free.nq)
+    v0[0] = 0.5
+    run = simulate(free, t_end=1.0, dt_out=0.01, q0=q0, v0=v0, rtol=1e-12, atol=1e-14)
+    energy = run.total_energy
+    assert run.status == "ok"
+    assert np.max(np.abs(energy - energy[0])) / energy[0] < 1e-9
+
+
+def test_spin_up_beam_converges_as_segments_are_added():
+    # Kane, Ryan & Banerjee's spin-up beam (REFERENCES.md), 4 s of the prescribed ramp: the tip
+    # deflection (3.4 % of the length) from 1, 2 and 4 segments of 3 modes converges (measured
+    # 0.342673, 0.342419, 0.342333 m; 8 segments 0.342321 m: the changes fall 3x, then 7x per
+    # doubling), and at this small deflection one frame is already within 0.1 %
+    spec = loads_arm('[[link]]\nlength = 10.0\nEI = 1.4e4\nmass = 12.0\nmodes = 3\n')
+    spin = JointTrajectory("spinup", np.zeros(1), np.array([6.0]), 15.0)
+    tips = [simulate(build_model(cut(spec, n)), spin, t_end=4.0, dt_out=0.5, prescribed=[0],
+                     rtol=1e-10, atol=1e-12).tip_deflection[-1, 0] for n in (1, 2, 4)]
+    assert abs(tips[1] - tips[2]) < 0.5 * abs(tips[0] - tips[1])
+    assert abs(tips[2] / tips[0] - 1) < 1e-3
