@@ -205,3 +205,36 @@ def test_spin_up_beam_converges_as_segments_are_added():
                      rtol=1e-10, atol=1e-12).tip_deflection[-1, 0] for n in (1, 2, 4)]
     assert abs(tips[1] - tips[2]) < 0.5 * abs(tips[0] - tips[1])
     assert abs(tips[2] / tips[0] - 1) < 1e-3
+
+
+# --------------------------------------------------------------------------------------------
+# the user's side: the warning names the option, plain PD from the command line
+# --------------------------------------------------------------------------------------------
+def test_the_small_deflection_warning_names_segments():
+    from flexarm.sim.summary import deflection_warnings
+
+    warning, = deflection_warnings([0.43, 0.1])
+    assert warning.startswith("link 1's tip deflects up to 43 %") and "segments = 8" in warning
+    # a link already cut in 4 is within range up to 4 x 20 %: each segment turns by a quarter
+    assert deflection_warnings([0.43], [4]) == []
+    assert "set segments = 8" in deflection_warnings([0.9], [4])[0]      # doubled
+
+
+def test_plain_joint_pd_from_the_command_line(tmp_path):
+    from test_cli import run_fail, run_ok
+    import json
+
+    argv = ["simulate", "damaren1998", "--to", "10,30deg", "--duration", "2", "--t-end", "0.05",
+            "--controller", "joint-pd", "--kp", "1000", "--kd", "2", "--json"]
+    plain = json.loads(run_ok(*argv, "--feedforward", "none"))
+    rigid = json.loads(run_ok(*argv))
+    assert (plain["feedforward"], rigid["feedforward"]) == ("none", "rigid-inverse-dynamics")
+    # the reference starts at rest, so the torques differ by the rigid arm's inverse dynamics:
+    # at t = 0.05 s the PD alone has hardly started the arm
+    assert plain["final_joint_coordinates"][0] < rigid["final_joint_coordinates"][0]
+    err = run_fail("simulate", "damaren1998", "--controller", "feedforward", "--feedforward", "none")
+    assert "--feedforward" in err and "expected controller 'joint-pd' or 'mu-tip'" in err
+    run_file = tmp_path / "run.toml"
+    run_file.write_text('[controller]\nkind = "joint-pd"\nfeedforward = "plain"\n')
+    err = run_fail("simulate", "damaren1998", "--run", str(run_file))
+    assert "run.toml: controller.feedforward 'plain': expected one of rigid, none" in err
