@@ -174,6 +174,19 @@ def test_modes_linearised_about_a_large_sag_meet_the_elastica():
     assert abs(undeformed / exact[0] - 1) > 0.05
 
 
+def test_j_alpha_of_cut_links_converges_and_both_paths_agree():
+    # Damaren eq. 33 at (0, 90) deg: the exact end-effector Jacobians (endpoint_node_measure)
+    # and the sweep's vectorised ones at q_e = 0 (jalpha_sweep, rebuilt per value) are two
+    # codings of the same Jacobian through the segments: equal to round-off; the first two
+    # modes' J_alpha settle to 1e-3 from 4 to 8 segments (measured 2e-4)
+    spec = load_example("damaren1998")
+    theta = (0.0, np.pi / 2)
+    exact = {n: fl.endpoint_node_measure(build_model(cut(spec, n)), theta)[:4] for n in (4, 8)}
+    swept = fl.jalpha_sweep(cut(spec, 4), "mass_ratio", [10.0], theta).j_alpha[0][:4]
+    np.testing.assert_allclose(swept, exact[4], rtol=1e-9)
+    np.testing.assert_allclose(exact[8][:2], exact[4][:2], rtol=1e-3)
+
+
 # --------------------------------------------------------------------------------------------
 # dynamics
 # --------------------------------------------------------------------------------------------
