@@ -187,6 +187,20 @@ def test_j_alpha_of_cut_links_converges_and_both_paths_agree():
     np.testing.assert_allclose(exact[8][:2], exact[4][:2], rtol=1e-3)
 
 
+def test_the_linear_tip_deflection_output_of_a_cut_link_is_its_derivative():
+    # about the 35 % sag the deflection of a cut link is not linear in q_e: the output row is
+    # its Jacobian (checked by central differences of tip_deflections, step 1e-6: truncation
+    # ~1e-12) and y_bar its value at the operating point
+    model = build_model(_cantilever(4, "tip"))
+    lin = fl.linearize(model, [0.0], "gravity", outputs=("tip_deflection",))
+    q = lin.q_bar
+    h = 1e-6
+    fd = np.array([(tip_deflections(model, q + h * e)[0] - tip_deflections(model, q - h * e)[0])
+                   / (2 * h) for e in np.eye(model.nq)])
+    np.testing.assert_allclose(lin.C_q[0, 1:], fd[1:], atol=1e-8)
+    assert lin.y_bar[0] == pytest.approx(tip_deflections(model, q)[0], rel=1e-14)
+
+
 # --------------------------------------------------------------------------------------------
 # dynamics
 # --------------------------------------------------------------------------------------------
