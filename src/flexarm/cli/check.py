@@ -54,7 +54,7 @@ def _link_summary(i: int, link) -> dict:
     return {
         "index": i, "length": link.length, "EI": link.EI, "mass": link.mass,
         "modes": link.modes, "mode_kind": link.mode_kind, "damping_ratio": link.damping_ratio,
-        "E": link.E, "density": link.density, "shear_modulus": link.shear_modulus,
+        "segments": link.segments, "E": link.E, "density": link.density, "shear_modulus": link.shear_modulus,
         "shear_factor": link.shear_factor,
         "section": None if link.section is None else {
             "shape": link.section.shape, **{k: getattr(link.section, k) for k in
@@ -79,8 +79,9 @@ def _cmd_check(args) -> int:
     out()
     out("links")
     out(format_table(
-        ["link", "length [m]", "EI [N m^2]", "mass [kg]", "modes", "mode kind", "damping", "section"],
-        [[i, l.length, l.EI, l.mass, l.modes, l.mode_kind, l.damping_ratio,
+        ["link", "length [m]", "EI [N m^2]", "mass [kg]", "modes", "mode kind", "damping", "segments",
+         "section"],
+        [[i, l.length, l.EI, l.mass, l.modes, l.mode_kind, l.damping_ratio, l.segments,
           "-" if l.section is None else _section_text(l.section)] for i, l in enumerate(spec.links, 1)]))
     if any(l.E is not None or l.shear_modulus is not None for l in spec.links):
         out()
