@@ -12,10 +12,11 @@ import pytest
 
 from flexarm import linear as fl
 from flexarm.arm.examples import load_example
-from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody, dump_arm, loads_arm
-from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
-from flexarm.engine.kinematics import (chain_polylines, end_effector, point_position, tip_deflections,
-                                       tip_positions)
+from flexarm.arm.spec import ArmSpec, Link, TipBody, dump_arm, loads_arm
+from flexarm.engine.dynamics import gravity_forces, mass_matrix
+from flexarm.engine.kinematics import (chain_polylines, point_position, point_velocity,
+                                       tip_deflections, tip_positions)
+from flexarm.engine.tips import link_tips
 from flexarm.engine.model import build_model, make_data
 from flexarm.errors import ArmFileError
 from flexarm.link.statics import elastica_deflection
@@ -199,6 +200,44 @@ def test_the_linear_tip_deflection_output_of_a_cut_link_is_its_derivative():
                    / (2 * h) for e in np.eye(model.nq)])
     np.testing.assert_allclose(lin.C_q[0, 1:], fd[1:], atol=1e-8)
     assert lin.y_bar[0] == pytest.approx(tip_deflections(model, q)[0], rel=1e-14)
+
+
+def test_the_mass_matrix_of_cut_links_holds_their_kinetic_energy():
+    # 1/2 v^T M v from the compiled recursive mass matrix against the kinetic energy summed over
+    # the deflected links point by point: Gauss-Legendre (16 points per segment: the modes are
+    # smooth there, quadrature error < 1e-13) of 1/2 rho |p_dot|^2 with p_dot from the Python
+    # kinematics' Jacobian, plus the tip masses; a two-link arm, 3 segments per link, at a
+    # deformed state (no rotors or tip inertias, which this sum leaves out)
+    link = Link(length=0.7, EI=2.0, mass=0.3, modes=2, tip=TipBody(0.4), segments=3)
+    model = build_model(ArmSpec(links=(link, link)))
+    rng = np.random.default_rng(7)
+    q, v = rng.normal(size=model.nq) * 0.05, rng.normal(size=model.nq)
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    h = 0.7 / 3
+    stations = np.concatenate([k * h + 0.5 * h * (nodes + 1) for k in range(3)])
+    w = np.tile(0.5 * h * weights, 3)
+    kinetic = 0.0
+    for i in range(2):
+        velocity = point_velocity(model, q, v, i, stations)
+        kinetic += 0.5 * (0.3 / 0.7) * np.sum(w * np.sum(velocity**2, axis=1))
+        kinetic += 0.5 * 0.4 * np.sum(point_velocity(model, q, v, i, 0.7) ** 2)
+    M = mass_matrix(model, make_data(model), q)
+    assert 0.5 * v @ M @ v == pytest.approx(kinetic, rel=1e-12)
+
+
+def test_the_compiled_tips_follow_the_kinematics_through_the_segments():
+    # the closed loop's tip kernel (one pass over the packed bodies) against the Python
+    # kinematics (frames and Jacobians) on arms with a flexible base and a prismatic joint
+    for name in ("mast_arm", "gantry_beam", "bascetta_prototype"):
+        model = build_model(cut(load_example(name), 3))
+        rng = np.random.default_rng(3)
+        q, v = rng.normal(size=model.nq) * 0.05, rng.normal(size=model.nq)
+        out = np.zeros((model.n_links, 4))
+        link_tips(model.ilink, model.flink, model.modal, q, v, True, out)
+        lengths = [link.length for link in model.spec.links]
+        velocity = [point_velocity(model, q, v, i, lengths[i]) for i in range(model.n_links)]
+        np.testing.assert_allclose(out[:, :2], tip_positions(model, q), atol=1e-14)
+        np.testing.assert_allclose(out[:, 2:], velocity, atol=1e-13)
 
 
 # --------------------------------------------------------------------------------------------

@@ -392,7 +392,8 @@ def root_curvatures(model: Model, rows) -> np.ndarray:
     for i in range(model.n_links):
         body = model.bodies[_body(model, i)]
         if body.n_modes:
-            out[:, i] = rows[:, body.q_offset:body.q_offset + body.n_modes] @ body.basis.shapes([0.0], 2)[:, 0]
+            qe = rows[:, body.q_offset:body.q_offset + body.n_modes]
+            out[:, i] = qe @ body.basis.shapes([0.0], 2)[:, 0]
     return out
 
 

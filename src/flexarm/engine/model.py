@@ -19,7 +19,7 @@ from flexarm.choices import MOTOR_MODELS
 from flexarm.link.beam import make_basis, modal_integrals
 from flexarm.errors import ModelError
 from flexarm.engine import layout as L
-from flexarm.arm.spec import ArmSpec
+from flexarm.arm.spec import MAX_SEGMENTS, WELDABLE_MODE_KINDS, ArmSpec
 
 __all__ = ["Model", "Data", "Body", "build_model", "make_data", "MOTOR_MODELS"]
 
@@ -204,7 +204,12 @@ def _chain(spec: ArmSpec) -> list[_Row]:
     first carries the joint, the rest are welded: docs/large-deflection.md)."""
     rows = [_Row("base", spec.base, "fixed", -1, -1, 0, 1)] if spec.base is not None else []
     for i, link in enumerate(spec.links):
-        n = int(link.segments)
+        n = link.segments
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SEGMENTS:
+            raise ModelError(f"link {i + 1}: segments = {n!r}: expected an integer 1..{MAX_SEGMENTS}")
+        if n > 1 and link.mode_kind not in WELDABLE_MODE_KINDS:
+            raise ModelError(f"link {i + 1}: segments = {n}: expected 1 with mode_kind "
+                             f"{link.mode_kind!r} (welded segments are clamped at their roots)")
         rows.append(_Row(f"link {i + 1}", link, link.joint, i, i, 0, n))
         rows += [_Row(f"link {i + 1} segment {k + 1}", link, "fixed", -1, i, k, n) for k in range(1, n)]
     return rows
