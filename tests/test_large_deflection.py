@@ -19,7 +19,7 @@ from flexarm.engine.kinematics import (chain_polylines, point_position, point_ve
 from flexarm.engine.tips import link_tips
 from flexarm.engine.model import build_model, make_data
 from flexarm.errors import ArmFileError
-from flexarm.link.statics import elastica_deflection
+from flexarm.link.statics import elastica_deflection, morris_arm_statics
 from flexarm.sim.simulate import simulate
 from flexarm.sim.trajectory import JointTrajectory
 
@@ -72,6 +72,20 @@ def test_segmented_sag_meets_the_elastica_at_35_percent(load):
     assert errors[0] > 0.1
     assert errors[2] < 1e-3
     assert errors[1] / errors[2] > 6.0          # third order: 8 in the limit
+
+
+def test_the_morris_arm_at_full_gravity_meets_its_elastica():
+    # Morris & Madani's arm at the paper's gravity: link 1 sags to (0.8997, -0.3396) m, 35 % of
+    # its 0.976 m (both links as elasticas: docs/statics.md, section 5). One frame is 10 % off
+    # (tests/test_equilibrium.py); both links in 8 segments of 3 modes: 6.2e-4 (measured)
+    spec = replace(load_example("morris_madani"), gravity=(0.0, -G))
+    spec = cut(replace(spec, links=tuple(replace(link, modes=3) for link in spec.links)), 8)
+    link = spec.links[0]
+    exact = morris_arm_statics(link.length, link.EI, g=G, next_link="elastic").tip
+    model = build_model(spec)
+    tip = tip_positions(model, fl.static_equilibrium(model, [0.0, 0.0]))[0]
+    assert tip[1] == pytest.approx(exact[1], rel=1e-3)
+    assert tip[0] == pytest.approx(exact[0], rel=2e-4)
 
 
 def test_a_segmented_link_reports_its_deflection_across_all_segments():
