@@ -318,3 +318,20 @@ def test_plain_joint_pd_from_the_command_line(tmp_path):
     run_file.write_text('[controller]\nkind = "joint-pd"\nfeedforward = "plain"\n')
     err = run_fail("simulate", "damaren1998", "--run", str(run_file))
     assert "run.toml: controller.feedforward 'plain': expected one of rigid, none" in err
+
+
+def test_a_cut_arm_run_is_saved_and_exported_with_its_segments(tmp_path):
+    from flexarm.arm.spec import loads_arm as read_arm
+    from flexarm.sim.results import export_csv, load_result, save_result
+
+    model = build_model(cut(load_example("damaren1998"), 2))
+    q0 = np.zeros(model.nq)
+    q0[model.n_links:] = 1e-3
+    run = simulate(model, t_end=0.02, dt_out=0.01, q0=q0)
+    save_result(run, tmp_path / "run.h5")
+    back = load_result(tmp_path / "run.h5")
+    np.testing.assert_array_equal(back.q, run.q)
+    assert read_arm(back.meta["arm_file"]).links[0].segments == 2
+    export_csv(run, tmp_path / "run.csv")
+    header = (tmp_path / "run.csv").read_text().splitlines()
+    assert any("q1s2.1" in line for line in header[:3])
