@@ -25,8 +25,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 
 from flexarm.choices import SHAPER_KINDS
 from flexarm.engine.dynamics import mass_matrix
@@ -169,6 +167,8 @@ def _ei_unit(zeta: float, v_tol: float) -> tuple[tuple, tuple]:
         v1 = scale * abs(r1)
         dv2 = scale ** 2 * (-z * times[-1] * abs(r1) ** 2 + (np.conj(r1) * dr1).real)
         return [r_lo.real, r_lo.imag, r_hi.real, r_hi.imag, v1 - V, dv2]
+
+    import scipy.optimize   # deferred: 0.3 s to import, and only damped EI shapers need it
 
     x0 = np.array([A1, A3, t2, Td, lo, 2.0 - lo])
     x, info, ok, msg = scipy.optimize.fsolve(equations, x0, xtol=1e-13, full_output=True)
@@ -317,6 +317,8 @@ def _own_modes(model: Model, theta, joints: str) -> tuple[np.ndarray, np.ndarray
     K, D = np.asarray(model.K), np.asarray(model.D)
     if joints == "locked":
         M, K, D = M[n:, n:], K[n:, n:], D[n:, n:]
+    import scipy.linalg   # deferred: only this fallback needs it
+
     w2, V = scipy.linalg.eigh(K, M)
     if joints == "free":
         w2, V = w2[n:], V[:, n:]

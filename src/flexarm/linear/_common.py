@@ -4,7 +4,6 @@ symmetric eigenproblem."""
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.model import Model, make_data
@@ -41,11 +40,18 @@ _SINGULAR_M = ("the mass matrix is not positive definite at this configuration: 
 
 
 def _eig(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Generalised symmetric eigenproblem, eigenvalues ascending, M-orthonormal vectors."""
+    """Generalised symmetric eigenproblem, eigenvalues ascending, M-orthonormal vectors.
+
+    The Cholesky reduction LAPACK's sygv makes, with NumPy (SciPy's linalg costs 0.2-0.4 s to
+    import, and the default gains of every run need this): M = L L^T, (L^-1 K L^-T) y = w y,
+    v = L^-T y.
+    """
     if K.shape[0] == 0:
         return np.zeros(0), np.zeros((0, 0))
     try:
-        w, V = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
+        L = np.linalg.cholesky(0.5 * (M + M.T))
     except np.linalg.LinAlgError:
         raise ModelError(_SINGULAR_M) from None
-    return w, V
+    half = np.linalg.solve(L, 0.5 * (K + K.T))            # L^-1 K
+    w, Y = np.linalg.eigh(np.linalg.solve(L, half.T))     # L^-1 (L^-1 K)^T = L^-1 K L^-T
+    return w, np.linalg.solve(L.T, Y)

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import scipy.linalg
 
 from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
 from flexarm.errors import ModelError, OptionError
@@ -346,6 +345,8 @@ class LinearModel:
         -------
         (x, y) : ndarray (nt, 2 nq), (nt, ny)
         """
+        import scipy.linalg   # deferred (start-up): only responses and linearisations need it
+
         t = np.atleast_1d(np.asarray(t, dtype=float))
         nx, nu = self.B.shape
         x0 = np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float).reshape(nx)
@@ -406,6 +407,8 @@ def linearize(model: Model, theta=None, equilibrium: str = "undeformed",
     Kt, Kg = stiffness_matrix(model, q, data)
     Dm = damping_matrix(model, q, data)
     Bq = np.eye(nq, n)
+    import scipy.linalg   # deferred (start-up): only responses and linearisations need it
+
     try:
         cho = scipy.linalg.cho_factor(M)
     except np.linalg.LinAlgError:

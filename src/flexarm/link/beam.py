@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
+from flexarm.link.roots import bracketed_root
 
 from flexarm.choices import MODE_KINDS
 from flexarm.errors import ModelError
@@ -134,10 +134,11 @@ def clamped_free_roots(n: int) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n,)
-        Root j lies in ``((j-1) pi, j pi)``; found by Brent's method to about 1e-14.
+        Root j lies in ``((j-1) pi, j pi)``; found by :func:`~flexarm.link.roots.bracketed_root`
+        to about 1e-14.
     """
-    return np.array([brentq(_clamped_free_scaled, (j - 1) * np.pi + 1e-12, j * np.pi,
-                            xtol=_ROOT_XTOL, rtol=1e-15) for j in range(1, n + 1)], dtype=float)
+    return np.array([bracketed_root(_clamped_free_scaled, (j - 1) * np.pi + 1e-12, j * np.pi,
+                                    xtol=_ROOT_XTOL) for j in range(1, n + 1)], dtype=float)
 
 
 def _pinned_free_scaled(b: float) -> float:
@@ -155,8 +156,8 @@ def pinned_free_roots(n: int) -> np.ndarray:
         Root j lies in ``(j pi, j pi + pi/2)`` (about ``(j + 1/4) pi``); the rigid root b = 0
         is excluded.
     """
-    return np.array([brentq(_pinned_free_scaled, j * np.pi, j * np.pi + 0.5 * np.pi,
-                            xtol=_ROOT_XTOL, rtol=1e-15) for j in range(1, n + 1)], dtype=float)
+    return np.array([bracketed_root(_pinned_free_scaled, j * np.pi, j * np.pi + 0.5 * np.pi,
+                                    xtol=_ROOT_XTOL) for j in range(1, n + 1)], dtype=float)
 
 
 def tip_body_roots(n: int, mass_ratio: float, inertia_ratio: float) -> np.ndarray:
@@ -175,7 +176,8 @@ def tip_body_roots(n: int, mass_ratio: float, inertia_ratio: float) -> np.ndarra
     -------
     ndarray, shape (n,)
         The lowest n positive roots of :func:`tip_body_frequency_function`, located by a
-        sign-change scan (log grid below 0.5, step 0.01 above) and refined by Brent's method.
+        sign-change scan (log grid below 0.5, step 0.01 above) and refined by
+        :func:`~flexarm.link.roots.bracketed_root`.
     """
     if mass_ratio < 0 or inertia_ratio < 0:
         raise ModelError("tip body mass and inertia ratios must be >= 0")
@@ -187,7 +189,7 @@ def tip_body_roots(n: int, mass_ratio: float, inertia_ratio: float) -> np.ndarra
     while len(roots) < n:
         values = f(grid)
         for k in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
-            roots.append(brentq(f, grid[k], grid[k + 1], xtol=_ROOT_XTOL, rtol=1e-15))
+            roots.append(bracketed_root(f, grid[k], grid[k + 1], xtol=_ROOT_XTOL))
         start = grid[-1]
         grid = np.arange(start, start + max(np.pi * (n - len(roots) + 1), np.pi), 0.01)
     return np.array(roots[:n], dtype=float)

@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.optimize import brentq
+from flexarm.link.roots import bracketed_root
 
 from flexarm.link.beam import ModalBasis, gauss_points, make_basis
 from flexarm.errors import ModelError
@@ -406,7 +406,7 @@ def timoshenko_cantilever_frequencies(n: int, length: float, EI: float, mass_per
         values = np.array([f(B) for B in grid])
         for k in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
             if (grid[k] - big_b_cut) * (grid[k + 1] - big_b_cut) > 0:   # not across the cut-off
-                roots.append(brentq(f, grid[k], grid[k + 1], xtol=1e-14, rtol=1e-15))
+                roots.append(bracketed_root(f, grid[k], grid[k + 1], xtol=1e-14))
         start = grid[-1]
     big_b = np.sort(np.array(roots))[:n]
     return big_b**2 * np.sqrt(EI / (mass_per_length * length**4))
