@@ -64,3 +64,77 @@ def test_cli_runs_on_the_generated_engine(capsys):
                  "--trajectory", "cycloidal", "--to", "90,90", "--duration", "5",
                  "--controller", "mu-tip", "--t-end", "0.2", "--json"]) == 0
     assert '"status": "ok"' in capsys.readouterr().out
+
+
+def _random_rows(model, rng, rows):
+    """Output rows x = (q, v, W, D): angles over the circle, deflections ~ 1 % of the length."""
+    q = rng.uniform(-np.pi, np.pi, (rows, model.nq))
+    for i in range(model.n_links):
+        sl = model.elastic_slice(i)
+        q[:, sl] = 0.01 * model.spec.links[i].length * rng.normal(size=(rows, sl.stop - sl.start))
+    return np.hstack([q, rng.normal(size=(rows, model.nq)), np.zeros((rows, 2))])
+
+
+@pytest.mark.parametrize("arm, kind, options", [
+    ("damaren1998", "mu-tip", dict(mu=0.96)),
+    ("morris_madani", "mu-tip", dict(mu=0.7)),                     # gravity, 2 links x 3 modes
+    ("morris_madani", "joint-pd", dict(gravity_compensation=True)),
+    ("morris_madani", "joint-pd", dict()),
+    ("bascetta_prototype", "feedforward", dict()),
+    ("morris_madani", "feedforward", dict()),        # + the flexible holding-torque table
+])
+def test_generated_control_law_equals_the_engines(arm, kind, options):
+    # fa_control_law (generated: the controller's rigid model's inverse dynamics, the undeformed
+    # arm's gravity torque and the mu-tip feedback derived over symbols in link frames) against
+    # the engine's compiled law (numeric world-frame recursion and tip kinematics), both run by
+    # the loop's own torques_along at random states and times of the move. Same sums in another
+    # order: round-off of ~100 operations, 1e-15..1e-14 relative; 1e-12 is the brief's bound.
+    from flexarm.sim.closed_loop import torques_along
+    from flexarm.sim.simulate import generated_model, loop_args
+
+    model = build_model(load_example(arm))
+    plan = plan_run(model, to=[0.5, -0.4], duration=1.0, controller=kind, **options)
+    generated = generated_model(model, plan.controller)
+    on_engine = loop_args(model, plan.controller, plan.trajectory)
+    on_generated = loop_args(model, plan.controller, plan.trajectory, None,
+                             generated.forward_dynamics_cfunc(), generated.control_law_cfunc())
+    rng = np.random.default_rng(7)
+    t, x = np.sort(rng.uniform(0.0, 1.2, 25)), _random_rows(model, rng, 25)
+    tau_engine, tau_generated = np.empty((25, 2)), np.empty((25, 2))
+    torques_along(t, x, on_engine, tau_engine)
+    torques_along(t, x, on_generated, tau_generated)
+    scale = np.abs(tau_engine).max()
+    assert scale > 0.1          # the law acts (not a comparison of zeros)
+    assert np.abs(tau_generated - tau_engine).max() < 1e-12 * scale, \
+        np.abs(tau_generated - tau_engine).max() / scale
+
+
+def test_generated_joint_pd_run_retraces_the_engine_under_gravity():
+    # Morris & Madani's arm (vertical plane) from its static equilibrium, default joint PD with
+    # the flexible holding-torque table and the rigid inverse dynamics: everything the
+    # generated law and dynamics do under gravity; 0.5 s of a 1 s move at rtol 1e-10.
+    model = build_model(load_example("morris_madani"))
+    plan = plan_run(model, to=np.radians([30.0, -30.0]), duration=1.0, t_end=0.5,
+                    controller="joint-pd", rtol=1e-10, atol=1e-12)
+    runs = {engine: simulate(model, plan.trajectory, plan.controller, engine=engine,
+                             **plan.settings) for engine in ("engine", "generated")}
+    engine, generated = runs["engine"], runs["generated"]
+    assert engine.status == generated.status == "ok"
+    assert np.linalg.norm(engine.tip_xy[-1, -1] - engine.tip_xy[0, -1]) > 0.05
+    assert np.abs(generated.tip_xy[-1, -1] - engine.tip_xy[-1, -1]).max() < 1e-9
+    assert np.abs(generated.tau - engine.tau).max() < 1e-6
+
+
+def test_run_file_names_the_engine(tmp_path, capsys):
+    run = tmp_path / "run.toml"
+    run.write_text('[integrator]\nengine = "generated"\nt_end = 0.05\n')
+    assert main(["simulate", "--example", "damaren1998", "--run", str(run), "--json"]) == 0
+    assert '"engine": "generated"' in capsys.readouterr().out
+    run.write_text('[integrator]\nengine = "diesel"\n')
+    assert main(["simulate", "--example", "damaren1998", "--run", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{run}: integrator.engine" in err[0] and "expected one of" in err[0]
+    # a command-line --engine wins, and the file's value is still checked
+    assert main(["simulate", "--example", "damaren1998", "--run", str(run), "--engine",
+                 "engine"]) == 2
+    assert "integrator.engine" in capsys.readouterr().err

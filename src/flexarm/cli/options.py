@@ -29,7 +29,7 @@ RUN_FILE_KEYS = {
     "trajectory": {"profile", "from", "to", "to_xy", "duration"},
     "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
                    "gravity_compensation"},
-    "integrator": {"rtol", "atol", "dt", "t_end", "method"},
+    "integrator": {"rtol", "atol", "dt", "t_end", "method", "engine"},
 }
 MAX_RUN_FILE_BYTES = 1_000_000
 OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),

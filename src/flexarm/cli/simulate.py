@@ -48,7 +48,7 @@ along the reference instead (their torque is reported).
 
 A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
 [controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation and
-[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
+[integrator] method/engine/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
 steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
 max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
 warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
@@ -91,10 +91,11 @@ def register(add, arm_args) -> None:
                    help="integrator: dopri5 = compiled explicit Dormand-Prince 5(4) (default); "
                         "radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a light "
                         "rotor, many modes), fastest at loose --rtol; bdf = SciPy's BDF")
-    p.add_argument("--engine", choices=ENGINES, default="engine",
-                   help="forward dynamics: engine = the compiled recursive kernels (default); "
-                        "generated = the arm's generated C model (flexarm codegen; generated "
-                        "and compiled once per arm, then cached; revolute chains on a fixed base)")
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="closed loop: engine = the compiled recursive kernels (default); "
+                        "generated = the arm's generated C model and controller law (flexarm "
+                        "codegen; generated and compiled once per arm, then cached; revolute "
+                        "chains on a fixed base)")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-9)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance (default 1e-12)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")
@@ -204,6 +205,16 @@ def run_options(model, options: Options) -> dict:
         start_state=get("--start"))
 
 
+def _run_engine(options: Options) -> str:
+    """The closed loop's engine (``simulate(engine=)``) from --engine or the run file's
+    [integrator] engine."""
+    engine = options.get("--engine", "integrator", "engine", "engine")
+    if engine not in ENGINES:
+        raise OptionError(options.origin("--engine"), repr(engine),
+                          f"expected one of {', '.join(ENGINES)}")
+    return engine
+
+
 def _first_run_notice(method: str) -> None:
     """Say so on a terminal when this run must compile the closed loop first (a fresh install;
     off a terminal the JSON's jit_s tells)."""
@@ -259,21 +270,23 @@ def command_simulate(args) -> int:
     try:
         chosen = run_options(model, options)
         plan = plan_run(model, **chosen)
+        engine = _run_engine(options)
     except OptionError as error:
         raise options.renamed(error) from None
     if args.run:     # the run file's values the command line overrode are checked too
         in_file = options.file_only()
         try:
             run_options(model, in_file)
+            _run_engine(in_file)
         except OptionError as error:
             raise in_file.renamed(error) from None
     progress = None if args.json and sys.stderr.isatty() else progress_printer()
     _first_run_notice(plan.settings["method"])
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
-                                                           open_low=True), engine=args.engine,
+                                                           open_low=True), engine=engine,
                       **plan.settings)
-    result.meta["run_options"] = _recorded(chosen, options, args)
+    result.meta["run_options"] = {**_recorded(chosen, options, args), "engine": engine}
     write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
     summary = run_summary(model, result)
     if args.json:

@@ -29,8 +29,10 @@ LAGRANGE_MAX_NQ = 12
 ~15 s at nq = 12 (3 links x 3 modes); larger arms report it as skipped."""
 
 
-def derive(model, functions=None):
-    """The straight-line code of every function of ``model`` (:class:`symbolic.Derivation`)."""
+def derive(model, functions=None, control_law: bool = False, rigid=None):
+    """The straight-line code of every function of ``model`` (:class:`symbolic.Derivation`),
+    and with ``control_law`` the pieces of the controller law (``rigid``: the controller's
+    rigid model, for its inverse dynamics; see :func:`generate`)."""
     try:
         from . import symbolic as _d
     except ImportError as exc:
@@ -38,7 +40,11 @@ def derive(model, functions=None):
             raise
         raise OptionError("symengine", "not installed",
                           "deriving a model needs it: pip install 'flexarm[codegen]'") from None
-    return _d.derive(model, functions or _d.FUNCTIONS)
+    functions = tuple(functions or _d.FUNCTIONS)
+    if control_law:
+        functions += tuple(f for f in _d.CONTROL_FUNCTIONS
+                           if f != "rigid_inverse_dynamics" or rigid is not None)
+    return _d.derive(model, functions, rigid=rigid)
 
 
 def load(directory, cflags=None):
@@ -48,7 +54,8 @@ def load(directory, cflags=None):
     return _load(directory, cflags)
 
 
-def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
+def generate(model, out_dir, target: str = "c", lagrange: bool = True,
+             control_law: bool = False, rigid=None) -> dict:
     """Derive ``model``'s functions and write ``target`` into ``out_dir``.
 
     Parameters
@@ -60,6 +67,13 @@ def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
         'sfunction' also writes the C MEX S-function source.
     lagrange : bool
         Also count the plain Euler-Lagrange expansion (arms with nq <= LAGRANGE_MAX_NQ).
+    control_law : bool
+        Also generate the controller law of a closed loop (``fa_control_law``: joint PD with
+        the undeformed arm's gravity torque, Damaren's mu-tip feedback; docs/codegen.md
+        section 9).
+    rigid : flexarm.model.Model or None
+        With ``control_law``: the controller's rigid model (``flexarm.control.rigid_model``),
+        whose inverse dynamics along the reference the law adds (None: a law without it).
 
     Returns
     -------
@@ -76,7 +90,7 @@ def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
     from flexarm.codegen.flexrob import flexrob_comparison
 
     t0 = time.perf_counter()
-    d = derive(model)
+    d = derive(model, control_law=control_law, rigid=rigid)
     derive_s = time.perf_counter() - t0
     options = {"geometric_stiffening": model.geometric_stiffening, "motor_model": model.motor_model}
     files = write_c(d, out_dir, options)
@@ -99,27 +113,33 @@ def generate(model, out_dir, target: str = "c", lagrange: bool = True) -> dict:
             "total_s": time.perf_counter() - t0}
 
 
-def _cache_key(model) -> str:
-    """Hash of everything the generated code depends on: the arm, the options, the version."""
+def _cache_key(model, rigid) -> str:
+    """Hash of everything the generated code depends on: the arm, the options, the controller's
+    rigid model, the version and the generator's source."""
     from .. import __version__
     from flexarm.arm.spec import dump_arm
-    text = "\n".join([dump_arm(model.spec), str(model.geometric_stiffening), model.motor_model,
-                      __version__, Path(__file__).with_name("symbolic.py").read_text()])
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
+    here = Path(__file__).parent
+    parts = [dump_arm(model.spec), str(model.geometric_stiffening), model.motor_model,
+             __version__] + [(here / f).read_text() for f in ("symbolic.py", "c_target.py")]
+    if rigid is not None:
+        parts += [dump_arm(rigid.spec), rigid.motor_model]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:20]
 
 
-def compiled_model(model, cache_dir=None):
-    """The C target of ``model``, generated and compiled once per arm and options, then taken
-    from the cache (``cache_dir``, default $FLEXARM_CACHE or ~/.cache/flexarm/codegen).
+def compiled_model(model, cache_dir=None, rigid=None):
+    """The C target of ``model`` with its controller law (``rigid``: the controller's rigid
+    model, or None), generated and compiled once per arm and options, then taken from the
+    cache (``cache_dir``, default $FLEXARM_CACHE or ~/.cache/flexarm/codegen).
 
     Returns
     -------
     CompiledModel
-        Its ``forward_dynamics_cfunc()`` is the compiled right-hand side for @njit loops.
+        Its ``forward_dynamics_cfunc()`` and ``control_law_cfunc()`` are the compiled
+        right-hand side for @njit loops.
     """
     root = Path(cache_dir or os.environ.get("FLEXARM_CACHE")
                 or Path.home() / ".cache" / "flexarm" / "codegen")
-    folder = root / _cache_key(model)
+    folder = root / _cache_key(model, rigid)
     if not (folder / "model.json").is_file():
-        generate(model, folder, target="c", lagrange=False)
+        generate(model, folder, target="c", lagrange=False, control_law=True, rigid=rigid)
     return load(folder)

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm.choices import FEEDBACKS
 from flexarm.errors import ModelError, OptionError
 from flexarm.codegen.program import Code, print_expr
 
@@ -56,7 +57,30 @@ _SIGNATURES = {
                "Kinetic, elastic and gravitational energy (J): e[0], e[1], e[2]."),
     "end_effector": ("const double *q", "xy", "2",
                      "World position (m) of the tip of the last link."),
+    "undeformed_gravity": ("const double *q", "g", "FA_N_LINKS",
+                           "Joint rows of the gravity term at (theta, q_e = 0): the joint-PD\n"
+                           " * gravity compensation (reads q[0..FA_N_LINKS-1])."),
+    "mu_tip_feedback": ("const double *q, const double *v, const double *r, const double *rd, "
+                        "const double *Kp, const double *Kd, double mu", "tau", "FA_N_LINKS",
+                        "Damaren's mu-tip feedback -J(theta, 0)^T [Kd (rho_mu' - rho_d') +\n"
+                        " * Kp (rho_mu - rho_d)], rho_mu = mu rho + (1 - mu) F(theta, 0); r, rd: the\n"
+                        " * reference joint angles and rates; Kp, Kd: 2x2 Cartesian gains, row-major."),
+    "rigid_inverse_dynamics": ("const double *q, const double *v, const double *a", "tau",
+                               "FA_N_LINKS",
+                               "Inverse dynamics of the controller's rigid model (links made rigid),\n"
+                               " * with gravity, at joint angles q, rates v, accelerations a [FA_N_LINKS]."),
 }
+CONTROL_LAW = "control_law"
+_CONTROL_ARGS = ("const double *q, const double *v, const double *theta_d, const double *rate_d, "
+                 "const double *accel_d, int feedback, int inverse_dynamics, "
+                 "int gravity_compensation, double mu, const double *Kp, const double *Kd, "
+                 "double *tau")
+_CONTROL_DOC = ("The controller law of flexarm.sim.controller.Controller, ADDED to tau[FA_N_LINKS]:\n"
+                " * the rigid inverse dynamics along the reference (theta_d, rate_d, accel_d) when\n"
+                " * inverse_dynamics, then the feedback: FA_FEEDBACK_JOINT_PD, Kp (theta_d - theta) +\n"
+                " * Kd (rate_d - theta') (Kp, Kd: FA_N_LINKS^2, row-major) plus the undeformed arm's\n"
+                " * gravity torque when gravity_compensation; FA_FEEDBACK_MU_TIP, fa_mu_tip_feedback;\n"
+                " * FA_FEEDBACK_NONE, nothing.")
 _FD_ARGS = "const double *q, const double *v, const double *tau"
 _FD_DOC = ("Accelerations acc = M^{-1}([tau; 0] - bias(q, v)) by an unrolled LDL^T factorisation;\n"
            " * tau has FA_N_LINKS joint torques. Returns 0, or 1 + j when the pivot of coordinate j\n"
@@ -102,7 +126,43 @@ def _header(derivation, title: str) -> str:
         else:
             args, o, size, doc = _SIGNATURES[name]
             out += [f"/* {doc}\n * Output {o}[{size}]. */", f"void fa_{name}({args}, double *{o});", ""]
+    if has_control_law(derivation):
+        out += [f"#define FA_FEEDBACK_{kind.upper().replace('-', '_')} {code}"
+                for code, kind in enumerate(FEEDBACKS)]
+        out += [f"/* {_CONTROL_DOC} */", f"void fa_{CONTROL_LAW}({_CONTROL_ARGS});", ""]
     return "\n".join(out + [f"#endif /* {guard} */", ""])
+
+
+def has_control_law(derivation) -> bool:
+    """Whether ``derivation`` holds the pieces of fa_control_law (symbolic.CONTROL_FUNCTIONS;
+    the rigid inverse dynamics is optional)."""
+    return {"undeformed_gravity", "mu_tip_feedback"} <= set(derivation.codes)
+
+
+def _control_law(derivation) -> str:
+    """fa_control_law: the controller law's sums around the generated pieces (the loops are
+    the engine's flexarm.sim.closed_loop.controller_torque, over the arm's size)."""
+    rigid = "rigid_inverse_dynamics" in derivation.codes
+    lines = [f"void fa_{CONTROL_LAW}({_CONTROL_ARGS})", "{", "    double w[FA_N_LINKS];",
+             "    int j, k;"]
+    if rigid:
+        lines += ["    if (inverse_dynamics) {",
+                  "        fa_rigid_inverse_dynamics(theta_d, rate_d, accel_d, w);",
+                  "        for (j = 0; j < FA_N_LINKS; j++) tau[j] += w[j];", "    }"]
+    else:       # generated without the controller's rigid model: the caller must not ask for it
+        lines += ["    (void)accel_d;", "    (void)inverse_dynamics;"]
+    lines += ["    if (feedback == FA_FEEDBACK_JOINT_PD) {",
+              "        for (j = 0; j < FA_N_LINKS; j++)",
+              "            for (k = 0; k < FA_N_LINKS; k++)",
+              "                tau[j] += Kp[j * FA_N_LINKS + k] * (theta_d[k] - q[k])",
+              "                          + Kd[j * FA_N_LINKS + k] * (rate_d[k] - v[k]);",
+              "        if (gravity_compensation) {",
+              "            fa_undeformed_gravity(q, w);",
+              "            for (j = 0; j < FA_N_LINKS; j++) tau[j] += w[j];", "        }",
+              "    } else if (feedback == FA_FEEDBACK_MU_TIP) {",
+              "        fa_mu_tip_feedback(q, v, theta_d, rate_d, Kp, Kd, mu, w);",
+              "        for (j = 0; j < FA_N_LINKS; j++) tau[j] += w[j];", "    }", "}"]
+    return "\n".join(lines)
 
 
 def model_source(derivation) -> str:
@@ -115,6 +175,8 @@ def model_source(derivation) -> str:
         else:
             parts.append(_function(name, code))
         parts.append("")
+    if has_control_law(derivation):
+        parts += [_control_law(derivation), ""]
     return "\n".join(parts)
 
 
@@ -141,7 +203,8 @@ def manifest(derivation, options: dict) -> dict:
     """What model.json holds: the arm, the options, sizes, names, operation counts."""
     m = derivation.model
     return {"arm": m.spec.name, "n_links": m.n_links, "nq": m.nq, "q_names": list(m.q_names),
-            "options": options,
+            "options": options, "control_law": has_control_law(derivation),
+            "rigid_inverse_dynamics": "rigid_inverse_dynamics" in derivation.codes,
             "ops": {k: c.ops.as_dict() for k, c in derivation.codes.items()},
             "derive_seconds": {k: round(t, 4) for k, t in derivation.seconds.items()}}
 
@@ -187,10 +250,23 @@ def build(directory: Path, cflags=None) -> Path:
     return lib
 
 
-def _pointer_arguments(name: str) -> int:
-    """How many array arguments fa_<name> takes (the inputs, then the output)."""
-    inputs = _FD_ARGS if name == "forward_dynamics" else _SIGNATURES[name][0]
-    return inputs.count("*") + 1
+def _argtypes(arguments: str) -> list:
+    """The ctypes argument types of a C argument list (pointers, int, double)."""
+    kinds = []
+    for arg in arguments.split(","):
+        kinds.append(ctypes.c_void_p if "*" in arg else
+                     ctypes.c_int if arg.split()[0] == "int" else ctypes.c_double)
+    return kinds
+
+
+def _c_arguments(name: str) -> str:
+    """fa_<name>'s C argument list, its output included."""
+    if name == "forward_dynamics":
+        return _FD_ARGS + ", double *acc"
+    if name == CONTROL_LAW:
+        return _CONTROL_ARGS
+    args, out, _, _ = _SIGNATURES[name]
+    return f"{args}, double *{out}"
 
 
 class CompiledModel:
@@ -218,7 +294,7 @@ class CompiledModel:
         for name in info["ops"]:
             f = getattr(library, f"fa_{name}")
             f.restype = ctypes.c_int if name == "forward_dynamics" else None
-            f.argtypes = [ctypes.c_void_p] * _pointer_arguments(name)
+            f.argtypes = _argtypes(_c_arguments(name))
             self._funcs[name] = f
         # input and output buffers with their addresses, reused by every call (one
         # CompiledModel per thread, like flexarm.model.Data)
@@ -295,6 +371,15 @@ class CompiledModel:
         float64 arrays; no checks: the caller's loop owns the shapes)."""
         proto = ctypes.CFUNCTYPE(ctypes.c_int, *(ctypes.c_void_p,) * 4)
         return proto(("fa_forward_dynamics", self.library))
+
+    def control_law_cfunc(self):
+        """The C ``fa_control_law`` (flexarm_model.h) as a ctypes function, for @njit loops
+        (arrays as ``x.ctypes.data``; no checks); ModelError if the library was generated
+        without the controller law (:func:`flexarm.codegen.compiled_model` generates it)."""
+        if not self.info.get("control_law"):
+            raise ModelError(f"{self.directory}: generated without the controller law")
+        proto = ctypes.CFUNCTYPE(None, *_argtypes(_CONTROL_ARGS))
+        return proto((f"fa_{CONTROL_LAW}", self.library))
 
     def __repr__(self) -> str:
         return f"CompiledModel({self.info.get('arm')!r}, nq={self.nq}, dir={str(self.directory)!r})"

@@ -29,7 +29,7 @@ from flexarm.engine.model import Model
 from flexarm.codegen.program import Code, Program, number
 from flexarm.errors import ModelError
 
-__all__ = ["Derivation", "derive", "FUNCTIONS", "ZERO_RTOL", "PIVOT_RTOL"]
+__all__ = ["Derivation", "derive", "FUNCTIONS", "CONTROL_FUNCTIONS", "ZERO_RTOL", "PIVOT_RTOL"]
 
 ZERO_RTOL = 1e-14
 """Constants below this fraction of the largest entry of their array are exact zeros."""
@@ -40,6 +40,11 @@ definite (the engine's criterion, flexarm.rnea.PIVOT_RTOL)."""
 
 FUNCTIONS = ("inverse_dynamics", "mass_matrix", "bias_forces", "gravity_forces",
              "forward_dynamics", "energy", "end_effector")
+
+CONTROL_FUNCTIONS = ("undeformed_gravity", "mu_tip_feedback", "rigid_inverse_dynamics")
+"""The pieces of the controller law (flexarm.sim.controller.Controller) that depend on the arm:
+the undeformed arm's gravity torque (joint PD), Damaren's mu-tip feedback, and the inverse
+dynamics of the controller's rigid model (derived from that model, ``derive(..., rigid=)``)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -346,24 +351,36 @@ def _link_energy(L: LinkNumbers, g: Geometry, qd, v0, wd):
                   + wd * wd * g.J + 2 * wd * hq + rdrd)
 
 
-def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool) -> list:
-    """[kinetic, elastic, gravitational] energy as expressions."""
-    T = Ve = se.Integer(0)
+def _velocities(prog: Program, links: list, geo: list, v) -> list:
+    """Per link, in its own frame: (origin velocity v0, link rate, tip velocity, tip rate)
+    (docs/dynamics.md section 8)."""
+    out = []
     vel = (se.Integer(0), se.Integer(0))
     w_prev = se.Integer(0)
     for i, (L, g) in enumerate(zip(links, geo)):
-        o, n = L.offset, L.n
-        qe, qd = q[o:o + n], v[o:o + n]
+        qd = v[L.offset:L.offset + L.n]
         v0 = prog.names(_rotate_in(g, *vel))
         wd = prog.name(w_prev + v[i])
-        T = T + _link_energy(L, g, qd, v0, wd)
-        psid = w_prev + number(L.gear_ratio) * v[i] if complete else number(L.gear_ratio) * v[i]
-        T = T + 0.5 * number(L.rotor_inertia) * psid * psid
         ddx = -_vdot(g.Sq, qd)
         vel = prog.names((v0[0] - wd * g.dy + ddx, v0[1] + wd * g.dx + _dot(L.phi_tip, qd)))
         w_prev = prog.name(wd + _dot(L.dphi_tip, qd))
+        out.append((v0, wd, vel, w_prev))
+    return out
+
+
+def energy(prog: Program, links: list, geo: list, q, v, gravity, complete: bool) -> list:
+    """[kinetic, elastic, gravitational] energy as expressions."""
+    T = Ve = se.Integer(0)
+    w_prev = se.Integer(0)
+    for i, (L, g, (v0, wd, vel, w_tip)) in enumerate(zip(links, geo, _velocities(prog, links, geo, v))):
+        o, n = L.offset, L.n
+        qe, qd = q[o:o + n], v[o:o + n]
+        T = T + _link_energy(L, g, qd, v0, wd)
+        psid = w_prev + number(L.gear_ratio) * v[i] if complete else number(L.gear_ratio) * v[i]
+        T = T + 0.5 * number(L.rotor_inertia) * psid * psid
+        w_prev = w_tip
         T = T + 0.5 * number(L.tip_mass) * (vel[0] * vel[0] + vel[1] * vel[1]) \
-            + 0.5 * number(L.tip_inertia) * w_prev * w_prev
+            + 0.5 * number(L.tip_inertia) * w_tip * w_tip
         Ve = Ve + 0.5 * _quad(qe, L.Kee, qe)
     gx, gy = (number(x) for x in gravity)
     Vg = se.Integer(0)
@@ -497,6 +514,47 @@ class _Builder:
         tip = _world_frames(prog, self.links, geo)[-1][4:]
         return prog.finish(list(tip), [self.q])
 
+    def undeformed(self, prog, theta) -> tuple:
+        """Coordinates (theta, 0) and the geometry of the undeformed arm at joint angles theta."""
+        q = list(theta) + [se.Integer(0)] * (self.nq - self.nl)
+        return q, _geometries(prog, self.links, q)
+
+    def rigid_tip(self, prog, theta, rate) -> tuple:
+        """The undeformed arm's end effector (x, y, x', y') at (theta, rate) and its Jacobian
+        J (2 x n): a column is k x (end - origin of link j)."""
+        _, geo = self.undeformed(prog, theta)
+        frames = _world_frames(prog, self.links, geo)
+        ex, ey = frames[-1][4:]
+        J = [prog.names([-(ey - f[3]) for f in frames]), prog.names([ex - f[2] for f in frames])]
+        return (ex, ey, *prog.names([_vdot(row, rate) for row in J])), J
+
+    def undeformed_gravity(self) -> Code:
+        """The joint rows of the gravity term at (theta, q_e = 0) (n,)."""
+        prog = Program("t", inline=self.inline)
+        q, geo = self.undeformed(prog, self.q[:self.nl])
+        g = rnea(prog, self.links, geo, q, self.zeros, self.zeros, self.base_acc(True),
+                 self.complete, False)
+        return prog.finish(g[:self.nl], [self.q])
+
+    def mu_tip_feedback(self) -> Code:
+        """Damaren 1998 eq. 39, ``-J(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
+        with ``rho_mu = mu rho + (1 - mu) F(theta, 0)`` (n,); inputs q, v, the reference r, rd
+        (n each), Kp, Kd (2 x 2, row-major) and mu."""
+        n = self.nl
+        prog, geo = self.start()
+        ref, ref_rate = symbols("r", n), symbols("rd", n)
+        Kp, Kd, mu = symbols("Kp", 4), symbols("Kd", 4), se.Symbol("mu")
+        C, S, _, _, tx, ty = _world_frames(prog, self.links, geo)[-1]
+        vx, vy = _velocities(prog, self.links, geo, self.v)[-1][2]
+        tip = (tx, ty, *prog.names((C * vx - S * vy, S * vx + C * vy)))
+        rigid, J = self.rigid_tip(prog, self.q[:n], self.v[:n])
+        reference, _ = self.rigid_tip(prog, ref, ref_rate)
+        e = prog.names([mu * tip[k] + (1 - mu) * rigid[k] - reference[k] for k in range(4)])
+        force = prog.names([_sum([Kp[2 * r + c] * e[c] + Kd[2 * r + c] * e[2 + c]
+                                  for c in range(2)]) for r in range(2)])
+        tau = [-(J[0][j] * force[0] + J[1][j] * force[1]) for j in range(n)]
+        return prog.finish(tau, [self.q, self.v, ref, ref_rate, Kp, Kd, [mu]])
+
 
 def check_supported(model: Model) -> None:
     """The generator covers revolute chains on a fixed base (the seeds' arms); refuse the rest."""
@@ -514,13 +572,24 @@ def check_supported(model: Model) -> None:
                          "chains on a fixed base (use the engine for this arm)")
 
 
-def derive(model: Model, functions=FUNCTIONS) -> Derivation:
-    """Generate the straight-line code of ``functions`` (names from ``FUNCTIONS``) for ``model``."""
+def derive(model: Model, functions=FUNCTIONS, rigid: Model | None = None) -> Derivation:
+    """Generate the straight-line code of ``functions`` (names from ``FUNCTIONS`` and
+    ``CONTROL_FUNCTIONS``) for ``model``; 'rigid_inverse_dynamics' is that of ``rigid`` (a model
+    with rigid links, nq = n_links: the controller's, flexarm.control.rigid_model)."""
     check_supported(model)
-    b = _Builder(model)
+    builders = {"model": _Builder(model)}
+    if "rigid_inverse_dynamics" in functions:
+        if rigid is None or rigid.nq != rigid.n_links or rigid.n_links != model.n_links:
+            raise ModelError(f"codegen: rigid_inverse_dynamics needs a rigid model of "
+                             f"{model.n_links} joints (flexarm.control.rigid_model)")
+        check_supported(rigid)
+        builders["rigid"] = _Builder(rigid)
     codes, seconds = {}, {}
     for name in functions:
         t0 = time.perf_counter()
-        codes[name] = getattr(b, name)()
+        if name == "rigid_inverse_dynamics":
+            codes[name] = builders["rigid"].inverse_dynamics()
+        else:
+            codes[name] = getattr(builders["model"], name)()
         seconds[name] = time.perf_counter() - t0
     return Derivation(model=model, codes=codes, seconds=seconds)

@@ -11,16 +11,18 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
              reference=ReferenceArgs(...),           the joint reference
              prescribed, any_prescribed,             joints driven along the reference
              scratch=Scratch(...),                   preallocated vectors
-             forward_dynamics=None)                  or the generated C forward dynamics
+             forward_dynamics=None,                  or the generated C forward dynamics
+             control_law=None)                       or the generated C controller law
 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
 
-Engines: ``forward_dynamics`` None runs the engine's kernel; a ctypes function (the generated
-``fa_forward_dynamics`` of :meth:`flexarm.codegen.c_target.CompiledModel.forward_dynamics_cfunc`)
-runs the generated C instead. :func:`_accelerations` picks one by the field's type when Numba
-compiles, so each engine is its own cached specialisation and the engine path has no branch;
-the C function's address is read from the argument at run time, so one cache serves every arm.
+Engines: ``forward_dynamics`` and ``control_law`` None run the engine's kernels; ctypes functions
+(the generated ``fa_forward_dynamics`` and ``fa_control_law`` of
+:class:`flexarm.codegen.c_target.CompiledModel`) run the generated C instead. :func:`_accelerations`
+and :func:`_generated_law` pick one by the field's type when Numba compiles, so each engine is its own
+cached specialisation and the engine path has no branch; the C functions' addresses are read
+from the argument at run time, so one cache serves every arm.
 
 Speed: a compiled call that receives a tuple of arrays pays reference counts on every array in
 it, so the right-hand side and its helpers are inlined (``inline="always"``) and hand leaves,
@@ -118,6 +120,7 @@ class LoopArgs(NamedTuple):
     any_prescribed: bool
     scratch: Scratch
     forward_dynamics: object = None   # None: the engine; else fa_forward_dynamics (ctypes)
+    control_law: object = None        # None: the engine; else fa_control_law (ctypes)
 
 
 def make_scratch(n: int, nq: int) -> Scratch:
@@ -145,19 +148,37 @@ def _interp_row(times, table, t, j):
 
 
 @njit(cache=True, inline="always")
-def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau):
+def _reference_and_table(t, control, reference, scratch, tau):
+    """The reference at t into the scratch vectors, and the feedforward table's torque into tau."""
+    code, theta0, theta1, duration, times, values, rates, accels = reference
+    evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
+                       scratch.ref_theta, scratch.ref_rate, scratch.ref_accel)
+    ff_times, ff_torques = control.ff_times, control.ff_torques
+    for j in range(tau.size):
+        tau[j] = _interp_row(ff_times, ff_torques, t, j)
+
+
+@njit(cache=True, inline="always")
+def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau,
+                      control_law):
     """The joint torques (n,) of the controller at time t and state (q, v), written into tau:
-    feedforward table + rigid inverse dynamics along the reference + feedback."""
-    feedback, Kp, Kd, mu, gravity_compensation, ff_times, ff_torques, inverse_dynamics, rigid = control
+    feedforward table + rigid inverse dynamics along the reference + feedback, on the engine's
+    kernels (``control_law`` None) or in the generated C ``fa_control_law``."""
+    _reference_and_table(t, control, reference, scratch, tau)
+    if not _generated_law(control_law, q, v, control, scratch, tau):
+        _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau)
+
+
+@njit(cache=True, inline="always")
+def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
+    """Add the rigid inverse dynamics along the reference (in scratch) and the feedback to tau."""
+    feedback, Kp, Kd, mu = control.feedback, control.Kp, control.Kd, control.mu
+    gravity_compensation, inverse_dynamics, rigid = (control.gravity_compensation,
+                                                     control.inverse_dynamics, control.rigid)
     ref_theta, ref_rate, ref_accel = scratch.ref_theta, scratch.ref_rate, scratch.ref_accel
     q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
     tips, jacobian = scratch.tips, scratch.jacobian
     n = tau.size
-    code, theta0, theta1, duration, times, values, rates, accels = reference
-    evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
-                       ref_theta, ref_rate, ref_accel)
-    for j in range(n):
-        tau[j] = _interp_row(ff_times, ff_torques, t, j)
     if inverse_dynamics:
         # rigid inverse dynamics along the reference (Damaren's tau_inv)
         r_ilink, r_flink, r_modal, r_glob, r_work = rigid
@@ -186,12 +207,36 @@ def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, referen
             rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
             tips[3, 0, r] = rho_mu - tips[2, e, r]
             tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
+        err = tips[3, 0]        # the Cartesian force, once (not per joint)
+        fx = Kd[0, 0] * err[2] + Kp[0, 0] * err[0] + Kd[0, 1] * err[3] + Kp[0, 1] * err[1]
+        fy = Kd[1, 0] * err[2] + Kp[1, 0] * err[0] + Kd[1, 1] * err[3] + Kp[1, 1] * err[1]
         for j in range(n):
-            for r in range(2):
-                force = 0.0
-                for c in range(2):
-                    force += Kd[r, c] * tips[3, 0, 2 + c] + Kp[r, c] * tips[3, 0, c]
-                tau[j] -= jacobian[r, j] * force
+            tau[j] -= jacobian[0, j] * fx + jacobian[1, j] * fy
+
+
+def _generated_law(control_law, q, v, control, scratch, tau):
+    """With a generated ``fa_control_law`` (ctypes), add its torques to tau and return True; with
+    None, return False (chosen when Numba compiles, like :func:`_accelerations`; the overload
+    calls nothing inlined, which Numba's inliner does not support inside an overload)."""
+
+
+@overload(_generated_law, inline="always")
+def _generated_law_of(control_law, q, v, control, scratch, tau):
+    if isinstance(control_law, types.NoneType):
+        def engine(control_law, q, v, control, scratch, tau):
+            return False
+        return engine
+
+    def generated(control_law, q, v, control, scratch, tau):
+        # the C law adds the rigid inverse dynamics and the feedback (Kp, Kd: C-contiguous,
+        # Controller.pack); the reference and the table are the run's, evaluated before
+        control_law(q.ctypes.data, v.ctypes.data, scratch.ref_theta.ctypes.data,
+                    scratch.ref_rate.ctypes.data, scratch.ref_accel.ctypes.data,
+                    np.int32(control.feedback), np.int32(control.inverse_dynamics),
+                    np.int32(control.gravity_compensation), control.mu, control.Kp.ctypes.data,
+                    control.Kd.ctypes.data, tau.ctypes.data)
+        return True
+    return generated
 
 
 # ---------------------------------------------------------------------------------------------
@@ -260,8 +305,9 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
     (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
-     forward_dynamics) = args
-    controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau)
+     forward_dynamics, control_law) = args
+    controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau,
+                      control_law)
     if any_prescribed:
         return _prescribed_accelerations(args, q, v, tau, acc)
     return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc)
@@ -325,8 +371,8 @@ def torques_along(t_out, x_out, args, torques):
     tau, acc = scratch.tau, scratch.acc
     for k in range(t_out.size):
         q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
-        controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob, args.work,
-                          args.control, args.reference, scratch, tau)
+        controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob,
+                          args.work, args.control, args.reference, scratch, tau, args.control_law)
         if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
             _prescribed_accelerations(args, q, v, tau, acc)
         torques[k, :] = tau

@@ -108,7 +108,8 @@ class Controller:
     def _gain(name: str, gain, size: int) -> np.ndarray:
         expected = f"expected {size} finite gains (or a {size}x{size} matrix)"
         try:
-            gain = np.zeros((size, size)) if gain is None else np.asarray(gain, float)
+            # C order: the generated controller law reads the gains as row-major arrays
+            gain = np.zeros((size, size)) if gain is None else np.array(gain, float, order="C")
         except (TypeError, ValueError):
             raise OptionError(name, repr(gain), expected) from None
         if gain.ndim == 1 and gain.size == size:

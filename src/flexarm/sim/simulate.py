@@ -58,24 +58,25 @@ def integrator_carry(method: str, nx: int):
 # the Python driver
 # ---------------------------------------------------------------------------------------------
 def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
-              prescribed=None, forward_dynamics=None) -> LoopArgs:
+              prescribed=None, forward_dynamics=None, control_law=None) -> LoopArgs:
     """Everything the compiled closed loop reads, packed (``prescribed``: joint indices;
-    ``forward_dynamics``: None for the engine, or the generated C function)."""
+    ``forward_dynamics``, ``control_law``: None for the engine, or the generated C functions)."""
     n, nq = model.n_links, model.nq
     mask = np.zeros(n, dtype=np.bool_)
     if prescribed is not None:
         mask[list(prescribed)] = True
     return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
                     ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
-                    make_scratch(n, nq), forward_dynamics)
+                    make_scratch(n, nq), forward_dynamics, control_law)
 
 
-def generated_model(model: Model):
-    """The arm's generated and compiled C model (:func:`flexarm.codegen.compiled_model`: cached
-    per arm and options); OptionError naming ``engine`` for an arm the generator refuses."""
+def generated_model(model: Model, controller: Controller | None = None):
+    """The arm's generated and compiled C model with the controller's law
+    (:func:`flexarm.codegen.compiled_model`: cached per arm, options and the controller's rigid
+    model); OptionError naming ``engine`` for an arm the generator refuses."""
     from flexarm.codegen import compiled_model
     try:
-        return compiled_model(model)
+        return compiled_model(model, rigid=controller and controller.inverse_dynamics)
     except ModelError as exc:
         raise OptionError("engine", "generated", f"expected 'engine' for this arm ({exc})") from None
 
@@ -135,8 +136,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         stops as diverged (checked on the output rows; None: never)
     max_wall_s : wall-clock budget in s (checked between segments; the run stops when spent)
     engine : 'engine' (the compiled recursive kernels, the default) or 'generated' (the arm's
-        generated C forward dynamics, :func:`generated_model`; the controller law and prescribed
-        joints stay on the engine's kernels; revolute chains on a fixed base only)
+        generated C forward dynamics and controller law, :func:`generated_model`; prescribed
+        joints and the post-processing stay on the engine's kernels; revolute chains on a
+        fixed base only)
 
     Returns
     -------
@@ -175,9 +177,10 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     _check_trajectory(trajectory, n)
     prescribed = _check_prescribed(prescribed, n)
-    generated = generated_model(model) if engine == "generated" else None  # alive for the run
+    generated = generated_model(model, controller) if engine == "generated" else None  # alive
     args = loop_args(model, controller, trajectory, prescribed,
-                     generated and generated.forward_dynamics_cfunc())
+                     *((generated.forward_dynamics_cfunc(), generated.control_law_cfunc())
+                       if generated else ()))
     t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_out[-1] = min(t_out[-1], t_end)
     if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end

@@ -22,6 +22,8 @@ def run_summary(model, result) -> dict:
         "steps": int(result.meta["steps"]),
         "wall_s": float(result.meta["wall_s"]),
         "jit_s": float(result.meta["jit_s"]),
+        "method": result.meta.get("method"),
+        "engine": result.meta.get("engine"),
         "realtime_factor": float(result.t[-1] / max(result.meta["wall_s"], 1e-12)),
         "energy_error_rms_percent": float(audit.rms_percent),
         "energy_error_max_percent": float(audit.max_percent),
