@@ -190,7 +190,7 @@ def test_beam_table_and_options():
 def test_beam_plot(tmp_path):
     target = tmp_path / "beam.png"
     out = run_ok("beam", "morris_madani", "--link", "1", "--plot", str(target))
-    assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "plot written" in out
+    assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote {target}" in out.splitlines()
     assert [p.name for p in tmp_path.iterdir()] == ["beam.png"]
     assert "does not exist" in run_fail("beam", "damaren1998", "--plot", str(tmp_path / "no" / "x.png"))
     assert ".png" in run_fail("beam", "damaren1998", "--plot", str(tmp_path / "x.jpeg"))

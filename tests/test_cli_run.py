@@ -259,13 +259,22 @@ def test_flexible_holding_torques_balance_the_sagged_arm():
     assert np.max(np.abs(run.v)) < 1e-6
 
 
-def test_warmup_compiles_every_stage_and_later_runs_find_the_cache():
+def test_warmup_compiles_every_stage_and_later_runs_find_the_cache(tmp_path, monkeypatch):
+    from flexarm.cli.warmup import _generated_engine_missing
     from flexarm.jit import is_compiled
 
+    monkeypatch.setenv("FLEXARM_CACHE", str(tmp_path))     # the generated C models land here
     rc, table, progress = run("warmup")
-    assert rc == 0 and progress.count("flexarm warmup:") == 4      # one progress line per stage
-    for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau", "total"):
+    assert rc == 0 and progress.count("flexarm warmup:") == 5      # one progress line per stage
+    for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau",
+                  "closed loop, --engine generated", "total"):
         assert stage in table
+    missing = _generated_engine_missing()     # built where it can be, else skipped with the reason
+    assert (missing is None) == ("skipped" not in progress)
+    if missing is None:
+        assert any(tmp_path.glob("*/libflexarm_model.so"))
+    else:
+        assert f"skipped, {missing}" in progress
     assert is_compiled("closed_loop", "integrate_arm") and is_compiled("closed_loop", "integrate_arm_radau")
     assert not is_compiled("closed_loop", "no_such_function")
 

@@ -6,7 +6,8 @@ import math
 import os
 
 from flexarm.arm.spec import MAX_MODES
-from flexarm.cli.text import dumps_json, fmt, format_table, int_option, load_arm_arg, out
+from flexarm.cli.text import (dumps_json, fmt, format_table, int_option, load_arm_arg, out,
+                              report_files)
 from flexarm.errors import OptionError
 from flexarm.link.cantilever import TIP_CHOICES, beam_analysis
 
@@ -102,11 +103,12 @@ def _cmd_beam(args) -> int:
     with np.errstate(all="ignore"):   # an overflow shows up as a non-finite number: ModelError below
         result = beam_analysis(spec, k, modes=modes, sections=sections, tip=args.tip, gravity=gravity)
     public = {key: value for key, value in result.items() if not key.startswith("_")}
-    text = dumps_json(public)   # also the finiteness check for the table
+    dumps_json(public)   # the finiteness check for the table, before any file is written
+    files = [] if args.plot is None else [args.plot]
     if args.plot is not None:
         _plot_beam(result, args.plot)
     if args.json:
-        out(text)
+        out(dumps_json({**public, "files": files}))
         return 0
     s = public["static"]
     out(f"link {k} of {spec.name or spec.source} as a cantilever: l = {fmt(public['length_m'])} m, "
@@ -138,14 +140,14 @@ def _cmd_beam(args) -> int:
          f"(exact) {fmt(s['holding_torque_Nm'])} N m")
     if s["gravity_mps2"] == 0.0:
         out("  (this arm has no gravity; add --gravity 9.81 to see the sag of a link in a vertical plane)")
-    if args.plot is not None:
-        out(f"plot written to {args.plot}")
+    report_files(files)
     return 0
 
 
 def register(add, arm_args) -> None:
     """Add ``beam`` to the parser."""
-    p = add("beam", "analyse one link as a cantilever (frequencies, static deflection)", BEAM_EPILOG, _cmd_beam)
+    p = add("beam", "analyse one link as a cantilever (frequencies, static deflection)", BEAM_EPILOG,
+            _cmd_beam, docs=("beam", "statics"))
     arm_args(p)
     p.add_argument("--link", metavar="K", default="1", help="link number, 1 = next to the base (default 1)")
     p.add_argument("--modes", metavar="M", default=None,

@@ -153,9 +153,11 @@ def _cmd_examples(args) -> int:
 
 def register(add, arm_args) -> None:
     """Add ``check`` and ``examples`` to the parser."""
-    p = add("check", "validate an arm file and print a summary", CHECK_EPILOG, _cmd_check)
+    p = add("check", "validate an arm file and print a summary", CHECK_EPILOG, _cmd_check,
+            docs=("arm-file", "conventions"))
     arm_args(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p = add("examples", "list the bundled arm files",
-            "examples:\n  flexarm examples\n  flexarm examples --json\n", _cmd_examples)
+            "examples:\n  flexarm examples\n  flexarm examples --json\n", _cmd_examples,
+            docs=("arm-file",))
     p.add_argument("--json", action="store_true", help="print the list as JSON")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from flexarm.cli.options import build_arm_model, model_options
-from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
 
 CODEGEN_EPILOG = """\
 examples:
@@ -18,7 +18,7 @@ relative joint angle, constants folded, zero terms dropped), and writes flexarm_
 Makefile and model.json into --out. --target fmu also builds an FMI 2.0 FMU (model exchange and
 co-simulation) with the system C compiler; --target sfunction writes a Simulink C MEX
 S-function (build it in MATLAB with mex). Prints the operation counts per function (trig, add,
-mul, div, sqrt; the rule is in docs/codegen.md), those of the plain Euler-Lagrange expansion
+mul, div, sqrt; the rule is in flexarm docs codegen, section 4), those of the plain Euler-Lagrange expansion
 (arms with up to 12 coordinates) and FLEXROB's published figures. Needs flexarm[codegen].
 """
 
@@ -31,7 +31,7 @@ def register(add, arm_args) -> None:
     """Add ``codegen`` to the parser (``add`` and ``arm_args`` come from cli.build_parser)."""
 
     p = add("codegen", "generate an efficient symbolic model of the arm (C, FMU, S-function)",
-            CODEGEN_EPILOG, command_codegen)
+            CODEGEN_EPILOG, command_codegen, docs=("codegen",))
     arm_args(p)
     model_options(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder for the generated files")
@@ -71,7 +71,5 @@ def command_codegen(args) -> int:
     out(f"  * inverse dynamics of {summary['flexrob']['model']}")
     if summary["plain_lagrange"] is None and not args.no_lagrange:
         out("  (plain Euler-Lagrange count skipped: more than 12 coordinates)")
-    out("files:")
-    for f in summary["files"]:
-        out(f"  {f}")
+    report_files(summary["files"])
     return 0

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from flexarm.cli.text import format_table, out
+from flexarm.cli.text import format_table, out, report_files
 from flexarm.errors import OptionError
 
 __all__ = ["register"]
@@ -26,7 +26,7 @@ section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD. Prints a summary and writes
 def register(add, arm_args) -> None:
     """Add ``demo`` to the parser."""
     p = add("demo", "run flexarm on the bundled Damaren 1998 arm and write plots", DEMO_EPILOG,
-            command_demo)
+            command_demo, docs=("simulation", "control"))
     p.add_argument("--out", metavar="DIR", default="demo-output", help="folder for the plots")
 
 
@@ -56,7 +56,8 @@ def command_demo(args) -> int:
                      [[k + 1, f] for k, f in enumerate(beam["frequencies_hz"])]))
     model = build_model(spec)
     modal = modes(model, np.radians([0.0, 90.0]))
-    plot_mode_shapes(modal, os.path.join(folder, "modes.png"))
+    files = [os.path.join(folder, "modes.png")]
+    plot_mode_shapes(modal, files[0])
     out("\nunconstrained modes at theta = (0, 90) deg (Damaren section 5):")
     out(format_table(["mode", "frequency [Hz]", "J_alpha"],
                      [[k + 1, f, j] for k, (f, j) in enumerate(zip(modal.frequencies_hz,
@@ -66,9 +67,9 @@ def command_demo(args) -> int:
                     controller="mu-tip", mu=0.96, dt_out=0.004)
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       **plan.settings)
-    write_run_outputs(model, result, os.path.join(folder, "run.h5"), None,
-                      os.path.join(folder, "run.png"), os.path.join(folder, "snapshots.png"),
-                      os.path.join(folder, "run.gif"))
+    files += write_run_outputs(model, result, os.path.join(folder, "run.h5"), None,
+                               os.path.join(folder, "run.png"), os.path.join(folder, "snapshots.png"),
+                               os.path.join(folder, "run.gif"))
     summary = run_summary(model, result)
     q_target = np.concatenate([target, np.zeros(model.nq - model.n_links)])
     error = np.linalg.norm(result.end_effector_xy[-1] - end_effector(model, q_target, deflected=False))
@@ -80,5 +81,6 @@ def command_demo(args) -> int:
         ["final end effector [m]", summary["final_tip_xy_m"]],
         ["final end-effector error [m]", error],
         ["largest tip deflection [m]", summary["max_tip_deflection_m"]]]))
-    out(f"\nwrote {', '.join(sorted(os.listdir(folder)))} into {os.path.abspath(folder)}")
+    out()
+    report_files(files)
     return 0

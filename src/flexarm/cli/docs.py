@@ -16,10 +16,10 @@ __all__ = ["register", "doc_topics", "doc_text"]
 DOCS_EPILOG = """\
 examples:
   flexarm docs              list the topics
-  flexarm docs arm-file     print docs/arm-file.md (the arm-file reference)
+  flexarm docs arm-file     print the arm-file reference
   flexarm docs simulation | less
 
-Online: the project's Documentation URL (pip show flexarm).
+The pages ship inside the package, so this works wherever flexarm is installed.
 """
 
 

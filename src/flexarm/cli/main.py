@@ -20,7 +20,7 @@ from flexarm.cli.flags import as_flag
 from flexarm.cli.text import FORMATTER, Parser, UsageError
 from flexarm.errors import FlexarmError, OptionError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "docs_pointer"]
 
 COMMANDS = (check, beam, simulate, modes, workspace, superpose, codegen, demo, warmup, docs)
 """The command modules, in the order of ``flexarm --help``; each has ``register(add, arm_args)``."""
@@ -42,6 +42,11 @@ Errors print one line and exit with status 2.
 """
 
 
+def docs_pointer(topics: Sequence[str]) -> str:
+    """The line of a command's --help that names its documentation pages."""
+    return "Documentation: " + "; ".join(f"flexarm docs {t}" for t in topics) + "\n"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``flexarm`` argument parser: every module of COMMANDS adds its subcommands."""
     parser = Parser(prog="flexarm", formatter_class=FORMATTER,
@@ -51,7 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     commands: list[str] = []
 
-    def add(name: str, help_text: str, epilog: str, func: Callable) -> argparse.ArgumentParser:
+    def add(name: str, help_text: str, epilog: str, func: Callable,
+            docs: Sequence[str] = ()) -> argparse.ArgumentParser:
+        """A subcommand; its --help ends with the shipped pages ``docs`` (``flexarm docs TOPIC``)."""
+        if docs:
+            epilog = epilog.rstrip("\n") + "\n\n" + docs_pointer(docs)
         p = sub.add_parser(name, help=help_text, description=help_text, epilog=epilog, formatter_class=FORMATTER)
         p.set_defaults(func=func)
         commands.append(name)

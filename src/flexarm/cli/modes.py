@@ -6,7 +6,7 @@ from __future__ import annotations
 from flexarm.choices import JOINT_UNITS
 from flexarm.cli.options import (build_arm_model, check_output, format_joint_coordinates,
                                  joint_coordinates, model_options, writing)
-from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
 
 __all__ = ["register"]
 
@@ -28,7 +28,8 @@ endpoint-node measure of Damaren eq. 33 (free joints).
 
 def register(add, arm_args) -> None:
     """Add ``modes`` to the parser."""
-    p = add("modes", "vibration modes of the arm at a configuration", MODES_EPILOG, command_modes)
+    p = add("modes", "vibration modes of the arm at a configuration", MODES_EPILOG, command_modes,
+            docs=("linear",))
     arm_args(p)
     model_options(p)
     p.add_argument("--theta", metavar="ANGLES", default=None, help="joint coordinates, e.g. 0,90deg (m for a prismatic joint; default: initial_theta)")
@@ -48,20 +49,24 @@ def command_modes(args) -> int:
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     theta = None if args.theta is None else joint_coordinates("--theta", args.theta, model.joint_kinds)
     result = modes(model, theta, joints=args.joints)
+    files = []
     if args.plot:
         with writing("--plot"):
             plot_mode_shapes(result, args.plot)
+        files.append(args.plot)
     if args.export:
         _export_state_space(model, result.theta_rad, args.export)
+        files.append(args.export)
     summary = {**modal_summary(result), "joint_units": [JOINT_UNITS[k] for k in model.joint_kinds]}
     if args.json:
-        out(dumps_json(summary))
+        out(dumps_json({**summary, "files": files}))
         return 0
     at = format_joint_coordinates(result.theta_rad, model.joint_kinds)
     out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({at}), nq = {model.nq}")
     rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
     out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))
+    report_files(files)
     return 0
 
 

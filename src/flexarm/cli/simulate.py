@@ -13,7 +13,7 @@ from flexarm.choices import (CONTROLLER_KINDS, ENGINES, METHODS, PROFILES, SHAPE
                              START_STATES)
 from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
-from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
 from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["register", "write_run_outputs", "shape_of", "progress_printer"]
@@ -61,7 +61,8 @@ Stiff loops (a PD on a light rotor, many modes) hold the explicit default to tin
 
 def register(add, arm_args) -> None:
     """Add ``simulate`` to the parser."""
-    p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate)
+    p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate,
+            docs=("simulation", "control", "codegen"))
     arm_args(p)
     model_options(p)
     p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
@@ -287,13 +288,15 @@ def command_simulate(args) -> int:
                                                            open_low=True), engine=engine,
                       **plan.settings)
     result.meta["run_options"] = {**_recorded(chosen, options, args), "engine": engine}
-    write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
+    files = write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots,
+                              args.animate)
     summary = run_summary(model, result)
     if args.json:
-        out(dumps_json(summary))
+        out(dumps_json({**summary, "files": files}))
     else:
         rows = [[key, value] for key, value in summary.items() if key != "warnings"]
         out(format_table(["quantity", "value"], rows))
+        report_files(files)
         for warning in summary["warnings"]:
             sys.stderr.write(f"flexarm: warning: {warning}\n")
     if result.status != "ok":
@@ -303,8 +306,9 @@ def command_simulate(args) -> int:
 
 
 def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file=None,
-                      snapshots_file=None, animation_file=None) -> None:
-    """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given."""
+                      snapshots_file=None, animation_file=None) -> list[str]:
+    """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given;
+    returns the paths written, in order."""
     from flexarm.sim.plot import animate_run, plot_run, plot_snapshots
     from flexarm.sim.results import export_csv, save_result
 
@@ -315,10 +319,13 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                ("--snapshots", snapshots_file,
                 lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
                ("--animate", animation_file, lambda path: animate_run(result, shape_of(model), path)))
+    written = []
     for option, path, write in writers:
         if path:
             with writing(option):
                 write(path)
+            written.append(path)
+    return written
 
 
 def shape_of(model):

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 from flexarm.cli.options import check_output, two_link_arm
-from flexarm.cli.text import dumps_json, format_table, int_option, load_arm_arg, out, parse_angles
+from flexarm.cli.text import (dumps_json, format_table, int_option, load_arm_arg, out, parse_angles,
+                              report_files)
 from flexarm.errors import OptionError
 
 __all__ = ["register"]
@@ -33,7 +34,7 @@ the difference. --plot FILE.png writes FILE.png (Figs. 10-16 in one sheet).
 def register(add, arm_args) -> None:
     """Add ``superpose`` to the parser."""
     p = add("superpose", "Morris & Madani's superposition model of a two-link manoeuvre (Fig. 8)",
-            SUPERPOSE_EPILOG, command_superpose)
+            SUPERPOSE_EPILOG, command_superpose, docs=("morris",))
     arm_args(p)
     p.add_argument("--to", metavar="ANGLES", help="target joint angles, e.g. 30,-30deg (required)")
     p.add_argument("--duration", metavar="T", default="1", help="manoeuvre duration in s (default 1)")
@@ -134,11 +135,12 @@ def command_superpose(args) -> int:
     summary = result.summary()
     if comparison is not None:
         summary["engine_comparison"] = comparison.summary()
-    text = dumps_json(summary)
+    dumps_json(summary)   # the finiteness check, before any file is written
+    files = [] if args.plot is None else [args.plot]
     if args.plot is not None:
         save_figure(_superpose_sheet(result, comparison), args.plot, "--plot")
     if args.json:
-        out(text)
+        out(dumps_json({**summary, "files": files}))
         return 0
     out(f"superposition model (Morris & Madani Fig. 8) of {spec.name or spec.source}: "
          f"{args.to} in {duration:g} s, run {t_end:g} s, {sections} sections")
@@ -155,6 +157,5 @@ def command_superpose(args) -> int:
              f"displacement difference {1e3 * c['max_error_end_effector_m']:.1f} mm at the end effector "
              f"({1e3 * c['max_dynamic_error_end_effector_m']:.1f} mm in the vibration alone), "
              f"{1e3 * c['max_error_link1_m']:.1f} mm at link 1's tip")
-    if args.plot is not None:
-        out(f"plot written to {args.plot}")
+    report_files(files)
     return 0

@@ -16,7 +16,7 @@ from flexarm.arm.spec import ArmSpec, load_arm
 from flexarm.errors import ArmFileError, FlexarmError, ModelError, OptionError
 
 __all__ = ["UsageError", "Parser", "FORMATTER", "parse_angles", "int_option", "fmt", "format_table",
-           "dumps_json", "check_finite", "load_arm_arg", "out"]
+           "dumps_json", "check_finite", "load_arm_arg", "out", "report_files"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -227,3 +227,11 @@ def load_arm_arg(arg: str | None, example: str | None = None) -> ArmSpec:
 
 def out(text: str = "") -> None:
     sys.stdout.write(text + "\n")
+
+
+def report_files(paths) -> None:
+    """One line ``wrote PATH`` per file a command wrote, on stdout after its results. Under
+    --json a command lists them in the JSON's "files" instead, so that stdout stays one JSON
+    document and stderr stays for errors, warnings and progress."""
+    for path in paths:
+        out(f"wrote {path}")

@@ -16,14 +16,18 @@ examples:
 
 Runs each compiled path once on the bundled Damaren 1998 arm: the dynamics kernels, the closed
 loop under Dormand-Prince and under Radau (with every controller), the post-processing, and
-the linear analysis. Later processes load the compiled code from the cache (about 0.2 s).
+the linear analysis. Where the codegen extra (SymEngine) and a C compiler are present it also
+builds the closed loop of `simulate --engine generated` (the compiled loop serves every arm;
+each arm's C model is still generated on its first run, in about a second); where they are
+not, it says which is missing and skips that stage. Later processes load the compiled code
+from the cache (about 0.2 s).
 """
 
 
 def register(add, arm_args) -> None:
     """Add ``warmup`` to the parser."""
     add("warmup", "compile every kernel ahead (for images and CI caches)", WARMUP_EPILOG,
-        command_warmup)
+        command_warmup, docs=("simulation", "codegen"))
 
 
 def _stages():
@@ -47,26 +51,51 @@ def _stages():
         forward_dynamics(model, data, q, q, np.zeros(model.n_links))
         energy(model, data, q, q)
 
-    def run(method):
+    def run(*methods, engine="engine"):
         def work():
-            for kind in ("none", "feedforward", "joint-pd", "mu-tip"):
-                plan = plan_run(model, to=[0.1, 0.1], duration=0.01, t_end=0.01,
-                                controller=kind, method=method, rtol=1e-4)
-                simulate(model, plan.trajectory, plan.controller, **plan.settings)
+            for method in methods:
+                for kind in ("none", "feedforward", "joint-pd", "mu-tip"):
+                    plan = plan_run(model, to=[0.1, 0.1], duration=0.01, t_end=0.01,
+                                    controller=kind, method=method, rtol=1e-4)
+                    simulate(model, plan.trajectory, plan.controller, engine=engine,
+                             **plan.settings)
         return work
 
-    return [("dynamics kernels", dynamics), ("closed loop, dopri5", run("dopri5")),
-            ("closed loop, radau", run("radau")), ("linear analysis", lambda: modes(model, [0.0, 1.0]))]
+    stages = [("dynamics kernels", dynamics), ("closed loop, dopri5", run("dopri5")),
+              ("closed loop, radau", run("radau")),
+              ("linear analysis", lambda: modes(model, [0.0, 1.0]))]
+    missing = _generated_engine_missing()
+    generated = "closed loop, --engine generated"
+    stages.append((generated, run("dopri5", "radau", engine="generated")) if missing is None
+                  else (f"{generated}: skipped, {missing}", None))
+    return stages
+
+
+def _generated_engine_missing() -> str | None:
+    """Why the generated engine cannot be built here (None: it can)."""
+    from importlib.util import find_spec
+
+    from flexarm.codegen.c_target import compiler
+    from flexarm.errors import OptionError
+
+    if find_spec("symengine") is None:
+        return "needs the codegen extra (pip install 'flexarm[codegen]')"
+    try:
+        compiler()
+    except OptionError:
+        return "needs a C compiler (set CC or install cc)"
+    return None
 
 
 def command_warmup(args) -> int:
     rows = []
     started = time.perf_counter()
     for name, work in _stages():
-        sys.stderr.write(f"flexarm warmup: {name} ...\n")
+        sys.stderr.write(f"flexarm warmup: {name}{' ...' if work else ''}\n")
         sys.stderr.flush()
         t0 = time.perf_counter()
-        work()
+        if work is not None:
+            work()
         rows.append([name, time.perf_counter() - t0])
     rows.append(["total", time.perf_counter() - started])
     out(format_table(["stage", "seconds"], rows))
