@@ -78,3 +78,13 @@ def test_codegen_reports_every_file_it_writes(tmp_path):
     assert sorted(written) == sorted(str(p) for p in tmp_path.iterdir())
     assert {"flexarm_model.c", "flexarm_model.h", "Makefile", "model.json"} == \
         {p.rsplit("/", 1)[-1] for p in written}
+
+
+def test_saved_arm_files_point_to_the_shipped_docs():
+    # a saved arm file is kept outside the repository: its header names the docs command
+    from flexarm.arm.examples import load_example
+    from flexarm.arm.spec import dump_arm
+
+    header = dump_arm(load_example("damaren1998")).splitlines()[0]
+    assert "flexarm docs arm-file" in header and "docs/" not in header
+    assert "arm-file" in doc_topics()

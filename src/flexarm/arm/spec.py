@@ -793,7 +793,7 @@ def dump_arm(spec: ArmSpec) -> str:
     density, default shear factor) are written too; they agree with EI and mass exactly enough
     to pass the consistency check on reload.
     """
-    out = ["# flexarm arm file (SI units); keys: docs/arm-file.md"]
+    out = ["# flexarm arm file (SI units); keys: run 'flexarm docs arm-file'"]
     out += _lines([("name", spec.name), ("gravity", [float(g) for g in spec.gravity]),
                    ("initial_theta", None if spec.initial_theta is None else [float(t) for t in spec.initial_theta])])
     if spec.base is not None:

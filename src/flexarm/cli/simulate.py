@@ -39,7 +39,8 @@ t,tau1..tauN), feedforward (rigid inverse dynamics), joint-pd (feedforward + joi
 --kp/--kd, or Kp = w^2 M, Kd = 2 zeta w M with M the joint inertia at the target and
 w = 2 pi --bandwidth, zeta = --damping; by default the bandwidth is half the arm's first
 joints-locked mode at the target, at most 2 Hz, and zeta 0.7: a PD faster than that mode
-clamps the joints and leaves the links ringing), mu-tip (feedforward + Damaren eq. 39 with
+clamps the joints and leaves the links ringing; under gravity it is raised to twice the
+frequency at which the rigid arm would fall from the target, or the arm falls), mu-tip (feedforward + Damaren eq. 39 with
 --mu; default gains (4 rad/s)^2 and 8 rad/s times the task-space inertia at the target).
 --json names the controller, its feedback and its feedforward apart, and gives the gains
 chosen and why ("gains": Kp, Kd, bandwidth_hz, zeta, rule). --shaper zv|zvd|ei shapes the reference with the arm's
@@ -79,7 +80,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
     p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
-                   "the first joints-locked mode, at most 2 Hz)")
+                   "the first joints-locked mode, at most 2 Hz, and at least twice the arm's "
+                   "gravity frequency)")
     p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
                    "whose linearised loop decays fastest; 0.96 on Damaren's arm)")

@@ -21,11 +21,13 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import Model, make_data
 from flexarm.linear.modal import modes
+from flexarm.linear.state_space import stiffness_matrix
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
            "mu_tip_closed_loop_growth", "DAMAREN_MU", "MU_CANDIDATES", "joint_pd_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
-           "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA"]
+           "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA", "GRAVITY_MARGIN",
+           "gravity_frequency"]
 
 INERTIAS = ("task", "joint")
 
@@ -37,6 +39,15 @@ INERTIAS = ("task", "joint")
 MODE_FRACTION = 0.5
 MAX_DEFAULT_BANDWIDTH_HZ = 2.0
 DEFAULT_ZETA = 0.7
+
+# ... and at least GRAVITY_MARGIN x the arm's gravity frequency at the gain configuration (the
+# rate at which the undeformed arm would fall from there with its joints free): a PD whose
+# stiffness w^2 M does not dominate gravity's destabilising stiffness -dg/dtheta loses the arm.
+# Morris & Madani's arm (docs/control.md): gravity frequency 0.52 Hz at (90, 90) deg and 0.72 Hz
+# at (45, 45) deg; under half its locked mode (0.30 and 0.20 Hz) it fell to (-42, -9) deg after
+# Damaren's cycloid and swung over on the 45 deg quintic; it holds from 0.7 and 1.0 Hz on (a
+# margin of 1.35-1.4); twice the gravity frequency is 1.04 and 1.44 Hz
+GRAVITY_MARGIN = 2.0
 
 # the default mu of the mu-tip PD: the one of MU_CANDIDATES whose linearised closed loop at the
 # gain configuration decays fastest (on Damaren's arm his 0.96). Near mu = 1
@@ -194,17 +205,32 @@ def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float =
                  f"Kp = w^2 M_thth, Kd = 2 zeta w M_thth at theta, w = 2 pi {bandwidth_hz:.4g} Hz")
 
 
+def gravity_frequency(model: Model, theta) -> float:
+    """The undeformed arm's gravity frequency at theta (Hz): ``sqrt(max eig(-M_thth^-1 dg/dtheta))
+    / 2 pi`` (the rate at which it falls from theta with its joints free; 0 where gravity is
+    absent or holds it there, as for an arm hanging down). ``dg/dtheta`` is the joint block of
+    :func:`flexarm.linear.stiffness_matrix`'s gravity part."""
+    n = model.n_links
+    q = _undeformed(model, theta)
+    gravity_stiffness = stiffness_matrix(model, q)[1][:n, :n]
+    rate = np.linalg.eigvals(np.linalg.solve(joint_inertia(model, q[:n]), -gravity_stiffness)).real
+    return float(np.sqrt(max(rate.max(), 0.0)) / (2.0 * np.pi))
+
+
 def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = None,
                            zeta: float | None = None) -> Gains:
     """Joint PD gains that respect the arm: :func:`joint_pd_gains` with, where not given, the
     bandwidth at ``MODE_FRACTION`` of the first joints-locked flexible mode at theta (at most
-    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes)
-    and ``zeta = DEFAULT_ZETA``.
+    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes),
+    raised to ``GRAVITY_MARGIN`` x :func:`gravity_frequency` where gravity needs it, and
+    ``zeta = DEFAULT_ZETA``.
 
     A joint PD much faster than the locked mode clamps the joints: the links then ring at that
     mode with nothing to damp them (Damaren's arm, locked mode 0.35 Hz, under 2 Hz bends by 43 %
     and rings 0.4 m after the move). An octave below it the joints follow the links' motion and
-    their damping reaches the modes. ``Gains.rule`` says which of these applied.
+    their damping reaches the modes. But under gravity the PD's stiffness must also dominate
+    gravity's destabilising stiffness, or the arm falls (Morris & Madani's). ``Gains.rule`` says
+    which of these applied.
     """
     theta = _theta(model, theta)
     zeta = DEFAULT_ZETA if zeta is None else zeta
@@ -219,6 +245,11 @@ def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = Non
         bandwidth_hz = min(MODE_FRACTION * locked[0], MAX_DEFAULT_BANDWIDTH_HZ)
         rule = (f"bandwidth = min({MODE_FRACTION:g} x the first joints-locked mode "
                 f"{locked[0]:.4g} Hz, {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz) at the gain configuration")
+    falling = gravity_frequency(model, theta)
+    if GRAVITY_MARGIN * falling > bandwidth_hz:
+        bandwidth_hz = GRAVITY_MARGIN * falling
+        rule = (f"bandwidth = {GRAVITY_MARGIN:g} x the gravity frequency {falling:.4g} Hz at the "
+                f"gain configuration, above [{rule}]: a slower PD loses the arm to gravity")
     gains = joint_pd_gains(model, theta, bandwidth_hz, zeta)
     return replace(gains, rule=f"{rule}; {gains.rule}")
 
