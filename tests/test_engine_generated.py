@@ -138,3 +138,23 @@ def test_run_file_names_the_engine(tmp_path, capsys):
     assert main(["simulate", "--example", "damaren1998", "--run", str(run), "--engine",
                  "engine"]) == 2
     assert "integrator.engine" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("with_rigid", [True, False])
+def test_generated_control_law_compiles_warning_free(tmp_path, with_rigid):
+    # the C target with the law, with and without the controller's rigid model, is plain C99
+    import subprocess
+
+    from flexarm.codegen import generate
+    from flexarm.control import rigid_model
+
+    model = build_model(load_example("morris_madani"))
+    generate(model, tmp_path, lagrange=False, control_law=True,
+             rigid=rigid_model(model) if with_rigid else None)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    res = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
+                          str(tmp_path / "flexarm_model.c"), "-o", str(tmp_path / "m.o")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    header = (tmp_path / "flexarm_model.h").read_text()
+    assert "fa_control_law" in header and ("fa_rigid_inverse_dynamics" in header) == with_rigid
