@@ -13,7 +13,7 @@ from flexarm.choices import (CONTROLLER_KINDS, ENGINES, FEEDFORWARD_KINDS, METHO
                              SHAPER_KINDS, START_STATES)
 from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
-from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
 from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["register", "write_run_outputs", "shape_of", "progress_printer"]
@@ -39,7 +39,8 @@ t,tau1..tauN), feedforward (rigid inverse dynamics), joint-pd (feedforward + joi
 --kp/--kd, or Kp = w^2 M, Kd = 2 zeta w M with M the joint inertia at the target and
 w = 2 pi --bandwidth, zeta = --damping; by default the bandwidth is half the arm's first
 joints-locked mode at the target, at most 2 Hz, and zeta 0.7: a PD faster than that mode
-clamps the joints and leaves the links ringing), mu-tip (feedforward + Damaren eq. 39 with
+clamps the joints and leaves the links ringing; under gravity it is raised to twice the
+frequency at which the rigid arm would fall from the target, or the arm falls), mu-tip (feedforward + Damaren eq. 39 with
 --mu; default gains (4 rad/s)^2 and 8 rad/s times the task-space inertia at the target).
 --feedforward none drops the rigid inverse dynamics from joint-pd and mu-tip: the plain PD
 on the reference's angles and rates that other codes run.
@@ -50,7 +51,7 @@ along the reference instead (their torque is reported).
 
 A run file (--run FILE.toml) may hold [trajectory] profile/from/to/to_xy/duration,
 [controller] kind/mu/kp/kd/bandwidth_hz/damping/shaper/torque_table/gravity_compensation/feedforward and
-[integrator] method/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
+[integrator] method/engine/rtol/atol/dt/t_end; options on the command line win. --json prints t_end,
 steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
 max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
 warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
@@ -65,7 +66,8 @@ forces one.
 
 def register(add, arm_args) -> None:
     """Add ``simulate`` to the parser."""
-    p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate)
+    p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate,
+            docs=("simulation", "control", "codegen"))
     arm_args(p)
     model_options(p)
     p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
@@ -85,7 +87,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
     p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
-                   "the first joints-locked mode, at most 2 Hz)")
+                   "the first joints-locked mode, at most 2 Hz, and at least twice the arm's "
+                   "gravity frequency)")
     p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
                    "whose linearised loop decays fastest; 0.96 on Damaren's arm)")
@@ -99,10 +102,11 @@ def register(add, arm_args) -> None:
                         "detects stiffness (default); dopri5 = compiled explicit Dormand-Prince "
                         "5(4); radau = compiled implicit Radau IIA 5, for stiff loops (a PD on a "
                         "light rotor, many modes); bdf = SciPy's BDF")
-    p.add_argument("--engine", choices=ENGINES, default="engine",
-                   help="forward dynamics: engine = the compiled recursive kernels (default); "
-                        "generated = the arm's generated C model (flexarm codegen; generated "
-                        "and compiled once per arm, then cached; revolute chains on a fixed base)")
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="closed loop: engine = the compiled recursive kernels (default); "
+                        "generated = the arm's generated C model and controller law (flexarm "
+                        "codegen; generated and compiled once per arm, then cached; revolute "
+                        "chains on a fixed base)")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-6: end effector "
                    "within 1e-5 m of a tight run on the bundled cases, docs/simulation.md)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance, every state entry (default: "
@@ -223,6 +227,16 @@ def _tolerance(option: str, value):
     return None if value is None else number(option, value, 0.0, 0.1, True)
 
 
+def _run_engine(options: Options) -> str:
+    """The closed loop's engine (``simulate(engine=)``) from --engine or the run file's
+    [integrator] engine."""
+    engine = options.get("--engine", "integrator", "engine", "engine")
+    if engine not in ENGINES:
+        raise OptionError(options.origin("--engine"), repr(engine),
+                          f"expected one of {', '.join(ENGINES)}")
+    return engine
+
+
 def _first_run_notice(method: str) -> None:
     """Say so on a terminal when this run must compile the closed loop first (a fresh install;
     off a terminal the JSON's jit_s tells)."""
@@ -279,28 +293,32 @@ def command_simulate(args) -> int:
     try:
         chosen = run_options(model, options)
         plan = plan_run(model, **chosen)
+        engine = _run_engine(options)
     except OptionError as error:
         raise options.renamed(error) from None
     if args.run:     # the run file's values the command line overrode are checked too
         in_file = options.file_only()
         try:
             run_options(model, in_file)
+            _run_engine(in_file)
         except OptionError as error:
             raise in_file.renamed(error) from None
     progress = None if args.json and sys.stderr.isatty() else progress_printer()
     _first_run_notice(plan.settings["method"])
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
-                                                           open_low=True), engine=args.engine,
+                                                           open_low=True), engine=engine,
                       **plan.settings)
-    result.meta["run_options"] = _recorded(chosen, options, args)
-    write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots, args.animate)
+    result.meta["run_options"] = {**_recorded(chosen, options, args), "engine": engine}
+    files = write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots,
+                              args.animate)
     summary = run_summary(model, result)
     if args.json:
-        out(dumps_json(summary))
+        out(dumps_json({**summary, "files": files}))
     else:
         rows = [[key, value] for key, value in summary.items() if key != "warnings"]
         out(format_table(["quantity", "value"], rows))
+        report_files(files)
         for warning in summary["warnings"]:
             sys.stderr.write(f"flexarm: warning: {warning}\n")
     if result.status != "ok":
@@ -310,8 +328,9 @@ def command_simulate(args) -> int:
 
 
 def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file=None,
-                      snapshots_file=None, animation_file=None) -> None:
-    """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given."""
+                      snapshots_file=None, animation_file=None) -> list[str]:
+    """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given;
+    returns the paths written, in order."""
     from flexarm.sim.plot import animate_run, plot_run, plot_snapshots
     from flexarm.sim.results import export_csv, save_result
 
@@ -322,10 +341,13 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                ("--snapshots", snapshots_file,
                 lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
                ("--animate", animation_file, lambda path: animate_run(result, shape_of(model), path)))
+    written = []
     for option, path, write in writers:
         if path:
             with writing(option):
                 write(path)
+            written.append(path)
+    return written
 
 
 def shape_of(model):

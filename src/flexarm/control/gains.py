@@ -21,12 +21,14 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import Model, make_data
 from flexarm.linear.modal import modes
+from flexarm.linear.state_space import stiffness_matrix
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
            "mu_tip_closed_loop_growth", "DAMAREN_MU", "MU_CANDIDATES", "joint_pd_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
            "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA", "DAMAREN_RATE",
-           "GRAVITY_RATE_MARGIN", "divergence_rate", "default_mu_tip_rate"]
+           "divergence_rate", "default_mu_tip_rate", "GRAVITY_MARGIN",
+           "gravity_frequency"]
 
 INERTIAS = ("task", "joint")
 
@@ -39,6 +41,16 @@ MODE_FRACTION = 0.5
 MAX_DEFAULT_BANDWIDTH_HZ = 2.0
 DEFAULT_ZETA = 0.7
 
+# ... and at least GRAVITY_MARGIN x the arm's gravity frequency at the gain configuration (the
+# rate at which the undeformed arm would fall from there with its joints free): a PD whose
+# stiffness w^2 M does not dominate gravity's destabilising stiffness -dg/dtheta loses the arm.
+# Morris & Madani's arm (docs/control.md): gravity frequency 0.52 Hz at (90, 90) deg and 0.72 Hz
+# at (45, 45) deg; under half its locked mode (0.30 and 0.20 Hz) it fell to (-42, -9) deg after
+# Damaren's cycloid and swung over on the 45 deg quintic; it holds from 0.7 and 1.0 Hz on (a
+# margin of 1.35-1.4); twice the gravity frequency is 1.04 and 1.44 Hz
+GRAVITY_MARGIN = 2.0
+"""Both gravity rules, joint PD's (the gravity frequency) and mu-tip's (the falling rate sigma)."""
+
 # the default mu of the mu-tip PD: the one of MU_CANDIDATES whose linearised closed loop at the
 # gain configuration decays fastest (on Damaren's arm his 0.96). Near mu = 1
 # the mu-tip output sees the links' non-collocated tip motion: on arms whose payload does not
@@ -47,12 +59,11 @@ DEFAULT_ZETA = 0.7
 DAMAREN_MU = 0.96
 
 # the default rates of the mu-tip gains: Damaren's Kp = (4 rad/s)^2 M, Kd = (8 rad/s) M, raised to
-# GRAVITY_RATE_MARGIN x the rate sigma at which the free arm falls away from the gain
+# GRAVITY_MARGIN x the rate sigma at which the free arm falls away from the gain
 # configuration under gravity (its linearised open loop's largest real pole): the rigid loop
 # M (s^2 + 2 k s + k^2 - sigma^2) = 0 is stable only for k > sigma, and k = 2 sigma keeps 87 % of
 # its rate (docs/control.md, section 4c: Morris's vertical arm, sigma = 4.6 rad/s at 30, 30 deg)
 DAMAREN_RATE = 4.0
-GRAVITY_RATE_MARGIN = 2.0
 MU_CANDIDATES = (DAMAREN_MU, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0)
 
 
@@ -140,13 +151,13 @@ def divergence_rate(model: Model, theta) -> float:
 
 def default_mu_tip_rate(model: Model, theta) -> tuple[float, str]:
     """(k, rule): the rate of the default mu-tip gains ``K_p = k^2 M``, ``K_d = 2 k M``:
-    Damaren's 4 rad/s, or ``GRAVITY_RATE_MARGIN x sigma`` (:func:`divergence_rate`) where
-    gravity makes the arm fall faster than 4 / GRAVITY_RATE_MARGIN 1/s at theta."""
+    Damaren's 4 rad/s, or ``GRAVITY_MARGIN x sigma`` (:func:`divergence_rate`) where
+    gravity makes the arm fall faster than 4 / GRAVITY_MARGIN 1/s at theta."""
     sigma = divergence_rate(model, theta)
-    if GRAVITY_RATE_MARGIN * sigma <= DAMAREN_RATE:
+    if GRAVITY_MARGIN * sigma <= DAMAREN_RATE:
         return DAMAREN_RATE, f"Damaren's {DAMAREN_RATE:g} rad/s"
-    rate = GRAVITY_RATE_MARGIN * sigma
-    return rate, (f"{GRAVITY_RATE_MARGIN:g} x the rate {sigma:.4g} 1/s at which gravity makes "
+    rate = GRAVITY_MARGIN * sigma
+    return rate, (f"{GRAVITY_MARGIN:g} x the rate {sigma:.4g} 1/s at which gravity makes "
                   f"the free arm fall at theta (above Damaren's {DAMAREN_RATE:g} rad/s)")
 
 
@@ -231,17 +242,32 @@ def joint_pd_gains(model: Model, theta, bandwidth_hz: float = 1.0, zeta: float =
                  f"Kp = w^2 M_thth, Kd = 2 zeta w M_thth at theta, w = 2 pi {bandwidth_hz:.4g} Hz")
 
 
+def gravity_frequency(model: Model, theta) -> float:
+    """The undeformed arm's gravity frequency at theta (Hz): ``sqrt(max eig(-M_thth^-1 dg/dtheta))
+    / 2 pi`` (the rate at which it falls from theta with its joints free; 0 where gravity is
+    absent or holds it there, as for an arm hanging down). ``dg/dtheta`` is the joint block of
+    :func:`flexarm.linear.stiffness_matrix`'s gravity part."""
+    n = model.n_links
+    q = _undeformed(model, theta)
+    gravity_stiffness = stiffness_matrix(model, q)[1][:n, :n]
+    rate = np.linalg.eigvals(np.linalg.solve(joint_inertia(model, q[:n]), -gravity_stiffness)).real
+    return float(np.sqrt(max(rate.max(), 0.0)) / (2.0 * np.pi))
+
+
 def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = None,
                            zeta: float | None = None) -> Gains:
     """Joint PD gains that respect the arm: :func:`joint_pd_gains` with, where not given, the
     bandwidth at ``MODE_FRACTION`` of the first joints-locked flexible mode at theta (at most
-    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes)
-    and ``zeta = DEFAULT_ZETA``.
+    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes),
+    raised to ``GRAVITY_MARGIN`` x :func:`gravity_frequency` where gravity needs it, and
+    ``zeta = DEFAULT_ZETA``.
 
     A joint PD much faster than the locked mode clamps the joints: the links then ring at that
     mode with nothing to damp them (Damaren's arm, locked mode 0.35 Hz, under 2 Hz bends by 43 %
     and rings 0.4 m after the move). An octave below it the joints follow the links' motion and
-    their damping reaches the modes. ``Gains.rule`` says which of these applied.
+    their damping reaches the modes. But under gravity the PD's stiffness must also dominate
+    gravity's destabilising stiffness, or the arm falls (Morris & Madani's). ``Gains.rule`` says
+    which of these applied.
     """
     theta = _theta(model, theta)
     zeta = DEFAULT_ZETA if zeta is None else zeta
@@ -256,6 +282,11 @@ def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = Non
         bandwidth_hz = min(MODE_FRACTION * locked[0], MAX_DEFAULT_BANDWIDTH_HZ)
         rule = (f"bandwidth = min({MODE_FRACTION:g} x the first joints-locked mode "
                 f"{locked[0]:.4g} Hz, {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz) at the gain configuration")
+    falling = gravity_frequency(model, theta)
+    if GRAVITY_MARGIN * falling > bandwidth_hz:
+        bandwidth_hz = GRAVITY_MARGIN * falling
+        rule = (f"bandwidth = {GRAVITY_MARGIN:g} x the gravity frequency {falling:.4g} Hz at the "
+                f"gain configuration, above [{rule}]: a slower PD loses the arm to gravity")
     gains = joint_pd_gains(model, theta, bandwidth_hz, zeta)
     return replace(gains, rule=f"{rule}; {gains.rule}")
 
