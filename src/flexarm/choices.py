@@ -5,7 +5,7 @@ from __future__ import annotations
 
 __all__ = ["MODE_KINDS", "JOINT_KINDS", "JOINT_UNITS", "JOINT_EFFORT_UNITS", "MOTOR_MODELS",
            "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES",
-           "ENGINES"]
+           "ENGINES", "MODAL_METRICS", "RUN_METRICS", "SWEEP_METRICS", "DESIGNS", "REPRODUCE_TARGETS"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -44,3 +44,17 @@ SHAPER_KINDS = ("zv", "zvd", "ei")
 
 START_STATES = ("equilibrium", "undeformed")
 """Where a simulated arm starts: its static equilibrium under gravity, or undeformed links."""
+
+MODAL_METRICS = ("frequencies", "j_alpha", "passivity_margin")
+"""Sweep metrics of a modal analysis at each point (:mod:`flexarm.studies.sweep`)."""
+
+RUN_METRICS = ("peak_tip_deflection", "final_error", "energy_error", "settling_time")
+"""Sweep metrics of a simulated manoeuvre at each point (:mod:`flexarm.studies.sweep`)."""
+
+SWEEP_METRICS = MODAL_METRICS + RUN_METRICS
+
+DESIGNS = ("grid", "lhs")
+"""Sweep designs: the full grid of every parameter's values, or a Latin hypercube sample."""
+
+REPRODUCE_TARGETS = ("morris1995", "damaren1998", "bascetta", "all")
+"""The seed papers ``flexarm reproduce`` redraws (:mod:`flexarm.studies.reproduce`)."""

@@ -24,7 +24,8 @@ from flexarm.files import atomic_write
 __all__ = [
     "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "CONSISTENCY_RTOL",
     "Section", "TipBody", "Motor", "Link", "Payload", "ArmSpec",
-    "load_arm", "loads_arm", "dump_arm", "save_arm", "validate_arm", "default_shear_factor",
+    "load_arm", "loads_arm", "arm_from_document", "dump_arm", "save_arm", "validate_arm",
+    "default_shear_factor",
 ]
 
 SECTION_SHAPES = ("rectangle", "circle", "tube")
@@ -706,6 +707,14 @@ def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
     if source != "<string>":
         spec = _replace_source(spec, source)
     return spec
+
+
+def arm_from_document(doc: dict, source: str = "<document>") -> ArmSpec:
+    """Validate an arm given as the parsed TOML document (nested dicts and lists, the keys of
+    docs/arm-file.md): the same checks and one-line ArmFileError as :func:`loads_arm`."""
+    if not isinstance(doc, dict):
+        raise ArmFileError(source, None, f"expected a table of arm-file keys, got {_type_name(doc)}")
+    return _replace_source(_Reader(source).arm(doc), source)
 
 
 def _replace_source(spec: ArmSpec, source: str | None) -> ArmSpec:
