@@ -27,6 +27,10 @@ FLAGS = {
     # model and analyses
     "modes_per_link": "--modes-per-link", "motor_model": "--motor-model", "theta": "--theta",
     "joints": "--joints", "sections": "--sections", "gravity": "--gravity", "link": "--link",
+    # sweep
+    "parameters": "--param", "metrics": "--metric", "run": "--simulate", "design": "--design",
+    "samples": "--samples", "seed": "--seed", "scheduler": "--scheduler", "workers": "--workers",
+    "out": "--out", "x": "--plot", "y": "--plot", "plot": "--plot",
 }
 
 

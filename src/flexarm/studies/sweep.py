@@ -396,25 +396,26 @@ def evaluate_points(sweep: Sweep, points):
         if any(m in MODAL_METRICS for m in sweep.metrics):
             _modal_metrics(sweep, model, data, group, table)
         if sweep.simulates:
-            for point in group.index:
-                _run_metrics(sweep, model, group.loc[point], table, point)
+            for k, point in enumerate(group.index):
+                _run_metrics(sweep, model, group.iloc[k:k + 1], table, point)
     return table
 
 
-def _configuration(sweep: Sweep, model, row) -> np.ndarray:
-    """The point's joint coordinates: the arm's initial_theta with the swept ones set."""
+def _configurations(sweep: Sweep, model, frame) -> np.ndarray:
+    """(B, n) joint coordinates of the rows of ``frame``: the arm's initial_theta with the swept
+    ones set."""
     from flexarm.engine.inputs import joint_angles
 
-    theta = joint_angles(model, None).copy()
+    thetas = np.repeat(joint_angles(model, None)[None], len(frame), axis=0)
     for p in sweep.parameters:
         match = _CONFIGURATION.match(p.name)
         if match:
-            theta[int(match.group(1)) - 1] = float(row[p.name])
-    return theta
+            thetas[:, int(match.group(1)) - 1] = frame[p.name].to_numpy(float)
+    return thetas
 
 
-def _mu(sweep: Sweep, row) -> float:
-    return float(row["mu"]) if "mu" in sweep.names else sweep.mu
+def _mus(sweep: Sweep, frame) -> np.ndarray:
+    return frame["mu"].to_numpy(float) if "mu" in sweep.names else np.full(len(frame), sweep.mu)
 
 
 def _modal_metrics(sweep: Sweep, model, data, group, table) -> None:
@@ -422,8 +423,8 @@ def _modal_metrics(sweep: Sweep, model, data, group, table) -> None:
     (no gravity), one :func:`flexarm.linear.modes` per point otherwise."""
     from flexarm.studies.sweep_modal import batch_applies, modal_batch
 
-    thetas = np.array([_configuration(sweep, model, row) for _, row in group.iterrows()])
-    mus = np.array([_mu(sweep, row) for _, row in group.iterrows()])
+    thetas = _configurations(sweep, model, group)
+    mus = _mus(sweep, group)
     m = min(sweep.n_modes, model.nq - model.n_links)
     if batch_applies(model):
         for mu in np.unique(mus):
@@ -495,14 +496,15 @@ def run_metrics(model, plan, result, tolerance: float = DEFAULT_SETTLING_TOLERAN
 
 
 def _run_metrics(sweep: Sweep, model, row, table, point) -> None:
-    """Plan and simulate the point's manoeuvre as ``flexarm simulate`` does, then its metrics."""
+    """Plan and simulate the point's manoeuvre (``row``: its one-row frame) as
+    ``flexarm simulate`` does, then its metrics."""
     from flexarm.control.plan import plan_run
     from flexarm.sim.simulate import simulate
 
     options = dict(sweep.run)
-    options.update({name: float(row[name]) for name in sweep.names if name in RUN_PARAMETERS})
+    options.update({name: float(row[name].iloc[0]) for name in sweep.names if name in RUN_PARAMETERS})
     if any(_CONFIGURATION.match(name) for name in sweep.names):
-        options["start"] = _configuration(sweep, model, row)
+        options["start"] = _configurations(sweep, model, row)[0]
     try:
         plan = plan_run(model, **options)
         result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,

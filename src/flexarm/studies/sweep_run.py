@@ -1,0 +1,222 @@
+"""A sweep on Dask: chunks of points on the workers, results streamed into a Parquet dataset as
+they finish, resumable, and safe against a worker that dies.
+
+    table = run_sweep(sweep, out="study.parquet", workers=2)      # pandas DataFrame
+    dataset = to_dataset(sweep, table)                            # xarray Dataset (grid designs)
+
+The store ``FILE.parquet`` is a folder: ``_sweep.json`` (the sweep's token, its size) and one
+``part-<session>-<first point>.parquet`` per finished chunk, each written atomically by the
+client, never by a worker. A chunk lost with its worker is run again by Dask on another one and
+written once, when it reaches the client; a run stopped half-way leaves whole parts only, and the
+next run of the same sweep evaluates the points no part holds (``pandas.read_parquet(FILE)``
+reads the folder as one table).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Callable
+
+import numpy as np
+
+from flexarm.errors import OptionError
+from flexarm.files import atomic_write
+from flexarm.studies.sweep import Sweep, design_points, evaluate_points
+
+__all__ = ["run_sweep", "read_store", "to_dataset", "chunk_size_for", "MANIFEST"]
+
+MANIFEST = "_sweep.json"
+_MODAL_CHUNK = 10_000    # points per task, modal metrics (~0.15 s of compiled work each)
+_RUN_CHUNK = 1           # a simulation is task enough
+
+
+def chunk_size_for(sweep: Sweep, total: int, workers: int) -> int:
+    """Points per task: several tasks per worker (load balance, little lost with a worker),
+    each long enough to hide the scheduler's ~1 ms per task."""
+    if sweep.simulates:
+        return _RUN_CHUNK
+    return int(max(1, min(_MODAL_CHUNK, -(-total // (8 * max(workers, 1))))))
+
+
+def _evaluate_on_worker(sweep: Sweep, points):
+    """The task: one chunk, on a worker (its models stay cached there between chunks)."""
+    return evaluate_points(sweep, points)
+
+
+def _prepare_worker(sweep: Sweep) -> int:
+    """Build the sweep's first model on this worker and run one point (kernels loaded, model
+    cached for the chunks to come); returns the worker's process id."""
+    evaluate_points(sweep, design_points(sweep).iloc[:1])
+    return os.getpid()
+
+
+def _open_store(sweep: Sweep, out: str, total: int) -> tuple[set, int]:
+    """Create or reopen the store: (points already done, this session's number)."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise OptionError("out", out, "expected a Parquet folder (or a new name), not a file")
+    manifest_path = os.path.join(out, MANIFEST)
+    if os.path.isdir(out) and os.path.exists(manifest_path):
+        with open(manifest_path) as handle:
+            manifest = json.load(handle)
+        if manifest.get("token") != sweep.token or manifest.get("points") != total:
+            raise OptionError("out", out, "holds another sweep (other arm, parameters, metrics or "
+                              "options); choose a new name or remove it")
+    elif os.path.isdir(out) and os.listdir(out):
+        raise OptionError("out", out, "is a folder that is not a sweep's store; choose a new name")
+    os.makedirs(out, exist_ok=True)
+    done = set()
+    sessions = [0]
+    for name in _parts(out):
+        sessions.append(int(name.split("-")[1]))
+        done.update(_read_points(os.path.join(out, name)))
+    manifest = {"token": sweep.token, "points": total, "arm": sweep.arm_name,
+                "parameters": list(sweep.names), "metrics": list(sweep.metrics)}
+    atomic_write(manifest_path, lambda tmp: _write_json(tmp, manifest), option="out")
+    return done, max(sessions) + 1
+
+
+def _write_json(path: str, value) -> None:
+    with open(path, "w") as handle:
+        json.dump(value, handle, indent=1)
+
+
+def _parts(out: str) -> list:
+    return sorted(name for name in os.listdir(out) if name.startswith("part-") and name.endswith(".parquet"))
+
+
+def _read_points(path: str) -> np.ndarray:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path, columns=["point"]).column("point").to_numpy()
+
+
+def _write_part(out: str, session: int, table) -> None:
+    first = int(table.index.min())
+    path = os.path.join(out, f"part-{session:04d}-{first:09d}.parquet")
+    atomic_write(path, lambda tmp: table.reset_index().to_parquet(tmp, index=False), option="out")
+
+
+def read_store(out: str):
+    """The finished points of a store, one row per point, sorted (a DataFrame indexed by point)."""
+    import pandas as pd
+
+    parts = [pd.read_parquet(os.path.join(out, name)) for name in _parts(out)]
+    if not parts:
+        return pd.DataFrame()
+    table = pd.concat(parts, ignore_index=True).set_index("point").sort_index()
+    return table
+
+
+def run_sweep(sweep: Sweep, out: str | None = None, scheduler: str | None = None,
+              workers: int | None = None, chunk: int | None = None,
+              progress: Callable[[int, int], None] | None = None, points=None):
+    """Evaluate every point of ``sweep`` on Dask; returns the table (DataFrame, index 'point').
+
+    Parameters
+    ----------
+    out : str, optional
+        Parquet store (folder) the results stream into; an existing store of the same sweep is
+        resumed: only the points it lacks are evaluated.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); default: a local cluster of
+        ``workers`` single-threaded processes (default: the CPUs this process may use).
+    chunk : int, optional
+        Points per task (default :func:`chunk_size_for`).
+    progress : callable(done, total), optional
+        Called as chunks finish (and once at the start).
+    points : DataFrame, optional
+        The design (default :func:`design_points` of the sweep).
+    """
+    import pandas as pd
+
+    points = design_points(sweep) if points is None else points
+    total = len(points)
+    done, session = _open_store(sweep, out, total) if out is not None else (set(), 1)
+    remaining = points[~points.index.isin(list(done))]
+    kept: list = []
+    if progress is not None:
+        progress(total - len(remaining), total)
+    if len(remaining):
+        evaluate_points(sweep, remaining.iloc[:1])   # compiled (or loaded) here once, not per worker
+        with _client(scheduler, workers) as client:
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
+            size = chunk or chunk_size_for(sweep, len(remaining), n_workers)
+            _run_chunks(client, sweep, remaining, size, out, session, None if out else kept,
+                        progress, total - len(remaining), total)
+    if out is not None:
+        return read_store(out)
+    return pd.concat(kept).sort_index() if kept else evaluate_points(sweep, points.iloc[:0])
+
+
+def _run_chunks(client, sweep, remaining, size, out, session, keep, progress, done, total) -> None:
+    """Submit the chunks and take each result as it arrives: written to the store ``out``, or
+    appended to ``keep``."""
+    from distributed import as_completed
+
+    shared = client.scatter(sweep, broadcast=True)
+    client.run(_prepare_worker, sweep)
+    futures = [client.submit(_evaluate_on_worker, shared, remaining.iloc[k:k + size], pure=False)
+               for k in range(0, len(remaining), size)]
+    for future in as_completed(futures):
+        table = future.result()
+        future.release()
+        if out is not None:
+            _write_part(out, session, table)
+        if keep is not None:
+            keep.append(table)
+        done += len(table)
+        if progress is not None:
+            progress(done, total)
+
+
+class _client:
+    """A Dask client on ``scheduler`` or on a new local cluster (closed on exit)."""
+
+    def __init__(self, scheduler: str | None, workers: int | None):
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                    or not 1 <= workers <= 1024):
+            raise OptionError("workers", repr(workers), "expected a number of worker processes 1..1024")
+        self.scheduler, self.workers = scheduler, workers
+        self.cluster = None
+
+    def __enter__(self):
+        from flexarm.linear.export import MissingDependencyError
+
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise MissingDependencyError("a sweep runs on Dask: pip install 'flexarm[sweep]'") from None
+        if self.scheduler is not None:
+            try:
+                self.client = Client(self.scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise OptionError("scheduler", self.scheduler, f"expected a running Dask scheduler "
+                                  f"({type(exc).__name__})") from None
+            return self.client
+        count = self.workers or len(os.sched_getaffinity(0))
+        self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                                    dashboard_address=":0", silence_logs=40)
+        self.client = Client(self.cluster)
+        return self.client
+
+    def __exit__(self, *exc) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def to_dataset(sweep: Sweep, table):
+    """The table of a grid sweep as an xarray Dataset: one dimension per swept parameter (more
+    than one value), one variable per metric column."""
+    from flexarm.linear.export import MissingDependencyError
+
+    try:
+        import xarray  # noqa: F401
+    except ImportError:
+        raise MissingDependencyError("to_dataset needs xarray: pip install xarray") from None
+    if sweep.design != "grid":
+        raise OptionError("design", sweep.design, "a Dataset needs a grid design (a Latin "
+                          "hypercube stays a table)")
+    dims = [p.name for p in sweep.parameters if len(p.values) > 1]
+    return table.reset_index().set_index(dims).drop(columns=["point"]).to_xarray()
