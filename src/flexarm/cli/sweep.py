@@ -145,10 +145,16 @@ def command_sweep(args) -> int:
         default_plot(table, sweep.names, columns, args.plot)
     if args.json:
         out(dumps_json({"arm": spec.name, "points": len(table), "store": args.out,
-                        "rows": table.reset_index().to_dict(orient="records")}))
+                        "rows": _records(table)}))
         return 0
     _print_summary(sweep, table, columns, args.out)
     return 0
+
+
+def _records(table) -> list:
+    """The rows as JSON records (a NaN metric, where a point has none, as null)."""
+    flat = table.reset_index()
+    return flat.astype(object).where(flat.notna(), None).to_dict(orient="records")
 
 
 def _print_summary(sweep, table, columns, store) -> None:

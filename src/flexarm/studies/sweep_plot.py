@@ -28,6 +28,15 @@ def _spread(values: np.ndarray) -> bool:
     return finite.size > 0 and finite.min() > 0 and finite.max() / finite.min() > 10
 
 
+def _geometric(values: np.ndarray) -> bool:
+    """A parameter axis of geometrically spaced values (a ``log`` SPEC): drawn on a log axis."""
+    u = np.unique(values[np.isfinite(values)])
+    if u.size < 3 or u[0] <= 0:
+        return False
+    steps = np.diff(np.log(u))
+    return bool(np.allclose(steps, steps[0], rtol=1e-6) and not np.allclose(np.diff(u), u[1] - u[0], rtol=1e-6))
+
+
 def plot_sweep(table, x: str, metrics, path=None, by: str | None = None, title: str = "",
                log_y: bool | None = None, fig=None):
     """Each metric column against the parameter ``x`` (a line per value of ``by``, if given);
@@ -49,7 +58,7 @@ def plot_sweep(table, x: str, metrics, path=None, by: str | None = None, title: 
             ax.plot(xs[rows][order], ys[rows][order], label=label)
         if log_y if log_y is not None else _spread(ys):
             ax.set_yscale("log")
-    if _spread(xs):
+    if _geometric(xs):
         ax.set_xscale("log")
     ax.set_xlabel(x)
     ax.set_ylabel(", ".join(metrics) if len(metrics) < 3 else "metric")
@@ -78,9 +87,9 @@ def plot_heatmap(table, x: str, y: str, metric: str, path=None, title: str = "",
     norm = LogNorm() if _spread(zs) else None
     mesh = ax.pcolormesh(ux, uy, grid, shading="nearest", norm=norm)
     fig.colorbar(mesh, ax=ax, label=metric)
-    if _spread(xs):
+    if _geometric(xs):
         ax.set_xscale("log")
-    if _spread(ys):
+    if _geometric(ys):
         ax.set_yscale("log")
     ax.set_xlabel(x)
     ax.set_ylabel(y)
