@@ -15,15 +15,16 @@ import sys
 from typing import Callable, Sequence
 
 from flexarm import __version__
-from flexarm.cli import (beam, check, codegen, demo, docs, modes, simulate, superpose, sweep, warmup,
-                         workspace)
+from flexarm.cli import (beam, check, codegen, demo, docs, modes, reproduce, simulate, superpose, sweep,
+                         warmup, workspace)
 from flexarm.cli.flags import as_flag
 from flexarm.cli.text import FORMATTER, Parser, UsageError
 from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (check, beam, simulate, modes, workspace, superpose, sweep, codegen, demo, warmup, docs)
+COMMANDS = (check, beam, simulate, modes, workspace, superpose, sweep, reproduce, codegen, demo, warmup,
+            docs)
 """The command modules, in the order of ``flexarm --help``; each has ``register(add, arm_args)``."""
 
 _MAIN_EPILOG = """\
