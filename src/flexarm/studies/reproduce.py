@@ -65,7 +65,7 @@ class Item:
 
 @dataclass(frozen=True)
 class Entry:
-    """A registered item: its paper, its key, whether ``--quick`` runs it, and its function."""
+    """A registered item: its paper, its key, whether a quick report runs it, and its function."""
     paper: str
     key: str
     title: str
@@ -102,7 +102,7 @@ def reproduce(target: str, out_dir, quick: bool = False,
         started = time.perf_counter()
         if quick and not entry.quick:
             item = Item(entry.paper, entry.key, entry.title, "not run (quick)",
-                        reason="a longer run; flexarm reproduce without --quick runs it")
+                        reason="a longer run, left out of a quick report")
         else:
             item = _run(entry, out_dir)
         item = replace(item, seconds=time.perf_counter() - started)
