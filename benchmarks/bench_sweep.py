@@ -6,8 +6,10 @@ and of 2 workers (issue 16's target: at most 10 s on 2 cores, speed-up >= 1.7).
 The points: theta1 x theta2 over a grid (frequencies, J_alpha, passivity margin at each). The
 cluster starts, and every worker builds the model and loads the kernels, before the clock starts
 (its seconds are printed apart). Wall time counts everything the sweep does (chunks, transfers,
-the Parquet store); CPU time is summed over the workers' processes (time.process_time), the
-figure that does not depend on what else the shared machine runs.
+the Parquet store). CPU time (time.process_time, which does not depend on what else a shared
+machine runs) is given for the client and for each worker; the CPU critical path is the client's
+CPU plus the busiest worker's, and its ratio between 1 and 2 workers is the speed-up the sweep
+would show on otherwise idle cores.
 """
 
 from __future__ import annotations
@@ -38,18 +40,22 @@ def measure(points: int, workers: int, repeats: int) -> dict:
                       dashboard_address=":0", silence_logs=40) as cluster, Client(cluster) as client:
         client.run(_prepare_worker, sweep)
         startup = time.perf_counter() - started
-        walls, cpus = [], []
+        walls, workers_cpu, client_cpu = [], [], []
         for _ in range(repeats):
             folder = tempfile.mkdtemp()
-            cpu0 = sum(client.run(_cpu).values())
-            t0 = time.perf_counter()
+            before = client.run(_cpu)
+            c0, t0 = time.process_time(), time.perf_counter()
             table = run_sweep(sweep, out=os.path.join(folder, "sweep.parquet"),
                               scheduler=cluster.scheduler_address)
             walls.append(time.perf_counter() - t0)
-            cpus.append(sum(client.run(_cpu).values()) - cpu0)
+            client_cpu.append(time.process_time() - c0)
+            after = client.run(_cpu)
+            workers_cpu.append(sorted(after[w] - before[w] for w in after))
             assert len(table) == points and (table["status"] == "ok").all()
             shutil.rmtree(folder)
-    return {"workers": workers, "startup_s": startup, "wall_s": min(walls), "worker_cpu_s": min(cpus)}
+    best = min(range(repeats), key=lambda k: client_cpu[k] + workers_cpu[k][-1])
+    return {"workers": workers, "startup_s": startup, "wall_s": min(walls),
+            "client_cpu_s": client_cpu[best], "worker_cpu_s": workers_cpu[best]}
 
 
 def main() -> None:
@@ -59,11 +65,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
     rows = [measure(args.points, int(w), args.repeats) for w in args.workers.split(",")]
-    print(f"{args.points} modal analyses of the Damaren arm (min of {args.repeats})")
-    print(f"{'workers':>7} {'startup s':>10} {'wall s':>8} {'worker CPU s':>13} {'speed-up':>9}")
-    for row in rows:
+    print(f"{args.points} modal analyses of the Damaren arm (min of {args.repeats}); load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print(f"{'workers':>7} {'startup s':>10} {'wall s':>8} {'client CPU s':>13} {'worker CPU s':>20} "
+          f"{'critical path s':>16} {'speed-up':>9}")
+    path = [row["client_cpu_s"] + max(row["worker_cpu_s"]) for row in rows]
+    for row, p in zip(rows, path):
+        each = ", ".join(f"{c:.2f}" for c in row["worker_cpu_s"])
         print(f"{row['workers']:>7} {row['startup_s']:>10.2f} {row['wall_s']:>8.2f} "
-              f"{row['worker_cpu_s']:>13.2f} {rows[0]['wall_s'] / row['wall_s']:>9.2f}")
+              f"{row['client_cpu_s']:>13.2f} {each:>20} {p:>16.2f} {path[0] / p:>9.2f}")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from flexarm.studies.sweep import Sweep, design_points, evaluate_points
 __all__ = ["run_sweep", "read_store", "to_dataset", "chunk_size_for", "MANIFEST"]
 
 MANIFEST = "_sweep.json"
-_MODAL_CHUNK = 10_000    # points per task, modal metrics (~0.15 s of compiled work each)
+_MODAL_CHUNK = 25_000    # points per task at most, modal metrics (~0.35 s of compiled work)
 _RUN_CHUNK = 1           # a simulation is task enough
 
 
@@ -36,7 +36,7 @@ def chunk_size_for(sweep: Sweep, total: int, workers: int) -> int:
     each long enough to hide the scheduler's ~1 ms per task."""
     if sweep.simulates:
         return _RUN_CHUNK
-    return int(max(1, min(_MODAL_CHUNK, -(-total // (8 * max(workers, 1))))))
+    return int(max(1, min(_MODAL_CHUNK, -(-total // (4 * max(workers, 1))))))
 
 
 def _evaluate_on_worker(sweep: Sweep, points):
@@ -97,11 +97,13 @@ def _write_part(out: str, session: int, table) -> None:
     atomic_write(path, lambda tmp: table.reset_index().to_parquet(tmp, index=False), option="out")
 
 
-def read_store(out: str):
-    """The finished points of a store, one row per point, sorted (a DataFrame indexed by point)."""
+def read_store(out: str, before: int | None = None):
+    """The finished points of a store (of its sessions before ``before``, if given), one row per
+    point, sorted (a DataFrame indexed by point)."""
     import pandas as pd
 
-    parts = [pd.read_parquet(os.path.join(out, name)) for name in _parts(out)]
+    names = [name for name in _parts(out) if before is None or int(name.split("-")[1]) < before]
+    parts = [pd.read_parquet(os.path.join(out, name)) for name in names]
     if not parts:
         return pd.DataFrame()
     table = pd.concat(parts, ignore_index=True).set_index("point").sort_index()
@@ -134,7 +136,7 @@ def run_sweep(sweep: Sweep, out: str | None = None, scheduler: str | None = None
     total = len(points)
     done, session = _open_store(sweep, out, total) if out is not None else (set(), 1)
     remaining = points[~points.index.isin(list(done))]
-    kept: list = []
+    kept: list = []        # this session's tables, as they arrive
     if progress is not None:
         progress(total - len(remaining), total)
     if len(remaining):
@@ -142,16 +144,16 @@ def run_sweep(sweep: Sweep, out: str | None = None, scheduler: str | None = None
         with _client(scheduler, workers) as client:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
             size = chunk or chunk_size_for(sweep, len(remaining), n_workers)
-            _run_chunks(client, sweep, remaining, size, out, session, None if out else kept,
-                        progress, total - len(remaining), total)
-    if out is not None:
-        return read_store(out)
+            _run_chunks(client, sweep, remaining, size, out, session, kept, progress,
+                        total - len(remaining), total)
+    if out is not None and done:     # the earlier sessions' points, from their parts
+        kept += [read_store(out, before=session)]
     return pd.concat(kept).sort_index() if kept else evaluate_points(sweep, points.iloc[:0])
 
 
 def _run_chunks(client, sweep, remaining, size, out, session, keep, progress, done, total) -> None:
-    """Submit the chunks and take each result as it arrives: written to the store ``out``, or
-    appended to ``keep``."""
+    """Submit the chunks and take each result as it arrives: written to the store ``out`` (if
+    given) and appended to ``keep``."""
     from distributed import as_completed
 
     shared = client.scatter(sweep, broadcast=True)
@@ -163,8 +165,7 @@ def _run_chunks(client, sweep, remaining, size, out, session, keep, progress, do
         future.release()
         if out is not None:
             _write_part(out, session, table)
-        if keep is not None:
-            keep.append(table)
+        keep.append(table)
         done += len(table)
         if progress is not None:
             progress(done, total)
