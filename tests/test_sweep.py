@@ -25,8 +25,8 @@ from flexarm.arm.examples import load_example  # noqa: E402
 from flexarm.arm.spec import save_arm  # noqa: E402
 from flexarm.cli.main import main  # noqa: E402
 from flexarm.errors import ArmFileError, OptionError  # noqa: E402
-from flexarm.studies.sweep import (design_points, evaluate_points, make_sweep,  # noqa: E402
-                                   parse_parameter, point_spec)
+from flexarm.studies.sweep import (Parameter, design_points, evaluate_points,  # noqa: E402
+                                   make_sweep, parse_parameter, point_spec)
 
 DAMAREN = load_example("damaren1998")
 MODAL = ["frequencies", "j_alpha", "passivity_margin"]
@@ -111,6 +111,22 @@ def test_sweep_point_equals_flexarm_modes(tmp_path):
     # the compiled batch (Cholesky + eigh) against scipy.linalg.eigh in modes: round-off
     np.testing.assert_allclose([row[f"f{a}_hz"] for a in range(1, 5)], single["frequencies_hz"], rtol=1e-11)
     np.testing.assert_allclose([row[f"j_alpha{a}"] for a in range(1, 5)], single["j_alpha"], rtol=1e-8)
+
+
+def test_damaren_figure_2_from_a_sweep_equals_the_affine_jalpha_sweep():
+    from flexarm import linear as fl
+
+    arm = fl.damaren_arm(10.0)
+    ratios = np.geomspace(0.1, 1000.0, 9)
+    masses = tuple(float(r) * arm.links[0].mass for r in ratios)
+    sweep = make_sweep(arm, [Parameter("link[*].tip.mass", values=masses)], ["j_alpha", "frequencies"])
+    table = evaluate_points(sweep, design_points(sweep))
+    # a model built per point (sweep) against M(p) = M(0) + p (M(1) - M(0)) (jalpha_sweep); rho_a
+    # is a difference of O(1) terms, so J_alpha agrees to ~1e-10 absolute
+    reference = fl.jalpha_sweep(arm, "mass_ratio", ratios)
+    assert reference.method == "affine"
+    np.testing.assert_allclose(table.filter(like="j_alpha").to_numpy(), reference.j_alpha, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(table.filter(like="_hz").to_numpy(), reference.frequencies_hz, rtol=1e-9)
 
 
 def test_passivity_margin_is_the_coefficient_condition_of_positive_real():
