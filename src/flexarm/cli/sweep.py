@@ -6,6 +6,7 @@ from __future__ import annotations
 import shlex
 import sys
 import time
+from dataclasses import replace
 
 from flexarm.choices import DESIGNS, SWEEP_METRICS
 from flexarm.cli.options import check_output, number
@@ -142,7 +143,7 @@ def command_sweep(args) -> int:
     if args.plot:
         from flexarm.studies.sweep_plot import default_plot
 
-        default_plot(table, sweep.names, columns, args.plot)
+        default_plot(table, sweep.names, metric_columns(replace(sweep, metrics=sweep.metrics[:1])), args.plot)
     if args.json:
         out(dumps_json({"arm": spec.name, "points": len(table), "store": args.out,
                         "rows": _records(table)}))

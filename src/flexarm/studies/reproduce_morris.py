@@ -56,9 +56,8 @@ def workspace(out_dir) -> Item:
 
     sets = reachable_sets(_arm(), 6)
     name = save_figure_in(out_dir, "morris_fig3.png", plot_workspace(sets))
-    radii = sets.radii.as_dict()
-    rows = tuple(row(f"R, {model} (m)", None, float(values["R"]))
-                 for model, values in radii.items() if isinstance(values, dict) and "R" in values)
+    rows = tuple(row(f"R = L1 + L2, {model} (m)", None, float(radius))
+                 for model, radius in sets.radii.radius.items())
     return Item(PAPER, "Fig. 3", "workspace radius under gravity (eq. 39-42)", "matches", rows=rows,
                 reason="the paper draws the circles without numbers; eq. 41 needs the corrected "
                        "tip (the linear one makes a chord longer than the link)",

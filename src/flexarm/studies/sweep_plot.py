@@ -101,8 +101,9 @@ def plot_heatmap(table, x: str, y: str, metric: str, path=None, title: str = "",
 
 
 def default_plot(table, parameters, metric_columns, path) -> None:
-    """The figure a sweep asks for without saying more: lines over the one swept parameter, or
-    a heat map of the first metric over the first two (the others held at their first value)."""
+    """The figure a sweep asks for without saying more: ``metric_columns`` (up to six) as lines
+    over the one swept parameter, or a heat map of the first over the first two swept parameters
+    (the others held at their first value)."""
     swept = [name for name in parameters if table[name].nunique() > 1]
     if not swept:
         raise OptionError("plot", os.fspath(path), "expected a parameter with more than one value")
