@@ -10,8 +10,9 @@ joint), then the links.
 ``ilink`` int64 (n_bodies, ILINK_COLUMNS)
     per body: ``N_MODES``, ``Q0`` (index in q of its first elastic coordinate), the offsets in
     ``modal`` of its blocks (``OFF_P`` ... ``OFF_G4``) and the offsets in ``work`` of its scratch
-    (``OFF_WORK`` for the scalar slots ``W_*``, then ``OFF_SQ`` ... ``OFF_G3Q``), ``JOINT_KIND``
-    and ``JOINT_Q`` (index in q of the joint coordinate, -1 for the base).
+    (``OFF_WORK`` for the scalar slots ``W_*``, then ``OFF_SQ`` ... ``OFF_BQ`` and the
+    articulated-body scratch ``OFF_ART_*``), ``JOINT_KIND`` and ``JOINT_Q`` (index in q of the
+    joint coordinate, -1 for the base), ``N_RANK`` (rank R of the stiffening factors).
 ``flink`` float64 (n_bodies, FLINK_COLUMNS)
     per body: ``LENGTH``, ``MASS``, ``FIRST_MOMENT``, ``SECOND_MOMENT`` (``MASS`` and
     ``SECOND_MOMENT`` include the root body, a rigid body at the origin: ``m + m_root``,
@@ -20,8 +21,9 @@ joint), then the links.
     body's own joint; 0 and 1 without), ``JOINT_ANGLE``.
 ``modal`` float64
     per link, at its offsets: ``P, H, phi_tip, dphi_tip, D (diagonal damping), Mee, Kee, S_tip,
-    G1, G2, G3, G4`` in C order (sizes n, n, n, n, n, n^2 x 5, n^3, n^4); with geometric stiffening
-    off, S_tip and G1..G4 are zeros.
+    G1, G2, G3, G4, U, B`` in C order (sizes n, n, n, n, n, n^2 x 5, n^3, n^4, R n^2, R n;
+    ``G3[j,k,m] = sum_r U[r,j,k] B[r,m]``, ``G4[j,k,l,m] = sum_r U[r,j,k] U[r,l,m]``); with geometric
+    stiffening off, S_tip and G1..G4 are zeros and R = 0.
 ``glob`` float64 (GLOB_SIZE,)
     ``GRAVITY_X``, ``GRAVITY_Y``, and the switches ``STIFFENING`` and ``COMPLETE_MOTOR`` (1.0 on, 0.0 off;
     kernels test ``glob[STIFFENING] > 0.5``).
@@ -42,12 +44,21 @@ N_MODES, Q0 = 0, 1
 # offsets of the link's blocks in modal
 OFF_P, OFF_H, OFF_PHI_TIP, OFF_DPHI_TIP, OFF_DAMPING, OFF_MEE, OFF_KEE = 2, 3, 4, 5, 6, 7, 8
 OFF_S_TIP, OFF_G1, OFF_G2, OFF_G3, OFF_G4 = 9, 10, 11, 12, 13
-# offsets of the link's scratch in work: scalars, S q, G1 q, Hq, Jg, Meff, E, G3q
-OFF_WORK, OFF_SQ, OFF_G1Q, OFF_HQ, OFF_JG, OFF_MEFF, OFF_E, OFF_G3Q = 14, 15, 16, 17, 18, 19, 20, 21
+# offsets of the link's scratch in work: scalars, S q, G1 q, Hq, Jg, Meff, the stiffening
+# factors contracted with q (U q, B.q), the gyroscopic / G4 rows of the elastic forces
+OFF_WORK, OFF_SQ, OFF_G1Q, OFF_HQ, OFF_JG, OFF_MEFF, OFF_UQ, OFF_BQ = 14, 15, 16, 17, 18, 19, 20, 21
 # the body's joint: its kind (JOINT_FIXED / JOINT_REVOLUTE / JOINT_PRISMATIC) and the index in q
 # of its coordinate (-1 for a fixed body: the flexible base)
 JOINT_KIND, JOINT_Q = 22, 23
-ILINK_COLUMNS = 24
+# the rank R of the stiffening factorisation (G3 = U.B, G4 = U.U; docs/dynamics.md section 3)
+# and the factors' offsets in modal: U (R, n, n), B (R, n)
+N_RANK, OFF_SU, OFF_SB = 24, 25, 26
+# the articulated-body scratch in work (docs/dynamics.md section 7b): the elastic block of the
+# articulated inertia (n, n, factored in place), the rows of its inverse times the coupling
+# (angular, x, y) and times the bias force
+OFF_ART_M, OFF_ART_YW, OFF_ART_YX, OFF_ART_YY, OFF_ART_Z = 27, 28, 29, 30, 31
+OFF_QG = 32                # work: the gyroscopic + G4 part of the link's elastic forces (n,)
+ILINK_COLUMNS = 33
 
 JOINT_FIXED, JOINT_REVOLUTE, JOINT_PRISMATIC = 0, 1, 2
 """Packed joint kinds (flexarm.choices.JOINT_KINDS are the revolute and prismatic ones)."""
@@ -77,30 +88,35 @@ W_PSIDD = 18               # rotor acceleration psi'' of this link's joint
 W_TAX, W_TAY = 19, 20      # world acceleration of the tip point
 W_MC, W_MS = 21, 22        # cos, sin of the mounting frame's angle (prismatic joints only)
 W_JD = 23                  # the prismatic joint's displacement (m)
-WORK_SCALARS = 24
+W_UW, W_UX, W_UY = 24, 25, 26   # articulated body: U = X^T I^A S (+ rotor) of the joint
+W_DJ, W_UJ = 27, 28        # its pivot D = S^T I^A S (+ rotor) and u = tau - S^T p^A (- rotor)
+WORK_SCALARS = 29
 
 MASS_MATRIX_HEAD = 0
 """Offset in ``work`` of the nq x nq mass matrix forward dynamics factors in place."""
 
-# order of the blocks in modal and their sizes for n modes
-_MODAL_BLOCKS = ((OFF_P, 1), (OFF_H, 1), (OFF_PHI_TIP, 1), (OFF_DPHI_TIP, 1), (OFF_DAMPING, 1),
-                 (OFF_MEE, 2), (OFF_KEE, 2), (OFF_S_TIP, 2), (OFF_G1, 2), (OFF_G2, 2),
-                 (OFF_G3, 3), (OFF_G4, 4))
-_WORK_BLOCKS = ((OFF_SQ, 1), (OFF_G1Q, 1), (OFF_HQ, 1), (OFF_JG, 1), (OFF_MEFF, 2), (OFF_E, 2),
-                (OFF_G3Q, 2))
+# order of the blocks in modal and work and their sizes n^a R^b for n modes and rank R
+_MODAL_BLOCKS = ((OFF_P, 1, 0), (OFF_H, 1, 0), (OFF_PHI_TIP, 1, 0), (OFF_DPHI_TIP, 1, 0),
+                 (OFF_DAMPING, 1, 0), (OFF_MEE, 2, 0), (OFF_KEE, 2, 0), (OFF_S_TIP, 2, 0),
+                 (OFF_G1, 2, 0), (OFF_G2, 2, 0), (OFF_G3, 3, 0), (OFF_G4, 4, 0),
+                 (OFF_SU, 2, 1), (OFF_SB, 1, 1))
+_WORK_BLOCKS = ((OFF_SQ, 1, 0), (OFF_G1Q, 1, 0), (OFF_HQ, 1, 0), (OFF_JG, 1, 0), (OFF_MEFF, 2, 0),
+                (OFF_UQ, 1, 1), (OFF_BQ, 0, 1), (OFF_ART_M, 2, 0), (OFF_ART_YW, 1, 0),
+                (OFF_ART_YX, 1, 0), (OFF_ART_YY, 1, 0), (OFF_ART_Z, 1, 0), (OFF_QG, 1, 0))
 
 
-def modal_block_size(n: int) -> int:
-    """Length of one link's block in ``modal`` for n modes."""
-    return sum(n**power for _, power in _MODAL_BLOCKS)
+def modal_block_size(n: int, rank: int = 0) -> int:
+    """Length of one link's block in ``modal`` for n modes and a stiffening factor of rank R."""
+    return sum(n**a * rank**b for _, a, b in _MODAL_BLOCKS)
 
 
-def work_block_size(n: int) -> int:
-    """Length of one link's block in ``work`` for n modes."""
-    return WORK_SCALARS + sum(n**power for _, power in _WORK_BLOCKS)
+def work_block_size(n: int, rank: int = 0) -> int:
+    """Length of one link's block in ``work`` for n modes and a stiffening factor of rank R."""
+    return WORK_SCALARS + sum(n**a * rank**b for _, a, b in _WORK_BLOCKS)
 
 
-def link_offsets(n_modes, q_offsets, joint_kinds, joint_q, nq: int) -> tuple[np.ndarray, int, int]:
+def link_offsets(n_modes, q_offsets, joint_kinds, joint_q, nq: int,
+                 ranks=None) -> tuple[np.ndarray, int, int]:
     """The ``ilink`` table of a chain, and the total sizes of ``modal`` and ``work``.
 
     Parameters
@@ -110,20 +126,22 @@ def link_offsets(n_modes, q_offsets, joint_kinds, joint_q, nq: int) -> tuple[np.
     joint_kinds, joint_q : sequences (n_bodies,) of packed joint kinds (JOINT_*) and the index
         in q of each body's joint coordinate (-1 for a fixed body).
     nq : number of coordinates (the mass matrix at the head of work is nq x nq).
+    ranks : sequence (n_bodies,) of the ranks of the stiffening factors (None: all 0).
     """
     ilink = np.zeros((len(n_modes), ILINK_COLUMNS), dtype=np.int64)
     modal_at, work_at = 0, MASS_MATRIX_HEAD + nq * nq
     for i, n in enumerate(n_modes):
-        ilink[i, N_MODES], ilink[i, Q0] = n, q_offsets[i]
+        rank = 0 if ranks is None else ranks[i]
+        ilink[i, N_MODES], ilink[i, Q0], ilink[i, N_RANK] = n, q_offsets[i], rank
         ilink[i, JOINT_KIND], ilink[i, JOINT_Q] = joint_kinds[i], joint_q[i]
-        for column, power in _MODAL_BLOCKS:
+        for column, a, b in _MODAL_BLOCKS:
             ilink[i, column] = modal_at
-            modal_at += n**power
+            modal_at += n**a * rank**b
         ilink[i, OFF_WORK] = work_at
         work_at += WORK_SCALARS
-        for column, power in _WORK_BLOCKS:
+        for column, a, b in _WORK_BLOCKS:
             ilink[i, column] = work_at
-            work_at += n**power
+            work_at += n**a * rank**b
     return ilink, modal_at, work_at
 
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.choices import MOTOR_MODELS
-from flexarm.link.beam import make_basis, modal_integrals
+from flexarm.link.beam import make_basis, modal_integrals, stiffening_factors
 from flexarm.errors import ModelError
 from flexarm.engine import layout as L
 from flexarm.arm.spec import ArmSpec
@@ -192,9 +192,10 @@ def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, float]:
     return float(m), float(J)
 
 
-def _modal_block(mi, nm: int, damping_ratio: float, keep: bool):
+def _modal_block(mi, nm: int, damping_ratio: float, keep: bool, factors):
     """One body's block of ``modal`` (layout order), its Kee and its modal damping diagonal;
-    ``keep=False`` zeroes the stiffening integrals."""
+    ``keep=False`` zeroes the stiffening integrals. ``factors``: (U (R, n, n), B (R, n)) of
+    :func:`flexarm.link.beam.stiffening_factors` (R = 0 when ``keep`` is False)."""
     Kee = 0.5 * (np.asarray(mi.Kee) + np.asarray(mi.Kee).T)
     Mee = 0.5 * (np.asarray(mi.Mee) + np.asarray(mi.Mee).T)
     Dd = 2.0 * damping_ratio * np.sqrt(np.clip(np.diag(Kee) * np.diag(Mee), 0.0, None))
@@ -211,9 +212,9 @@ def _modal_block(mi, nm: int, damping_ratio: float, keep: bool):
              sym(np.asarray(mi.G1, float)) if keep else z2,
              sym(np.asarray(mi.G2, float)) if keep else z2,
              G3 if keep else np.zeros((nm,) * 3),
-             G4 if keep else np.zeros((nm,) * 4)]
+             G4 if keep else np.zeros((nm,) * 4), factors[0], factors[1]]
     flat = np.concatenate([np.ravel(b) for b in block]) if nm else np.zeros(0)
-    assert flat.size == L.modal_block_size(nm)
+    assert flat.size == L.modal_block_size(nm, factors[1].shape[0])
     return flat, Kee, Dd
 
 
@@ -263,10 +264,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         body_offsets.append(off)
         q_names += [f"q{'b' if i < 0 else i + 1}.{j + 1}" for j in range(nm)]
         off += nm
-    ilink, modal_size, work_size = L.link_offsets(
-        body_modes, body_offsets, [_PACKED_KINDS[c[2]] for c in chain], [c[3] for c in chain], nq)
     flink = np.zeros((nb, L.FLINK_COLUMNS))
     modal_parts = []
+    ranks = []
     bodies = []
     K = np.zeros((nq, nq))
     D = np.zeros((nq, nq))
@@ -306,7 +306,10 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         mi = modal_integrals(basis, rho, EI)
         qo = body_offsets[b]
         bodies.append(Body(name, kind, joint, float(link.joint_angle), l, nm, qo, basis, mi))
-        flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), bool(geometric_stiffening))
+        keep = bool(geometric_stiffening) and nm > 0
+        factors = stiffening_factors(basis, rho) if keep else (np.zeros((0, nm, nm)), np.zeros((0, nm)))
+        ranks.append(factors[1].shape[0])
+        flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), keep, factors)
         if not np.all(np.isfinite(flat)):
             raise ModelError(f"{name}: modal integrals are not finite")
         modal_parts.append(flat)
@@ -317,6 +320,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         flink[b, L.TIP_MASS], flink[b, L.TIP_INERTIA] = mt, Jt
         flink[b, L.ROTOR_INERTIA], flink[b, L.GEAR_RATIO] = J_r, N
         flink[b, L.JOINT_ANGLE] = link.joint_angle
+    ilink, modal_size, work_size = L.link_offsets(
+        body_modes, body_offsets, [_PACKED_KINDS[c[2]] for c in chain], [c[3] for c in chain], nq,
+        ranks)
     first = nb - nl
     links = bodies[first:]
     modal = np.concatenate(modal_parts) if modal_size else np.zeros(1)

@@ -8,9 +8,10 @@ import numpy as np
 
 from flexarm.jit import njit
 from flexarm.engine.layout import (FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_PRISMATIC,
-                                   JOINT_Q, JOINT_REVOLUTE, LENGTH, N_MODES, OFF_DPHI_TIP, OFF_E,
-                                   OFF_G1, OFF_G1Q, OFF_G2, OFF_G3, OFF_G3Q, OFF_G4, OFF_H, OFF_HQ,
-                                   OFF_JG, OFF_MEE, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SQ,
+                                   JOINT_Q, JOINT_REVOLUTE, LENGTH, N_MODES, N_RANK, OFF_BQ,
+                                   OFF_DPHI_TIP, OFF_G1, OFF_G1Q, OFF_G2, OFF_H, OFF_HQ, OFF_JG,
+                                   OFF_MEE, OFF_MEFF, OFF_P, OFF_PHI_TIP, OFF_SB, OFF_SQ, OFF_SU,
+                                   OFF_UQ,
                                    OFF_S_TIP, OFF_WORK, Q0, SECOND_MOMENT, STIFFENING, W_ALPHA,
                                    W_C, W_DX, W_DY, W_J, W_JD, W_MC, W_MS, W_PHI, W_S, W_SX, W_SY)
 
@@ -18,7 +19,7 @@ from flexarm.engine.layout import (FIRST_MOMENT, JOINT_ANGLE, JOINT_KIND, JOINT_
 @njit(cache=True)
 def position_pass(ilink, flink, modal, glob, q, work):
     """Everything that depends on q only: body angles, mounting frames of prismatic joints, tip
-    vectors, s, J, Hq, Jg, Meff, E, G3q."""
+    vectors, s, J, Hq, Jg, Meff and the stiffening factors contracted with q (U q, B.q)."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
     prev = 0.0  # phi_{i-1} + alpha_{i-1}
@@ -35,15 +36,16 @@ def position_pass(ilink, flink, modal, glob, q, work):
         oSt = ilink[i, OFF_S_TIP]
         oG1 = ilink[i, OFF_G1]
         oG2 = ilink[i, OFF_G2]
-        oG3 = ilink[i, OFF_G3]
-        oG4 = ilink[i, OFF_G4]
+        rank = ilink[i, N_RANK]
+        oU = ilink[i, OFF_SU]
+        oB = ilink[i, OFF_SB]
         oSq = ilink[i, OFF_SQ]
         oG1q = ilink[i, OFF_G1Q]
         oHq = ilink[i, OFF_HQ]
         oJg = ilink[i, OFF_JG]
         oMe = ilink[i, OFF_MEFF]
-        oE = ilink[i, OFF_E]
-        oG3q = ilink[i, OFF_G3Q]
+        oUq = ilink[i, OFF_UQ]
+        oBq = ilink[i, OFF_BQ]
 
         # joint: phi_i = phi_{i-1} + alpha_{i-1} + joint_angle_i (+ theta_i if revolute); a
         # prismatic joint moves the origin by d_i along the mounting frame's x axis
@@ -102,49 +104,37 @@ def position_pass(ilink, flink, modal, glob, q, work):
             dx -= 0.5 * qSq
             sx -= 0.5 * qG1q
             J -= qG2q
-            # G3 contractions: E[l,m] = sum_k G3[k,l,m] q_k, G3q[j,k] = sum_m G3[j,k,m] q_m
-            for a in range(n):
-                for b in range(n):
-                    e = 0.0
-                    g = 0.0
-                    for c in range(n):
-                        e += modal[oG3 + (c * n + a) * n + b] * q[qo + c]
-                        g += modal[oG3 + (a * n + b) * n + c] * q[qo + c]
-                    work[oE + a * n + b] = e
-                    work[oG3q + a * n + b] = g
-            # Hq = H - 1/2 A + B,  A_m = sum_l E[l,m] q_l,  B_j = sum_k G3q[j,k] q_k
-            for j in range(n):
-                am = 0.0
-                bj = 0.0
-                for k in range(n):
-                    am += work[oE + k * n + j] * q[qo + k]
-                    bj += work[oG3q + j * n + k] * q[qo + k]
-                work[oHq + j] += bj - 0.5 * am
-            # W[j,m] = sum_kl G4[j,k,l,m] q_k q_l ; Meff = Mee + W ; G4qqq = W q
+            # the factorised contractions (docs/dynamics.md section 3), O(R n^2):
+            # a_r = U_r q, b_r = B_r.q; Hq += sum_r (b_r a_r - 1/2 (a_r.q) B_r);
+            # W = sum_r a_r a_r^T (Meff = Mee + W); Jg += 1/2 W q; J += 1/4 q.W.q
             qWq = 0.0
-            for j in range(n):
-                g4qqq = 0.0
-                for m in range(n):
-                    w = 0.0
+            for r in range(rank):
+                ar = oUq + r * n
+                br = 0.0
+                aq = 0.0
+                for j in range(n):
+                    t = 0.0
                     for k in range(n):
-                        qk = q[qo + k]
-                        base = oG4 + ((j * n + k) * n) * n + m
-                        t = 0.0
-                        for l2 in range(n):
-                            t += modal[base + l2 * n] * q[qo + l2]
-                        w += t * qk
-                    work[oMe + j * n + m] += w
-                    g4qqq += w * q[qo + m]
-                work[oJg + j] += 0.5 * g4qqq
-                qWq += q[qo + j] * g4qqq
+                        t += modal[oU + (r * n + j) * n + k] * q[qo + k]
+                    work[ar + j] = t
+                    aq += t * q[qo + j]
+                    br += modal[oB + r * n + j] * q[qo + j]
+                work[oBq + r] = br
+                qWq += aq * aq
+                for j in range(n):
+                    aj = work[ar + j]
+                    work[oHq + j] += br * aj - 0.5 * aq * modal[oB + r * n + j]
+                    work[oJg + j] += 0.5 * aq * aj
+                    for m in range(j, n):
+                        work[oMe + j * n + m] += aj * work[ar + m]
+            for j in range(n):
+                for m in range(j + 1, n):
+                    work[oMe + m * n + j] = work[oMe + j * n + m]
             J += 0.25 * qWq
         else:
             for j in range(n):
                 work[oSq + j] = 0.0
                 work[oG1q + j] = 0.0
-                for k in range(n):
-                    work[oE + j * n + k] = 0.0
-                    work[oG3q + j * n + k] = 0.0
         work[wo + W_DX] = dx
         work[wo + W_DY] = dy
         work[wo + W_SX] = sx

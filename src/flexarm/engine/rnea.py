@@ -12,8 +12,9 @@ from flexarm.jit import njit
 from flexarm.engine.positions import position_pass
 from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, GRAVITY_X, GRAVITY_Y, JOINT_KIND,
                                    JOINT_PRISMATIC, JOINT_Q, JOINT_REVOLUTE, MASS, W_JD, W_MC, W_MS,
-                                   N_MODES, OFF_DAMPING, OFF_DPHI_TIP, OFF_E, OFF_G1, OFF_G1Q,
-                                   OFF_G3Q, OFF_G4, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF,
+                                   N_MODES, N_RANK, OFF_BQ, OFF_DAMPING, OFF_DPHI_TIP, OFF_G1,
+                                   OFF_G1Q, OFF_HQ, OFF_JG, OFF_KEE, OFF_MEFF, OFF_QG, OFF_SB,
+                                   OFF_SU, OFF_UQ,
                                    OFF_P, OFF_PHI_TIP, OFF_SQ, OFF_S_TIP, OFF_WORK, Q0,
                                    ROTOR_INERTIA, STIFFENING, TIP_INERTIA, TIP_MASS, W_ALD,
                                    W_ALDD, W_AX, W_AY, W_C, W_DX, W_DY, W_FX, W_FY, W_J, W_N,
@@ -64,7 +65,48 @@ def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at
 
 
 @njit(cache=True)
-def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
+def stiffening_rates(ilink, modal, work, i, v, wd):
+    """The velocity terms of the stiffening integrals of body i (docs/dynamics.md sections 3, 5),
+    by the factors, O(R n^2): into work[OFF_QG + j] the elastic rows
+    ``2 wd ((E - E^T) qd)_j + G4[j,k,l,m] q_k qd_l qd_m = sum_r a_r[j] (2 wd B_r.qd + qd.U_r.qd)
+    - 2 wd B_r[j] (a_r.qd)``; returns the moment term ``qd.G3q.qd = sum_r b_r qd.U_r.qd``."""
+    n = ilink[i, N_MODES]
+    qo = ilink[i, Q0]
+    oU = ilink[i, OFF_SU]
+    oB = ilink[i, OFF_SB]
+    oUq = ilink[i, OFF_UQ]
+    oBq = ilink[i, OFF_BQ]
+    oQg = ilink[i, OFF_QG]
+    for j in range(n):
+        work[oQg + j] = 0.0
+    moment = 0.0
+    for r in range(ilink[i, N_RANK]):
+        ar = oUq + r * n
+        br = oB + r * n
+        vUv = 0.0
+        bv = 0.0
+        av = 0.0
+        for j in range(n):
+            t = 0.0
+            for k in range(n):
+                t += modal[oU + (r * n + j) * n + k] * v[qo + k]
+            vj = v[qo + j]
+            vUv += t * vj
+            bv += modal[br + j] * vj
+            av += work[ar + j] * vj
+        moment += work[oBq + r] * vUv
+        along = 2.0 * wd * bv + vUv
+        across = 2.0 * wd * av
+        for j in range(n):
+            work[oQg + j] += work[ar + j] * along - modal[br + j] * across
+    return moment
+
+
+@njit(cache=True)
+def rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
+    """The forward recursion (docs/dynamics.md sections 4-5): every body's accelerations and its
+    own inertial loads into work (W_WDD, W_AX, W_TAX, W_FX, W_N, W_PSIDD, ...), the link's own
+    elastic generalised forces (+ K q + D v if with_kd) into out[Q0 + j]."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
     complete = glob[COMPLETE_MOTOR] > 0.5
@@ -77,7 +119,6 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         n = ilink[i, N_MODES]
         qo = ilink[i, Q0]
         wo = ilink[i, OFF_WORK]
-        n2 = n * n
         oP = ilink[i, OFF_P]
         oPt = ilink[i, OFF_PHI_TIP]
         oDt = ilink[i, OFF_DPHI_TIP]
@@ -85,14 +126,12 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         oK = ilink[i, OFF_KEE]
         oSt = ilink[i, OFF_S_TIP]
         oG1 = ilink[i, OFF_G1]
-        oG4 = ilink[i, OFF_G4]
         oSq = ilink[i, OFF_SQ]
         oG1q = ilink[i, OFF_G1Q]
         oHq = ilink[i, OFF_HQ]
         oJg = ilink[i, OFF_JG]
         oMe = ilink[i, OFF_MEFF]
-        oE = ilink[i, OFF_E]
-        oG3q = ilink[i, OFF_G3Q]
+        oQg = ilink[i, OFF_QG]
         m = flink[i, MASS]
         c = work[wo + W_C]
         s = work[wo + W_S]
@@ -164,15 +203,14 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
                 dddx -= sq * qddj
                 t1 = 0.0
                 t2 = 0.0
-                t3 = 0.0
                 for k in range(n):
                     qdk = v[qo + k]
                     t1 += modal[oG1 + j * n + k] * qdk
                     t2 += modal[oSt + j * n + k] * qdk
-                    t3 += work[oG3q + j * n + k] * qdk
                 sddx -= qdj * t1
                 dddx -= qdj * t2
-                rxr += qdj * t3
+        if stiff:
+            rxr += stiffening_rates(ilink, modal, work, i, v, wd)
         Jd *= 2.0
         wd2 = wd * wd
         Fx = m * axl - wdd * sy - wd2 * sx - 2.0 * wd * sdy + sddx
@@ -189,24 +227,7 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
                 mq += work[oMe + j * n + k] * qddk
             Q += mq
             if stiff:
-                Q -= axl * work[oG1q + j]
-                gy = 0.0
-                for k in range(n):
-                    gy += (work[oE + j * n + k] - work[oE + k * n + j]) * v[qo + k]
-                Q += 2.0 * wd * gy
-                # sum_{k,l,m} G4[j,k,l,m] q_k qd_l qd_m
-                g4 = 0.0
-                for k in range(n):
-                    qk = q[qo + k]
-                    base = oG4 + (j * n + k) * n2
-                    t = 0.0
-                    for l2 in range(n):
-                        u = 0.0
-                        for m2 in range(n):
-                            u += modal[base + l2 * n + m2] * v[qo + m2]
-                        t += u * v[qo + l2]
-                    g4 += t * qk
-                Q += g4
+                Q += work[oQg + j] - axl * work[oG1q + j]
             if with_kd:
                 kq = 0.0
                 for k in range(n):
@@ -224,7 +245,14 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
         work[wo + W_ALDD] = aldd
         wd_prev = wd + ald
         wdd_prev = wdd + aldd
-    # ---------------- backward: forces and moments ----------------
+
+
+@njit(cache=True)
+def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
+    """The forward recursion, then the backward one: out <- the generalised forces."""
+    rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out)
+    complete = glob[COMPLETE_MOTOR] > 0.5
+    nl = ilink.shape[0]
     fx = 0.0
     fy = 0.0
     nz = 0.0

@@ -34,6 +34,7 @@ __all__ = [
     "tip_body_frequency_function",
     "make_basis",
     "modal_integrals",
+    "stiffening_factors",
     "gauss_points",
     "foreshortening_matrix",
     "linear_root_stiffness",
@@ -387,6 +388,37 @@ class ModalIntegrals:
     G2: np.ndarray
     G3: np.ndarray
     G4: np.ndarray
+
+
+FACTOR_RTOL = 1e-15
+"""Singular values of the weighted foreshortening samples below FACTOR_RTOL x the largest are
+dropped from the stiffening factors (G3, G4 then change by at most ~FACTOR_RTOL relative)."""
+
+
+def stiffening_factors(basis: ModalBasis, mass_per_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Low-rank factors of the stiffening integrals: ``G4[j,k,l,m] = sum_r U[r,j,k] U[r,l,m]``,
+    ``G3[j,k,m] = sum_r U[r,j,k] B[r,m]`` (docs/dynamics.md section 3).
+
+    On the Gauss rule of :func:`modal_integrals`, ``G4 = A^T A`` and ``G3 = A^T F`` with
+    ``A[g, jk] = sqrt(rho w_g) S_jk(x_g)`` and ``F[g, m] = sqrt(rho w_g) phi_m(x_g)``; the thin
+    SVD ``A = P diag(sigma) V^T`` truncated at FACTOR_RTOL gives ``U_r = sigma_r V_r`` and
+    ``B_r = P_r^T F``. The rank R is the number of independent functions among the S_jk on the
+    rule (about 2.7 n for the cantilever modes, at most n (n + 1) / 2).
+
+    Returns
+    -------
+    U : ndarray, shape (R, n, n), symmetric in its last two indices
+    B : ndarray, shape (R, n)
+    """
+    rho, l, n = float(mass_per_length), basis.length, basis.n
+    x, w = gauss_points(l, _points_for(basis.beta_l, 2.0))
+    root = np.sqrt(rho * w)
+    A = root[:, None] * foreshortening_matrix(basis, x).reshape(x.size, n * n)
+    F = root[:, None] * basis.shapes(x).T
+    P, sigma, Vt = np.linalg.svd(A, full_matrices=False)
+    rank = int(np.sum(sigma > FACTOR_RTOL * sigma[0])) if sigma.size and sigma[0] > 0 else 0
+    U = (sigma[:rank, None] * Vt[:rank]).reshape(rank, n, n)
+    return 0.5 * (U + U.transpose(0, 2, 1)), P[:, :rank].T @ F
 
 
 def foreshortening_matrix(basis: ModalBasis, x, points: int | None = None) -> np.ndarray:
