@@ -1,66 +1,35 @@
-"""Forward dynamics: ``a = M^-1 ([tau; 0] - bias(q, v))`` by a Cholesky factorisation of the
-mass matrix in the head of ``work`` (docs/dynamics.md section 7).
+"""Forward dynamics ``a = M^-1 ([tau; 0] - bias(q, v))`` (docs/dynamics.md section 7), by one of
+two routes chosen per model size: the articulated-body recursion (O(bodies), section 7b) or the
+mass matrix and its Cholesky factorisation in the head of ``work`` (O(nq^3), the reference; faster
+for small arms).
 
     forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out)   -> int status
+    mass_matrix_route(...), articulated_route(...)                             (same arguments)
 """
 
 from __future__ import annotations
 
-import numpy as np
-
+from flexarm.engine.articulated import articulated_pass
+from flexarm.engine.cholesky import PIVOT_RTOL, cholesky_solve
 from flexarm.engine.mass_matrix import mass_pass
 from flexarm.engine.positions import position_pass
-from flexarm.engine.rnea import rnea_pass
+from flexarm.engine.rnea import rnea_forward, rnea_pass
 
 from flexarm.jit import njit
 from flexarm.engine.layout import GRAVITY_X, GRAVITY_Y, MASS_MATRIX_HEAD
 
-PIVOT_RTOL = 1e-11
-"""A Cholesky pivot <= PIVOT_RTOL x its diagonal entry of M counts as zero (M not positive definite)."""
+__all__ = ["PIVOT_RTOL", "ARTICULATED_FROM_NQ", "cholesky_solve", "forward_dynamics_kernel",
+           "mass_matrix_route", "articulated_route"]
+
+ARTICULATED_FROM_NQ = 6
+"""Arms with at least this many coordinates take the articulated-body route; smaller ones the
+mass matrix (the crossover measured by benchmarks/bench_growth.py, docs/dynamics.md section 11)."""
 
 
 @njit(cache=True)
-def cholesky_solve(A, nq, b):
-    """In place: A (flat nq x nq, lower triangle used) -> L; b -> A^{-1} b. Returns 0 or 1 + the
-    index of the first pivot that is not positive (<= PIVOT_RTOL x the diagonal entry)."""
-    for j in range(nq):
-        d = A[j * nq + j]
-        dj = d
-        for k in range(j):
-            d -= A[j * nq + k] * A[j * nq + k]
-        if not d > PIVOT_RTOL * dj:
-            return j + 1
-        d = np.sqrt(d)
-        A[j * nq + j] = d
-        inv = 1.0 / d
-        for i in range(j + 1, nq):
-            t = A[i * nq + j]
-            for k in range(j):
-                t -= A[i * nq + k] * A[j * nq + k]
-            A[i * nq + j] = t * inv
-    for i in range(nq):
-        t = b[i]
-        for k in range(i):
-            t -= A[i * nq + k] * b[k]
-        b[i] = t / A[i * nq + i]
-    for i in range(nq - 1, -1, -1):
-        t = b[i]
-        for k in range(i + 1, nq):
-            t -= A[k * nq + i] * b[k]
-        b[i] = t / A[i * nq + i]
-    return 0
-
-
-@njit(cache=True)
-def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
-    """out = M^{-1} ([tau; 0] - bias(q, v)) with gravity, stiffness and damping.
-
-    ``tau`` is (n_links,) joint torques, or (nq,) a full generalised force (then the elastic
-    entries act on the elastic coordinates: ``forward_dynamics(rnea(a)) = a``).
-
-    Returns 0 on success, else 1 + the index of the coordinate whose Cholesky pivot failed
-    (M not positive definite); ``out`` is then undefined.
-    """
+def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
+    """Forward dynamics by the mass matrix: bias pass, ``rhs = [tau; 0] - bias``, the mass pass,
+    an in-place Cholesky factorisation and two triangular solves."""
     nq = q.size
     position_pass(ilink, flink, modal, glob, q, work)
     rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, -glob[GRAVITY_X], -glob[GRAVITY_Y], True, out)
@@ -70,3 +39,30 @@ def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
         out[i] += tau[i]
     mass_pass(ilink, flink, modal, glob, work, work, MASS_MATRIX_HEAD, nq)
     return cholesky_solve(work[MASS_MATRIX_HEAD:], nq, out)
+
+
+@njit(cache=True)
+def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
+    """Forward dynamics by the articulated-body recursion: the bias accelerations and loads of
+    the forward Newton-Euler sweep (a = 0), then one backward and one forward sweep."""
+    position_pass(ilink, flink, modal, glob, q, work)
+    rnea_forward(ilink, flink, modal, glob, work, q, v, v, False, -glob[GRAVITY_X], -glob[GRAVITY_Y], True, out)
+    return articulated_pass(ilink, flink, modal, glob, work, tau, out)
+
+
+@njit(cache=True)
+def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
+    """out = M^{-1} ([tau; 0] - bias(q, v)) with gravity, stiffness and damping.
+
+    ``tau`` is (n_links,) joint torques, or (nq,) a full generalised force (then the elastic
+    entries act on the elastic coordinates: ``forward_dynamics(rnea(a)) = a``).
+
+    Returns 0 on success, else 1 + the index of the coordinate whose Cholesky pivot of M failed
+    (M not positive definite; when the articulated route fails, the mass-matrix route names the
+    coordinate, so the report does not depend on the route); ``out`` is then undefined.
+    """
+    if q.size >= ARTICULATED_FROM_NQ:
+        status = articulated_route(ilink, flink, modal, glob, work, q, v, tau, out)
+        if status == 0:
+            return 0
+    return mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out)

@@ -64,7 +64,7 @@ def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at
     return fx, fy, nz, torque
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stiffening_rates(ilink, modal, work, i, v, wd):
     """The velocity terms of the stiffening integrals of body i (docs/dynamics.md sections 3, 5),
     by the factors, O(R n^2): into work[OFF_QG + j] the elastic rows
