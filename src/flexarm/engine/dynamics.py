@@ -21,7 +21,7 @@ from flexarm.errors import ModelError
 from flexarm.engine.inputs import vector
 from flexarm.engine.model import Data, Model
 from flexarm.engine.energy import energy_kernel
-from flexarm.engine.forward_dynamics import forward_dynamics_kernel
+from flexarm.engine.forward_dynamics import forward_dynamics_kernel, mass_matrix_route
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 
@@ -142,6 +142,9 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
     out = np.empty(model.nq)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
+        # the mass-matrix route names the first coordinate (in q order) whose pivot fails, so
+        # the message does not depend on the route the kernel took
+        status = mass_matrix_route(*model.kernel_args, data.work, q, v, tau, out) or status
         raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
     return _finite(out, "forward_dynamics")
 

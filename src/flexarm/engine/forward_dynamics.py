@@ -57,12 +57,10 @@ def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
     ``tau`` is (n_links,) joint torques, or (nq,) a full generalised force (then the elastic
     entries act on the elastic coordinates: ``forward_dynamics(rnea(a)) = a``).
 
-    Returns 0 on success, else 1 + the index of the coordinate whose Cholesky pivot of M failed
-    (M not positive definite; when the articulated route fails, the mass-matrix route names the
-    coordinate, so the report does not depend on the route); ``out`` is then undefined.
+    Returns 0 on success, else 1 + the index of a coordinate whose pivot failed (M not positive
+    definite; which one depends on the route: ``mass_matrix_route`` names the first in q order,
+    as :func:`flexarm.engine.dynamics.forward_dynamics` reports it); ``out`` is then undefined.
     """
     if q.size >= ARTICULATED_FROM_NQ:
-        status = articulated_route(ilink, flink, modal, glob, work, q, v, tau, out)
-        if status == 0:
-            return 0
+        return articulated_route(ilink, flink, modal, glob, work, q, v, tau, out)
     return mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out)
