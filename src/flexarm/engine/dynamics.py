@@ -30,7 +30,7 @@ from flexarm.engine.base_motion import BaseState, write_base_state
 from flexarm.engine.energy import energy_pass
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
                                    ROOT_FX, ROOT_FY, ROOT_NZ)
-from flexarm.engine.forward_dynamics import forward_dynamics_kernel
+from flexarm.engine.forward_dynamics import forward_dynamics_kernel, mass_matrix_route
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 
@@ -163,6 +163,9 @@ def forward_dynamics(model: Model, data: Data, q, v, tau,
     write_base_state(data.work, base)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
     if status:
+        # the mass-matrix route names the first coordinate (in q order) whose pivot fails, so
+        # the message does not depend on the route the kernel took
+        status = mass_matrix_route(*model.kernel_args, data.work, q, v, tau, out) or status
         raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
     return _finite(out, "forward_dynamics")
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.choices import MOTOR_MODELS
-from flexarm.link.beam import make_basis, modal_integrals
+from flexarm.link.beam import make_basis, modal_integrals, stiffening_factors
 from flexarm.errors import ModelError
 from flexarm.engine import layout as L
 from flexarm.arm.spec import MAX_SEGMENTS, WELDABLE_MODE_KINDS, ArmSpec
@@ -251,9 +251,10 @@ def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, float]:
     return float(m), float(J)
 
 
-def _modal_block(mi, nm: int, damping_ratio: float, keep: bool):
+def _modal_block(mi, nm: int, damping_ratio: float, keep: bool, factors):
     """One body's block of ``modal`` (layout order), its Kee and its modal damping diagonal;
-    ``keep=False`` zeroes the stiffening integrals."""
+    ``keep=False`` zeroes the stiffening integrals. ``factors``: (U (R, n, n), B (R, n)) of
+    :func:`flexarm.link.beam.stiffening_factors` (R = 0 when ``keep`` is False)."""
     Kee = 0.5 * (np.asarray(mi.Kee) + np.asarray(mi.Kee).T)
     Mee = 0.5 * (np.asarray(mi.Mee) + np.asarray(mi.Mee).T)
     Dd = 2.0 * damping_ratio * np.sqrt(np.clip(np.diag(Kee) * np.diag(Mee), 0.0, None))
@@ -270,9 +271,9 @@ def _modal_block(mi, nm: int, damping_ratio: float, keep: bool):
              sym(np.asarray(mi.G1, float)) if keep else z2,
              sym(np.asarray(mi.G2, float)) if keep else z2,
              G3 if keep else np.zeros((nm,) * 3),
-             G4 if keep else np.zeros((nm,) * 4)]
+             G4 if keep else np.zeros((nm,) * 4), factors[0], factors[1]]
     flat = np.concatenate([np.ravel(b) for b in block]) if nm else np.zeros(0)
-    assert flat.size == L.modal_block_size(nm)
+    assert flat.size == L.modal_block_size(nm, factors[1].shape[0])
     return flat, Kee, Dd
 
 
@@ -321,11 +322,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         body_offsets.append(off)
         q_names += [_coordinate_name(row, j) for j in range(nm)]
         off += nm
-    ilink, modal_size, work_size = L.link_offsets(
-        body_modes, body_offsets, [_PACKED_KINDS[row.kind] for row in chain],
-        [row.joint for row in chain], nq)
     flink = np.zeros((nb, L.FLINK_COLUMNS))
     modal_parts = []
+    ranks = []
     bodies = []
     K = np.zeros((nq, nq))
     D = np.zeros((nq, nq))
@@ -375,7 +374,10 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         qo = body_offsets[b]
         bodies.append(Body(name, row.kind, row.joint, float(link.joint_angle) if row.segment == 0 else 0.0,
                            l, nm, qo, basis, mi, i, row.segment))
-        flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), bool(geometric_stiffening))
+        keep = bool(geometric_stiffening) and nm > 0
+        factors = stiffening_factors(basis, rho) if keep else (np.zeros((0, nm, nm)), np.zeros((0, nm)))
+        ranks.append(factors[1].shape[0])
+        flat, Kee, Dd = _modal_block(mi, nm, float(link.damping_ratio), keep, factors)
         if not np.all(np.isfinite(flat)):
             raise ModelError(f"{name}: modal integrals are not finite")
         modal_parts.append(flat)
@@ -386,6 +388,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         flink[b, L.TIP_MASS], flink[b, L.TIP_INERTIA] = mt, Jt
         flink[b, L.ROTOR_INERTIA], flink[b, L.GEAR_RATIO] = J_r, N
         flink[b, L.JOINT_ANGLE] = bodies[-1].joint_angle
+    ilink, modal_size, work_size = L.link_offsets(
+        body_modes, body_offsets, [_PACKED_KINDS[row.kind] for row in chain],
+        [row.joint for row in chain], nq, ranks)
     link_bodies = tuple(tuple(b for b, row in enumerate(chain) if row.index == i) for i in range(nl))
     links = [bodies[group[0]] for group in link_bodies]
     modal = np.concatenate(modal_parts) if modal_size else np.zeros(1)
