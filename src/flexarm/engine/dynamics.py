@@ -21,7 +21,8 @@ from flexarm.errors import ModelError
 from flexarm.engine.inputs import vector
 from flexarm.engine.model import Data, Model
 from flexarm.engine.energy import energy_kernel
-from flexarm.engine.forward_dynamics import forward_dynamics_kernel, mass_matrix_route
+from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, forward_dynamics_kernel,
+                                             mass_matrix_route)
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 
@@ -141,10 +142,11 @@ def forward_dynamics(model: Model, data: Data, q, v, tau) -> np.ndarray:
                   else model.n_links)
     out = np.empty(model.nq)
     status = forward_dynamics_kernel(*model.kernel_args, data.work, q, v, tau, out)
+    if model.nq >= ARTICULATED_FROM_NQ:
+        # the Cholesky pivots of M define "not positive definite" and refuse an M too
+        # ill-conditioned to factor (the articulated route never forms M): check them too
+        status = mass_matrix_route(*model.kernel_args, data.work, q, v, tau, np.empty(model.nq)) or status
     if status:
-        # the mass-matrix route names the first coordinate (in q order) whose pivot fails, so
-        # the message does not depend on the route the kernel took
-        status = mass_matrix_route(*model.kernel_args, data.work, q, v, tau, out) or status
         raise singular_mass_error(model, status - 1, mass_matrix(model, data, q))
     return _finite(out, "forward_dynamics")
 
