@@ -5,7 +5,7 @@ from __future__ import annotations
 
 __all__ = ["MODE_KINDS", "JOINT_KINDS", "JOINT_UNITS", "JOINT_EFFORT_UNITS", "MOTOR_MODELS",
            "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES",
-           "ENGINES"]
+           "ENGINES", "SPACES"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -19,6 +19,9 @@ JOINT_UNITS = {"revolute": "rad", "prismatic": "m"}
 
 JOINT_EFFORT_UNITS = {"revolute": "N m", "prismatic": "N"}
 """The unit of each joint kind's effort: a torque for a revolute joint, a force for a slide."""
+
+SPACES = ("planar", "spatial")
+"""What an arm file describes: a planar arm (the default) or a spatial one (docs/spatial.md)."""
 
 MOTOR_MODELS = ("complete", "approximate")
 """Rotor models: gyroscopic coupling kept (complete) or Bascetta's approximation."""

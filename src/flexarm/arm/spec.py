@@ -103,6 +103,9 @@ class TipBody:
     mass: float = 0.0
     inertia: float = 0.0
     radius: float = 0.0
+    inertia_matrix: tuple[float, ...] | None = None
+    """Spatial arms: the full 3x3 inertia about the centre (row-major, 9 numbers, in the frame of
+    the link tip it rides on); None: ``inertia`` about every axis."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,24 @@ class Motor:
     gear_ratio: float = 1.0
     stator_mass: float = 0.0
     stator_inertia: float = 0.0
+
+
+@dataclass(frozen=True)
+class SpatialLink:
+    """What a link of a spatial arm adds (docs/spatial.md): the joint ``axis`` in the mounting
+    frame, the mounting rotation ``mount_rpy`` (roll, pitch, yaw in rad: ``Rz(yaw) Ry(pitch)
+    Rx(roll)`` after ``Rz(joint_angle)``), the out-of-plane bending stiffness ``EI_y`` (N m^2; ``EI``
+    is the in-plane one, about z), the torsional stiffness ``GJ`` (N m^2) and the section's polar
+    mass moment per length ``polar_mass`` (rho I_p, kg m), and the numbers of out-of-plane
+    bending and torsion modes."""
+
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    EI_y: float = 0.0
+    GJ: float = 0.0
+    polar_mass: float = 0.0
+    modes_out_of_plane: int = 0
+    torsion_modes: int = 0
 
 
 @dataclass(frozen=True)
@@ -148,6 +169,7 @@ class Link:
     joint: str = "revolute"
     joint_angle: float = 0.0
     root: TipBody | None = None
+    spatial: SpatialLink | None = None
 
     @property
     def mass_per_length(self) -> float:
@@ -172,6 +194,8 @@ class Payload:
     mass: float = 0.0
     inertia: float = 0.0
     radius: float = 0.0
+    inertia_matrix: tuple[float, ...] | None = None
+    """Spatial arms: as :attr:`TipBody.inertia_matrix`."""
 
 
 @dataclass(frozen=True)
@@ -192,6 +216,7 @@ class ArmSpec:
     name: str = ""
     source: str | None = field(default=None, compare=False)
     base: Link | None = None
+    space: str = "planar"
 
     @property
     def n_links(self) -> int:
