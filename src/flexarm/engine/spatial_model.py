@@ -1,0 +1,263 @@
+"""The spatial model: an arm whose joints turn about any axis and whose links bend in two planes
+and twist (docs/spatial.md), packed once into :class:`~flexarm.engine.spatial_layout.SpatialArrays`.
+
+``build_spatial_model(spec)`` reads a spatial ArmSpec (a planar one is read as a spatial arm in
+the x-y plane: the same answers), evaluates each link's bases at Gauss stations and packs them.
+Coordinates: ``q = (theta_1..theta_n, (q_y, q_z, q_t) of link 1, ..., of link n)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexarm.arm.spec import ArmSpec, SpatialLink
+from flexarm.choices import MOTOR_MODELS
+from flexarm.engine import spatial_layout as L
+from flexarm.errors import ModelError
+from flexarm.link.beam import foreshortening_matrix, gauss_points, make_basis, modal_integrals
+from flexarm.link.shaft import shaft_shapes, shaft_stiffness, shaft_wave_numbers
+
+__all__ = ["SpatialModel", "build_spatial_model", "mounting_rotation", "body_inertia"]
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialModel:
+    """The packed spatial model of one arm (build with :func:`build_spatial_model`).
+
+    Attributes
+    ----------
+    spec : ArmSpec
+    geometric_stiffening : bool
+    motor_model : {'complete', 'approximate'}
+    n_links, nq : int
+    n_modes : tuple of (int, int, int)
+        (in-plane, out-of-plane, torsion) modes per link.
+    q_names : tuple of str
+        'theta1'.., then 'q1.y1', 'q1.z1', 'q1.t1', ...
+    q_offsets : tuple of int
+        Index in q of each link's first elastic coordinate.
+    bases : tuple of (ModalBasis, ModalBasis)
+        In-plane and out-of-plane bending bases per link.
+    gravity : ndarray (3,)
+    K, D : ndarray (nq, nq)
+    arrays : SpatialArrays
+        The packed kernel input (:mod:`flexarm.engine.spatial_layout`).
+    max_elastic : int
+        The largest number of elastic coordinates of a link (the padding of the work arrays).
+    """
+
+    spec: ArmSpec
+    geometric_stiffening: bool
+    motor_model: str
+    n_links: int
+    nq: int
+    n_modes: tuple
+    q_names: tuple
+    q_offsets: tuple
+    bases: tuple
+    gravity: np.ndarray
+    K: np.ndarray
+    D: np.ndarray
+    arrays: L.SpatialArrays = field(repr=False)
+    max_elastic: int = 0
+
+    def elastic_slice(self, link: int) -> slice:
+        """Slice of q holding the elastic coordinates (q_y, q_z, q_t) of link ``link`` (0-based)."""
+        o = self.q_offsets[link]
+        return slice(o, o + sum(self.n_modes[link]))
+
+
+def _rotation_xyz(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def mounting_rotation(link) -> np.ndarray:
+    """The fixed rotation (3, 3) of a link's mounting frame: ``Rz(joint_angle) Rz Ry Rx(mount_rpy)``."""
+    sp = link.spatial or SpatialLink()
+    return _rotation_xyz(0.0, 0.0, link.joint_angle) @ _rotation_xyz(*sp.mount_rpy)
+
+
+def body_inertia(body) -> np.ndarray:
+    """A rigid body's 3x3 inertia: its ``inertia_matrix``, else ``inertia`` about every axis."""
+    if body is None:
+        return np.zeros((3, 3))
+    matrix = getattr(body, "inertia_matrix", None)
+    return np.array(matrix, dtype=float).reshape(3, 3) if matrix is not None else body.inertia * np.eye(3)
+
+
+def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, np.ndarray]:
+    """Total mass and 3x3 inertia (tip frame) at the tip of link i: its tip body, the next
+    joint's stator, the payload on the last link."""
+    links = spec.links
+    m, J = 0.0, np.zeros((3, 3))
+    if links[i].tip is not None:
+        m, J = m + links[i].tip.mass, J + body_inertia(links[i].tip)
+    if i + 1 < len(links) and links[i + 1].motor is not None:
+        motor = links[i + 1].motor
+        m, J = m + motor.stator_mass, J + motor.stator_inertia * np.eye(3)
+    if i == len(links) - 1 and spec.payload is not None:
+        m, J = m + spec.payload.mass, J + body_inertia(spec.payload)
+    return m, J
+
+
+def _bending_basis(link, n: int, tip_mass: float, tip_inertia: float):
+    rho, l = link.mass_per_length, link.length
+    if link.mode_kind == "clamped-tip" and n:
+        if rho <= 0:
+            raise ModelError(f"mode_kind 'clamped-tip' needs a link with mass > 0, got mass = {link.mass!r}")
+        return make_basis("clamped-tip", n, l, tip_mass / (rho * l), tip_inertia / (rho * l**3))
+    return make_basis(link.mode_kind, n, l)
+
+
+def _station_count(bases, nt: int, length: float) -> int:
+    """Gauss stations for products of up to four modes: ``24 + 1.5 max(beta l)`` (as the planar
+    modal integrals), the torsion wave numbers ``mu l`` included."""
+    waves = [float(np.nanmax(b.beta_l)) for b in bases if b.n and np.isfinite(b.beta_l).any()]
+    waves += [float(shaft_wave_numbers(nt, length)[-1] * length)] if nt else []
+    return int(24 + 1.5 * max(waves, default=0.0))
+
+
+def _check_link(i: int, link, sp: SpatialLink) -> None:
+    axis = np.asarray(sp.axis, dtype=float)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
+        raise ModelError(f"link {i + 1}: axis = {sp.axis!r}: expected three finite numbers, not all 0")
+    if link.joint != "revolute":
+        raise ModelError(f"link {i + 1}: joint = {link.joint!r}: a spatial arm has revolute joints only")
+    for key, value, needed in (("EI_y", sp.EI_y, sp.modes_out_of_plane), ("GJ", sp.GJ, sp.torsion_modes),
+                               ("polar_mass", sp.polar_mass, sp.torsion_modes)):
+        if not (math.isfinite(value) and value >= 0) or (needed and value <= 0):
+            raise ModelError(f"link {i + 1}: {key} = {value!r}: expected a finite number "
+                             f"{'> 0 (the link has modes that need it)' if needed else '>= 0'}")
+
+
+def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
+                        motor_model: str = "complete") -> SpatialModel:
+    """Pack a spatial arm for the compiled spatial kernels.
+
+    Parameters
+    ----------
+    spec : ArmSpec
+        ``space = 'spatial'`` (a planar spec is read in the x-y plane); revolute joints.
+    geometric_stiffening : bool
+        Foreshortening of both bending planes on (True) or off.
+    motor_model : {'complete', 'approximate'}
+
+    Returns
+    -------
+    SpatialModel
+
+    Raises
+    ------
+    ModelError
+        Unknown motor model, a flexible base, a prismatic joint, a zero axis, a missing
+        stiffness or inertia for the modes asked for.
+    """
+    if motor_model not in MOTOR_MODELS:
+        raise ModelError(f"motor_model {motor_model!r}: expected one of {', '.join(MOTOR_MODELS)}")
+    if spec.base is not None:
+        raise ModelError("base: a spatial arm has no flexible base (expected none)")
+    nl = spec.n_links
+    gravity = np.zeros(3)
+    gravity[:len(spec.gravity)] = spec.gravity
+    per_link, offsets, names, off = [], [], [f"theta{i + 1}" for i in range(nl)], nl
+    for i, link in enumerate(spec.links):
+        sp = link.spatial or SpatialLink()
+        _check_link(i, link, sp)
+        mt, Jt = _tip_bodies(spec, i)
+        ny, nz, nt = int(link.modes), int(sp.modes_out_of_plane), int(sp.torsion_modes)
+        bases = (_bending_basis(link, ny, mt, Jt[2, 2]), _bending_basis(link, nz, mt, Jt[1, 1]))
+        per_link.append((link, sp, mt, Jt, (ny, nz, nt), bases))
+        offsets.append(off)
+        names += [f"q{i + 1}.{tag}{j + 1}" for tag, n in zip("yzt", (ny, nz, nt)) for j in range(n)]
+        off += ny + nz + nt
+    nq = off
+    G = max(_station_count(b, n[2], link.length) for link, _, _, _, n, b in per_link)
+    Y, Z, T = (max(p[4][k] for p in per_link) for k in range(3))
+    E = max(sum(p[4]) for p in per_link)
+    arrays = _empty_arrays(nl, G, Y, Z, T, E)
+    K, D = np.zeros((nq, nq)), np.zeros((nq, nq))
+    for i, (link, sp, mt, Jt, n, bases) in enumerate(per_link):
+        Ke, De = _pack_link(arrays, i, link, sp, mt, Jt, n, bases, offsets[i], geometric_stiffening)
+        sl = slice(offsets[i], offsets[i] + sum(n))
+        K[sl, sl], D[sl, sl] = Ke, De
+    arrays.glob[[L.GRAVITY_X, L.GRAVITY_Y, L.GRAVITY_Z]] = gravity
+    arrays.glob[L.COMPLETE_MOTOR] = 1.0 if motor_model == "complete" else 0.0
+    for a in arrays:
+        a.flags.writeable = False
+    return SpatialModel(spec=spec, geometric_stiffening=bool(geometric_stiffening), motor_model=motor_model,
+                        n_links=nl, nq=nq, n_modes=tuple(p[4] for p in per_link), q_names=tuple(names),
+                        q_offsets=tuple(offsets), bases=tuple(p[5] for p in per_link), gravity=gravity,
+                        K=K, D=D, arrays=arrays, max_elastic=E)
+
+
+def _empty_arrays(nl: int, G: int, Y: int, Z: int, T: int, E: int) -> L.SpatialArrays:
+    shapes = dict(glob=(L.GLOB_SIZE,), axis=(nl, 3), mount=(nl, 3, 3), length=(nl,),
+                  station_x=(nl, G), station_mass=(nl, G), station_polar=(nl, G),
+                  phi_y=(nl, G, Y), phi_z=(nl, G, Z), psi=(nl, G, T), S_y=(nl, G, Y, Y),
+                  S_z=(nl, G, Z, Z), tip_phi_y=(nl, Y), tip_dphi_y=(nl, Y), tip_phi_z=(nl, Z),
+                  tip_dphi_z=(nl, Z), tip_psi=(nl, T), tip_S_y=(nl, Y, Y), tip_S_z=(nl, Z, Z),
+                  K=(nl, E, E), D=(nl, E, E), tip_mass=(nl,), tip_inertia=(nl, 3, 3),
+                  root_mass=(nl,), root_inertia=(nl, 3, 3), rotor_inertia=(nl,), gear_ratio=(nl,))
+    fields = {name: np.zeros(shape) for name, shape in shapes.items()}
+    return L.SpatialArrays(ints=np.zeros((nl, L.INT_COLUMNS), dtype=np.int64), **fields)
+
+
+def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt: np.ndarray,
+               n: tuple, bases: tuple, q0: int, stiffening: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Fill row i of the arrays; returns the link's elastic K and D blocks."""
+    ny, nz, nt = n
+    l, rho = float(link.length), float(link.mass_per_length)
+    G = a.station_x.shape[1]
+    x, w = gauss_points(l, G)
+    a.ints[i, [L.NY, L.NZ, L.NT, L.NE, L.NG, L.Q_JOINT, L.Q0]] = (ny, nz, nt, ny + nz + nt, G, i, q0)
+    axis = np.asarray(sp.axis, dtype=float)
+    a.axis[i] = axis / np.linalg.norm(axis)
+    a.mount[i] = mounting_rotation(link)
+    a.length[i] = l
+    a.station_x[i], a.station_mass[i], a.station_polar[i] = x, rho * w, sp.polar_mass * w
+    stiff_blocks, mass_diag = [], []
+    for basis, EI, shapes, S, tip, dtip, tip_S in (
+            (bases[0], link.EI, a.phi_y, a.S_y, a.tip_phi_y, a.tip_dphi_y, a.tip_S_y),
+            (bases[1], sp.EI_y, a.phi_z, a.S_z, a.tip_phi_z, a.tip_dphi_z, a.tip_S_z)):
+        m = basis.n
+        if not m:
+            stiff_blocks.append(np.zeros((0, 0)))
+            continue
+        shapes[i, :, :m] = basis.shapes(x).T
+        tip[i, :m], dtip[i, :m] = basis.shapes([l])[:, 0], basis.shapes([l], 1)[:, 0]
+        if stiffening:
+            S[i, :, :m, :m] = foreshortening_matrix(basis, x)
+            tip_S[i, :m, :m] = foreshortening_matrix(basis, [l])[0]
+        mi = modal_integrals(basis, rho, EI)
+        stiff_blocks.append(0.5 * (mi.Kee + mi.Kee.T))
+        mass_diag.append(np.diag(mi.Mee))
+    if nt:
+        a.psi[i, :, :nt] = shaft_shapes(nt, l, x).T
+        a.tip_psi[i, :nt] = shaft_shapes(nt, l, [l])[:, 0]
+    stiff_blocks.append(shaft_stiffness(nt, l, sp.GJ))
+    mass_diag.append(np.full(nt, sp.polar_mass * l))
+    ne = ny + nz + nt
+    Ke = np.zeros((ne, ne))
+    at = 0
+    for blk in stiff_blocks:
+        Ke[at:at + len(blk), at:at + len(blk)] = blk
+        at += len(blk)
+    md = np.concatenate(mass_diag) if mass_diag else np.zeros(0)
+    De = np.diag(2.0 * link.damping_ratio * np.sqrt(np.clip(np.diag(Ke) * md, 0.0, None)))
+    a.K[i, :ne, :ne], a.D[i, :ne, :ne] = Ke, De
+    a.tip_mass[i], a.tip_inertia[i] = mt, Jt
+    if link.root is not None:
+        a.root_mass[i], a.root_inertia[i] = link.root.mass, body_inertia(link.root)
+    if link.motor is not None:
+        a.rotor_inertia[i], a.gear_ratio[i] = link.motor.rotor_inertia, link.motor.gear_ratio
+    else:
+        a.gear_ratio[i] = 1.0
+    return Ke, De

@@ -1,0 +1,152 @@
+"""Spatial inverse dynamics (recursive Newton-Euler over flexible links) and the mass matrix
+(docs/spatial.md section 5).
+
+Forward: each link's frame acceleration ``A_i = X_i^T A_tip(i-1) + s_i theta_i'' + c_joint``
+(``A_0`` the base's ``(0, -g)``), its tip's ``A_tip = T_A A_i + T_eta q_e'' + c_tip``, the rotor's
+``psi'' = s.X^T A_tip(i-1) + N theta''``. Backward: the tip load (tip bodies + what link i+1 and
+its rotor need), the link's own loads ``body [A; q_e''] + body_bias``, the elastic rows
+``... + T_eta^T f_tip + K q_e + D q_e_dot`` and the joint row ``s.f_i + N J_r psi''`` (complete)
+or ``+ N^2 J_r theta''`` (approximate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexarm.engine import spatial_layout as L
+from flexarm.engine.spatial_passes import columns_times, cross, position_pass, velocity_pass
+from flexarm.jit import njit
+
+__all__ = ["spatial_rnea_kernel", "spatial_mass_matrix_kernel", "base_acceleration",
+           "tip_acceleration", "joint_acceleration"]
+
+
+@njit(cache=True)
+def base_acceleration(m, w, gravity, out):
+    """``(0, -g)`` in link 1's axes (0 without gravity): the base's acceleration seen by joint 1."""
+    out[:] = 0.0
+    if gravity:
+        g = np.array([m.glob[L.GRAVITY_X], m.glob[L.GRAVITY_Y], m.glob[L.GRAVITY_Z]])
+        out[3:] = -(w.C[0].T @ g)
+
+
+@njit(cache=True)
+def joint_acceleration(m, w, i, parent_tip, out):
+    """``out = X_i^T A_tip(i-1)``: the parent's tip acceleration in link i's axes (no joint rate)."""
+    if i == 0:
+        return
+    C = w.C[i]
+    out[:3] = C.T @ parent_tip[:3]
+    out[3:] = C.T @ parent_tip[3:]
+
+
+@njit(cache=True)
+def tip_acceleration(w, i, acc, q, q0, ne, out):
+    """``out = T_A acc + T_eta q_e'' + c_tip`` (q holds q_e'' at q0)."""
+    t1, t2 = np.empty(3), np.empty(3)
+    columns_times(w.T_rot[i], q, q0, ne, t1)
+    out[:3] = acc[:3] + t1 + w.c_tip[i, :3]
+    cross(acc[:3], w.d[i], t2)
+    columns_times(w.T_pos[i], q, q0, ne, t1)
+    out[3:] = acc[3:] + t2 + t1 + w.c_tip[i, 3:]
+
+
+@njit(cache=True)
+def _forward(m, w, a, gravity):
+    nl = m.ints.shape[0]
+    parent = np.empty(6)
+    for i in range(nl):
+        q0, ne, axis = m.ints[i, L.Q0], m.ints[i, L.NE], m.axis[i]
+        thdd = a[m.ints[i, L.Q_JOINT]]
+        if i == 0:
+            base_acceleration(m, w, gravity, parent)
+        else:
+            joint_acceleration(m, w, i, w.acc_tip[i - 1], parent)
+        w.acc[i, :] = parent + w.c_joint[i]
+        w.acc[i, :3] += thdd * axis
+        w.psi_dd[i] = axis @ parent[:3] + m.gear_ratio[i] * thdd
+        w.eta_dd[i, :ne] = a[q0:q0 + ne]
+        tip_acceleration(w, i, w.acc[i], a, q0, ne, w.acc_tip[i])
+
+
+@njit(cache=True)
+def child_load(m, w, c, out):
+    """What link c and the rotor of joint c need from the tip of link c-1, in link c-1's axes."""
+    f = w.load[c].copy()
+    if m.glob[L.COMPLETE_MOTOR] > 0.5:
+        f[:3] += m.rotor_inertia[c] * w.psi_dd[c] * m.axis[c] + w.gyro[c]
+    C = w.C[c]
+    out[:3] = C @ f[:3]
+    out[3:] = C @ f[3:]
+
+
+@njit(cache=True)
+def body_loads(w, i, acc, eta_dd, ne):
+    """``body [acc; eta_dd] + body_bias`` (6 + ne,): link i's own inertial loads."""
+    y = w.body_bias[i, :6 + ne].copy()
+    for r in range(6 + ne):
+        total = 0.0
+        for c in range(6):
+            total += w.body[i, r, c] * acc[c]
+        for c in range(ne):
+            total += w.body[i, r, 6 + c] * eta_dd[c]
+        y[r] += total
+    return y
+
+
+@njit(cache=True)
+def _backward(m, w, q, v, a, stiffness, out):
+    nl = m.ints.shape[0]
+    complete = m.glob[L.COMPLETE_MOTOR] > 0.5
+    ft, fc, t1 = np.empty(6), np.empty(6), np.empty(3)
+    for i in range(nl - 1, -1, -1):
+        q0, ne, ny, nz = m.ints[i, L.Q0], m.ints[i, L.NE], m.ints[i, L.NY], m.ints[i, L.NZ]
+        # the tip load: tip bodies, then link i+1 and its rotor
+        ft[:3] = w.tip_I[i] @ w.acc_tip[i, :3] + w.tip_bias[i]
+        ft[3:] = m.tip_mass[i] * w.acc_tip[i, 3:]
+        if i + 1 < nl:
+            child_load(m, w, i + 1, fc)
+            ft += fc
+        w.load_tip[i, :] = ft
+        # the link's own loads over (A, q_e'')
+        y = body_loads(w, i, w.acc[i], w.eta_dd[i], ne)
+        cross(w.d[i], ft[3:], t1)
+        w.load[i, :3] = y[:3] + ft[:3] + t1
+        w.load[i, 3:] = y[3:6] + ft[3:]
+        for j in range(ne):
+            Qe = y[6 + j]
+            for r in range(3):
+                Qe += w.T_rot[i, r, j] * ft[r] + w.T_pos[i, r, j] * ft[3 + r]
+            if stiffness:
+                for k in range(ne):
+                    Qe += m.K[i, j, k] * q[q0 + k] + m.D[i, j, k] * v[q0 + k]
+            out[q0 + j] = Qe
+        qj = m.ints[i, L.Q_JOINT]
+        rotor = (m.gear_ratio[i] * w.psi_dd[i] if complete else m.gear_ratio[i] ** 2 * a[qj])
+        out[qj] = m.axis[i] @ w.load[i, :3] + m.rotor_inertia[i] * rotor
+
+
+@njit(cache=True)
+def spatial_rnea_kernel(m, w, q, v, a, gravity, out):
+    """``out = M(q) a + h(q, v)`` (gravity on or off), K and D included (nq,)."""
+    position_pass(m, w, q)
+    velocity_pass(m, w, q, v)
+    _forward(m, w, a, gravity)
+    _backward(m, w, q, v, a, True, out)
+
+
+@njit(cache=True)
+def spatial_mass_matrix_kernel(m, w, q, M):
+    """``M`` (nq, nq): one inverse-dynamics column per coordinate at v = 0, no gravity, no K."""
+    nq = M.shape[0]
+    zero = np.zeros(nq)
+    unit = np.zeros(nq)
+    column = np.empty(nq)
+    position_pass(m, w, q)
+    velocity_pass(m, w, q, zero)
+    for j in range(nq):
+        unit[j] = 1.0
+        _forward(m, w, unit, False)
+        _backward(m, w, q, zero, unit, False, column)
+        M[:, j] = column
+        unit[j] = 0.0
