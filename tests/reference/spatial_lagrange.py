@@ -4,7 +4,7 @@ It holds the compiled spatial engine (``flexarm.engine.spatial_*``) to account a
 with it but the physics definition of docs/spatial.md section 2 and the bending mode shapes of
 :func:`flexarm.link.beam.make_basis` (``ModalBasis.shapes`` only). Torsion shapes, quadrature,
 foreshortening integrals, stiffness and every kinematic quantity are computed here, globally
-(no recursion), over the forward-mode :class:`tests.reference.lagrange.Jet` numbers.
+(no recursion), over the forward-mode :class:`reference.lagrange.Jet` numbers.
 
 Method
 ------
@@ -30,7 +30,7 @@ import numpy as np
 
 from flexarm.arm.spec import ArmSpec, SpatialLink
 from flexarm.link.beam import make_basis
-from tests.reference.lagrange import Jet, LagrangeEnergy, seed_jet
+from reference.lagrange import Jet, LagrangeEnergy, seed_jet
 
 __all__ = ["SpatialLagrangianArm"]
 

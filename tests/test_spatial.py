@@ -1,0 +1,177 @@
+"""The spatial engine (issue 12, docs/spatial.md) against the independent spatial Lagrangian
+reference (reference.spatial_lagrange), the planar engine, beam and shaft theory and the
+conservation of energy."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from flexarm.arm.examples import load_example
+from flexarm.arm.spec import ArmSpec, Link, SpatialLink
+from flexarm.engine import dynamics as planar
+from flexarm.engine.model import build_model, make_data
+from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_bias_forces, spatial_energy,
+                                             spatial_forward_dynamics, spatial_mass_matrix,
+                                             spatial_rnea, spatial_tip_jacobian, spatial_tip_pose)
+from flexarm.engine.spatial_model import build_spatial_model
+from flexarm.link.beam import clamped_free_roots
+from reference.spatial_lagrange import SpatialLagrangianArm
+from spatial_arms import random_spatial_arm, random_state
+
+# Both sides evaluate converged integrals (Gauss rules of 24 + 1.5 beta l and 48 stations: about
+# 1e-14 relative); the differences observed are 1e-15..5e-14, so 1e-10 leaves a wide margin for
+# round-off in ill-scaled arms while any wrong term (>= 1e-6 relative) fails.
+TOL = 1e-10
+
+
+def _scaled_mass_error(M, M_ref):
+    """max |dM_ij| / sqrt(M_ii M_jj) (an SPD matrix has |M_ij| <= sqrt(M_ii M_jj))."""
+    d = np.sqrt(np.diag(M_ref))
+    return np.max(np.abs(M - M_ref) / np.outer(d, d))
+
+
+def _relative(x, ref):
+    return np.max(np.abs(x - ref)) / np.max(np.abs(ref))
+
+
+CASES = [(1, (2, 2, 1)), (1, (4, 0, 2)), (2, (0, 3, 0)), (2, (2, 2, 1)), (3, (1, 4, 2)),
+         (3, ((0, 0, 0), (3, 1, 2), (2, 2, 0))), (4, (2, 2, 1)), (4, ((4, 4, 2), (0, 0, 0), (1, 0, 1), (2, 3, 0)))]
+
+
+@pytest.mark.parametrize("motor_model", ["complete", "approximate"])
+@pytest.mark.parametrize("n_links, modes", CASES)
+def test_engine_matches_the_spatial_reference(n_links, modes, motor_model):
+    """M, bias and forward dynamics at random states, 1-4 links, 0-4 modes per bending plane,
+    0-2 torsion modes, geared rotors, 3x3 tip/root/payload inertias, random axes and mounts."""
+    spec = random_spatial_arm(n_links, modes, seed=n_links * 7 + len(str(modes)), damping=0.02)
+    model = build_spatial_model(spec, motor_model=motor_model)
+    data = make_spatial_data(model)
+    ref = SpatialLagrangianArm(spec, motor_model=motor_model)
+    assert model.nq == ref.nq
+    for seed in range(2):
+        q, v, _ = random_state(model.nq, seed)
+        tau = np.random.default_rng(seed).normal(size=n_links)
+        assert _scaled_mass_error(spatial_mass_matrix(model, data, q), ref.mass_matrix(q)) < TOL
+        assert _relative(spatial_bias_forces(model, data, q, v), ref.bias_forces(q, v)) < TOL
+        assert _relative(spatial_forward_dynamics(model, data, q, v, tau),
+                         ref.forward_dynamics(q, v, tau)) < TOL
+
+
+def test_inverse_and_forward_dynamics_are_inverse_and_energy_matches_the_reference():
+    spec = random_spatial_arm(3, (2, 2, 1), seed=5)
+    model, ref = build_spatial_model(spec), SpatialLagrangianArm(spec)
+    data = make_spatial_data(model)
+    q, v, a = random_state(model.nq, 3)
+    f = spatial_rnea(model, data, q, v, a)
+    assert _relative(spatial_forward_dynamics(model, data, q, v, f), a) < TOL
+    mine, theirs = spatial_energy(model, data, q, v), ref.energy(q, v)
+    for part in ("kinetic", "elastic", "gravitational"):
+        assert abs(getattr(mine, part) - getattr(theirs, part)) < 1e-11 * abs(theirs.total) + 1e-14
+
+
+def test_end_effector_pose_and_jacobian_match_the_reference():
+    spec = random_spatial_arm(3, (2, 1, 1), seed=9)
+    model, ref = build_spatial_model(spec), SpatialLagrangianArm(spec)
+    data = make_spatial_data(model)
+    q, _, _ = random_state(model.nq, 4)
+    position, rotation = spatial_tip_pose(model, data, q)
+    ref_position, ref_rotation = ref.end_effector(q)
+    assert np.max(np.abs(position - ref_position)) < 1e-13
+    assert np.max(np.abs(rotation - ref_rotation)) < 1e-13
+    assert _relative(spatial_tip_jacobian(model, data, q), ref.end_effector_jacobian(q)) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["damaren1998", "bascetta_prototype", "morris_madani"])
+@pytest.mark.parametrize("motor_model", ["complete", "approximate"])
+def test_a_planar_arm_read_as_spatial_gives_the_planar_engines_answers(name, motor_model):
+    """The same arm through the planar engine (modal integrals, planar recursion) and the spatial
+    one (stations, 6-D recursion, O(n) articulated forward dynamics), with gravity in the plane."""
+    spec = replace(load_example(name), gravity=(0.7, -9.81))
+    p_model, s_model = build_model(spec, motor_model=motor_model), build_spatial_model(spec, motor_model=motor_model)
+    p_data, s_data = make_data(p_model), make_spatial_data(s_model)
+    assert s_model.nq == p_model.nq
+    for seed in range(3):
+        q, v, _ = random_state(p_model.nq, seed)
+        tau = np.random.default_rng(seed).normal(size=spec.n_links)
+        assert _scaled_mass_error(spatial_mass_matrix(s_model, s_data, q),
+                                  planar.mass_matrix(p_model, p_data, q)) < TOL
+        assert _relative(spatial_bias_forces(s_model, s_data, q, v),
+                         planar.bias_forces(p_model, p_data, q, v)) < TOL
+        assert _relative(spatial_forward_dynamics(s_model, s_data, q, v, tau),
+                         planar.forward_dynamics(p_model, p_data, q, v, tau)) < TOL
+        e_p, e_s = planar.energy(p_model, p_data, q, v), spatial_energy(s_model, s_data, q, v)
+        assert abs(e_p.total - e_s.total) < 1e-11 * (abs(e_p.kinetic) + abs(e_p.potential))
+
+
+# --------------------------------------------------------------------------------------------
+# A single spatial link, joint locked: beam and shaft theory
+# --------------------------------------------------------------------------------------------
+def _shaft_link(modes=4, out_of_plane=4, torsion=3):
+    E, G, rho = 70e9, 26e9, 2700.0
+    b, h, l = 0.01, 0.03, 0.9                      # rectangle: width (out of plane) x height
+    A, Iz, Iy = b * h, b * h**3 / 12, h * b**3 / 12
+    a_, b_ = h, b
+    J = a_ * b_**3 / 3 * (1 - 192 * b_ / (math.pi**5 * a_) * sum(
+        math.tanh(n * math.pi * a_ / (2 * b_)) / n**5 for n in range(1, 60, 2)))
+    spatial = SpatialLink(EI_y=E * Iy, GJ=G * J, polar_mass=rho * (Iy + Iz),
+                          modes_out_of_plane=out_of_plane, torsion_modes=torsion)
+    link = Link(length=l, EI=E * Iz, mass=rho * A * l, modes=modes, mode_kind="clamped-free", spatial=spatial)
+    return ArmSpec(links=(link,), space="spatial"), dict(E=E, G=G, rho=rho, A=A, Iy=Iy, Iz=Iz, J=J, l=l)
+
+
+def test_a_locked_spatial_link_has_the_exact_bending_and_torsion_frequencies():
+    """Clamped-free Euler-Bernoulli bending in both planes, ``(beta l)^2 sqrt(EI / (rho A l^4))``,
+    and the clamped-free shaft, ``(2k - 1) pi / (2 l) sqrt(GJ / (rho I_p))``: the elastic block
+    of the engine's M and K at rest, eigenvalues to 1e-9 (the clamped-free basis is the exact
+    modes, so only the quadrature's 1e-14 remains)."""
+    spec, p = _shaft_link()
+    model = build_spatial_model(spec)
+    data = make_spatial_data(model)
+    M = spatial_mass_matrix(model, data, np.zeros(model.nq))[1:, 1:]
+    K = model.K[1:, 1:]
+    omega = np.sort(np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True)))
+    bl = clamped_free_roots(4)
+    bending_z = bl**2 * np.sqrt(p["E"] * p["Iz"] / (p["rho"] * p["A"] * p["l"] ** 4))
+    bending_y = bl**2 * np.sqrt(p["E"] * p["Iy"] / (p["rho"] * p["A"] * p["l"] ** 4))
+    torsion = (2 * np.arange(1, 4) - 1) * np.pi / (2 * p["l"]) * np.sqrt(p["G"] * p["J"] / (p["rho"] * (p["Iy"] + p["Iz"])))
+    exact = np.sort(np.concatenate([bending_z, bending_y, torsion]))
+    assert np.max(np.abs(omega / exact - 1)) < 1e-9
+    # and the spatial engine's modes are those of each plane (none mixes): in-plane roots first
+    assert omega.size == 11
+
+
+# --------------------------------------------------------------------------------------------
+# Conservation of energy
+# --------------------------------------------------------------------------------------------
+def _free_energy_drift(spec, t_end=10.0, motor_model="complete"):
+    model = build_spatial_model(spec, motor_model=motor_model)
+    data = make_spatial_data(model)
+    zero = np.zeros(model.n_links)
+    n = model.nq
+
+    def rhs(_t, x):
+        return np.concatenate([x[n:], spatial_forward_dynamics(model, data, x[:n], x[n:], zero)])
+
+    q0, v0, _ = random_state(n, 11, scale=0.05)
+    v0[:model.n_links] *= 0.5
+    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([q0, v0]), method="DOP853",
+                    rtol=1e-12, atol=1e-12, dense_output=False, t_eval=np.linspace(0, t_end, 201))
+    energies = np.array([spatial_energy(model, data, x[:n], x[n:]).total for x in sol.y.T])
+    kinetic = max(spatial_energy(model, data, x[:n], x[n:]).kinetic for x in sol.y.T)
+    return np.max(np.abs(energies - energies[0])) / kinetic, sol
+
+
+def test_energy_is_conserved_over_ten_seconds_of_free_motion_of_a_spatial_arm_with_rotors():
+    """Three joints (random axes), two bending planes and torsion per link, geared rotors
+    (complete model), 3-D gravity, no damping, no torque: the total energy stays within 1e-9 of
+    the peak kinetic energy over 10 s (DOP853 at rtol 1e-12; its own error is ~1e-11 here)."""
+    spec = random_spatial_arm(3, (2, 2, 1), seed=21)
+    drift, sol = _free_energy_drift(spec)
+    assert sol.success
+    assert drift < 1e-9
