@@ -15,16 +15,17 @@ def random_inertia(rng, scale: float) -> tuple[float, ...]:
 
 
 def random_spatial_arm(n_links: int, modes, seed: int = 0, motors: bool = True,
-                       damping: float = 0.0, mode_kind: str = "clamped-tip") -> ArmSpec:
+                       damping: float = 0.0, mode_kind: str = "clamped-tip",
+                       stiffness: float = 1.0) -> ArmSpec:
     """A spatial arm of ``n_links`` links, ``modes = (in-plane, out-of-plane, torsion)`` per link
     (one triple for all links, or one per link), random axes, mounts, 3x3 tip and root bodies,
-    geared motors and a 3-D gravity."""
+    geared motors and a 3-D gravity; ``stiffness`` scales EI, EI_y and GJ."""
     rng = np.random.default_rng(seed)
     per_link = [modes] * n_links if np.ndim(modes[0]) == 0 else list(modes)
     links = []
     for i, (ny, nz, nt) in enumerate(per_link):
         length, mass = rng.uniform(0.5, 1.2), rng.uniform(1.0, 3.0)
-        EI = rng.uniform(50.0, 500.0)
+        EI = stiffness * rng.uniform(50.0, 500.0)
         axis = rng.normal(size=3)
         motor = (Motor(rotor_inertia=rng.uniform(1e-5, 1e-4), gear_ratio=rng.uniform(10.0, 60.0),
                        stator_mass=rng.uniform(0.2, 1.0), stator_inertia=rng.uniform(1e-4, 1e-3))

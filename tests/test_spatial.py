@@ -170,8 +170,9 @@ def _free_energy_drift(spec, t_end=10.0, motor_model="complete"):
 def test_energy_is_conserved_over_ten_seconds_of_free_motion_of_a_spatial_arm_with_rotors():
     """Three joints (random axes), two bending planes and torsion per link, geared rotors
     (complete model), 3-D gravity, no damping, no torque: the total energy stays within 1e-9 of
-    the peak kinetic energy over 10 s (DOP853 at rtol 1e-12; its own error is ~1e-11 here)."""
-    spec = random_spatial_arm(3, (2, 2, 1), seed=21)
+    the peak kinetic energy over 10 s (DOP853 at rtol 1e-12; its own error is ~1e-11 here). Soft
+    links (highest frequency about 70 rad/s) keep the run short."""
+    spec = random_spatial_arm(3, (2, 2, 1), seed=21, stiffness=0.01)
     drift, sol = _free_energy_drift(spec)
     assert sol.success
     assert drift < 1e-9

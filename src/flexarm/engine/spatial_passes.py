@@ -235,8 +235,13 @@ def _body(m, w, i, q, v, q0, ny, nz, nt, ne):
         mg = m.station_mass[i, g]
         station_point(m, i, g, q, r, Phi)
         mass += mg
-        w.first_moment[i, :] += mg * r
-        rdot[:] = Phi @ eta_d
+        for k in range(3):
+            w.first_moment[i, k] += mg * r[k]
+        for r_ in range(3):
+            total = 0.0
+            for j in range(ne):
+                total += Phi[r_, j] * eta_d[j]
+            rdot[r_] = total
         # a_bias = w x (w x r) + 2 w x r_dot + r_ddot(quadratic part)
         cross(om, r, t1)
         cross(om, t1, acc)
@@ -249,9 +254,9 @@ def _body(m, w, i, q, v, q0, ny, nz, nt, ne):
         Lg[2, 0], Lg[2, 1], Lg[2, 2] = r[1], -r[0], 0.0
         Lg[0, 3], Lg[1, 4], Lg[2, 5] = 1.0, 1.0, 1.0
         Lg[:, 6:] = Phi
-        Mb += mg * (Lg.T @ Lg)
-        bb += mg * (Lg.T @ acc)
+        _accumulate(Mb, bb, Lg, acc, mg, 6 + ne)
         # thin section: inertia rho I_p dx about the link axis, turning at w_x + psi.q_t_dot
+        # (upper triangle; the lower one is copied below)
         Jp = m.station_polar[i, g]
         if Jp != 0.0:
             Omega = om[0]
@@ -260,11 +265,13 @@ def _body(m, w, i, q, v, q0, ny, nz, nt, ne):
                 c = ny + nz + k
                 Omega += m.psi[i, g, k] * eta_d[c]
                 Mb[0, 6 + c] += Jp * m.psi[i, g, k]
-                Mb[6 + c, 0] += Jp * m.psi[i, g, k]
-                for kk in range(nt):
+                for kk in range(k, nt):
                     Mb[6 + c, 6 + ny + nz + kk] += Jp * m.psi[i, g, k] * m.psi[i, g, kk]
             bb[1] += Jp * Omega * om[2]                  # w x (J Omega e_x)
             bb[2] -= Jp * Omega * om[1]
+    for a_ in range(6 + ne):
+        for b_ in range(a_):
+            Mb[a_, b_] = Mb[b_, a_]
     w.link_mass[i] = mass
     Mb[:3, :3] += m.root_inertia[i]
     for k in range(3):
@@ -272,6 +279,18 @@ def _body(m, w, i, q, v, q0, ny, nz, nt, ne):
     t1[:] = m.root_inertia[i] @ om
     cross(om, t1, t2)
     bb[:3] += t2
+
+
+@njit(cache=True, inline="always")
+def _accumulate(Mb, bb, Lg, acc, mg, n):
+    """Upper triangle of ``Mb += mg Lg^T Lg`` and ``bb += mg Lg^T acc`` (Lg (3, n))."""
+    for a in range(n):
+        la0, la1, la2 = Lg[0, a], Lg[1, a], Lg[2, a]
+        if la0 == 0.0 and la1 == 0.0 and la2 == 0.0:
+            continue
+        bb[a] += mg * (la0 * acc[0] + la1 * acc[1] + la2 * acc[2])
+        for b in range(a, n):
+            Mb[a, b] += mg * (la0 * Lg[0, b] + la1 * Lg[1, b] + la2 * Lg[2, b])
 
 
 @njit(cache=True)
