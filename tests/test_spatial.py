@@ -176,3 +176,69 @@ def test_energy_is_conserved_over_ten_seconds_of_free_motion_of_a_spatial_arm_wi
     drift, sol = _free_energy_drift(spec)
     assert sol.success
     assert drift < 1e-9
+
+
+# --------------------------------------------------------------------------------------------
+# Complete and approximate motor models (Bascetta et al. section 2.2 and section 3)
+# --------------------------------------------------------------------------------------------
+def _two_models(spec):
+    models = [build_spatial_model(spec, motor_model=mm) for mm in ("complete", "approximate")]
+    return models, [make_spatial_data(m) for m in models]
+
+
+def test_the_joint_equation_carries_bascettas_rotor_terms():
+    """Joint 2 of a two-link spatial arm, at q_e = 0 with only in-plane elastic rates of link 1:
+    complete minus approximate model is Bascetta's ``k_r I_m (w_dot_1 + Phi_r q_e'' + w_1 x
+    Phi_r q_e_dot) . z_m`` (the rotor's axial momentum rate; gravity, links and tip bodies
+    cancel). The mount's rates come from the shapes alone (``Phi_r = (psi(l) e_x, -phi_z'(l) e_y,
+    phi_y'(l) e_z)`` per coordinate), not from the engine."""
+    spec = random_spatial_arm(2, (2, 2, 1), seed=31)
+    (complete, approximate), (dc, da) = _two_models(spec)
+    rng = np.random.default_rng(4)
+    q = np.zeros(complete.nq)
+    q[:2] = rng.normal(size=2)
+    q[complete.elastic_slice(1)] = 0.05 * rng.normal(size=5)      # link 2 may deform
+    v, a = rng.normal(size=complete.nq), rng.normal(size=complete.nq)
+    v[complete.elastic_slice(0)][2:] = 0.0
+    v[complete.q_offsets[0] + 2:complete.q_offsets[0] + 5] = 0.0     # link 1: in-plane rates only
+    diff = spatial_rnea(complete, dc, q, v, a) - spatial_rnea(approximate, da, q, v, a)
+    link1, link2 = spec.links
+    by, bz = complete.bases[0]
+    l = link1.length
+    columns = np.hstack([np.outer([0, 0, 1.0], by.shapes([l], 1)[:, 0]),
+                         np.outer([0, -1.0, 0], bz.shapes([l], 1)[:, 0]),
+                         np.outer([1.0, 0, 0], [math.sqrt(2.0)])])       # Phi_r (3, 5)
+    axis1 = np.asarray(link1.spatial.axis) / np.linalg.norm(link1.spatial.axis)
+    w1, w1_dot = v[0] * axis1, a[0] * axis1                            # link 1 frame
+    e1 = complete.elastic_slice(0)
+    from flexarm.engine.spatial_model import mounting_rotation
+    z_m = mounting_rotation(link2) @ (np.asarray(link2.spatial.axis) / np.linalg.norm(link2.spatial.axis))
+    k_r, I_m = link2.motor.gear_ratio, link2.motor.rotor_inertia
+    bascetta = k_r * I_m * (w1_dot + columns @ a[e1] + np.cross(w1, columns @ v[e1])) @ z_m
+    assert abs(diff[1] - bascetta) < 1e-12 * abs(bascetta)
+    assert abs(k_r * I_m * np.cross(w1, columns @ v[e1]) @ z_m) > 1e-3 * abs(bascetta)  # exercised
+
+
+def test_complete_and_approximate_models_agree_on_velocity_terms_in_planar_motion_only():
+    """Planar arm (Bascetta's prototype): the two models' bias forces are identical and their
+    mass matrices differ by a constant (the rotors' ``J_r (w_mount + N theta')`` is linear in v
+    with constant coefficients). Spatial arm: the bias forces differ (gyroscopic terms)."""
+    spec = replace(load_example("bascetta_prototype"), gravity=(0.0, -9.81))
+    (c, a), (dc, da) = _two_models(spec)
+    q1, v1, _ = random_state(c.nq, 1)
+    q2, _, _ = random_state(c.nq, 2)
+    bias = spatial_bias_forces(c, dc, q1, v1)
+    assert np.max(np.abs(bias - spatial_bias_forces(a, da, q1, v1))) < 1e-12 * np.max(np.abs(bias))
+    M1 = spatial_mass_matrix(c, dc, q1)
+    dM1 = M1 - spatial_mass_matrix(a, da, q1)
+    dM2 = spatial_mass_matrix(c, dc, q2) - spatial_mass_matrix(a, da, q2)
+    # round-off of M itself (its largest entry N^2 J_r = 0.32) bounds the constancy check
+    assert np.max(np.abs(dM1)) > 1e-6 and np.max(np.abs(dM1 - dM2)) < 1e-13 * np.max(np.abs(M1))
+    spatial_spec = random_spatial_arm(3, (2, 2, 1), seed=8)
+    (c, a), (dc, da) = _two_models(spatial_spec)
+    q, v, _ = random_state(c.nq, 3)
+    velocity_c = spatial_bias_forces(c, dc, q, v) - spatial_bias_forces(c, dc, q, 0 * v)
+    velocity_a = spatial_bias_forces(a, da, q, v) - spatial_bias_forces(a, da, q, 0 * v)
+    # measured 3e-5 of the velocity terms (dominated by the links' own centrifugal loads at unit
+    # elastic rates), seven orders above the planar case's round-off
+    assert np.max(np.abs(velocity_c - velocity_a)) > 1e-5 * np.max(np.abs(velocity_c))
