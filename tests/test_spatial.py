@@ -242,3 +242,59 @@ def test_complete_and_approximate_models_agree_on_velocity_terms_in_planar_motio
     # measured 3e-5 of the velocity terms (dominated by the links' own centrifugal loads at unit
     # elastic rates), seven orders above the planar case's round-off
     assert np.max(np.abs(velocity_c - velocity_a)) > 1e-5 * np.max(np.abs(velocity_c))
+
+
+# --------------------------------------------------------------------------------------------
+# Spin-up of a beam about a horizontal hub axis, gravity on (Kane, Ryan & Banerjee 1987 beam)
+# --------------------------------------------------------------------------------------------
+def _spin_up(stiffening: bool, t_end: float = 20.0):
+    """Kane's spin-up beam scaled to 1 m (rho A = 1.2 kg/m, EI = 150 N m^2: first frequency
+    39.3 rad/s, gravity sag 1 % of its length) driven through ``theta = Omega/T (t^2/2 +
+    (T/2pi)^2 (cos(2 pi t/T) - 1))`` to 60 rad/s in 15 s, its hub axis horizontal (mount roll
+    pi/2: it turns in the vertical x-z plane) under gravity, with out-of-plane bending and
+    torsion. Returns (times, in-plane and out-of-plane tip deflections, the solution)."""
+    spatial = SpatialLink(mount_rpy=(math.pi / 2, 0.0, 0.0), EI_y=600.0, GJ=1.0,
+                          polar_mass=1e-4, modes_out_of_plane=2, torsion_modes=1)
+    link = Link(length=1.0, EI=150.0, mass=1.2, modes=3, mode_kind="clamped-free", spatial=spatial)
+    spec = ArmSpec(links=(link,), gravity=(0.0, 0.0, -9.81), space="spatial")
+    model = build_spatial_model(spec, geometric_stiffening=stiffening)
+    data = make_spatial_data(model)
+    Omega, Ts = 60.0, 15.0
+    n = model.nq
+
+    def joint(t):
+        if t < Ts:
+            c = 2 * math.pi / Ts
+            return (Omega / Ts * (t**2 / 2 + (math.cos(c * t) - 1) / c**2),
+                    Omega / Ts * (t - math.sin(c * t) / c), Omega / Ts * (1 - math.cos(c * t)))
+        return Omega * (t - Ts / 2), Omega, 0.0
+
+    def rhs(t, x):
+        th, thd, thdd = joint(t)
+        q = np.concatenate([[th], x[:n - 1]])
+        v = np.concatenate([[thd], x[n - 1:]])
+        a = np.zeros(n)
+        a[0] = thdd
+        elastic = spatial_rnea(model, data, q, v, a)[1:]
+        M = spatial_mass_matrix(model, data, q)[1:, 1:]
+        return np.concatenate([x[n - 1:], -np.linalg.solve(M, elastic)])
+
+    sol = solve_ivp(rhs, (0.0, t_end), np.zeros(2 * (n - 1)), method="DOP853", rtol=1e-8, atol=1e-10,
+                    t_eval=np.linspace(0, t_end, 401))
+    by, bz = model.bases[0]
+    w_y = by.shapes([1.0])[:, 0] @ sol.y[:3]
+    w_z = bz.shapes([1.0])[:, 0] @ sol.y[3:5]
+    return sol.t, w_y, w_z, sol
+
+
+def test_a_spatial_spin_up_beam_under_gravity_stays_bounded_with_stiffening():
+    """With geometric stiffening the tip deflection stays a fraction of the 10 m beam after the
+    spin-up passes the first bending frequency (3.8 rad/s) and while it turns at 6 rad/s; with
+    stiffening off (the linear model) centrifugal softening makes it diverge."""
+    t, w_y, w_z, sol = _spin_up(True)
+    assert sol.success
+    assert np.max(np.abs(w_y)) < 1.0 and np.max(np.abs(w_z)) < 1e-9   # gravity is in-plane only
+    late = t > 15.0
+    assert np.max(np.abs(w_y[late])) < 1.0
+    t, w_y, _, sol = _spin_up(False, t_end=12.0)
+    assert not sol.success or np.max(np.abs(w_y)) > 5.0
