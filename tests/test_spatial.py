@@ -254,8 +254,8 @@ def _spin_up(stiffening: bool, t_end: float = 20.0):
     pi/2: it turns in the vertical x-z plane) under gravity, with out-of-plane bending and
     torsion. Returns (times, in-plane and out-of-plane tip deflections, the solution)."""
     spatial = SpatialLink(mount_rpy=(math.pi / 2, 0.0, 0.0), EI_y=600.0, GJ=1.0,
-                          polar_mass=1e-4, modes_out_of_plane=2, torsion_modes=1)
-    link = Link(length=1.0, EI=150.0, mass=1.2, modes=3, mode_kind="clamped-free", spatial=spatial)
+                          polar_mass=1e-4, modes_out_of_plane=1, torsion_modes=1)
+    link = Link(length=1.0, EI=150.0, mass=1.2, modes=2, mode_kind="clamped-free", spatial=spatial)
     spec = ArmSpec(links=(link,), gravity=(0.0, 0.0, -9.81), space="spatial")
     model = build_spatial_model(spec, geometric_stiffening=stiffening)
     data = make_spatial_data(model)
@@ -279,22 +279,29 @@ def _spin_up(stiffening: bool, t_end: float = 20.0):
         M = spatial_mass_matrix(model, data, q)[1:, 1:]
         return np.concatenate([x[n - 1:], -np.linalg.solve(M, elastic)])
 
-    sol = solve_ivp(rhs, (0.0, t_end), np.zeros(2 * (n - 1)), method="DOP853", rtol=1e-8, atol=1e-10,
-                    t_eval=np.linspace(0, t_end, 401))
     by, bz = model.bases[0]
-    w_y = by.shapes([1.0])[:, 0] @ sol.y[:3]
-    w_z = bz.shapes([1.0])[:, 0] @ sol.y[3:5]
+
+    def runaway(_t, x):                  # stop a diverging run once the tip is 1 m off
+        return 1.0 - abs(by.shapes([1.0])[:, 0] @ x[:2])
+    runaway.terminal = True
+    sol = solve_ivp(rhs, (0.0, t_end), np.zeros(2 * (n - 1)), method="DOP853", rtol=1e-7, atol=1e-9,
+                    t_eval=np.linspace(0, t_end, 321), events=runaway)
+    w_y = by.shapes([1.0])[:, 0] @ sol.y[:2]
+    w_z = bz.shapes([1.0])[:, 0] @ sol.y[2:3]
     return sol.t, w_y, w_z, sol
 
 
 def test_a_spatial_spin_up_beam_under_gravity_stays_bounded_with_stiffening():
-    """With geometric stiffening the tip deflection stays a fraction of the 10 m beam after the
-    spin-up passes the first bending frequency (3.8 rad/s) and while it turns at 6 rad/s; with
-    stiffening off (the linear model) centrifugal softening makes it diverge."""
-    t, w_y, w_z, sol = _spin_up(True)
-    assert sol.success
-    assert np.max(np.abs(w_y)) < 1.0 and np.max(np.abs(w_z)) < 1e-9   # gravity is in-plane only
-    late = t > 15.0
-    assert np.max(np.abs(w_y[late])) < 1.0
-    t, w_y, _, sol = _spin_up(False, t_end=12.0)
-    assert not sol.success or np.max(np.abs(w_y)) > 5.0
+    """With geometric stiffening the tip deflection stays bounded: 2 cm while the beam is slow,
+    then the gravity load (at the spin rate in the link frame) crosses the stiffened first
+    frequency near 1.11 x 39.3 rad/s (t ~ 9.5 s) and leaves an undamped vibration of about 0.18 m
+    that no longer grows; gravity lies in the bending plane, so the out-of-plane modes stay at
+    rest. With stiffening off, centrifugal softening past 39.3 rad/s makes it diverge."""
+    t, w_y, w_z, sol = _spin_up(True, t_end=16.0)
+    assert sol.status == 0
+    assert np.max(np.abs(w_y[t < 8.0])) < 0.05
+    after, late = (t > 11.0) & (t <= 13.5), t > 13.5
+    assert np.max(np.abs(w_y)) < 0.3 and np.max(np.abs(w_y[late])) < 1.1 * np.max(np.abs(w_y[after]))
+    assert np.max(np.abs(w_z)) < 1e-9
+    t, w_y, _, sol = _spin_up(False, t_end=16.0)
+    assert sol.status == 1 and t[-1] < 16.0            # the 1 m event fired: divergence

@@ -13,7 +13,8 @@ from flexarm.arm.examples import example_path, list_examples, load_example
 from flexarm.arm.spec import (CONSISTENCY_RTOL, MAX_MODES, ArmSpec, Link, Motor, Payload, Section, TipBody,
                           default_shear_factor, dump_arm, load_arm, loads_arm, save_arm, validate_arm)
 
-EXAMPLES = ["bascetta_prototype", "damaren1998", "gantry_beam", "mast_arm", "morris_madani", "oakley_cannon"]
+EXAMPLES = ["bascetta_prototype", "damaren1998", "gantry_beam", "mast_arm", "morris_madani", "oakley_cannon",
+            "spatial_waist"]
 
 BASE = """\
 name = "test arm"
@@ -74,7 +75,7 @@ def test_bundled_examples_are_listed():
 def test_every_example_loads_and_round_trips(name):
     spec = load_arm(example_path(name))
     assert spec.source == str(example_path(name))
-    assert spec.n_links == (1 if name == "gantry_beam" else 2) and spec.name
+    assert spec.n_links == {"gantry_beam": 1, "spatial_waist": 3}.get(name, 2) and spec.name
     again = loads_arm(dump_arm(spec))
     assert again == spec
     assert dump_arm(again) == dump_arm(spec)

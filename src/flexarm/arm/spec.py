@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from typing import Any, NoReturn
 
-from flexarm.choices import JOINT_KINDS, MODE_KINDS
+from flexarm.choices import JOINT_KINDS, MODE_KINDS, SPACES
 from flexarm.errors import ArmFileError, OptionError
 from flexarm.files import atomic_write
 
@@ -233,7 +233,9 @@ class ArmSpec:
 
     @property
     def nq(self) -> int:
-        return self.n_links + sum(self.n_modes) + self.base_modes
+        """Coordinates: joints, modes (a spatial link's out-of-plane and torsion modes too)."""
+        spatial = sum(l.spatial.modes_out_of_plane + l.spatial.torsion_modes for l in self.links if l.spatial)
+        return self.n_links + sum(self.n_modes) + self.base_modes + spatial
 
 
 # ============================================================================================
@@ -256,13 +258,17 @@ DEFAULT_POISSON = 0.3
 
 _MISSING = object()
 
-TOP_KEYS = ("name", "gravity", "initial_theta", "base", "link", "payload")
+TOP_KEYS = ("name", "space", "gravity", "initial_theta", "base", "link", "payload")
 LINK_KEYS = ("length", "EI", "E", "mass", "density", "modes", "mode_kind", "damping_ratio",
              "shear_modulus", "shear_factor", "section", "tip", "motor", "joint", "joint_angle", "root")
-BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root"))
+SPATIAL_LINK_KEYS = ("axis", "mount_rpy", "EI_y", "GJ", "polar_mass", "modes_out_of_plane", "torsion_modes")
+"""The keys a link of a ``space = "spatial"`` arm adds (docs/spatial.md)."""
+LINK_KEYS += SPATIAL_LINK_KEYS
+BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root") + SPATIAL_LINK_KEYS)
 SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
                 "tube": ("diameter", "inner_diameter")}
 BODY_KEYS = ("mass", "inertia", "radius")
+SPATIAL_BODY_KEYS = ("inertia_matrix",)
 MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
 
 # (lower, upper, unit) of every number; a lower bound of 0 is exclusive for the strictly positive
@@ -270,6 +276,9 @@ MOTOR_KEYS = ("rotor_inertia", "gear_ratio", "stator_mass", "stator_inertia")
 _RANGES: dict[str, tuple[float, float, str]] = {
     "length": (1e-6, 1e4, "m"),   # from 1 um: l^2, l^3 stay far from underflow
     "EI": (0.0, 1e15, "N m^2"),
+    "EI_y": (0.0, 1e15, "N m^2"),
+    "GJ": (0.0, 1e15, "N m^2"),
+    "polar_mass": (0.0, 1e9, "kg m"),
     "E": (0.0, 1e13, "Pa"),
     "mass": (0.0, 1e9, "kg"),
     "density": (0.0, 1e6, "kg/m^3"),
@@ -286,7 +295,7 @@ _RANGES: dict[str, tuple[float, float, str]] = {
     "stator_mass": (0.0, 1e9, "kg"),
     "stator_inertia": (0.0, 1e9, "kg m^2"),
 }
-_POSITIVE = {"length", "EI", "E", "mass", "density", "shear_modulus", "width", "height",
+_POSITIVE = {"length", "EI", "EI_y", "GJ", "polar_mass", "E", "mass", "density", "shear_modulus", "width", "height",
              "diameter", "gear_ratio"}
 GRAVITY_MAX = 1e3   # m/s^2 per component
 THETA_MAX = 1e3     # rad (or m for a prismatic joint)
@@ -404,6 +413,7 @@ def _arm_error(path: str, key: str, value: Any, expected: str) -> ArmFileError:
 class _Reader:
     def __init__(self, path: str):
         self.path = path
+        self.spatial = False
 
     def fail(self, key: str, value: Any, expected: str) -> NoReturn:
         raise _arm_error(self.path, key, value, expected)
@@ -534,11 +544,60 @@ class _Reader:
         return section
 
     def body(self, parent: dict, key: str, where: str, label: str) -> TipBody | None:
-        t = self.table(parent, key, where, BODY_KEYS, label)
+        t = self.table(parent, key, where, BODY_KEYS + (SPATIAL_BODY_KEYS if self.spatial else ()), label)
         if t is None:
             return None
         w = _join(where, key)
-        return TipBody(**{k: self.number(t, k, w, kind=f"body.{k}", default=0.0) for k in BODY_KEYS})
+        return TipBody(**{k: self.number(t, k, w, kind=f"body.{k}", default=0.0) for k in BODY_KEYS},
+                       inertia_matrix=self.inertia_matrix(t, w) if "inertia_matrix" in t else None)
+
+    def inertia_matrix(self, table: dict, where: str) -> tuple[float, ...]:
+        """A symmetric positive semi-definite 3x3 inertia (kg m^2), row-major."""
+        path, value = _join(where, "inertia_matrix"), table["inertia_matrix"]
+        expect = "expected a symmetric positive semi-definite 3x3 matrix [[..], [..], [..]] (kg m^2)"
+        rows = value if isinstance(value, list) and len(value) == 3 else None
+        if rows is None or not all(isinstance(r, list) and len(r) == 3 for r in rows):
+            self.fail(path, value, expect)
+        flat = [self._float(path, x, expect) for r in rows for x in r]
+        if not all(math.isfinite(x) and abs(x) <= 1e9 for x in flat):
+            self.fail(path, value, expect)
+        a, b, c, d, e, f = flat[0], flat[4], flat[8], flat[1], flat[2], flat[5]
+        symmetric = all(abs(flat[i] - flat[j]) <= 1e-12 * max(1.0, abs(flat[i])) for i, j in ((1, 3), (2, 6), (5, 7)))
+        minors = (a, a * b - d * d, a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e))
+        scale = max(abs(x) for x in flat) or 1.0
+        if not symmetric or min(a, b, c) < 0 or minors[1] < -1e-12 * scale**2 or minors[2] < -1e-12 * scale**3:
+            self.fail(path, value, expect)
+        return tuple(flat)
+
+    def spatial_link(self, raw: dict, where: str, E: float | None, G: float | None, density: float | None,
+                     section: Section | None, EI: float) -> SpatialLink | None:
+        """The spatial keys of a link (None in a planar arm, where they are refused)."""
+        given = [k for k in SPATIAL_LINK_KEYS if k in raw]
+        if not self.spatial:
+            if given:
+                self.fail(_join(where, given[0]), raw[given[0]], 'a key of spatial arms only; write space = "spatial" at the top')
+            return None
+        n_out = self.integer(raw, "modes_out_of_plane", where, 0, MAX_MODES, "out-of-plane bending modes", 0)
+        n_tor = self.integer(raw, "torsion_modes", where, 0, MAX_MODES, "torsion modes", 0)
+
+        def derived(key, value, what):
+            if key in raw:
+                return self.number(raw, key, where)
+            if value is None:
+                needed = n_out if key == "EI_y" else n_tor
+                if needed:
+                    self.fail(_join(where, key), _MISSING, f"expected a finite number > 0 ({what}), or a section with E, shear_modulus and density to derive it")
+                return 0.0
+            return value
+
+        return SpatialLink(
+            axis=self.vector(raw, "axis", 3, -1e3, 1e3, "the joint axis in the mounting frame") if "axis" in raw else (0.0, 0.0, 1.0),
+            mount_rpy=self.vector(raw, "mount_rpy", 3, -JOINT_ANGLE_MAX, JOINT_ANGLE_MAX, "roll, pitch, yaw in rad")
+            if "mount_rpy" in raw else (0.0, 0.0, 0.0),
+            EI_y=derived("EI_y", EI if section is None else (E * section.out_of_plane_moment if E else None), "out-of-plane bending stiffness, N m^2"),
+            GJ=derived("GJ", G * section.torsion_constant if G and section else None, "torsional stiffness, N m^2"),
+            polar_mass=derived("polar_mass", density * section.polar_moment if density and section else None, "rho I_p, kg m"),
+            modes_out_of_plane=n_out, torsion_modes=n_tor)
 
     def motor(self, link: dict, where: str) -> Motor | None:
         t = self.table(link, "motor", where, MOTOR_KEYS, "[link.motor]")
@@ -618,14 +677,17 @@ class _Reader:
             kappa = default_shear_factor(section, _poisson(E, G))
         tip = self.body(raw, "tip", where, "[link.tip]")
         motor = self.motor(raw, where)
+        spatial = self.spatial_link(raw, where, E, G, density, section, EI)
         return Link(length=length, EI=EI, mass=mass, modes=modes, mode_kind=kind, damping_ratio=damping,
                     E=E, density=density, section=section, shear_modulus=G, shear_factor=kappa,
                     tip=tip, motor=motor, joint=self.choice(raw, "joint", where, JOINT_KINDS, "revolute"),
                     joint_angle=self.angle(raw, "joint_angle", where),
-                    root=self.body(raw, "root", where, "[link.root]"))
+                    root=self.body(raw, "root", where, "[link.root]"), spatial=spatial)
 
     def arm(self, doc: dict) -> ArmSpec:
         self.keys(doc, TOP_KEYS, "")
+        space = self.choice(doc, "space", "", SPACES, "planar")
+        self.spatial = space == "spatial"
         if "link" not in doc:
             self.fail("link", _MISSING, "expected at least one [[link]] table" + ("" if doc else " (the file is empty)"))
         links_raw = doc["link"]
@@ -638,21 +700,25 @@ class _Reader:
         links = tuple(self.link(raw, f"link[{i}]") for i, raw in enumerate(links_raw, start=1))
         base = (self.link(doc["base"], "base", BASE_KEYS, "a [base] section: the flexible base")
                 if "base" in doc else None)
-        gravity = (self.vector(doc, "gravity", 2, -GRAVITY_MAX, GRAVITY_MAX, "[gx, gy] in m/s^2")
-                   if "gravity" in doc else (0.0, 0.0))
+        n_g = 3 if self.spatial else 2
+        gravity = (self.vector(doc, "gravity", n_g, -GRAVITY_MAX, GRAVITY_MAX,
+                               "[gx, gy, gz] in m/s^2" if self.spatial else "[gx, gy] in m/s^2")
+                   if "gravity" in doc else (0.0,) * n_g)
         theta = (self.vector(doc, "initial_theta", len(links), -THETA_MAX, THETA_MAX,
                              "one joint angle per link, rad (a prismatic joint: its displacement, m)")
                  if "initial_theta" in doc else None)
         body = self.body(doc, "payload", "", "[payload]")
-        payload = Payload() if body is None else Payload(body.mass, body.inertia, body.radius)
+        payload = Payload() if body is None else Payload(body.mass, body.inertia, body.radius, body.inertia_matrix)
         name = ""
         if "name" in doc:
             name = doc["name"]
             if not isinstance(name, str) or len(name) > 200 or any(ord(c) < 32 or ord(c) == 127 for c in name):
                 self.fail("name", name, "expected a one-line string of at most 200 characters"
                           + ("" if isinstance(name, str) else f", not {_type_name(name)}"))
+        if self.spatial and base is not None:
+            self.fail("base", doc["base"], "a spatial arm has no flexible base (not supported yet)")
         return ArmSpec(links=links, gravity=gravity, payload=payload, initial_theta=theta, name=name,
-                       source=None, base=base)
+                       source=None, base=base, space=space)
 
 
 def _poisson(E: float | None, G: float) -> float:
@@ -819,13 +885,14 @@ def dump_arm(spec: ArmSpec) -> str:
     to pass the consistency check on reload.
     """
     out = ["# flexarm arm file (SI units); keys: docs/arm-file.md"]
-    out += _lines([("name", spec.name), ("gravity", [float(g) for g in spec.gravity]),
+    out += _lines([("name", spec.name), ("space", spec.space if spec.space != "planar" else None),
+                   ("gravity", [float(g) for g in spec.gravity]),
                    ("initial_theta", None if spec.initial_theta is None else [float(t) for t in spec.initial_theta])])
     if spec.base is not None:
         out += ["", "[base]"] + _link_lines(spec.base, "base")
     for link in spec.links:
         out += ["", "[[link]]"] + _link_lines(link, "link")
-    out += ["", "[payload]"] + _lines([(k, float(getattr(spec.payload, k))) for k in BODY_KEYS])
+    out += ["", "[payload]"] + _body_lines(spec.payload)
     return "\n".join(out) + "\n"
 
 
@@ -840,16 +907,29 @@ def _link_lines(link: Link, table: str) -> list[str]:
                    ("shear_factor", None if link.shear_factor is None else float(link.shear_factor)),
                    ("joint", link.joint if table == "link" and link.joint != "revolute" else None),
                    ("joint_angle", float(link.joint_angle) if link.joint_angle else None)])
+    if link.spatial is not None:
+        sp = link.spatial
+        out += _lines([("axis", [float(x) for x in sp.axis]), ("mount_rpy", [float(x) for x in sp.mount_rpy]),
+                       ("EI_y", float(sp.EI_y) or None), ("GJ", float(sp.GJ) or None),
+                       ("polar_mass", float(sp.polar_mass) or None),
+                       ("modes_out_of_plane", int(sp.modes_out_of_plane)), ("torsion_modes", int(sp.torsion_modes))])
     if link.section is not None:
         s = link.section
         out += [f"[{table}.section]", f"shape = {_quote(s.shape)}"]
         out += _lines([(k, float(getattr(s, k))) for k in SECTION_KEYS.get(s.shape, ())])
     for key, body in (("tip", link.tip), ("root", link.root if table == "link" else None)):
         if body is not None:
-            out += [f"[{table}.{key}]"] + _lines([(k, float(getattr(body, k))) for k in BODY_KEYS])
+            out += [f"[{table}.{key}]"] + _body_lines(body)
     if link.motor is not None and table == "link":
         out += ["[link.motor]"] + _lines([(k, float(getattr(link.motor, k))) for k in MOTOR_KEYS])
     return out
+
+
+def _body_lines(body) -> list[str]:
+    """The keys of a [link.tip], [link.root] or [payload] table (its 3x3 inertia when it has one)."""
+    matrix = getattr(body, "inertia_matrix", None)
+    rows = None if matrix is None else [[float(x) for x in matrix[3 * r:3 * r + 3]] for r in range(3)]
+    return _lines([(k, float(getattr(body, k))) for k in BODY_KEYS] + [("inertia_matrix", rows)])
 
 
 def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:

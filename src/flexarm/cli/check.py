@@ -108,6 +108,14 @@ def _cmd_check(args) -> int:
         out(format_table(["link", "joint", "joint angle [rad]", "root mass [kg]", "root inertia [kg m^2]"],
                           [[i, l.joint, l.joint_angle, l.root.mass if l.root else 0.0,
                             l.root.inertia if l.root else 0.0] for i, l in enumerate(spec.links, 1)]))
+    if spec.space == "spatial":
+        out()
+        out("spatial links (docs/spatial.md)")
+        out(format_table(["link", "axis", "mount rpy [rad]", "EI_y [N m^2]", "GJ [N m^2]",
+                           "rho I_p [kg m]", "modes y/z/t"],
+                          [[i, " ".join(fmt(x) for x in s.axis), " ".join(fmt(x) for x in s.mount_rpy),
+                            s.EI_y, s.GJ, s.polar_mass, f"{l.modes}/{s.modes_out_of_plane}/{s.torsion_modes}"]
+                           for i, l in enumerate(spec.links, 1) for s in [l.spatial]]))
     if spec.base is not None:
         b = spec.base
         out()
@@ -117,7 +125,7 @@ def _cmd_check(args) -> int:
     out()
     p = spec.payload
     out(f"payload: mass {fmt(p.mass)} kg, inertia {fmt(p.inertia)} kg m^2, radius {fmt(p.radius)} m")
-    out(f"gravity: [{fmt(spec.gravity[0])}, {fmt(spec.gravity[1])}] m/s^2")
+    out(f"gravity: [{', '.join(fmt(g) for g in spec.gravity)}] m/s^2")
     if spec.initial_theta is not None:
         out(f"initial theta: [{', '.join(fmt(t) for t in spec.initial_theta)}] rad")
     out(f"total mass: {fmt(summary['total_mass_kg'])} kg (moving: {fmt(summary['moving_mass_kg'])} kg, "

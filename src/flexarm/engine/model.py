@@ -242,6 +242,9 @@ def build_model(spec: ArmSpec, geometric_stiffening: bool = True,
         raise ModelError(f"motor_model {motor_model!r}: expected one of {', '.join(MOTOR_MODELS)}")
     if not isinstance(spec, ArmSpec):
         raise ModelError(f"build_model needs an ArmSpec, got {type(spec).__name__}")
+    if spec.space != "planar":
+        raise ModelError(f"space = {spec.space!r}: the planar engine takes planar arms; build a spatial "
+                         f"arm with flexarm.engine.spatial_model.build_spatial_model")
     nl = spec.n_links
     if nl < 1:
         raise ModelError("the arm has no links")
