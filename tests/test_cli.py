@@ -109,8 +109,8 @@ def test_unknown_arm_name_suggests_the_bundled_one():
 def test_examples_command():
     out = run_ok("examples")
     assert all(name in out for name in ("damaren1998", "oakley_cannon", "bascetta_prototype", "morris_madani",
-                                        "gantry_beam", "mast_arm"))
-    assert len(json.loads(run_ok("examples", "--json"))) == 6
+                                        "gantry_beam", "mast_arm", "spatial_waist"))
+    assert len(json.loads(run_ok("examples", "--json"))) == 7
 
 
 # ----------------------------------------------------------------------------- beam

@@ -305,3 +305,40 @@ def test_a_spatial_spin_up_beam_under_gravity_stays_bounded_with_stiffening():
     assert np.max(np.abs(w_z)) < 1e-9
     t, w_y, _, sol = _spin_up(False, t_end=16.0)
     assert sol.status == 1 and t[-1] < 16.0            # the 1 m event fired: divergence
+
+
+# --------------------------------------------------------------------------------------------
+# Modes linearised about a configuration
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("joints", ["free", "locked"])
+def test_spatial_modes_of_a_planar_arm_are_the_planar_modes(joints):
+    """Damaren's arm at theta = (0.3, 1.2), with gravity in its plane for free joints (locked
+    joints under gravity are unstable there): the spatial linearisation (finite-difference
+    gravity stiffness, step 1e-6) against flexarm.linear.modes (planar engine) to 1e-6 relative
+    (the differences' truncation error is ~1e-10)."""
+    from flexarm.linear import modes
+    from flexarm.linear.spatial_modes import spatial_modes
+
+    spec = replace(load_example("damaren1998"), gravity=(0.0, -9.81) if joints == "free" else (0.0, 0.0))
+    theta = np.array([0.3, 1.2])
+    planar_hz = np.asarray(modes(build_model(spec), theta, joints=joints).frequencies_hz)
+    spatial_hz = spatial_modes(build_spatial_model(spec), theta, joints=joints)
+    assert np.max(np.abs(spatial_hz / planar_hz - 1)) < 1e-6
+
+
+def test_flexarm_modes_runs_on_the_bundled_spatial_arm():
+    """``flexarm modes spatial_waist --joints locked --json`` prints the library's frequencies
+    (8 elastic coordinates), ascending and positive at rest under gravity."""
+    import json
+    import subprocess
+    import sys
+
+    from flexarm.linear.spatial_modes import spatial_modes
+
+    run = subprocess.run([sys.executable, "-c", "from flexarm.cli import main; main(['modes', 'spatial_waist', '--joints', 'locked', '--json'])"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    hz = np.array(json.loads(run.stdout)["frequencies_hz"])
+    expected = spatial_modes(build_spatial_model(load_example("spatial_waist")), joints="locked")
+    assert hz.size == 8 and np.all(hz > 1.0) and np.all(np.diff(hz) > 0)
+    assert np.max(np.abs(hz / expected - 1)) < 1e-12

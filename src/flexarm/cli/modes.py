@@ -7,6 +7,7 @@ from flexarm.choices import JOINT_UNITS
 from flexarm.cli.options import (build_arm_model, check_output, format_joint_coordinates,
                                  joint_coordinates, model_options, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out
+from flexarm.errors import OptionError
 
 __all__ = ["register"]
 
@@ -43,6 +44,8 @@ def command_modes(args) -> int:
     from flexarm.linear import modal_summary, modes, plot_mode_shapes
 
     spec = load_arm_arg(args.arm, args.example)
+    if spec.space == "spatial":
+        return _spatial_modes(spec, args)
     if args.plot:
         check_output("--plot", args.plot)
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
@@ -62,6 +65,27 @@ def command_modes(args) -> int:
     rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
     out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))
+    return 0
+
+
+def _spatial_modes(spec, args) -> int:
+    """A spatial arm: its frequencies linearised about theta (flexarm.linear.spatial_modes)."""
+    from flexarm.engine.spatial_model import build_spatial_model
+    from flexarm.linear.spatial_modes import spatial_modes
+
+    for flag, given in (("--plot", args.plot), ("--export", args.export), ("--modes-per-link", args.modes_per_link)):
+        if given:
+            raise OptionError(flag, repr(given), "not available for a spatial arm yet (docs/spatial.md)")
+    model = build_spatial_model(spec, not args.no_stiffening, args.motor_model)
+    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, ("revolute",) * model.n_links)
+    frequencies = spatial_modes(model, theta, joints=args.joints)
+    at = model.spec.initial_theta if theta is None else theta
+    if args.json:
+        out(dumps_json({"frequencies_hz": [float(f) for f in frequencies], "joints": args.joints,
+                        "theta_rad": [float(t) for t in (at if at is not None else [0.0] * model.n_links)]}))
+        return 0
+    out(f"{spec.name or 'arm'}: {args.joints} joints, nq = {model.nq} (spatial arm)")
+    out(format_table(["mode", "frequency [Hz]"], [[k + 1, f] for k, f in enumerate(frequencies)]))
     return 0
 
 
