@@ -342,3 +342,18 @@ def test_flexarm_modes_runs_on_the_bundled_spatial_arm():
     expected = spatial_modes(build_spatial_model(load_example("spatial_waist")), joints="locked")
     assert hz.size == 8 and np.all(hz > 1.0) and np.all(np.diff(hz) > 0)
     assert np.max(np.abs(hz / expected - 1)) < 1e-12
+
+
+def test_the_3d_picture_follows_the_reference_chain(tmp_path):
+    """The drawn centre lines end at the reference's joint points and end effector (its own
+    chain of frames), and the figure is written."""
+    from flexarm.sim.spatial_plot import plot_spatial_arm, spatial_centre_lines
+
+    spec = load_example("spatial_waist")
+    model, ref = build_spatial_model(spec), SpatialLagrangianArm(spec)
+    q, _, _ = random_state(model.nq, 6, scale=0.05)
+    lines = spatial_centre_lines(model, q)
+    assert np.max(np.abs(lines[-1][-1] - ref.end_effector(q)[0])) < 1e-13
+    assert all(np.max(np.abs(a[-1] - b[0])) < 1e-15 for a, b in zip(lines, lines[1:]))
+    plot_spatial_arm(model, q, str(tmp_path / "arm.png"), scale=5.0)
+    assert (tmp_path / "arm.png").stat().st_size > 5000
