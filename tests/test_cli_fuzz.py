@@ -107,7 +107,12 @@ def paths(doc, prefix=()):
 
 def numeric_leaves(doc):
     return [(c, k, p) for c, k, p in paths(doc) if isinstance(c[k], (int, float)) and not isinstance(c[k], bool)
-            and "gravity" not in p and "initial_theta" not in p]
+            and "gravity" not in p and "initial_theta" not in p
+            and not any(signed in p for signed in SIGNED_KEYS)]
+
+
+SIGNED_KEYS = ("joint_angle", "mount_rpy", "axis", "inertia_matrix")
+"""Numbers a valid file may have negative (angles, axis components, products of inertia)."""
 
 
 # Mutations of a parsed valid document, each returning (doc, must_fail)

@@ -666,7 +666,7 @@ class _Reader:
         modes = self.integer(raw, "modes", where, 0, MAX_MODES, "number of assumed modes; 0 = rigid link", 2)
         kind = self.choice(raw, "mode_kind", where, MODE_KINDS, DEFAULT_MODE_KIND)
         if kind == "linear" and modes > 1:
-            self.fail(_join(where, "modes"), raw["modes"],
+            self.fail(_join(where, "modes"), raw.get("modes", modes),
                       'expected 0 or 1 with mode_kind = "linear" (one shape function phi = x)')
         damping = self.ratio(raw, "damping_ratio", where, 0.0, 1.0, ">= 0 and < 1 (modal damping ratio zeta)", 0.0)
         G = self.number(raw, "shear_modulus", where) if "shear_modulus" in raw else None
