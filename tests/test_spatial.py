@@ -357,3 +357,49 @@ def test_the_3d_picture_follows_the_reference_chain(tmp_path):
     assert all(np.max(np.abs(a[-1] - b[0])) < 1e-15 for a, b in zip(lines, lines[1:]))
     plot_spatial_arm(model, q, str(tmp_path / "arm.png"), scale=5.0)
     assert (tmp_path / "arm.png").stat().st_size > 5000
+
+
+# --------------------------------------------------------------------------------------------
+# Arm files
+# --------------------------------------------------------------------------------------------
+SPATIAL_FILE = """
+space = "spatial"
+gravity = [0.0, 0.0, -9.81]
+[[link]]
+length = 0.5
+EI = 100.0
+mass = 1.0
+modes = 1
+axis = [0.0, 1.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("text, key, expected", [
+    (SPATIAL_FILE.replace('space = "spatial"\n', "").replace("[0.0, 0.0, -9.81]", "[0.0, -9.81]"),
+     "link[1].axis", 'write space = "spatial"'),
+    (SPATIAL_FILE.replace("[0.0, 0.0, -9.81]", "[0.0, -9.81]"), "gravity", "array of 3"),
+    (SPATIAL_FILE + "torsion_modes = 1\n", "link[1].GJ", "torsional stiffness"),
+    (SPATIAL_FILE + "[link.tip]\nmass = 1.0\ninertia_matrix = [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n",
+     "link[1].tip.inertia_matrix", "positive semi-definite"),
+    (SPATIAL_FILE.replace('space = "spatial"', 'space = "spacial"'), "space", "did you mean 'spatial'"),
+])
+def test_spatial_arm_file_mistakes_are_one_line_errors(text, key, expected):
+    from flexarm.arm.spec import loads_arm
+    from flexarm.errors import ArmFileError
+
+    with pytest.raises(ArmFileError) as error:
+        loads_arm(text, "arm.toml")
+    message = str(error.value)
+    assert "\n" not in message and key in message and expected in message, message
+
+
+def test_a_spatial_file_round_trips_and_derives_its_section_numbers():
+    from flexarm.arm.spec import dump_arm, loads_arm
+
+    spec = load_example("spatial_waist")
+    assert loads_arm(dump_arm(spec)) == spec and spec.space == "spatial" and spec.nq == 11
+    link = spec.links[1]
+    b, h = link.section.width, link.section.height          # 0.04 out of plane, 0.005 in plane
+    assert math.isclose(link.spatial.EI_y, 70e9 * h * b**3 / 12, rel_tol=1e-12)
+    assert math.isclose(link.spatial.polar_mass, 2700.0 * (b * h**3 + h * b**3) / 12, rel_tol=1e-12)
+    assert math.isclose(link.spatial.GJ, 26e9 * link.section.torsion_constant, rel_tol=1e-12)
