@@ -48,8 +48,9 @@ def three_by_three(gravity=(0.0, -9.81)):
 VARIANTS = [("stiff", True, "complete"), ("flat", False, "approximate"), ("bare", True, None)]
 # the 10-mode arm with stiffening (n^4 terms per link) is derived once, to keep the test short
 # the generator covers revolute chains on a fixed base; the gantry and the mast arm are refused
-UNSUPPORTED = ("gantry_beam", "mast_arm", "spatial_waist")   # spatial_waist: the planar generator
-CASES = [(arm, *v) for arm in list_examples() if arm not in UNSUPPORTED for v in VARIANTS
+UNSUPPORTED = ("gantry_beam", "mast_arm")
+SPATIAL = ("spatial_waist",)   # the generator derives planar arms only
+CASES = [(arm, *v) for arm in list_examples() if arm not in UNSUPPORTED + SPATIAL for v in VARIANTS
          if not (arm == "oakley_cannon" and v[0] == "bare")] + [("3x3", *v) for v in VARIANTS]
 
 
