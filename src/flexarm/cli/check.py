@@ -111,7 +111,7 @@ def _cmd_check(args) -> int:
                             l.root.inertia if l.root else 0.0] for i, l in enumerate(spec.links, 1)]))
     if spec.space == "spatial":
         out()
-        out("spatial links (docs/spatial.md)")
+        out("spatial links (flexarm docs spatial)")
         out(format_table(["link", "axis", "mount rpy [rad]", "EI_y [N m^2]", "GJ [N m^2]",
                            "rho I_p [kg m]", "modes y/z/t"],
                           [[i, " ".join(fmt(x) for x in s.axis), " ".join(fmt(x) for x in s.mount_rpy),

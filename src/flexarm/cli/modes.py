@@ -80,7 +80,7 @@ def _spatial_modes(spec, args) -> int:
 
     for flag, given in (("--plot", args.plot), ("--export", args.export), ("--modes-per-link", args.modes_per_link)):
         if given:
-            raise OptionError(flag, repr(given), "not available for a spatial arm yet (docs/spatial.md)")
+            raise OptionError(flag, repr(given), "not available for a spatial arm yet (flexarm docs spatial)")
     model = build_spatial_model(spec, not args.no_stiffening, args.motor_model)
     theta = None if args.theta is None else joint_coordinates("--theta", args.theta, ("revolute",) * model.n_links)
     frequencies = spatial_modes(model, theta, joints=args.joints)

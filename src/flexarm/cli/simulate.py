@@ -56,7 +56,7 @@ steps, wall_s, energy_error_rms_percent, final_tip_xy_m, max_tip_deflection_m,
 max_link_deflection_ratio (each link's largest tip deflection in its own frame over its length),
 warnings and more. A link bending beyond 20 % of its length, past the small-deflection model's
 range, gives a warning line on stderr (in the JSON: "warnings") that names the large-deflection
-model: segments = N in the link's [[link]] table (docs/large-deflection.md).
+model: segments = N in the link's [[link]] table (flexarm docs large-deflection).
 
 The default integrator (--method auto) runs Dormand-Prince and changes to Radau where the
 step is held by stability (a PD on a light rotor, many modes); --method dopri5 or radau
@@ -67,7 +67,7 @@ forces one.
 def register(add, arm_args) -> None:
     """Add ``simulate`` to the parser."""
     p = add("simulate", "simulate the arm through a manoeuvre", SIMULATE_EPILOG, command_simulate,
-            docs=("simulation", "control", "codegen"))
+            docs=("simulation", "control", "large-deflection", "codegen"))
     arm_args(p)
     model_options(p)
     p.add_argument("--trajectory", choices=[p for p in PROFILES if p != "table"], default=None,
@@ -108,7 +108,7 @@ def register(add, arm_args) -> None:
                         "codegen; generated and compiled once per arm, then cached; revolute "
                         "chains on a fixed base)")
     p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-6: end effector "
-                   "within 1e-5 m of a tight run on the bundled cases, docs/simulation.md)")
+                   "within 1e-5 m of a tight run on the bundled cases, flexarm docs simulation)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance, every state entry (default: "
                    "rtol x 1 rad per joint angle, rtol x the link length per elastic coordinate)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")

@@ -45,7 +45,8 @@ Needs the sweep extra: pip install 'flexarm[sweep]'.
 
 def register(add, arm_args) -> None:
     """Add ``sweep`` to the parser."""
-    p = add("sweep", "parameter study of modal or simulated metrics (on Dask)", SWEEP_EPILOG, command_sweep)
+    p = add("sweep", "parameter study of modal or simulated metrics (on Dask)", SWEEP_EPILOG, command_sweep,
+            docs=("sweep", "linear"))
     arm_args(p)
     p.add_argument("--param", action="append", metavar="NAME=SPEC", default=[],
                    help="a swept parameter (repeat for more)")

@@ -177,7 +177,7 @@ def singular_mass_error(model: Model, index: int, mass=None) -> ModelError:
     condition = np.linalg.cond(mass) if mass is not None and np.all(np.isfinite(mass)) else 0.0
     if ILL_CONDITIONED < condition < 1.0 / np.finfo(float).eps:   # past 1/eps: singular
         return ModelError(f"mass matrix cannot be factored: its condition number is "
-                          f"{condition:.2g} (above {ILL_CONDITIONED:.0e}); the arm's masses and "
+                          f"{condition:.1e} (above {ILL_CONDITIONED:.0e}); the arm's masses and "
                           f"inertias span too many orders of magnitude for double precision "
                           f"(bring them closer, e.g. the heaviest link's mass)")
     name = model.q_names[index]

@@ -53,7 +53,8 @@ def _run(profile: str, model: str):
 
     arm = _model(model)
     plan = plan_run(arm, profile=profile, to=np.radians([90.0, 90.0]), duration=1.0, t_end=2.0,
-                    controller="joint-pd", bandwidth_hz=2.0, zeta=0.7, dt_out=2.0 / POINTS)
+                    controller="joint-pd", bandwidth_hz=2.0, zeta=0.7, dt_out=2.0 / POINTS,
+                    rtol=1e-9, atol=1e-12)   # integration error far below the e_E measured
     return simulate(arm, plan.trajectory, plan.controller, prescribed=plan.prescribed, **plan.settings)
 
 
