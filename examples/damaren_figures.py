@@ -26,23 +26,12 @@ import numpy as np
 
 from flexarm import linear as fl
 from flexarm.engine.model import build_model
-from flexarm.sim.plot import _pyplot, save_figure
+from flexarm.sim.plot import save_figure
+from flexarm.studies.reproduce_damaren import jalpha_figure
 
 
-def _sweep_plot(plt, x, sweep, xlabel, title, path, logx=True):
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for a in range(sweep.j_alpha.shape[1]):
-        ax.plot(x, sweep.j_alpha[:, a], label=f"J_{a + 1}")
-    if logx:
-        ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("J_alpha (eq. 33)")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path, option="OUT_DIR")
+def _sweep_plot(x, sweep, xlabel, title, path, logx=True):
+    save_figure(jalpha_figure(sweep, x, xlabel, title, logx), path, option="OUT_DIR")
 
 
 def main(argv=None) -> int:
@@ -52,25 +41,24 @@ def main(argv=None) -> int:
     parser.add_argument("--modes", type=int, default=2, help="clamped-free modes per link (default 2)")
     args = parser.parse_args(argv)
     os.makedirs(args.out_dir, exist_ok=True)
-    plt = _pyplot()
     n = args.points
     arm = fl.damaren_arm(10.0, modes=args.modes)
     out = lambda name: os.path.join(args.out_dir, name)  # noqa: E731
 
     ratios = np.geomspace(0.1, 1e3, n)
     s2 = fl.jalpha_sweep(arm, "mass_ratio", ratios)
-    _sweep_plot(plt, ratios, s2, "m_t / m_l", "Fig. 2: J_alpha vs m_t/m_l (J_t = J_r = 0, theta2 = 90 deg)",
+    _sweep_plot(ratios, s2, "m_t / m_l", "Fig. 2: J_alpha vs m_t/m_l (J_t = J_r = 0, theta2 = 90 deg)",
                 out("fig2_jalpha_vs_mass_ratio.png"))
     th = np.linspace(1.0, 179.0, n)
     s3 = fl.jalpha_sweep(arm, "theta2", np.radians(th))
-    _sweep_plot(plt, th, s3, "theta2 [deg]", "Fig. 3: J_alpha vs theta2 (m_t/m_l = 10)",
+    _sweep_plot(th, s3, "theta2 [deg]", "Fig. 3: J_alpha vs theta2 (m_t/m_l = 10)",
                 out("fig3_jalpha_vs_theta2.png"), logx=False)
     jt = np.geomspace(1e-4, 1.0, n)
     s4 = fl.jalpha_sweep(arm, "tip_inertia_ratio", jt)
-    _sweep_plot(plt, jt, s4, "J_t / (m_t l^2)", "Fig. 4: J_alpha vs J_t/(m_t l^2) (m_t/m_l = 10)",
+    _sweep_plot(jt, s4, "J_t / (m_t l^2)", "Fig. 4: J_alpha vs J_t/(m_t l^2) (m_t/m_l = 10)",
                 out("fig4_jalpha_vs_tip_inertia.png"))
     s5 = fl.jalpha_sweep(arm, "rotor_inertia_ratio", jt)
-    _sweep_plot(plt, jt, s5, "J_r / (m_t l^2)", "Fig. 5: J_alpha vs J_r/(m_t l^2) (m_t/m_l = 10)",
+    _sweep_plot(jt, s5, "J_r / (m_t l^2)", "Fig. 5: J_alpha vs J_r/(m_t l^2) (m_t/m_l = 10)",
                 out("fig5_jalpha_vs_rotor_inertia.png"))
     r = fl.modes(build_model(fl.damaren_arm(10.0, modes=10)), (0.0, np.pi / 2), n_points=61)
     fl.plot_mode_shapes(r, out("fig6_mode_shapes.png"), count=4,

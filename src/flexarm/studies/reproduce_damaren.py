@@ -11,7 +11,8 @@ PAPER = "damaren1998"
 POINTS = 400
 
 
-def _jalpha_figure(sweep, x, xlabel: str, title: str, logx: bool = True):
+def jalpha_figure(sweep, x, xlabel: str, title: str, logx: bool = True):
+    """Damaren Figs. 2-5: each J_alpha of a :func:`flexarm.linear.jalpha_sweep` against x."""
     from flexarm.sim.plot import _pyplot
 
     fig = _pyplot().figure(figsize=(6, 4.3))
@@ -42,7 +43,7 @@ def figure2(out_dir) -> Item:
 
     ratios = np.geomspace(0.1, 1e3, POINTS)
     sweep = fl.jalpha_sweep(fl.damaren_arm(10.0), "mass_ratio", ratios)
-    name = save_figure_in(out_dir, "damaren_fig2.png", _jalpha_figure(
+    name = save_figure_in(out_dir, "damaren_fig2.png", jalpha_figure(
         sweep, ratios, "m_t / m_l", "Damaren Fig. 2: J_alpha vs m_t/m_l (theta2 = 90 deg)"))
     return _bound_item("Fig. 2", "J_alpha vs tip mass ratio", "m_t/m_l >= 10", 0.01,
                        float(sweep.j_alpha[ratios >= 10].max()), name)
@@ -53,7 +54,7 @@ def figure3(out_dir) -> Item:
 
     theta2 = np.linspace(1.0, 179.0, POINTS)
     sweep = fl.jalpha_sweep(fl.damaren_arm(10.0), "theta2", np.radians(theta2))
-    name = save_figure_in(out_dir, "damaren_fig3.png", _jalpha_figure(
+    name = save_figure_in(out_dir, "damaren_fig3.png", jalpha_figure(
         sweep, theta2, "theta2 [deg]", "Damaren Fig. 3: J_alpha vs theta2 (m_t/m_l = 10)", logx=False))
     return _bound_item("Fig. 3", "J_alpha vs configuration", "every theta2, m_t/m_l = 10", 0.03,
                        float(sweep.j_alpha.max()), name)
@@ -64,7 +65,7 @@ def figure4(out_dir) -> Item:
 
     ratios = np.geomspace(1e-4, 1.0, 4 * POINTS)
     sweep = fl.jalpha_sweep(fl.damaren_arm(10.0), "tip_inertia_ratio", ratios)
-    name = save_figure_in(out_dir, "damaren_fig4.png", _jalpha_figure(
+    name = save_figure_in(out_dir, "damaren_fig4.png", jalpha_figure(
         sweep, ratios, "J_t / (m_t l^2)", "Damaren Fig. 4: J_alpha vs tip inertia (m_t/m_l = 10)"))
     dips = sweep.j_alpha.min(axis=0) / sweep.j_alpha[0]
     interior = [0 < k < ratios.size - 1 for k in np.argmin(sweep.j_alpha, axis=0)]
@@ -82,7 +83,7 @@ def figure5(out_dir) -> Item:
 
     ratios = np.concatenate([[0.0, 1e-7], np.geomspace(1e-4, 1.0, POINTS)])
     sweep = fl.jalpha_sweep(fl.damaren_arm(10.0), "rotor_inertia_ratio", ratios)
-    name = save_figure_in(out_dir, "damaren_fig5.png", _jalpha_figure(
+    name = save_figure_in(out_dir, "damaren_fig5.png", jalpha_figure(
         _tail(sweep, 2), ratios[2:], "J_r / (m_t l^2)", "Damaren Fig. 5: J_alpha vs rotor inertia (m_t/m_l = 10)"))
     first_order = float(np.abs(sweep.j_alpha[1] / sweep.j_alpha[0] - 1).max())
     growth = sweep.j_alpha[-1] / sweep.j_alpha[-101]
