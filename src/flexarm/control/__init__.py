@@ -17,6 +17,7 @@ import numpy as np
 from flexarm.choices import CONTROLLER_KINDS
 from flexarm.errors import OptionError
 from flexarm.engine.model import Model
+from flexarm.engine.spatial_model import SpatialModel
 from flexarm.sim.controller import Controller, arm_fingerprint
 from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import (FeedforwardTable, default_times, end_effector_errors, end_effector_line,
@@ -26,6 +27,8 @@ from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, defa
                                    default_mu_tip_rate, divergence_rate,
                                    joint_pd_gains, mu_tip_closed_loop_growth,
                                    joint_stiffness, mu_tip_gains, rigid_closed_loop_poles, task_inertia)
+from flexarm.control.spatial import (default_spatial_joint_pd_gains, default_spatial_mu,
+                                    rigid_spatial_model, spatial_mu_tip_gains)
 from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
                       shape_torque, shape_trajectory, shaper, zv, zvd)
 
@@ -67,8 +70,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         ``Kp (theta_d - theta) + Kd (theta_d' - theta')``) or 'mu-tip' (plus Damaren eq. 39 with
         ``mu``, Fig. 8; None: :func:`default_mu`, the mu whose linearised loop decays fastest:
         Damaren's 0.96 on his arm).
-    kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', n x n for 'joint-pd'; a vector means a
-        diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia; rates None:
+    kp, kd : gain matrices (2 x 2 Cartesian for 'mu-tip', 3 x 3 on a spatial arm's 3-D tip
+        position; n x n for 'joint-pd'; a vector means a diagonal). Default: :func:`mu_tip_gains` (kp_rate, kd_rate, inertia; rates None:
         Damaren's 4 and 8 rad/s, raised to 2 sigma and 4 sigma where gravity makes the arm fall
         at the rate sigma > 2 1/s, :func:`default_mu_tip_rate`) or
         :func:`default_joint_pd_gains` (bandwidth_hz, zeta; where None, half the first
@@ -90,9 +93,14 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         if torque_table is None:
             raise OptionError("torque_table", "(missing)", "expected (times, torques) for kind 'torque-table'")
         return Controller(feedforward=tuple(torque_table), kind="torque-table")
+    spatial = isinstance(model, SpatialModel)
+    if spatial and (isinstance(feedforward, str) or inertia != "task"):
+        raise OptionError("feedforward" if isinstance(feedforward, str) else "inertia",
+                          repr(feedforward if isinstance(feedforward, str) else inertia),
+                          "expected the defaults on a spatial arm (True; 'task')")
     rigid = None
     if feedforward is True:
-        rigid, table = rigid_model(model), None
+        rigid, table = (rigid_spatial_model(model) if spatial else rigid_model(model)), None
     elif isinstance(feedforward, str) and feedforward == "table":
         table = rigid_inverse_dynamics(model, trajectory, dt=dt)
     elif feedforward is None or feedforward is False:
@@ -112,7 +120,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                           arm=arm_fingerprint(model))
     theta_g = gain_configuration(trajectory) if theta_gains is None else np.asarray(theta_gains, float)
     if kind == "joint-pd":
-        kp, kd, record = _chosen(default_joint_pd_gains(model, theta_g, bandwidth_hz, zeta)
+        default_gains = default_spatial_joint_pd_gains if spatial else default_joint_pd_gains
+        kp, kd, record = _chosen(default_gains(model, theta_g, bandwidth_hz, zeta)
                                  if kp is None or kd is None else None, kp, kd)
         return Controller("joint-pd", Kp=kp, Kd=kd,
                           gravity_compensation=bool(gravity_compensation), feedforward=ff,
@@ -120,11 +129,12 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                           arm=arm_fingerprint(model))
     if mu is not None and not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
         raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
-    kp, kd, record = _chosen(mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia)
-                             if kp is None or kd is None else None, kp, kd)
+    gains = (spatial_mu_tip_gains(model, theta_g, kp_rate, kd_rate) if spatial
+             else mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia))
+    kp, kd, record = _chosen(gains if kp is None or kd is None else None, kp, kd)
     if mu is None:
-        mu, record["mu_rule"] = default_mu(model, theta_g, *(np.diag(k) if k.ndim == 1 else k
-                                                             for k in (kp, kd)))
+        mu, record["mu_rule"] = (default_spatial_mu if spatial else default_mu)(
+            model, theta_g, *(np.diag(k) if k.ndim == 1 else k for k in (kp, kd)))
     record["mu"] = float(mu)
     return Controller("mu-tip", Kp=kp, Kd=kd, mu=float(mu), feedforward=ff,
                       inverse_dynamics=rigid, kind="mu-tip", gains=record,

@@ -22,6 +22,9 @@ from flexarm.engine.dynamics import gravity_forces
 from flexarm.engine.kinematics import end_effector
 from flexarm.engine.model import make_data
 from flexarm.engine.model import Model
+from flexarm.engine.spatial_dynamics import make_spatial_data
+from flexarm.engine.spatial_model import SpatialModel
+from flexarm.control.spatial import spatial_holding_torques, spatial_static_equilibrium
 from flexarm.errors import OptionError
 from flexarm.sim.controller import Controller
 from flexarm.linear import static_equilibrium
@@ -75,6 +78,9 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
         torques, so an arm at rest stays at rest) or 'undeformed' (q_e = 0)
     """
     n = model.n_links
+    spatial = isinstance(model, SpatialModel)
+    if spatial:
+        _refuse_on_spatial(to_xy=to_xy, shaper=shaper, prescribe=prescribe or None)
     start = joint_angles(model, start, "start")
     t_end = 2.0 * duration if t_end is None else t_end
     trajectory = _reference(model, profile, start, to, to_xy, duration)
@@ -87,7 +93,8 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     if start_state not in START_STATES:
         raise OptionError("start_state", start_state, f"expected one of {', '.join(START_STATES)}")
     at_rest = start_state == "equilibrium" and _sags(model)
-    q0 = static_equilibrium(model, start) if at_rest else np.concatenate([start, np.zeros(model.nq - n)])
+    equilibrium = spatial_static_equilibrium if spatial else static_equilibrium
+    q0 = equilibrium(model, start) if at_rest else np.concatenate([start, np.zeros(model.nq - n)])
     settings = dict(rtol=rtol, atol=atol, t_end=t_end, method=method, q0=q0,
                     dt_out=min(1e-3, t_end) if dt_out is None else dt_out)
     law = _controller(model, trajectory, controller, mu=mu, kp=kp, kd=kd,
@@ -97,6 +104,14 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     if at_rest and law.inverse_dynamics is not None:
         law = _with_flexible_holding_torques(model, trajectory, law)
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
+
+
+def _refuse_on_spatial(**given) -> None:
+    """What plan_run cannot do on a spatial arm yet: OptionError naming the first one given."""
+    for name, value in given.items():
+        if value is not None:
+            raise OptionError(name, repr(value), "expected None on a spatial arm (not available "
+                                                 "yet, flexarm docs spatial)")
 
 
 def _sags(model: Model) -> bool:
@@ -121,9 +136,9 @@ def _with_flexible_holding_torques(model: Model, trajectory: JointTrajectory, la
     rest, a quasi-static correction while moving (Morris & Madani's static offset u_0)."""
     end = max(trajectory.breakpoints, default=0.0)
     times = np.linspace(0.0, end, samples) if end > 0.0 else np.zeros(1)
-    data = make_data(model)
-    correction = np.array([np.subtract(*holding_torques(model, trajectory(t)[0], data))
-                           for t in times])
+    holding = spatial_holding_torques if isinstance(model, SpatialModel) else holding_torques
+    data = make_spatial_data(model) if isinstance(model, SpatialModel) else make_data(model)
+    correction = np.array([np.subtract(*holding(model, trajectory(t)[0], data)) for t in times])
     if law.feedforward is not None:     # a table already there: add the two on a common grid
         table_times, table = (np.asarray(a, float) for a in law.feedforward)
         grid = np.union1d(times, table_times)

@@ -64,6 +64,11 @@ class SpatialModel:
     arrays: L.SpatialArrays = field(repr=False)
     max_elastic: int = 0
 
+    @property
+    def joint_kinds(self) -> tuple:
+        """'revolute' or 'prismatic' per link (as :attr:`flexarm.engine.model.Model.joint_kinds`)."""
+        return tuple(link.joint for link in self.spec.links)
+
     def elastic_slice(self, link: int) -> slice:
         """Slice of q holding the elastic coordinates (q_y, q_z, q_t) of link ``link`` (0-based)."""
         o = self.q_offsets[link]

@@ -10,6 +10,7 @@ import numpy as np
 
 from flexarm.engine.layout import FLINK_COLUMNS, GLOB_SIZE, ILINK_COLUMNS
 from flexarm.engine.model import Model, make_data
+from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import OptionError
 from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm
 
@@ -39,7 +40,8 @@ class Controller:
         gravity torque of the undeformed arm when ``gravity_compensation``), or 'mu-tip'
         (Damaren 1998 eq. 39: ``-J_theta(theta, 0)^T [Kd (rho_mu' - rho_d') + Kp (rho_mu - rho_d)]``
         with ``rho_mu = mu rho + (1 - mu) F(theta, 0)``).
-    Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'.
+    Kp, Kd : (n, n) joint-space gains for 'joint-pd'; (2, 2) Cartesian gains for 'mu-tip'
+        ((3, 3) on a spatial arm: the end effector's 3-D position).
     kind : the name of the controller this is (what :func:`flexarm.control.make_controller`
         built: 'none', 'torque-table', 'feedforward', 'joint-pd', 'mu-tip'), for the records.
     gains : how Kp and Kd were chosen (``flexarm.control.Gains.record()``: Kp, Kd,
@@ -82,13 +84,15 @@ class Controller:
         if self.feedback not in FEEDBACKS:
             raise OptionError("feedback", self.feedback, f"expected one of {', '.join(FEEDBACKS)}")
         rigid = self.inverse_dynamics
-        if rigid is not None and not (isinstance(rigid, Model) and rigid.nq == rigid.n_links):
+        if rigid is not None and not (isinstance(rigid, (Model, SpatialModel))
+                                      and rigid.nq == rigid.n_links):
             raise OptionError("inverse_dynamics", type(rigid).__name__,
                               "expected a rigid Model (flexarm.control.rigid_model)")
 
-    def pack(self, n: int) -> ControlArgs:
-        """The law as the compiled loop reads it, for an arm of n joints."""
-        size = 2 if self.feedback == "mu-tip" else n
+    def law_arrays(self, n: int, cartesian: int = 2) -> tuple:
+        """(feedback index, Kp, Kd, mu, gravity_compensation, table times, table torques) for
+        an arm of n joints (``cartesian``: the size of the mu-tip output, 2 planar, 3 spatial)."""
+        size = cartesian if self.feedback == "mu-tip" else n
         gains = [self._gain(name, gain, size) for name, gain in (("Kp", self.Kp), ("Kd", self.Kd))]
         if self.feedforward is None:
             ff_t, ff_tau = np.zeros(1), np.zeros((1, n))
@@ -97,12 +101,18 @@ class Controller:
         rigid = self.inverse_dynamics
         if rigid is not None and rigid.n_links != n:
             raise OptionError("inverse_dynamics", f"{rigid.n_links} joints", f"expected {n}")
+        return (FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
+                bool(self.gravity_compensation), ff_t, ff_tau)
+
+    def pack(self, n: int) -> ControlArgs:
+        """The law as the compiled loop reads it, for an arm of n joints."""
+        rigid = self.inverse_dynamics
+        law = self.law_arrays(n)
         # without inverse dynamics a placeholder of the same types keeps one compiled loop
         arm = RigidArm(np.zeros((0, ILINK_COLUMNS), np.int64), np.zeros((0, FLINK_COLUMNS)),
                        np.zeros(0), np.zeros(GLOB_SIZE), np.zeros(0)) if rigid is None else \
             RigidArm(*rigid.kernel_args, make_data(rigid).work)
-        return ControlArgs(FEEDBACKS.index(self.feedback), gains[0], gains[1], float(self.mu),
-                           bool(self.gravity_compensation), ff_t, ff_tau, rigid is not None, arm)
+        return ControlArgs(*law, rigid is not None, arm)
 
     @staticmethod
     def _gain(name: str, gain, size: int) -> np.ndarray:

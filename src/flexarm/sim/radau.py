@@ -28,7 +28,7 @@ from flexarm.jit import njit
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
                                 begin_run, first_step, should_stop, step_too_small, tolerance_at)
 
-__all__ = ["radau5_loop", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
+__all__ = ["radau5_loop", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
            "NODES", "NEWTON_CONTINUE", "NEWTON_CONVERGED", "NEWTON_FAILED"]
 
@@ -416,6 +416,26 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
 def newton_tolerance(rtol):
     """Stopping tolerance of the Newton iteration, relative to the error scale."""
     return max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, rtol ** 0.5))
+
+
+@njit(inline="always")
+def difference_jacobian(rhs, t, x, args, f0, jac):
+    """Forward-difference Jacobian d(rhs)/dx (nx, nx) at (t, x), given f0 = rhs(t, x), for a
+    state x = (q, v, W, D): the last two columns (the work and dissipation integrals, which
+    nothing depends on) are zero without an evaluation. Inlined into a named caller."""
+    nx = x.size
+    probe = x.copy()
+    column = np.empty(nx)
+    for j in range(nx - 2):
+        step = 1.5e-8 * max(1.0, abs(x[j]))
+        probe[j] = x[j] + step
+        rhs(t, probe, args, column)
+        for i in range(nx):
+            jac[i, j] = (column[i] - f0[i]) / step
+        probe[j] = x[j]
+    for i in range(nx):
+        jac[i, nx - 2] = 0.0
+        jac[i, nx - 1] = 0.0
 
 
 # what the driver's one right-hand-side evaluation is for

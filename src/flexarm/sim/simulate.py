@@ -22,6 +22,7 @@ from flexarm.engine.base_motion import pack_base_motion
 from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
+from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import ModelError, OptionError
 from flexarm.sim import radau
 from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
@@ -89,7 +90,8 @@ class Switching:
     ``changes``: [(t, method), ...] from t = 0; ``jit_s``, ``jit_cpu_s``: seconds (wall, CPU)
     spent compiling Radau."""
 
-    def __init__(self):
+    def __init__(self, dopri5=integrate_arm, radau=integrate_arm_radau, torques=torques_along):
+        self.dopri5, self.radau, self.torques = dopri5, radau, torques
         self.changes: list = []
         self.jit_s = self.jit_cpu_s = 0.0
         self.workspace = None
@@ -98,7 +100,7 @@ class Switching:
 
     def _start_radau(self, args, x, t: float, rtol, atol) -> None:
         cpu = time.process_time()
-        self.jit_s += _warm_up(integrate_arm_radau, "radau", args, x, rtol, atol)
+        self.jit_s += _warm_up(self.radau, "radau", args, x, rtol, atol, self.torques)
         self.jit_cpu_s += time.process_time() - cpu
         self.workspace = radau.radau_workspace(x.size)
         self.method = "radau"
@@ -106,16 +108,15 @@ class Switching:
 
     def __call__(self, args, x0, grid, rtol, atol, max_steps, x_out, _carry):
         if self.method == "radau":
-            return integrate_arm_radau(args, x0, grid, rtol, atol, max_steps, x_out,
-                                       self.workspace)
-        status, written, accepted, rejected, reached = integrate_arm(
+            return self.radau(args, x0, grid, rtol, atol, max_steps, x_out, self.workspace)
+        status, written, accepted, rejected, reached = self.dopri5(
             args, x0, grid, rtol, atol, max_steps, x_out, self.carry)
         if status != STATUS_STIFF:
             return status, written, accepted, rejected, reached
         # the segment again, by Radau: DP5's steps at its stability bound leave the stiff
         # components noisy at the tolerance's level, which Radau would then have to follow
         self._start_radau(args, x0, grid[0], rtol, atol)
-        status, written, accepted_r, rejected_r, reached = integrate_arm_radau(
+        status, written, accepted_r, rejected_r, reached = self.radau(
             args, x0, grid, rtol, atol, max_steps - accepted - rejected, x_out, self.workspace)
         return status, written, accepted + accepted_r, rejected + rejected_r, reached
 
@@ -156,6 +157,15 @@ def generated_model(model: Model, controller: Controller | None = None):
         raise OptionError("engine", "generated", f"expected 'engine' for this arm ({exc})") from None
 
 
+def output_times(t_end: float, dt_out: float) -> np.ndarray:
+    """The output grid 0, dt_out, ... ending at t_end (also where t_end is not a multiple)."""
+    t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    t_out[-1] = min(t_out[-1], t_end)
+    if t_out[-1] < t_end:
+        t_out = np.append(t_out, t_end)
+    return t_out
+
+
 def _segments(t_out, breakpoints):
     """Split the output grid at breakpoints (each segment restarts the integrator there).
 
@@ -190,7 +200,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
 
     Parameters
     ----------
-    model : the arm (``build_model``)
+    model : the arm (``build_model``), or a spatial arm (``build_spatial_model``: run by
+        :func:`flexarm.sim.spatial_simulate.simulate_spatial`)
     trajectory : joint reference for the controller and for prescribed joints (hold q0 if None)
     controller : torques; default: no torque
     q0, v0 : (nq,) initial state; default: the file's ``initial_theta`` (or zero), at rest
@@ -231,6 +242,13 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     s: ...' naming what failed (non-finite state, step or wall-clock budget; the rows up to
     that time are kept).
     """
+    if isinstance(model, SpatialModel):
+        from flexarm.sim.spatial_simulate import simulate_spatial
+        return simulate_spatial(model, trajectory, controller, t_end=t_end, dt_out=dt_out, q0=q0,
+                                v0=v0, rtol=rtol, atol=atol, prescribed=prescribed,
+                                max_steps=max_steps, progress=progress, method=method,
+                                callback=callback, max_deflection=max_deflection,
+                                max_wall_s=max_wall_s, engine=engine, base_motion=base_motion)
     _check_kinds(model, trajectory, controller)
     n = model.n_links
     if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
@@ -267,10 +285,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     cfuncs = (generated.forward_dynamics_cfunc(), generated.control_law_cfunc()) if generated \
         else (None, None)
     args = loop_args(model, controller, trajectory, prescribed, *cfuncs, base_motion)
-    t_out = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
-    t_out[-1] = min(t_out[-1], t_end)
-    if t_out[-1] < t_end:   # t_end is not a multiple of dt_out: the run still ends at t_end
-        t_out = np.append(t_out, t_end)
+    t_out = output_times(t_end, dt_out)
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     if not np.all(np.isfinite(x)):
         raise ModelError("initial state: expected finite q0 and v0")
@@ -427,13 +442,13 @@ def _hold_callback_torque(callback, t: float, x: np.ndarray, model: Model, args)
     args.control.ff_torques[0, :] = tau   # held in the feedforward table (1, n)
 
 
-def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
-    """Compile (or load from the disk cache) the integrator with one step; returns its seconds,
-    so that ``wall_s`` measures the run alone."""
+def _warm_up(integrate, method, args, x0, rtol, atol, along=torques_along) -> float:
+    """Compile (or load from the disk cache) the integrator (and ``along``, the torques at the
+    output rows) with one step; returns its seconds, so that ``wall_s`` measures the run alone."""
     started = time.perf_counter()
     integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
               integrator_carry(method, x0.size))
-    _torques(np.zeros(1), x0[None, :], args, args.scratch.tau.size)
+    _torques(np.zeros(1), x0[None, :], args, args.scratch.tau.size, along)
     return time.perf_counter() - started
 
 
@@ -557,7 +572,10 @@ def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray
 
 
 def _conditioning_note(model: Model, q: np.ndarray) -> str:
-    """Why a run may have failed: the mass matrix at its last state is too ill-conditioned."""
+    """Why a run may have failed: the mass matrix at its last state is too ill-conditioned
+    (nothing said for a spatial arm)."""
+    if not isinstance(model, Model):
+        return ""
     try:
         condition = np.linalg.cond(mass_matrix(model, make_data(model), q))
     except (ModelError, np.linalg.LinAlgError):
@@ -568,9 +586,9 @@ def _conditioning_note(model: Model, q: np.ndarray) -> str:
             f"{ILL_CONDITIONED:.0e}), too ill-conditioned to factor in double precision")
 
 
-def _torques(t, x, args, n) -> np.ndarray:
+def _torques(t, x, args, n, along=torques_along) -> np.ndarray:
     out = np.zeros((t.size, n))
-    torques_along(t, x, args, out)
+    along(t, x, args, out)
     return out
 
 

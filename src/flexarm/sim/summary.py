@@ -7,6 +7,7 @@ import numpy as np
 
 from flexarm.choices import JOINT_EFFORT_UNITS, JOINT_UNITS
 from flexarm.engine.kinematics import tip_deflections
+from flexarm.engine.spatial_model import SpatialModel
 
 __all__ = ["run_summary", "deflection_ratios", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
 
@@ -56,7 +57,12 @@ SMALL_DEFLECTION_LIMIT = 0.2
 
 def deflection_ratios(model, q) -> np.ndarray:
     """(nt, n) w_i(l_i) / l_i: each link's signed elastic tip deflection in its own frame as a
-    fraction of its length (0 for a rigid link), at every row of ``q`` (nt, nq)."""
+    fraction of its length (0 for a rigid link), at every row of ``q`` (nt, nq). On a spatial
+    arm: the displacement across the link's axis, both bending planes, unsigned
+    (:func:`flexarm.sim.spatial_simulate.spatial_deflection_ratios`)."""
+    if isinstance(model, SpatialModel):
+        from flexarm.sim.spatial_simulate import spatial_deflection_ratios
+        return spatial_deflection_ratios(model, q)
     lengths = np.array([float(link.length) for link in model.spec.links])
     return tip_deflections(model, np.atleast_2d(q)) / lengths
 

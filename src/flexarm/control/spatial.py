@@ -1,0 +1,211 @@
+"""Controllers of spatial arms (docs/spatial.md section 10): the rigid spatial model for the
+feedforward, the static sag, and the default joint PD and mu-tip gains by the planar rules of
+:mod:`flexarm.control.gains`, with the spatial engine's mass matrix, stiffness and modes.
+
+The mu-tip output is the end effector's 3-D world position (Damaren 1998 eq. 3 with rho in R^3:
+``rho_mu = F(theta) + mu (rho - F(theta))``); its gains are 3 x 3 and scaled by the task-space
+inertia ``(J M_thth^-1 J^T)^+`` (a pseudo-inverse: a planar arm's out-of-plane direction has no
+inertia and gets no gain).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from flexarm.arm.spec import SpatialLink
+from flexarm.control.feedforward import rigid_spec
+from flexarm.control.gains import (DAMAREN_MU, DAMAREN_RATE, DEFAULT_ZETA, GRAVITY_MARGIN,
+                                   MAX_DEFAULT_BANDWIDTH_HZ, MODE_FRACTION, MU_CANDIDATES, Gains)
+from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix,
+                                             spatial_rnea, spatial_tip_jacobian)
+from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
+from flexarm.errors import ModelError, OptionError
+from flexarm.linear.spatial_modes import spatial_modes, spatial_stiffness
+
+__all__ = ["rigid_spatial_model", "spatial_static_equilibrium", "spatial_holding_torques",
+           "spatial_joint_inertia", "spatial_task_inertia", "spatial_gravity_frequency",
+           "default_spatial_joint_pd_gains", "spatial_mu_tip_gains",
+           "spatial_mu_tip_closed_loop_growth", "default_spatial_mu"]
+
+
+def rigid_spatial_model(model: SpatialModel) -> SpatialModel:
+    """The arm with every link rigid (no bending in either plane, no torsion): nq = n_links, its
+    mass matrix the joint block of ``model``'s at q_e = 0."""
+    spec = rigid_spec(model.spec)
+    links = tuple(replace(link, spatial=replace(link.spatial or SpatialLink(),
+                                                modes_out_of_plane=0, torsion_modes=0))
+                  for link in spec.links)
+    return build_spatial_model(replace(spec, links=links), model.geometric_stiffening,
+                               model.motor_model)
+
+
+def _undeformed(model: SpatialModel, theta) -> np.ndarray:
+    q = np.zeros(model.nq)
+    theta = np.asarray(theta, float).ravel()
+    if theta.size != model.n_links or not np.all(np.isfinite(theta)):
+        raise ModelError(f"theta = {theta.tolist()!r}: expected {model.n_links} finite joint angles (rad)")
+    q[: model.n_links] = theta
+    return q
+
+
+def spatial_static_equilibrium(model: SpatialModel, theta, data=None, tol: float = 1e-13,
+                               iterations: int = 100) -> np.ndarray:
+    """q (nq,) at rest at ``theta`` with the links in their static sag: the elastic rows of the
+    inverse dynamics at rest, ``K q_e + g_e(theta, q_e) = 0``, solved by the fixed-point
+    iteration ``q_e <- q_e - K_ee^-1 (K q_e + g_e)`` (it contracts while gravity's stiffness is
+    small beside the links', as for every sane arm)."""
+    data = data or make_spatial_data(model)
+    n, zero = model.n_links, np.zeros(model.nq)
+    q = _undeformed(model, theta)
+    if model.nq == n or not np.any(model.gravity != 0.0):
+        return q
+    K_ee = model.K[n:, n:]
+    for _ in range(iterations):
+        residual = spatial_rnea(model, data, q, zero, zero)[n:]
+        step = np.linalg.solve(K_ee, residual)
+        q[n:] -= step
+        if np.max(np.abs(step)) <= tol * max(1.0, np.max(np.abs(q[n:]))):
+            return q
+    raise ModelError(f"theta = {np.asarray(theta).tolist()}: the static sag did not converge "
+                     f"(gravity's stiffness rivals the links')")
+
+
+def spatial_holding_torques(model: SpatialModel, theta, data=None) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques holding the arm at rest at theta: the flexible arm in its sag, the rigid arm."""
+    data = data or make_spatial_data(model)
+    n, zero = model.n_links, np.zeros(model.nq)
+    flexible = spatial_rnea(model, data, spatial_static_equilibrium(model, theta, data), zero, zero)
+    rigid = spatial_rnea(model, data, _undeformed(model, theta), zero, zero)
+    return flexible[:n], rigid[:n]
+
+
+def spatial_joint_inertia(model: SpatialModel, theta) -> np.ndarray:
+    """``M_thth(theta, 0)`` (n, n), rotors included."""
+    n = model.n_links
+    return spatial_mass_matrix(model, make_spatial_data(model), _undeformed(model, theta))[:n, :n]
+
+
+def _rigid_tip_jacobian(model: SpatialModel, theta) -> np.ndarray:
+    """(3, n): the end effector's velocity per joint rate at (theta, 0)."""
+    q = _undeformed(model, theta)
+    return spatial_tip_jacobian(model, make_spatial_data(model), q)[3:, : model.n_links]
+
+
+def spatial_task_inertia(model: SpatialModel, theta) -> np.ndarray:
+    """``(J M_thth^-1 J^T)^+`` (3, 3) kg at (theta, 0): Khatib's operational-space inertia of the
+    end-effector position, a pseudo-inverse where the arm cannot move the tip in some direction
+    (a planar arm's normal); ModelError where it cannot in two (singular J)."""
+    J = _rigid_tip_jacobian(model, theta)
+    A = J @ np.linalg.solve(spatial_joint_inertia(model, theta), J.T)
+    A = 0.5 * (A + A.T)
+    eig = np.linalg.eigvalsh(A)
+    if np.sum(eig > 1e-9 * eig[-1]) < min(2, model.n_links):
+        raise ModelError(f"theta = {np.degrees(theta).round(6).tolist()} deg: the end-effector "
+                         f"Jacobian is singular there; the task-space inertia is undefined")
+    return np.linalg.pinv(A, rcond=1e-9, hermitian=True)
+
+
+def spatial_gravity_frequency(model: SpatialModel, theta) -> float:
+    """The undeformed arm's gravity frequency at theta (Hz): ``sqrt(max eig(-M_thth^-1 dg/dtheta))
+    / 2 pi`` (:func:`flexarm.control.gains.gravity_frequency`), dg/dtheta the joint block of
+    :func:`flexarm.linear.spatial_modes.spatial_stiffness` (the elastic K has none)."""
+    n = model.n_links
+    q = _undeformed(model, theta)
+    stiffness = spatial_stiffness(model, q)[:n, :n]
+    rate = np.linalg.eigvals(np.linalg.solve(spatial_joint_inertia(model, theta), -stiffness)).real
+    return float(np.sqrt(max(rate.max(), 0.0)) / (2.0 * np.pi))
+
+
+def _joint_pd(model: SpatialModel, theta, bandwidth_hz: float, zeta: float, rule: str) -> Gains:
+    """``K_p = w^2 M_thth``, ``K_d = 2 zeta w M_thth`` at theta (:func:`flexarm.control.joint_pd_gains`)."""
+    if not (np.isfinite(bandwidth_hz) and bandwidth_hz > 0):
+        raise OptionError("bandwidth_hz", bandwidth_hz, "expected a finite bandwidth > 0 Hz")
+    if not (np.isfinite(zeta) and zeta >= 0):
+        raise OptionError("zeta", zeta, "expected a finite damping ratio >= 0")
+    M = spatial_joint_inertia(model, theta)
+    w = 2.0 * np.pi * float(bandwidth_hz)
+    law = f"Kp = w^2 M_thth, Kd = 2 zeta w M_thth at theta, w = 2 pi {bandwidth_hz:.4g} Hz"
+    return Gains(w * w * M, 2.0 * zeta * w * M, "joint-pd", "joint", np.asarray(theta, float),
+                 float(bandwidth_hz), float(zeta), f"{rule}; {law}" if rule else law)
+
+
+def default_spatial_joint_pd_gains(model: SpatialModel, theta, bandwidth_hz: float | None = None,
+                                   zeta: float | None = None) -> Gains:
+    """The planar rule (:func:`flexarm.control.default_joint_pd_gains`): bandwidth
+    MODE_FRACTION x the first joints-locked mode at theta (at most MAX_DEFAULT_BANDWIDTH_HZ),
+    raised to GRAVITY_MARGIN x the gravity frequency where needed; zeta DEFAULT_ZETA."""
+    zeta = DEFAULT_ZETA if zeta is None else zeta
+    if bandwidth_hz is not None:
+        return _joint_pd(model, theta, bandwidth_hz, zeta, "")
+    locked = spatial_modes(model, theta, "locked") if model.nq > model.n_links else np.zeros(0)
+    if locked.size == 0:
+        bandwidth_hz, rule = MAX_DEFAULT_BANDWIDTH_HZ, f"no flexible modes: {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz"
+    else:
+        bandwidth_hz = min(MODE_FRACTION * locked[0], MAX_DEFAULT_BANDWIDTH_HZ)
+        rule = (f"bandwidth = min({MODE_FRACTION:g} x the first joints-locked mode "
+                f"{locked[0]:.4g} Hz, {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz) at the gain configuration")
+    falling = spatial_gravity_frequency(model, theta)
+    if GRAVITY_MARGIN * falling > bandwidth_hz:
+        bandwidth_hz = GRAVITY_MARGIN * falling
+        rule = (f"bandwidth = {GRAVITY_MARGIN:g} x the gravity frequency {falling:.4g} Hz at the "
+                f"gain configuration, above [{rule}]: a slower PD loses the arm to gravity")
+    return _joint_pd(model, theta, bandwidth_hz, zeta, rule)
+
+
+def spatial_mu_tip_gains(model: SpatialModel, theta_d, kp_rate: float | None = None,
+                         kd_rate: float | None = None) -> Gains:
+    """Damaren's section 5 gains on the 3-D tip: ``K_p = k^2 M``, ``K_d = 2 k M`` (kd_rate given:
+    ``kd_rate M``), M the task-space inertia at theta_d; k None: Damaren's 4 rad/s, raised to
+    GRAVITY_MARGIN x the rate 2 pi f_g at which the undeformed arm falls from theta_d
+    (:func:`spatial_gravity_frequency`; the planar rule takes the flexible arm's rate)."""
+    why = "given"
+    if kp_rate is None:
+        sigma = 2.0 * np.pi * spatial_gravity_frequency(model, theta_d)
+        kp_rate, why = DAMAREN_RATE, f"Damaren's {DAMAREN_RATE:g} rad/s"
+        if GRAVITY_MARGIN * sigma > DAMAREN_RATE:
+            kp_rate = GRAVITY_MARGIN * sigma
+            why = (f"{GRAVITY_MARGIN:g} x the rate {sigma:.4g} 1/s at which gravity makes the "
+                   f"rigid arm fall at theta (above Damaren's {DAMAREN_RATE:g} rad/s)")
+    kd_rate = 2.0 * kp_rate if kd_rate is None else kd_rate
+    for name, val in (("kp_rate", kp_rate), ("kd_rate", kd_rate)):
+        if not (np.isfinite(val) and val >= 0):
+            raise OptionError(name, val, "expected a finite rate >= 0 rad/s")
+    M = spatial_task_inertia(model, theta_d)
+    return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", "task", np.asarray(theta_d, float),
+                 rule=f"Damaren section 5 on the 3-D tip: Kp = ({kp_rate:.4g} rad/s)^2 M, "
+                      f"Kd = {kd_rate:.4g} rad/s M, M = the task-space inertia at theta; "
+                      f"rate: {why}")
+
+
+def spatial_mu_tip_closed_loop_growth(model: SpatialModel, theta, Kp, Kd, mu: float) -> float:
+    """The largest real part (1/s) of the mu-tip loop's poles linearised about (theta, 0):
+    ``M x'' + D x' + K_t x = -B J^T (K_p C_mu x + K_d C_mu x')``, ``C_mu = [J, mu J_e]`` (the
+    tip's position per joint and per elastic coordinate), K_t the elastic and gravity
+    stiffness, B the joint rows (:func:`flexarm.control.mu_tip_closed_loop_growth`)."""
+    n, nq = model.n_links, model.nq
+    q = _undeformed(model, theta)
+    data = make_spatial_data(model)
+    M, K = spatial_mass_matrix(model, data, q), spatial_stiffness(model, q, data)
+    C = spatial_tip_jacobian(model, data, q)[3:].copy()
+    J = C[:, :n].copy()
+    C[:, n:] *= mu
+    feedback_p, feedback_d = np.zeros((nq, nq)), np.zeros((nq, nq))
+    feedback_p[:n], feedback_d[:n] = J.T @ np.asarray(Kp) @ C, J.T @ np.asarray(Kd) @ C
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((nq, nq)), np.eye(nq)],
+                  [-Minv @ (K + feedback_p), -Minv @ (model.D + feedback_d)]])
+    return float(np.max(np.linalg.eigvals(A).real))
+
+
+def default_spatial_mu(model: SpatialModel, theta, Kp, Kd) -> tuple[float, str]:
+    """(mu, rule): the candidate whose linearised loop decays fastest (:func:`flexarm.control.default_mu`)."""
+    growth = {mu: spatial_mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu) for mu in MU_CANDIDATES}
+    best = min(MU_CANDIDATES, key=growth.get)
+    rule = (f"mu = {best:g} of {MU_CANDIDATES[-1]:g}..{DAMAREN_MU:g}: the fastest-decaying "
+            f"linearised loop at theta (largest pole real part {growth[best]:.3g} 1/s; "
+            f"{growth[DAMAREN_MU]:.3g} 1/s at Damaren's {DAMAREN_MU:g})")
+    if growth[best] >= 0:
+        rule += "; no mu makes it stable with these gains: raise them"
+    return best, rule

@@ -1,0 +1,222 @@
+"""Time simulation of spatial arms: the Python driver over the compiled spatial closed loop
+(:mod:`flexarm.sim.spatial_loop`). :func:`flexarm.sim.simulate.simulate` hands a SpatialModel
+here; the segments, the method switch ('auto'), the status messages and the records are the
+planar driver's.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from datetime import datetime, timezone
+
+import numpy as np
+
+from flexarm import __version__
+from flexarm.arm.spec import dump_arm
+from flexarm.engine.inputs import joint_angles, vector
+from flexarm.engine.spatial_layout import make_work
+from flexarm.engine.spatial_model import SpatialModel
+from flexarm.engine.spatial_passes import position_pass
+from flexarm.engine.kinematics import section_y_max
+from flexarm.errors import OptionError
+from flexarm.jit import njit
+from flexarm.sim import simulate as planar
+from flexarm.sim.controller import Controller
+from flexarm.sim.dopri5 import STATUS_OK
+from flexarm.sim.results import Result
+from flexarm.sim.spatial_loop import (TIP_SIZE, integrate_spatial, integrate_spatial_radau,
+                                      spatial_along_the_run, spatial_loop_args,
+                                      spatial_torques_along)
+from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
+
+__all__ = ["simulate_spatial", "spatial_state_scales", "spatial_deflection_ratios"]
+
+COMPILED = {"dopri5": integrate_spatial, "radau": integrate_spatial_radau}
+
+
+def spatial_state_scales(model: SpatialModel) -> np.ndarray:
+    """A size per state entry of x = (q, v, W, D) (2 nq + 2,): 1 rad per joint, the link's
+    length in m per elastic coordinate (the bending modes are normalised to unit RMS and the
+    torsion shapes to a unit tip twist, so q_e times the length is a tip displacement), the same
+    per second for the rates, 1 J for the two energy integrals (as
+    :func:`flexarm.sim.simulate.state_scales`)."""
+    q_scale = np.ones(model.nq)
+    for i, link in enumerate(model.spec.links):
+        q_scale[model.elastic_slice(i)] = link.length
+    return np.concatenate([q_scale, q_scale, [1.0, 1.0]])
+
+
+@njit(cache=True)
+def _link_deflections(m, w, q_rows, n, out):
+    """Each link's elastic tip displacement across its own axis over its length, per row."""
+    for k in range(q_rows.shape[0]):
+        position_pass(m, w, np.ascontiguousarray(q_rows[k]))
+        for i in range(n):
+            out[k, i] = np.sqrt(w.d[i, 1] ** 2 + w.d[i, 2] ** 2) / m.length[i]
+
+
+def spatial_deflection_ratios(model: SpatialModel, q) -> np.ndarray:
+    """(nt, n) |w_i(l_i)| / l_i: each link's elastic tip displacement in its own frame (both
+    bending planes) as a fraction of its length, at every row of ``q`` (nt, nq)."""
+    q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+    out = np.zeros((q.shape[0], model.n_links))
+    _link_deflections(model.arrays, make_work(model.n_links, max(model.max_elastic, 1)), q,
+                      model.n_links, out)
+    return out
+
+
+def _refuse(name: str, value, given: bool) -> None:
+    if given:
+        raise OptionError(name, value, "expected None on a spatial arm (not available yet, "
+                                       "flexarm docs spatial)")
+
+
+def _check_spatial_run(model, trajectory, controller, prescribed, callback, engine,
+                       base_motion, method) -> None:
+    _refuse("prescribed", prescribed, prescribed is not None)
+    _refuse("callback", "given", callback is not None)
+    _refuse("base_motion", "given", base_motion is not None)
+    if engine != "engine":
+        raise OptionError("engine", engine, "expected 'engine' on a spatial arm (the generated "
+                                            "C code is planar)")
+    if method not in ("auto", "dopri5", "radau"):
+        raise OptionError("method", method, "expected auto, dopri5 or radau on a spatial arm")
+    if trajectory is not None and not isinstance(trajectory, JointTrajectory):
+        raise OptionError("trajectory", type(trajectory).__name__,
+                          "expected a JointTrajectory (flexarm.sim.trajectory) or None")
+    if controller is not None and not isinstance(controller, Controller):
+        raise OptionError("controller", repr(controller), "expected a Controller: build one with "
+                          "flexarm.control.make_controller(model, trajectory, kind)")
+    rigid = None if controller is None else controller.inverse_dynamics
+    if rigid is not None and not isinstance(rigid, SpatialModel):
+        raise OptionError("controller", "with a planar rigid model", "expected a controller "
+                          "built for this spatial arm by make_controller(model, ...)")
+
+
+def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = None,
+                     controller: Controller | None = None, t_end: float = 1.0,
+                     dt_out: float = 1e-3, q0=None, v0=None, rtol: float | None = None,
+                     atol: float | None = None, prescribed=None, max_steps: int = 10_000_000,
+                     progress=None, method: str = "auto", callback=None,
+                     max_deflection: float | None = planar.DIVERGENCE_LIMIT,
+                     max_wall_s: float = 3600.0, engine: str = "engine",
+                     base_motion=None) -> Result:
+    """:func:`flexarm.sim.simulate.simulate` for a spatial arm (same parameters and Result;
+    ``tip_xy`` and ``tip_rigid_xy`` are (nt, n, 3) world positions). Not yet on spatial arms:
+    ``prescribed``, ``callback``, ``base_motion``, engine 'generated', method 'bdf'."""
+    _check_spatial_run(model, trajectory, controller, prescribed, callback, engine, base_motion,
+                       method)
+    n = model.n_links
+    if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
+        raise OptionError("t_end", t_end, f"expected a finite end time >= {MIN_DURATION:g} s")
+    if not (np.isfinite(dt_out) and 0 < dt_out <= t_end):
+        raise OptionError("dt_out", dt_out, f"expected an output step in (0, {t_end}] s")
+    rtol = planar.DEFAULT_RTOL if rtol is None else rtol
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if tol is not None and not (np.isfinite(tol) and 0 < tol < 1):
+            raise OptionError(name, tol, "expected a tolerance in (0, 1)")
+    planar._check_budgets(max_deflection, max_wall_s)
+    q0 = (np.concatenate([joint_angles(model, None), np.zeros(model.nq - n)]) if q0 is None
+          else vector(model, q0, "q0").copy())
+    v0 = np.zeros(model.nq) if v0 is None else vector(model, v0, "v0").copy()
+    controller = controller or Controller()
+    trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
+    planar._check_trajectory(trajectory, n)
+    args = spatial_loop_args(model, controller, trajectory)
+    t_out = planar.output_times(t_end, dt_out)
+    x = np.concatenate([q0, v0, [0.0, 0.0]])
+    atol_entries = (rtol * spatial_state_scales(model) if atol is None
+                    else np.full(x.size, float(atol)))
+    integrate = (planar.Switching(integrate_spatial, integrate_spatial_radau, spatial_torques_along)
+                 if method == "auto" else COMPILED[method])
+    jit_s = planar._warm_up(COMPILED.get(method, integrate_spatial), method, args, x, rtol,
+                            atol_entries, spatial_torques_along)
+    carry = planar.integrator_carry(method, x.size)
+    started, started_cpu = time.perf_counter(), time.process_time()
+    rows, steps, status, reached, beyond = [x[None, :]], 0, STATUS_OK, 0.0, None
+    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
+    if progress is not None:
+        progress(0.0)
+    for grid, keep in planar._segments(t_out, trajectory.breakpoints + chunks):
+        x_seg = np.empty((grid.size, x.size))
+        status, written, accepted, rejected, reached = integrate(
+            args, x, grid, rtol, atol_entries, max_steps - steps, x_seg, carry)
+        steps += accepted + rejected
+        kept = keep[: written - 1]
+        times, new_rows = grid[1:written][kept], x_seg[1:written][kept]
+        beyond = _first_beyond(model, times, new_rows, max_deflection)
+        if beyond is not None:
+            status, new_rows = planar.STATUS_DIVERGED, new_rows[: beyond[3] + 1]
+        rows.append(new_rows)
+        if status != STATUS_OK:
+            break
+        x = x_seg[written - 1]
+        if progress is not None:
+            progress(grid[-1] / t_end)
+        if time.perf_counter() - started > max_wall_s and grid[-1] < t_end:
+            status, reached = planar.STATUS_WALL, float(grid[-1])
+            break
+    switched = getattr(integrate, "jit_s", 0.0)
+    wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
+    cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
+    x_all = np.concatenate(rows)
+    t_all = t_out[: x_all.shape[0]]
+    torques = planar._torques(t_all, x_all, args, n, spatial_torques_along)
+    message = planar._status_message(model, status, reached, x_all, [], method, beyond,
+                                     max_deflection, max_wall_s)
+    result = _result(model, t_all, x_all, torques, message)
+    result.meta.update(
+        steps=int(steps), wall_s=wall, cpu_s=cpu, jit_s=jit_s, rtol=rtol,
+        atol=float(atol) if atol is not None else atol_entries.tolist(), t_end=float(t_end),
+        method=method, engine=engine, space="spatial",
+        method_changes=[list(c) for c in getattr(integrate, "changes", [(0.0, method)])],
+        controller=controller.name, feedback=controller.feedback,
+        feedforward=controller.feedforward_kind, gains=controller.gains,
+        trajectory=trajectory.profile, max_deflection=max_deflection,
+        max_wall_s=float(max_wall_s), arm_file=dump_arm(model.spec), flexarm_version=__version__,
+        date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        options=planar._options_record(trajectory, controller, dict(
+            method=method, engine=engine, rtol=rtol, atol=atol, t_end=float(t_end),
+            dt_out=float(dt_out), max_steps=int(max_steps), max_deflection=max_deflection,
+            max_wall_s=float(max_wall_s)), q0, v0, None, None, 0.0),
+        move_end_s=float(max(trajectory.breakpoints, default=0.0)))
+    return result
+
+
+def _first_beyond(model, times, rows, limit):
+    """(time, link, ratio, row) of the first row past ``limit`` link lengths, or None."""
+    if limit is None or rows.shape[0] == 0:
+        return None
+    ratios = spatial_deflection_ratios(model, rows[:, : model.nq])
+    over = np.flatnonzero(np.any(ratios > limit, axis=1))
+    if over.size == 0:
+        return None
+    row = int(over[0])
+    link = int(np.argmax(ratios[row]))
+    return float(times[row]), link, float(ratios[row, link]), row
+
+
+def _root_curvatures(model: SpatialModel, q) -> np.ndarray:
+    """(nt, n) in-plane bending curvature w_y''(0) at each link root (1/m)."""
+    out = np.zeros((q.shape[0], model.n_links))
+    for i, (in_plane, _) in enumerate(model.bases):
+        if in_plane.n:
+            o = model.q_offsets[i]
+            out[:, i] = q[:, o:o + in_plane.n] @ in_plane.shapes([0.0], 2)[:, 0]
+    return out
+
+
+def _result(model: SpatialModel, t, x, torques, status: str) -> Result:
+    n, nq = model.n_links, model.nq
+    energies = np.zeros((t.size, 3))
+    tips, rigid = np.zeros((t.size, n, TIP_SIZE)), np.zeros((t.size, n, TIP_SIZE))
+    spatial_along_the_run(model.arrays, make_work(n, max(model.max_elastic, 1)),
+                          np.ascontiguousarray(x), n, energies, tips, rigid)
+    curvatures = _root_curvatures(model, x[:, :nq])
+    y_max = np.nan_to_num(section_y_max(model), nan=0.0)
+    return Result(t=t, q=x[:, :nq], v=x[:, nq: 2 * nq], tau=torques, work=x[:, 2 * nq],
+                  dissipated=x[:, 2 * nq + 1], kinetic=energies[:, 0], elastic=energies[:, 1],
+                  gravitational=energies[:, 2], tip_xy=tips, tip_rigid_xy=rigid,
+                  root_strain=curvatures * y_max, root_curvature=curvatures,
+                  q_names=list(model.q_names), status=status, meta={"arm": model.spec.name})
