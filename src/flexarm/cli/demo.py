@@ -1,5 +1,6 @@
 """``flexarm demo``: the tour on the bundled Damaren 1998 arm (check, link 1 as a cantilever, the
-unconstrained modes in the L shape, and the section 5 manoeuvre under mu-tip PD), with plots."""
+unconstrained modes in the L shape, and the section 5 manoeuvre under mu-tip PD), with plots,
+and a short run of the bundled spatial arm with its 3-D animation."""
 
 from __future__ import annotations
 
@@ -10,7 +11,10 @@ import numpy as np
 from flexarm.cli.text import format_table, out, report_files
 from flexarm.errors import OptionError
 
-__all__ = ["register"]
+__all__ = ["register", "SPATIAL_TARGET_DEG"]
+
+SPATIAL_TARGET_DEG = [30.0, 20.0, -20.0]
+"""The demo's spatial manoeuvre: waist, shoulder and elbow targets (deg)."""
 
 DEMO_EPILOG = """\
 examples:
@@ -18,8 +22,9 @@ examples:
 
 Runs flexarm on the bundled Damaren 1998 arm: checks it, analyses link 1 as a cantilever,
 computes the unconstrained modes in the L shape, and simulates the L-shape manoeuvre of
-section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD. Prints a summary and writes the plots
-(modes.png, run.png, snapshots.png, run.gif) and the run (run.h5) into --out.
+section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD; then a 1 s run of the bundled spatial arm
+(spatial_waist) under joint PD. Prints summaries and writes the plots (modes.png, run.png,
+snapshots.png, run.gif, spatial.gif) and the run (run.h5) into --out.
 """
 
 
@@ -81,6 +86,34 @@ def command_demo(args) -> int:
         ["final end effector [m]", summary["final_tip_xy_m"]],
         ["final end-effector error [m]", error],
         ["largest tip deflection [m]", summary["max_tip_deflection_m"]]]))
+    files += _spatial_part(folder)
     out()
     report_files(files)
     return 0
+
+
+def _spatial_part(folder: str) -> list:
+    """A 1 s run of the bundled spatial arm (a 0.5 s quintic of its three joints under the
+    default joint PD), its summary and its 3-D animation; returns the files written."""
+    from flexarm.arm.examples import load_example
+    from flexarm.cli.simulate import write_run_outputs
+    from flexarm.control.plan import plan_run
+    from flexarm.engine.spatial_model import build_spatial_model
+    from flexarm.sim.simulate import simulate
+    from flexarm.sim.summary import run_summary
+
+    model = build_spatial_model(load_example("spatial_waist"))
+    plan = plan_run(model, to=np.radians(SPATIAL_TARGET_DEG), duration=0.5, t_end=1.0,
+                    controller="joint-pd", dt_out=0.01)
+    result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
+    files = write_run_outputs(model, result, animation_file=os.path.join(folder, "spatial.gif"))
+    summary = run_summary(model, result)
+    out(f"\n{model.spec.name}: waist, shoulder, elbow to {SPATIAL_TARGET_DEG} deg in 0.5 s, "
+        f"1 s simulated, default joint PD:")
+    out(format_table(["quantity", "value"], [
+        ["status", summary["status"]], ["integrator steps", summary["steps"]],
+        ["wall time [s]", summary["wall_s"]],
+        ["energy-balance RMS error [%]", summary["energy_error_rms_percent"]],
+        ["final end effector x, y, z [m]", summary["final_tip_xy_m"]],
+        ["largest link deflection / length", max(summary["max_link_deflection_ratio"])]]))
+    return files

@@ -28,6 +28,7 @@ examples:
   flexarm simulate damaren1998 --to 45,0deg --duration 2 --controller joint-pd --shaper zvd
   flexarm simulate my_arm.toml --run run.toml --out run.h5 --csv run.csv
   flexarm simulate damaren1998 --from 0,90deg --to-xy 0.2,0.7 --duration 3 --t-end 5 --controller mu-tip
+  flexarm simulate spatial_waist --to 45,30,-30deg --duration 1 --t-end 2 --animate waist.gif
 
 The joints move from the file's initial_theta (zero if absent) to --to in --duration seconds
 (or, with --to-xy, the end effector moves along a straight line, two-link arms)
@@ -61,6 +62,11 @@ model: segments = N in the link's [[link]] table (flexarm docs large-deflection)
 The default integrator (--method auto) runs Dormand-Prince and changes to Radau where the
 step is held by stability (a PD on a light rotor, many modes); --method dopri5 or radau
 forces one.
+
+Spatial arms (space = "spatial", flexarm docs spatial) run the spatial engine's closed loop:
+the tip positions are 3-D, mu-tip acts on the end effector's 3-D position (--kp/--kd: three
+gains x, y, z), and --to-xy, --shaper, --prescribe, --snapshots, --engine generated and
+--method bdf are not available yet.
 """
 
 
@@ -180,7 +186,7 @@ def run_options(model, options: Options) -> dict:
     o = options.origin
     get = options.get
     kind = get("--controller", "controller", "kind", "joint-pd")
-    size = 2 if kind == "mu-tip" else n
+    size = (3 if model.spec.space == "spatial" else 2) if kind == "mu-tip" else n
     duration = number(o("--duration"), get("--duration", "trajectory", "duration", 1.0), 0.0,
                       open_low=True)
     t_end = number(o("--t-end"), get("--t-end", "integrator", "t_end", 2 * duration), 0.0, 1e6,
@@ -281,6 +287,18 @@ def _check_outputs(args) -> None:
         check_animation_path(args.animate, "--animate")
 
 
+def _arm_model(spec, args):
+    """The planar model (build_arm_model), or the spatial one for ``space = "spatial"``."""
+    if spec.space != "spatial":
+        return build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
+    from flexarm.engine.spatial_model import build_spatial_model
+
+    for flag, given in (("--modes-per-link", args.modes_per_link), ("--snapshots", args.snapshots)):
+        if given is not None:
+            raise OptionError(flag, repr(given), "not available for a spatial arm yet (flexarm docs spatial)")
+    return build_spatial_model(spec, not args.no_stiffening, args.motor_model)
+
+
 def command_simulate(args) -> int:
     from flexarm.control.plan import plan_run
     from flexarm.sim.simulate import simulate
@@ -289,7 +307,7 @@ def command_simulate(args) -> int:
     spec = load_arm_arg(args.arm, args.example)
     options = Options(args, read_run_file(args.run) if args.run else {}, args.run)
     _check_outputs(args)
-    model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
+    model = _arm_model(spec, args)
     try:
         chosen = run_options(model, options)
         plan = plan_run(model, **chosen)
@@ -331,7 +349,7 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                       snapshots_file=None, animation_file=None) -> list[str]:
     """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given;
     returns the paths written, in order."""
-    from flexarm.sim.plot import animate_run, plot_run, plot_snapshots
+    from flexarm.sim.plot import plot_run, plot_snapshots
     from flexarm.sim.results import export_csv, save_result
 
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
@@ -340,7 +358,7 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                ("--plot", plot_file, lambda path: plot_run(result, path, title, model=model)),
                ("--snapshots", snapshots_file,
                 lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
-               ("--animate", animation_file, lambda path: animate_run(result, shape_of(model), path)))
+               ("--animate", animation_file, lambda path: _animate(model, result, path)))
     written = []
     for option, path, write in writers:
         if path:
@@ -348,6 +366,16 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                 write(path)
             written.append(path)
     return written
+
+
+def _animate(model, result, path: str) -> str:
+    """The planar animation, or the 3-D one of a spatial arm."""
+    from flexarm.sim.plot import animate_run
+
+    if model.spec.space == "spatial":
+        from flexarm.sim.spatial_plot import animate_spatial_run
+        return animate_spatial_run(model, result, path)
+    return animate_run(result, shape_of(model), path)
 
 
 def shape_of(model):

@@ -19,7 +19,7 @@ from flexarm.files import atomic_write, check_writable
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 
-__all__ = ["plot_run", "plot_snapshots", "animate_run", "save_figure", "check_animation_path",
+__all__ = ["write_animation", "plot_run", "plot_snapshots", "animate_run", "save_figure", "check_animation_path",
            "reference_angles", "motion_span"]
 
 
@@ -70,8 +70,10 @@ def _model_of(result):
     """The run's model, rebuilt from the arm file it recorded."""
     from flexarm.arm.spec import loads_arm
     from flexarm.engine.model import build_model
+    from flexarm.engine.spatial_model import build_spatial_model
 
-    return build_model(loads_arm(result.meta["arm_file"], "the run's arm file"))
+    spec = loads_arm(result.meta["arm_file"], "the run's arm file")
+    return (build_spatial_model if spec.space == "spatial" else build_model)(spec)
 
 
 def _placement(result):
@@ -102,9 +104,10 @@ def plot_run(result, path: str | None = None, title: str = "", fig=None, model=N
     rates (Bascetta Fig. 1), joint torques, root strains (Fig. 2) and the signed tip deflections
     w_i(l_i); drawn into ``fig`` (a new 11 x 9 in figure if None), saved to ``path`` if given.
     ``model`` (the run's, rebuilt from its arm file if None) gives w_i(l_i). Returns the Figure."""
-    from flexarm.engine.kinematics import tip_deflections
+    from flexarm.sim.summary import deflection_ratios
 
     model = model or _model_of(result)
+    lengths = np.array([link.length for link in model.spec.links])
     if fig is None:
         fig = _pyplot().figure(figsize=(11, 9))
     axes = fig.subplots(3, 2, sharex=True)
@@ -121,8 +124,8 @@ def plot_run(result, path: str | None = None, title: str = "", fig=None, model=N
         (axes[1, 0], scale * result.theta_rate, f"joint rate [{unit}/s]", "theta_dot"),
         (axes[1, 1], result.tau, f"joint torque [{effort}]", "tau"),
         (axes[2, 0], *bending, "link"),
-        (axes[2, 1], 1e3 * tip_deflections(model, result.q),
-         "signed tip deflection w_i(l_i) [mm]", "w_i(l_i), link"),
+        (axes[2, 1], 1e3 * deflection_ratios(model, result.q) * lengths,
+         "tip deflection w_i(l_i) [mm]", "w_i(l_i), link"),
     ]
     for ax, series, label, prefix in panels:
         for j in range(n if series is not None else 0):
@@ -214,11 +217,18 @@ def animate_run(result, shape_of: Callable[[np.ndarray], list], path: str, fps: 
 
     Returns the path written. ``magnify`` is applied by ``shape_of`` callers that support it.
     """
+    return write_animation(result, lambda rows: _render_frames(result, shape_of, rows), path, fps)
+
+
+def write_animation(result, render: Callable, path: str, fps: int = 25) -> str:
+    """Write the frames ``render(rows)`` yields ((h, w, 3) uint8 images of the run's rows, at
+    most MAX_FRAMES over the motion) as a GIF, or an MP4 (ffmpeg), at ``fps`` or slower so that
+    it lasts as long as the motion; returns the path."""
     check_animation_path(path)
     rows = _instants(result, MAX_FRAMES)
     span = max(motion_span(result) - result.t[0], 1e-9)
     rate = float(np.clip(rows.size / span, 1.0, fps))
-    frames = list(_render_frames(result, shape_of, rows))
+    frames = list(render(rows))
     write = _write_mp4 if path.lower().endswith(".mp4") else _write_gif
     atomic_write(path, lambda tmp: write(frames, rate, tmp), "path", ANIMATION_SUFFIXES)
     return path

@@ -65,7 +65,7 @@ class Result:
     base by the ground, docs/dynamics.md section 13); dissipated : (nt,) J
     taken by damping; kinetic, elastic, gravitational : (nt,) J; tip_xy, tip_rigid_xy :
     (nt, n, 2) m deflected and rigid world positions of every link tip (the last is the end
-    effector);
+    effector; (nt, n, 3), x y z, on a spatial arm);
     root_strain : (nt, n) bending strain at each link root (0 for links without a section);
     root_curvature : (nt, n) bending curvature w''(0) at each link root (1/m); status : how the run ended; meta :
     JSON-able description: ``arm_file`` (the arm's TOML text), ``options`` (every option of
@@ -148,8 +148,10 @@ DATASETS = {
     "kinetic": ("J", "kinetic energy"),
     "elastic": ("J", "elastic (strain) energy 1/2 q^T K q"),
     "gravitational": ("J", "gravitational potential energy"),
-    "tip_xy": ("m", "deflected position (x, y) of every link's tip, (time, link, xy)"),
-    "tip_rigid_xy": ("m", "rigid-kinematics position (x, y) of every link's tip, (time, link, xy)"),
+    "tip_xy": ("m", "deflected position (x, y) of every link's tip, (time, link, xy); x, y, z "
+                    "on a spatial arm"),
+    "tip_rigid_xy": ("m", "rigid-kinematics position (x, y) of every link's tip, (time, link, "
+                          "xy); x, y, z on a spatial arm"),
     "root_strain": ("1", "bending strain at each link's root (0 without a section)"),
     "root_curvature": ("1/m", "bending curvature w''(0) at each link's root"),
 }
@@ -219,14 +221,15 @@ def load_result(path: str) -> Result:
 
 def export_csv(result: Result, path: str) -> None:
     """One row per output time: t, q, v, tau, energies, work, dissipated, end-effector x and y
-    (atomic). A first comment line gives every column's unit; the names are those of the HDF5
+    (and z on a spatial arm) (atomic). A first comment line gives every column's unit; the names are those of the HDF5
     file's ``columns`` and of the state-space export (``theta1_dot``, ``x_ee``)."""
     columns = column_names(result)
     n = result.n_links
+    tip = ["x_ee", "y_ee", "z_ee"][: result.tip_xy.shape[2]]   # z on a spatial arm
     names = (["t"] + columns["q"] + columns["v"] + columns["tau"]
-             + ["kinetic", "elastic", "gravitational", "work", "dissipated", "x_ee", "y_ee"])
+             + ["kinetic", "elastic", "gravitational", "work", "dissipated"] + tip)
     units = (["s"] + ["rad"] * n + ["m"] * (len(columns["q"]) - n) + ["rad/s"] * n
-             + ["m/s"] * (len(columns["q"]) - n) + ["N m"] * n + ["J"] * 5 + ["m", "m"])
+             + ["m/s"] * (len(columns["q"]) - n) + ["N m"] * n + ["J"] * 5 + ["m"] * len(tip))
     table = np.column_stack([result.t, result.q, result.v, result.tau, result.kinetic,
                              result.elastic, result.gravitational, result.work, result.dissipated,
                              result.end_effector_xy])

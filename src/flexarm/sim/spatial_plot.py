@@ -8,9 +8,9 @@ import numpy as np
 from flexarm.engine.spatial_layout import NG, make_work
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.engine.spatial_passes import position_pass, station_point
-from flexarm.sim.plot import _pyplot, save_figure
+from flexarm.sim.plot import ANIMATION_DPI, _pyplot, save_figure, write_animation
 
-__all__ = ["spatial_centre_lines", "plot_spatial_arm"]
+__all__ = ["spatial_centre_lines", "plot_spatial_arm", "animate_spatial_run"]
 
 
 def spatial_centre_lines(model: SpatialModel, q) -> list[np.ndarray]:
@@ -55,3 +55,41 @@ def plot_spatial_arm(model: SpatialModel, q, path: str, scale: float = 1.0):
     ax.legend(loc="upper left", fontsize=8)
     save_figure(fig, path)
     return fig
+
+
+def animate_spatial_run(model: SpatialModel, result, path: str, fps: int = 25) -> str:
+    """Animate a spatial run in 3-D (:func:`flexarm.sim.plot.write_animation`: GIF, or MP4
+    with ffmpeg): the deflected arm's centre lines, the rigid arm at the same joint angles as a
+    grey ghost and the end effector's trace. Returns the path written."""
+    return write_animation(result, lambda rows: _spatial_frames(model, result, rows), path, fps)
+
+
+def _spatial_frames(model: SpatialModel, result, rows):
+    """(h, w, 3) uint8 images of the arm at ``rows``, off screen (no pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5, 5), dpi=ANIMATION_DPI)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    reach = np.max(np.abs(result.tip_xy)) * 1.1 + 1e-9
+    ax.set(xlim=(-reach, reach), ylim=(-reach, reach), zlim=(-reach, reach), xlabel="x [m]",
+           ylabel="y [m]", zlabel="z [m]", title=result.meta.get("arm", "") or "flexarm run")
+    ghosts = [ax.plot([], [], [], color="0.7", lw=2, label="rigid arm" if i == 0 else None)[0]
+              for i in range(model.n_links)]
+    lines = [ax.plot([], [], [], "C0", lw=3, label="deflected arm" if i == 0 else None)[0]
+             for i in range(model.n_links)]
+    tip = result.tip_xy[:, -1, :]
+    trace = ax.plot([], [], [], "k:", lw=1, label="end-effector trace")[0]
+    label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes)
+    ax.legend(fontsize=7, loc="lower right")
+    for k in rows:
+        rigid = result.q[k].copy()
+        rigid[model.n_links:] = 0.0
+        for artists, q in ((ghosts, rigid), (lines, result.q[k])):
+            for line, points in zip(artists, spatial_centre_lines(model, q)):
+                line.set_data_3d(points[:, 0], points[:, 1], points[:, 2])
+        trace.set_data_3d(tip[: k + 1, 0], tip[: k + 1, 1], tip[: k + 1, 2])
+        label.set_text(f"t = {result.t[k]:.2f} s")
+        canvas.draw()
+        yield np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
