@@ -176,17 +176,24 @@ def test_default_joint_pd_keeps_the_spatial_arm_in_the_small_deflection_range():
 
 
 def test_flexarm_simulate_runs_a_spatial_arm(tmp_path, capsys):
-    """The CLI: text and JSON summaries with a 3-D tip, the CSV with z_ee, a GIF."""
-    gif = tmp_path / "waist.gif"
-    csv = tmp_path / "waist.csv"
+    """The CLI: text and JSON summaries with a 3-D tip, the CSV with z_ee, a GIF, the run
+    figure and the HDF5 file (which loads back with its 3-D tips)."""
+    from flexarm.sim.results import load_result
+
+    gif, csv, png, h5 = (tmp_path / name for name in ("waist.gif", "waist.csv", "run.png", "run.h5"))
     args = ["simulate", "spatial_waist", "--to", "20,10,-10deg", "--duration", "0.2",
             "--t-end", "0.2", "--dt", "0.01", "--controller", "mu-tip"]
-    assert main(args + ["--json", "--animate", str(gif), "--csv", str(csv)]) == 0
+    assert main(args + ["--json", "--animate", str(gif), "--csv", str(csv), "--plot", str(png),
+                        "--out", str(h5)]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["status"] == "ok" and len(summary["final_tip_xy_m"]) == 3
     assert len(summary["gains"]["Kp"]) == 3 and 0.0 <= summary["gains"]["mu"] <= 1.0
     assert gif.stat().st_size > 1000
     assert open(csv).read().splitlines()[1].endswith("x_ee,y_ee,z_ee")
+    assert png.stat().st_size > 1000
+    loaded = load_result(str(h5))
+    assert loaded.tip_xy.shape[1:] == (3, 3)
+    assert loaded.end_effector_xy[-1].tolist() == summary["final_tip_xy_m"]
     assert main(args) == 0
     assert "final_tip_xy_m" in capsys.readouterr().out
 

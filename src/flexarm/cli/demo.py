@@ -22,7 +22,7 @@ examples:
 
 Runs flexarm on the bundled Damaren 1998 arm: checks it, analyses link 1 as a cantilever,
 computes the unconstrained modes in the L shape, and simulates the L-shape manoeuvre of
-section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD; then a 1 s run of the bundled spatial arm
+section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD; then a 1.5 s run of the bundled spatial arm
 (spatial_waist) under joint PD. Prints summaries and writes the plots (modes.png, run.png,
 snapshots.png, run.gif, spatial.gif) and the run (run.h5) into --out.
 """
@@ -93,8 +93,10 @@ def command_demo(args) -> int:
 
 
 def _spatial_part(folder: str) -> list:
-    """A 1 s run of the bundled spatial arm (a 0.5 s quintic of its three joints under the
-    default joint PD), its summary and its 3-D animation; returns the files written."""
+    """A 1.5 s run of the bundled spatial arm (a 1 s quintic of its three joints under the
+    default joint PD: about 700 steps, 1 s of CPU; a 0.5 s move rings its undamped kHz torsion
+    modes and takes seven times as many), its summary and its 3-D animation; returns the files
+    written."""
     from flexarm.arm.examples import load_example
     from flexarm.cli.simulate import write_run_outputs
     from flexarm.control.plan import plan_run
@@ -103,13 +105,13 @@ def _spatial_part(folder: str) -> list:
     from flexarm.sim.summary import run_summary
 
     model = build_spatial_model(load_example("spatial_waist"))
-    plan = plan_run(model, to=np.radians(SPATIAL_TARGET_DEG), duration=0.5, t_end=1.0,
+    plan = plan_run(model, to=np.radians(SPATIAL_TARGET_DEG), duration=1.0, t_end=1.5,
                     controller="joint-pd", dt_out=0.01)
     result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
     files = write_run_outputs(model, result, animation_file=os.path.join(folder, "spatial.gif"))
     summary = run_summary(model, result)
-    out(f"\n{model.spec.name}: waist, shoulder, elbow to {SPATIAL_TARGET_DEG} deg in 0.5 s, "
-        f"1 s simulated, default joint PD:")
+    out(f"\n{model.spec.name}: waist, shoulder, elbow to {SPATIAL_TARGET_DEG} deg in 1 s, "
+        f"1.5 s simulated, default joint PD:")
     out(format_table(["quantity", "value"], [
         ["status", summary["status"]], ["integrator steps", summary["steps"]],
         ["wall time [s]", summary["wall_s"]],

@@ -125,7 +125,8 @@ def plot_run(result, path: str | None = None, title: str = "", fig=None, model=N
         (axes[1, 1], result.tau, f"joint torque [{effort}]", "tau"),
         (axes[2, 0], *bending, "link"),
         (axes[2, 1], 1e3 * deflection_ratios(model, result.q) * lengths,
-         "tip deflection w_i(l_i) [mm]", "w_i(l_i), link"),
+         "tip deflection |w_i(l_i)| [mm]" if model.spec.space == "spatial"
+         else "signed tip deflection w_i(l_i) [mm]", "w_i(l_i), link"),
     ]
     for ax, series, label, prefix in panels:
         for j in range(n if series is not None else 0):
