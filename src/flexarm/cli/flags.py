@@ -20,7 +20,7 @@ FLAGS = {
     "kp": "--kp", "Kp": "--kp", "kd": "--kd", "Kd": "--kd", "mu": "--mu",
     "bandwidth_hz": "--bandwidth", "zeta": "--damping", "shaper": "--shaper",
     "torque_table": "--torque-table", "feedforward": "--torque-table",
-    "rigid_feedforward": "--feedforward",
+    "rigid_feedforward": "--feedforward", "prescribe": "--prescribe",
     # simulate: the integrator
     "start_state": "--start", "t_end": "--t-end", "dt_out": "--dt", "rtol": "--rtol", "atol": "--atol", "method": "--method",
     "engine": "--engine",

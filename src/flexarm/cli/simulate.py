@@ -243,15 +243,16 @@ def _run_engine(options: Options) -> str:
     return engine
 
 
-def _first_run_notice(method: str) -> None:
-    """Say so on a terminal when this run must compile the closed loop first (a fresh install;
-    off a terminal the JSON's jit_s tells)."""
+def _first_run_notice(method: str, spatial: bool = False) -> None:
+    """Say so on a terminal when this run must compile the closed loop (the spatial one for a
+    spatial arm) first (a fresh install; off a terminal the JSON's jit_s tells)."""
     from flexarm.jit import is_compiled
 
     if not sys.stderr.isatty():
         return
-    loop = "integrate_arm_radau" if method == "radau" else "integrate_arm"
-    if method != "bdf" and not is_compiled("closed_loop", loop):
+    module, loop = ("spatial_loop", "integrate_spatial") if spatial else ("closed_loop", "integrate_arm")
+    loop += "_radau" if method == "radau" else ""
+    if method != "bdf" and not is_compiled(module, loop):
         sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
                          "about 30 s of CPU, 25 s more if the run needs Radau; 'flexarm warmup' "
                          "does it ahead)\n")
@@ -322,7 +323,7 @@ def command_simulate(args) -> int:
         except OptionError as error:
             raise in_file.renamed(error) from None
     progress = None if args.json and sys.stderr.isatty() else progress_printer()
-    _first_run_notice(plan.settings["method"])
+    _first_run_notice(plan.settings["method"], spec.space == "spatial")
     result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                       progress=progress, max_wall_s=number("--max-wall", args.max_wall, 0.0,
                                                            open_low=True), engine=engine,

@@ -16,7 +16,7 @@ examples:
 
 Runs each compiled path once on the bundled Damaren 1998 arm: the dynamics kernels, the closed
 loop under Dormand-Prince and under Radau (with every controller), the post-processing, and
-the linear analysis. Where the codegen extra (SymEngine) and a C compiler are present it also
+the linear analysis; and the spatial closed loop on the bundled spatial arm (spatial_waist). Where the codegen extra (SymEngine) and a C compiler are present it also
 builds the closed loop of `simulate --engine generated` (the compiled loop serves every arm;
 each arm's C model is still generated on its first run, in about a second); where they are
 not, it says which is missing and skips that stage. Later processes load the compiled code
@@ -61,8 +61,19 @@ def _stages():
                              **plan.settings)
         return work
 
+    def spatial():
+        from flexarm.engine.spatial_model import build_spatial_model
+
+        arm = build_spatial_model(load_example("spatial_waist"))
+        for method in ("dopri5", "radau"):
+            for kind in ("none", "joint-pd", "mu-tip"):
+                plan = plan_run(arm, to=[0.1, 0.1, 0.1], duration=0.01, t_end=0.001,
+                                controller=kind, method=method, rtol=1e-4)
+                simulate(arm, plan.trajectory, plan.controller, **plan.settings)
+
     stages = [("dynamics kernels", dynamics), ("closed loop, dopri5", run("dopri5")),
               ("closed loop, radau", run("radau")),
+              ("spatial closed loop, dopri5 and radau", spatial),
               ("linear analysis", lambda: modes(model, [0.0, 1.0]))]
     missing = _generated_engine_missing()
     generated = "closed loop, --engine generated"

@@ -110,8 +110,8 @@ def _refuse_on_spatial(**given) -> None:
     """What plan_run cannot do on a spatial arm yet: OptionError naming the first one given."""
     for name, value in given.items():
         if value is not None:
-            raise OptionError(name, repr(value), "expected None on a spatial arm (not available "
-                                                 "yet, flexarm docs spatial)")
+            raise OptionError(name, repr(value), "expected it left out: not available on a "
+                                                 "spatial arm yet (flexarm docs spatial)")
 
 
 def _sags(model: Model) -> bool:

@@ -68,8 +68,8 @@ def spatial_deflection_ratios(model: SpatialModel, q) -> np.ndarray:
 
 def _refuse(name: str, value, given: bool) -> None:
     if given:
-        raise OptionError(name, value, "expected None on a spatial arm (not available yet, "
-                                       "flexarm docs spatial)")
+        raise OptionError(name, value, "expected None: not available on a spatial arm yet "
+                                       "(flexarm docs spatial)")
 
 
 def _check_spatial_run(model, trajectory, controller, prescribed, callback, engine,
