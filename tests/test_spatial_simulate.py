@@ -207,3 +207,21 @@ def test_spatial_runs_refuse_what_they_cannot_do_yet():
     with pytest.raises(OptionError, match="method"):
         simulate(model, method="bdf")
     assert main(["simulate", "spatial_waist", "--snapshots", "x.png"]) == 2
+
+
+def test_the_rigid_feedforward_alone_drives_the_rigid_spatial_arm_along_the_reference():
+    """On the rigid spatial arm (no bending, no torsion) the feedforward controller's torque is
+    the exact inverse dynamics of the reference (spatial RNEA), and the forward dynamics that
+    integrates it is the articulated-body recursion, a different algorithm: open loop, the joints
+    must follow the quintic to (45, 30, -30) deg in 1 s to the integration error (rtol 1e-10:
+    asserted 1e-7 rad; any missing torque term, gravity, rotor or Coriolis, drifts by degrees)."""
+    from flexarm.control.spatial import rigid_spatial_model
+
+    model = rigid_spatial_model(build_spatial_model(load_example("spatial_waist")))
+    trajectory = JointTrajectory("quintic", np.zeros(3), TARGET, 1.0)
+    law = make_controller(model, trajectory, "feedforward")
+    result = simulate(model, trajectory, law, t_end=1.2, dt_out=0.01, rtol=1e-10,
+                      method="dopri5")
+    reference = np.array([trajectory(t)[0] for t in result.t])
+    assert result.status == "ok" and law.feedforward_kind == "rigid-inverse-dynamics"
+    assert np.max(np.abs(result.theta - reference)) < 1e-7
