@@ -7,7 +7,6 @@ planar driver's.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from datetime import datetime, timezone
 
 import numpy as np
