@@ -39,13 +39,17 @@ t,tau1..tauN), feedforward (rigid inverse dynamics), joint-pd (feedforward + joi
 --kp/--kd, or Kp = w^2 M, Kd = 2 zeta w M with M the joint inertia at the target and
 w = 2 pi --bandwidth, zeta = --damping; by default the bandwidth is half the arm's first
 joints-locked mode at the target, at most 2 Hz, and zeta 0.7: a PD faster than that mode
-clamps the joints and leaves the links ringing; under gravity it is raised to twice the
-frequency at which the rigid arm would fall from the target, or the arm falls), mu-tip (feedforward + Damaren eq. 39 with
+clamps the joints and leaves the links ringing; where gravity needs more (twice the
+frequency at which the rigid arm would fall from the target, or the arm falls), the bandwidth
+(1.5-3 x that frequency) and zeta (0.7-3) whose linearised loop, links included, decays
+fastest), mu-tip (feedforward + Damaren eq. 39 with
 --mu; default gains (4 rad/s)^2 and 8 rad/s times the task-space inertia at the target).
 --feedforward none drops the rigid inverse dynamics from joint-pd and mu-tip: the plain PD
 on the reference's angles and rates that other codes run.
 --json names the controller, its feedback and its feedforward apart, and gives the gains
-chosen and why ("gains": Kp, Kd, bandwidth_hz, zeta, rule). --shaper zv|zvd|ei shapes the reference with the arm's
+chosen and why ("gains": Kp, Kd, bandwidth_hz, zeta, rule); "residual_vibration_m" is the
+largest distance of a link tip from its rest at the target after the move (on an arm that sags,
+"residual_tip_deflection_m", from the rigid tip, includes the sag). --shaper zv|zvd|ei shapes the reference with the arm's
 first unconstrained mode at the target configuration. --prescribe drives the joints exactly
 along the reference instead (their torque is reported).
 
@@ -87,9 +91,10 @@ def register(add, arm_args) -> None:
     p.add_argument("--kp", metavar="GAINS", help="joint-pd: N m/rad per joint; mu-tip: N/m (x, y)")
     p.add_argument("--kd", metavar="GAINS", help="joint-pd: N m s/rad per joint; mu-tip: N s/m")
     p.add_argument("--bandwidth", metavar="HZ", help="joint-pd gains: bandwidth (default: half "
-                   "the first joints-locked mode, at most 2 Hz, and at least twice the arm's "
-                   "gravity frequency)")
-    p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7)")
+                   "the first joints-locked mode, at most 2 Hz; under gravity at least 1.5x "
+                   "the arm's gravity frequency, see above)")
+    p.add_argument("--damping", metavar="ZETA", help="joint-pd gains: damping ratio (0.7; "
+                   "under gravity see above)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
                    "whose linearised loop decays fastest; 0.96 on Damaren's arm)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
@@ -312,7 +317,7 @@ def command_simulate(args) -> int:
     result.meta["run_options"] = {**_recorded(chosen, options, args), "engine": engine}
     files = write_run_outputs(model, result, args.out, args.csv, args.plot, args.snapshots,
                               args.animate)
-    summary = run_summary(model, result)
+    summary = run_summary(model, result, plan.rest)
     if args.json:
         out(dumps_json({**summary, "files": files}))
     else:

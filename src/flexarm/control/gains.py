@@ -28,7 +28,7 @@ __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
            "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA", "DAMAREN_RATE",
            "divergence_rate", "default_mu_tip_rate", "GRAVITY_MARGIN",
-           "gravity_frequency"]
+           "gravity_frequency", "joint_pd_decay_rate", "GRAVITY_BANDWIDTHS", "ZETA_CANDIDATES"]
 
 INERTIAS = ("task", "joint")
 
@@ -50,6 +50,17 @@ DEFAULT_ZETA = 0.7
 # margin of 1.35-1.4); twice the gravity frequency is 1.04 and 1.44 Hz
 GRAVITY_MARGIN = 2.0
 """Both gravity rules, joint PD's (the gravity frequency) and mu-tip's (the falling rate sigma)."""
+
+# Where gravity lifts a flexible arm's joint PD above MODE_FRACTION x its locked mode, the joints
+# are stiffer than the links and zeta 0.7 no longer reaches the first flexible mode (Morris's arm
+# at 2 x its gravity frequency, 1.44 Hz at (45, 45) deg against a 0.40 Hz locked mode: the linearised
+# loop's slowest pole decays at 0.10 1/s, a damping ratio of 0.047 on the 0.35 Hz mode). There
+# the pair (bandwidth GRAVITY_BANDWIDTHS x the gravity frequency, zeta of ZETA_CANDIDATES) whose
+# linearised closed loop, flexible links included, decays fastest is taken: on Morris's arm
+# 1.5 x and zeta 0.7 at (90, 90) deg (1.30 1/s, was 0.72), 1.5 x and zeta 1 at (45, 45) deg
+# (0.33 1/s, was 0.10). 1.5 x still clears the 1.35-1.4 x at which the arm was lost
+GRAVITY_BANDWIDTHS = (1.5, GRAVITY_MARGIN, 2.5, 3.0)
+ZETA_CANDIDATES = (DEFAULT_ZETA, 1.0, 1.5, 2.0, 3.0)
 
 # the default mu of the mu-tip PD: the one of MU_CANDIDATES whose linearised closed loop at the
 # gain configuration decays fastest (on Damaren's arm his 0.96). Near mu = 1
@@ -254,25 +265,60 @@ def gravity_frequency(model: Model, theta) -> float:
     return float(np.sqrt(max(rate.max(), 0.0)) / (2.0 * np.pi))
 
 
+def joint_pd_decay_rate(model: Model, theta, Kp, Kd, lin=None) -> float:
+    """How fast (1/s) the joint PD ``tau = -Kp dtheta - Kd dtheta'`` brings the arm back to
+    rest at theta: minus the largest real part of the poles of the closed loop linearised about
+    the static equilibrium under gravity, flexible links included,
+
+        x' = (A - B [Kp S, Kd S]) x,      S: the joint rows of q
+
+    (``lin``: ``flexarm.linear.linearize(model, theta, equilibrium='gravity')``, built when
+    None). Negative: the loop is unstable there."""
+    from flexarm.linear.state_space import linearize
+
+    if lin is None:
+        lin = linearize(model, _theta(model, theta), equilibrium="gravity")
+    n, nq = model.n_links, model.nq
+    feedback = np.zeros((n, 2 * nq))
+    feedback[:, :n], feedback[:, nq: nq + n] = Kp, Kd
+    return -float(np.max(np.linalg.eigvals(lin.A - lin.B @ feedback).real))
+
+
+def _fastest_gravity_pair(model: Model, theta, falling: float, zeta: float | None):
+    """(bandwidth Hz, zeta, decay 1/s): of GRAVITY_BANDWIDTHS x falling and ZETA_CANDIDATES (or
+    the given zeta), the pair whose linearised loop decays fastest (joint_pd_decay_rate)."""
+    from flexarm.linear.state_space import linearize
+
+    lin = linearize(model, theta, equilibrium="gravity")
+    zetas = ZETA_CANDIDATES if zeta is None else (zeta,)
+    pairs = [(factor * falling, z) for factor in GRAVITY_BANDWIDTHS for z in zetas]
+    decay = [joint_pd_decay_rate(model, theta, *joint_pd_gains(model, theta, f, z), lin=lin)
+             for f, z in pairs]
+    best = int(np.argmax(decay))
+    return (*pairs[best], decay[best])
+
+
 def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = None,
                            zeta: float | None = None) -> Gains:
     """Joint PD gains that respect the arm: :func:`joint_pd_gains` with, where not given, the
     bandwidth at ``MODE_FRACTION`` of the first joints-locked flexible mode at theta (at most
-    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes),
-    raised to ``GRAVITY_MARGIN`` x :func:`gravity_frequency` where gravity needs it, and
-    ``zeta = DEFAULT_ZETA``.
+    ``MAX_DEFAULT_BANDWIDTH_HZ``, which is also the bandwidth of an arm without flexible modes)
+    and ``zeta = DEFAULT_ZETA``; where gravity needs more (``GRAVITY_MARGIN`` x
+    :func:`gravity_frequency` above that bandwidth): for a rigid arm, that; for a flexible one,
+    the pair of ``GRAVITY_BANDWIDTHS`` x the gravity frequency and ``ZETA_CANDIDATES`` whose
+    linearised loop decays fastest (:func:`joint_pd_decay_rate`).
 
     A joint PD much faster than the locked mode clamps the joints: the links then ring at that
     mode with nothing to damp them (Damaren's arm, locked mode 0.35 Hz, under 2 Hz bends by 43 %
     and rings 0.4 m after the move). An octave below it the joints follow the links' motion and
     their damping reaches the modes. But under gravity the PD's stiffness must also dominate
-    gravity's destabilising stiffness, or the arm falls (Morris & Madani's). ``Gains.rule`` says
-    which of these applied.
+    gravity's destabilising stiffness, or the arm falls (Morris & Madani's); the damping that
+    then reaches the links is found from the linearised loop. ``Gains.rule`` says which of
+    these applied.
     """
     theta = _theta(model, theta)
-    zeta = DEFAULT_ZETA if zeta is None else zeta
     if bandwidth_hz is not None:
-        return joint_pd_gains(model, theta, bandwidth_hz, zeta)
+        return joint_pd_gains(model, theta, bandwidth_hz, DEFAULT_ZETA if zeta is None else zeta)
     locked = modes(model, theta, joints="locked").frequencies_hz if model.nq > model.n_links \
         else np.zeros(0)
     if locked.size == 0:
@@ -282,12 +328,22 @@ def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = Non
         bandwidth_hz = min(MODE_FRACTION * locked[0], MAX_DEFAULT_BANDWIDTH_HZ)
         rule = (f"bandwidth = min({MODE_FRACTION:g} x the first joints-locked mode "
                 f"{locked[0]:.4g} Hz, {MAX_DEFAULT_BANDWIDTH_HZ:g} Hz) at the gain configuration")
+    chosen_zeta = DEFAULT_ZETA if zeta is None else zeta
     falling = gravity_frequency(model, theta)
-    if GRAVITY_MARGIN * falling > bandwidth_hz:
+    if GRAVITY_MARGIN * falling > bandwidth_hz and locked.size == 0:
         bandwidth_hz = GRAVITY_MARGIN * falling
         rule = (f"bandwidth = {GRAVITY_MARGIN:g} x the gravity frequency {falling:.4g} Hz at the "
                 f"gain configuration, above [{rule}]: a slower PD loses the arm to gravity")
-    gains = joint_pd_gains(model, theta, bandwidth_hz, zeta)
+    elif GRAVITY_MARGIN * falling > bandwidth_hz:
+        bandwidth_hz, chosen_zeta, decay = _fastest_gravity_pair(model, theta, falling, zeta)
+        rule = (f"bandwidth = {bandwidth_hz / falling:g} x the gravity frequency {falling:.4g} Hz"
+                f" and zeta = {chosen_zeta:g}: of {', '.join(f'{m:g}' for m in GRAVITY_BANDWIDTHS)}"
+                f" x and zeta {', '.join(f'{z:g}' for z in (ZETA_CANDIDATES if zeta is None else (zeta,)))},"
+                f" the pair whose closed loop linearised at the gain configuration (flexible "
+                f"links included) decays fastest ({decay:.3g} 1/s), above [{rule}]: a slower PD "
+                f"loses the arm to gravity, and a stiffer one clamps the joints so that their "
+                f"damping does not reach the links")
+    gains = joint_pd_gains(model, theta, bandwidth_hz, chosen_zeta)
     return replace(gains, rule=f"{rule}; {gains.rule}")
 
 

@@ -19,7 +19,7 @@ from flexarm.control import end_effector_line, make_controller
 from flexarm.control.shaping import arm_shaper, shape_trajectory
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.dynamics import gravity_forces
-from flexarm.engine.kinematics import end_effector
+from flexarm.engine.kinematics import end_effector, tip_positions
 from flexarm.engine.model import make_data
 from flexarm.engine.model import Model
 from flexarm.errors import OptionError
@@ -36,11 +36,15 @@ LINE_PROFILES = ("quintic", "step", "cycloidal")
 @dataclass(frozen=True)
 class RunPlan:
     """What :func:`flexarm.sim.simulate.simulate` needs: ``simulate(model, plan.trajectory,
-    plan.controller, prescribed=plan.prescribed, **plan.settings)``."""
+    plan.controller, prescribed=plan.prescribed, **plan.settings)``; ``rest`` (n, 2): each link
+    tip's deflection (deflected less rigid tip, m, world axes) in the static equilibrium at the
+    reference's final angles, what the residual vibration is measured from (zero without
+    gravity; :func:`flexarm.sim.summary.run_summary`)."""
     trajectory: JointTrajectory
     controller: Controller
     prescribed: list | None
     settings: dict = field(default_factory=dict)
+    rest: np.ndarray | None = None
 
 
 def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_xy=None,
@@ -96,7 +100,17 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
                       rigid_feedforward=rigid_feedforward)
     if at_rest and law.inverse_dynamics is not None:
         law = _with_flexible_holding_torques(model, trajectory, law)
-    return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings)
+    rest = rest_deflections(model, trajectory(float(t_end))[0])
+    return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings, rest)
+
+
+def rest_deflections(model: Model, theta) -> np.ndarray:
+    """(n, 2) each link tip's deflection (deflected less rigid tip, m) in the static equilibrium
+    under gravity at theta (zeros where nothing sags)."""
+    if not _sags(model):
+        return np.zeros((model.n_links, 2))
+    q = static_equilibrium(model, theta)
+    return tip_positions(model, q) - tip_positions(model, q, deflected=False)
 
 
 def _sags(model: Model) -> bool:

@@ -11,8 +11,10 @@ from flexarm.engine.kinematics import tip_deflections
 __all__ = ["run_summary", "deflection_ratios", "link_deflection_ratios", "deflection_warnings", "SMALL_DEFLECTION_LIMIT"]
 
 
-def run_summary(model, result) -> dict:
-    """The JSON summary of a run (what ``flexarm simulate`` prints)."""
+def run_summary(model, result, rest=None) -> dict:
+    """The JSON summary of a run (what ``flexarm simulate`` prints); ``rest`` (n, 2): the link
+    tips' deflections at rest at the final reference (``RunPlan.rest``; None: zero), from which
+    the residual vibration is measured."""
     audit = result.audit()
     finite = np.all(np.isfinite(result.tip_xy))
     ratios = link_deflection_ratios(model, result) if finite else None
@@ -35,6 +37,7 @@ def run_summary(model, result) -> dict:
         "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
         "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
         "residual_tip_deflection_m": residual_deflection(result) if finite else None,
+        "residual_vibration_m": residual_deflection(result, rest) if finite else None,
         "joint_effort_units": [JOINT_EFFORT_UNITS[kind] for kind in model.joint_kinds],
         "peak_joint_effort": np.max(np.abs(result.tau), axis=0).tolist(),
         "work_J": float(result.work[-1]),
@@ -81,7 +84,15 @@ def _segment_words(n: int) -> str:
     return "one floating frame" if n == 1 else f"{n} segments"
 
 
-def residual_deflection(result):
-    """Largest tip deflection after the reference has stopped (the residual vibration)."""
+def residual_deflection(result, rest=None):
+    """Largest distance (m) of a link tip from its rigid position after the reference has
+    stopped, less ``rest`` (n, 2): the tips' deflections at rest there (the static sag under
+    gravity). With ``rest`` that is the residual vibration; without, on an arm that sags (Morris's
+    end effector hangs 0.85 m off its rigid position at (45, 45) deg), mostly the sag."""
     after = result.t > result.meta["move_end_s"]
-    return float(np.max(result.tip_deflection[after])) if np.any(after) else None
+    if not np.any(after):
+        return None
+    deflections = result.tip_xy[after] - result.tip_rigid_xy[after]
+    if rest is not None:
+        deflections = deflections - np.asarray(rest, float)
+    return float(np.max(np.linalg.norm(deflections, axis=2)))
