@@ -18,12 +18,15 @@ examples:
   flexarm modes bascetta_prototype --theta 0,0 --motor-model approximate
   flexarm modes oakley_cannon --theta 0,90deg --modes-per-link 4 --plot modes.png
   flexarm modes damaren1998 --theta 0,90deg --export arm.mat     # A, B, C, D for MATLAB
+  flexarm modes spatial_waist --theta 0,30deg,60deg --plot modes.png --export arm.npz
 
 Unconstrained modes (--joints free, Damaren eq. 5-7: the joints are free, the rigid modes at
 zero frequency are left out) or constrained modes (--joints locked). --json prints
 frequencies_hz (vibration modes, ascending), theta_rad (m for a prismatic joint, as joint_units
 says), damping ratios and J_alpha, the
-endpoint-node measure of Damaren eq. 33 (free joints).
+endpoint-node measure of Damaren eq. 33 (free joints). On a spatial arm J_alpha is taken on the
+3-D tip position, --plot draws the shapes in 3-D and --export writes 3-D end-effector outputs and
+two tip deflections per link (flexarm docs spatial).
 """
 
 
@@ -42,30 +45,31 @@ def register(add, arm_args) -> None:
 
 
 def command_modes(args) -> int:
-    from flexarm.linear import modal_summary, modes, plot_mode_shapes
+    from flexarm.linear import modal_summary, save_mat, save_npz
 
     spec = load_arm_arg(args.arm, args.example)
-    if spec.space == "spatial":
-        return _spatial_modes(spec, args)
     if args.plot:
         check_output("--plot", args.plot)
-    model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
-    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, model.joint_kinds)
-    result = modes(model, theta, joints=args.joints)
+    if args.export:
+        check_output("--export", args.export)
+    model, kinds, result, plot, linearize = (_spatial_analysis if spec.space == "spatial" else _planar_analysis)(spec, args)
     files = []
     if args.plot:
         with writing("--plot"):
-            plot_mode_shapes(result, args.plot)
+            plot(result, args.plot)
         files.append(args.plot)
     if args.export:
-        _export_state_space(model, result.theta_rad, args.export)
+        lin = linearize(model, result.theta_rad, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
+        with writing("--export"):
+            (save_npz if args.export.endswith(".npz") else save_mat)(lin, args.export)
         files.append(args.export)
-    summary = {**modal_summary(result), "joint_units": [JOINT_UNITS[k] for k in model.joint_kinds]}
+    summary = {**modal_summary(result), "joint_units": [JOINT_UNITS[k] for k in kinds]}
     if args.json:
         out(dumps_json({**summary, "files": files}))
         return 0
-    at = format_joint_coordinates(result.theta_rad, model.joint_kinds)
-    out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({at}), nq = {model.nq}")
+    at = format_joint_coordinates(result.theta_rad, kinds)
+    space = " (spatial arm; J_alpha on the 3-D tip position)" if spec.space == "spatial" else ""
+    out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({at}), nq = {model.nq}{space}")
     rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
     out(format_table(["mode", "frequency [Hz]", "damping ratio", "J_alpha"], rows))
@@ -73,32 +77,25 @@ def command_modes(args) -> int:
     return 0
 
 
-def _spatial_modes(spec, args) -> int:
-    """A spatial arm: its frequencies linearised about theta (flexarm.linear.spatial_modes)."""
+def _planar_analysis(spec, args) -> tuple:
+    """(model, joint kinds, ModalResult, plot function, linearize function) of a planar arm."""
+    from flexarm.linear import linearize, modes, plot_mode_shapes
+
+    model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
+    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, model.joint_kinds)
+    return model, model.joint_kinds, modes(model, theta, joints=args.joints), plot_mode_shapes, linearize
+
+
+def _spatial_analysis(spec, args) -> tuple:
+    """The same for a spatial arm (flexarm.linear.spatial_modes, spatial_state_space)."""
     from flexarm.engine.spatial_model import build_spatial_model
-    from flexarm.linear.spatial_modes import spatial_modes
+    from flexarm.linear.spatial_modes import plot_spatial_mode_shapes, spatial_modal
+    from flexarm.linear.spatial_state_space import spatial_linearize
 
-    for flag, given in (("--plot", args.plot), ("--export", args.export), ("--modes-per-link", args.modes_per_link)):
-        if given:
-            raise OptionError(flag, repr(given), "not available for a spatial arm yet (flexarm docs spatial)")
+    if args.modes_per_link:
+        raise OptionError("--modes-per-link", repr(args.modes_per_link),
+                          "not available for a spatial arm yet (flexarm docs spatial)")
     model = build_spatial_model(spec, not args.no_stiffening, args.motor_model)
-    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, ("revolute",) * model.n_links)
-    frequencies = spatial_modes(model, theta, joints=args.joints)
-    at = model.spec.initial_theta if theta is None else theta
-    if args.json:
-        out(dumps_json({"frequencies_hz": [float(f) for f in frequencies], "joints": args.joints,
-                        "theta_rad": [float(t) for t in (at if at is not None else [0.0] * model.n_links)]}))
-        return 0
-    out(f"{spec.name or 'arm'}: {args.joints} joints, nq = {model.nq} (spatial arm)")
-    out(format_table(["mode", "frequency [Hz]"], [[k + 1, f] for k, f in enumerate(frequencies)]))
-    return 0
-
-
-def _export_state_space(model, theta, path) -> None:
-    """Joint torques in; joint angles and rates, end effector and tip deflections out."""
-    from flexarm.linear import linearize, save_mat, save_npz
-
-    check_output("--export", path)
-    lin = linearize(model, theta, outputs=("theta", "theta_dot", "end_effector", "tip_deflection"))
-    with writing("--export"):
-        (save_npz if path.endswith(".npz") else save_mat)(lin, path)
+    kinds = ("revolute",) * model.n_links
+    theta = None if args.theta is None else joint_coordinates("--theta", args.theta, kinds)
+    return model, kinds, spatial_modal(model, theta, joints=args.joints), plot_spatial_mode_shapes, spatial_linearize

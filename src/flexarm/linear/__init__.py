@@ -13,6 +13,11 @@
 # - :func:`bode`, :func:`plot_bode`; :func:`to_control`, :func:`save_npz`, :func:`load_npz`,
 #   :func:`save_mat`.
 #
+# - spatial arms (imported from their modules, so that `import flexarm.linear` stays light):
+#   spatial_modes (:func:`spatial_modal` -> ModalResult with 3-D shapes, J_alpha on a task of
+#   end-effector rows, :func:`plot_spatial_mode_shapes`), spatial_state_space
+#   (:func:`spatial_linearize` -> LinearModel, :func:`spatial_transfer_matrix`).
+#
 # Modules: state_space (operating point, K_t, D, outputs, linearize), modal (modes), endpoint
 # (task Jacobians, J_alpha, Lemma 1, sweeps), transfer (G(s), positive realness, Bode), export
 # (python-control, .npz, .mat), _common (shared private helpers).

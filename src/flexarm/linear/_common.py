@@ -33,6 +33,20 @@ def _finite_mu(mu) -> float:
 def _has_gravity(model: Model) -> bool:
     return bool(np.any(np.asarray(model.gravity) != 0.0))
 
+
+def _gravity_stiffness(gravity_forces, q: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """``dg/dq`` (nq, nq) of the generalised gravity force ``g(q)`` by the fourth-order central
+    difference ``(-g(q + 2h) + 8 g(q + h) - 8 g(q - h) + g(q - 2h)) / (12 h)`` per coordinate
+    (steps ``h`` (nq,)), symmetrised (it is the Hessian of the gravitational potential)."""
+    nq = q.size
+    Kg = np.zeros((nq, nq))
+    for j in range(nq):
+        e = np.zeros(nq)
+        e[j] = h[j]
+        f = [gravity_forces(q + k * e) for k in (2, 1, -1, -2)]
+        Kg[:, j] = (-f[0] + 8.0 * f[1] - 8.0 * f[2] + f[3]) / (12.0 * h[j])
+    return 0.5 * (Kg + Kg.T)
+
 _SINGULAR_M = ("the mass matrix is not positive definite at this configuration: with mode_kind 'linear' "
                "(phi = x) and no rotor inertia a joint angle and its root spring move the same body "
                "(Damaren's Lemma 2 is the limit J_r -> 0+: give the motors a small rotor_inertia); "

@@ -42,12 +42,14 @@ class ModalResult:
     x : ndarray (n_links, p)
         Stations along each link (m) where the shapes are sampled.
     points : ndarray (n_links, p, 2)
-        World positions of the stations at the operating point.
+        World positions of the stations at the operating point (p, 3 for a spatial arm:
+        :func:`flexarm.linear.spatial_modes.spatial_modal`).
     shapes : ndarray (m, n_links, p, 2)
         World displacement of each station per unit modal amplitude (mode shape in physical space;
         plot ``points + s * shapes[a]``).
     j_alpha : ndarray (m,)
-        Damaren's endpoint-node measure (eq. 33) of each mode (nan for locked joints).
+        Damaren's endpoint-node measure (eq. 33) of each mode (nan for locked joints, inf for a
+        mode the joints do not move).
     q_names : tuple of str
     """
 
@@ -129,39 +131,12 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
         raise OptionError("n_points", repr(n_points), "expected an integer >= 2")
     data = _data(model, data)
     q = operating_point(model, theta, equilibrium, data)
-    n, nq = model.n_links, model.nq
+    n = model.n_links
     M = mass_matrix(model, data, q)
     Kt, _ = stiffness_matrix(model, q, data)
-    Dm = np.asarray(model.D)
-    if joints == "free":
-        w, V = _eig(Kt, M)
-        V = _sign_fix(V)
-        r = n
-        rigid_w, rigid_V = w[:r], V[:, :r]
-        w, V = w[r:], V[:, r:]
-    else:
-        we, Ve = _eig(Kt[n:, n:], M[n:, n:])
-        V = np.zeros((nq, we.size))
-        V[n:] = Ve
-        V = _sign_fix(V)
-        w = we
-        rigid_w, rigid_V = np.zeros(0), np.zeros((nq, 0))
-    if np.any(w < -1e-9 * max(1.0, float(np.abs(w).max(initial=0.0)))):
-        raise ModelError("modes: negative stiffness at this operating point (unstable equilibrium "
-                         "under gravity?): " + ", ".join(f"{v:.3g}" for v in w[w < 0][:3]))
-    omega = np.sqrt(np.clip(w, 0.0, None))
-    if _has_gravity(model):      # pendulum-like; negative = unstable (sign carries it)
-        rigid_omega = np.sign(rigid_w) * np.sqrt(np.abs(rigid_w))
-    else:                        # K has zero joint rows and columns: exactly zero (eq. 5-7)
-        rigid_omega = np.zeros_like(rigid_w)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        zeta = np.einsum("ia,ij,ja->a", V, Dm, V) / (2.0 * omega)
-    zeta = np.where(omega > 0, zeta, np.nan)
-    if joints == "free" and V.shape[1]:
-        Jt, Je = task_jacobians(model, q, angle)
-        ja = _jalpha(Jt, Je, V, n)
-    else:
-        ja = np.full(V.shape[1], np.nan)
+    omega, zeta, V, rigid_omega, rigid_V = modal_solution(M, Kt, np.asarray(model.D), n, joints,
+                                                          _has_gravity(model))
+    ja = modal_jalpha(lambda: task_jacobians(model, q, angle), V, n, joints)
     xs = np.stack([np.linspace(0.0, float(link.length), n_points) for link in model.spec.links])
     pts = np.stack([point_position(model, q, i, xs[i]) for i in range(n)])
     shapes = np.zeros((V.shape[1], n, n_points, 2))
@@ -173,6 +148,60 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
         rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=xs, points=pts,
         shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
+
+
+def modal_solution(M: np.ndarray, Kt: np.ndarray, Dm: np.ndarray, n: int, joints: str,
+                   gravity: bool) -> tuple:
+    """The modes of ``(K_t - omega^2 M) q_a = 0`` (free joints: all coordinates, the n lowest
+    kept apart as the rigid modes) or of its elastic block (locked joints), for any engine.
+
+    Returns
+    -------
+    (omega, zeta, V, rigid_omega, rigid_V) : (m,), (m,), (nq, m), (r,), (nq, r)
+        Vibration frequencies (rad/s), damping ratios ``q_a^T D q_a / (2 omega_a)``, M-orthonormal
+        vectors; the rigid modes (signed pendulum frequencies under gravity, else 0).
+    """
+    nq = M.shape[0]
+    if joints == "free":
+        w, V = _eig(Kt, M)
+        V = _sign_fix(V)
+        rigid_w, rigid_V = w[:n], V[:, :n]
+        w, V = w[n:], V[:, n:]
+    else:
+        w, Ve = _eig(Kt[n:, n:], M[n:, n:])
+        V = np.zeros((nq, w.size))
+        V[n:] = Ve
+        V = _sign_fix(V)
+        rigid_w, rigid_V = np.zeros(0), np.zeros((nq, 0))
+    if np.any(w < -1e-9 * max(1.0, float(np.abs(w).max(initial=0.0)))):
+        raise ModelError("modes: negative stiffness at this operating point (unstable equilibrium "
+                         "under gravity?): " + ", ".join(f"{v:.3g}" for v in w[w < 0][:3]))
+    omega = np.sqrt(np.clip(w, 0.0, None))
+    if gravity:      # pendulum-like; negative = unstable (sign carries it)
+        rigid_omega = np.sign(rigid_w) * np.sqrt(np.abs(rigid_w))
+    else:            # K has zero joint rows and columns: exactly zero (eq. 5-7)
+        rigid_omega = np.zeros_like(rigid_w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = np.einsum("ia,ij,ja->a", V, Dm, V) / (2.0 * omega)
+    return omega, np.where(omega > 0, zeta, np.nan), V, rigid_omega, rigid_V
+
+
+_STILL = 1e-9
+"""A mode whose rigid task motion ``|J_theta theta_a|`` is below this fraction of the largest
+mode's leaves the joints still (its joint part is round-off of decoupled sums): J_alpha = inf."""
+
+
+def modal_jalpha(jacobians, V: np.ndarray, n: int, joints: str) -> np.ndarray:
+    """J_alpha (eq. 33) of the mode vectors V (nq, m) with ``jacobians() -> (J_theta, J_e)``, for
+    any engine: nan for locked joints; inf for a mode the joints do not move (no joint torque
+    excites it: ``B_q^T q_a = theta_a = 0``)."""
+    if joints != "free" or not V.shape[1]:
+        return np.full(V.shape[1], np.nan)
+    Jt, Je = jacobians()
+    ja = _jalpha(Jt, Je, V, n)
+    rigid_motion = np.linalg.norm(Jt @ V[:n], axis=0)
+    ja[rigid_motion <= _STILL * rigid_motion.max()] = np.inf
+    return ja
 
 
 def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,

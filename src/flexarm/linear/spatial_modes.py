@@ -1,36 +1,130 @@
-"""Vibration modes of a spatial arm linearised about a configuration (docs/spatial.md section 9).
+"""Vibration modes, Damaren's endpoint-node measure and mode-shape pictures of a spatial arm
+linearised about a configuration (docs/spatial.md sections 9-10).
 
-``(K_t - omega^2 M(q0)) x = 0`` at ``q0 = (theta, q_e = 0)`` with ``K_t = d(K q + g(q))/dq`` (the
-elastic and the gravity stiffness: central differences of the spatial engine's inverse dynamics
-at rest, step 1e-6). Free joints: all coordinates, the n lowest (rigid) modes left out; locked
-joints: the elastic block. Bascetta's eigenproblem (section 3.1) is the same without gravity.
+``(K_t - omega^2 M(q0)) x = 0`` at ``q0 = (theta, q_e = 0)`` with ``K_t = K + dg/dq`` (the
+elastic stiffness and the gravity stiffness: fourth-order central differences of the spatial
+engine's gravity forces). Free joints: all coordinates, the n lowest (rigid) modes left out;
+locked joints: the elastic block. Bascetta's eigenproblem (section 3.1) is the same without
+gravity. J_alpha (Damaren eq. 33) is taken on a task made of rows of the end effector's
+6-D Jacobian: the 3-D position by default, or the full pose.
 """
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
-import scipy.linalg
 
-from flexarm.engine.spatial_dynamics import make_spatial_data, spatial_mass_matrix, spatial_rnea
+from flexarm.engine.inputs import joint_angles
+from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix, spatial_rnea,
+                                             spatial_tip_jacobian)
 from flexarm.engine.spatial_model import SpatialModel
-from flexarm.errors import OptionError
+from flexarm.errors import ModelError, OptionError
+from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
+from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution
+from flexarm.linear.state_space import _coordinate_scale
 
-__all__ = ["spatial_modes", "spatial_stiffness"]
+__all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
+           "spatial_task_jacobians", "spatial_endpoint_node_measure", "spatial_modal", "spatial_modes",
+           "plot_spatial_mode_shapes"]
 
-_STEP = 1e-6
+TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
+"""End-effector task coordinates: world position (m) and small world rotation (rad)."""
+TASKS = {"position": ("x", "y", "z"), "pose": TASK_ROWS}
+_JACOBIAN_ROW = {"x": 3, "y": 4, "z": 5, "rx": 0, "ry": 1, "rz": 2}   # of spatial_tip_jacobian
 
 
-def spatial_stiffness(model: SpatialModel, q0: np.ndarray, data=None) -> np.ndarray:
-    """``K_t = d(K q + g(q))/dq`` (nq, nq) at q0, symmetrised."""
+def spatial_operating_point(model: SpatialModel, theta=None) -> np.ndarray:
+    """``q0 = (theta, q_e = 0)`` (nq,); theta (n_links,) defaults to the arm's initial_theta."""
+    q = np.zeros(model.nq)
+    q[:model.n_links] = joint_angles(model, theta)
+    return q
+
+
+def spatial_stiffness_matrix(model: SpatialModel, q, data=None, step: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """``(K_t, K_g)`` (nq, nq) at rest at q: ``K_t = K + dg/dq``, the gravity part ``K_g`` by the
+    fourth-order differences of the planar :func:`~flexarm.linear.stiffness_matrix` (steps ``step``
+    x 1 rad or x the link length) of ``g(q) = rnea(q, 0, 0) - rnea(q, 0, 0, gravity=False)``."""
     data = data or make_spatial_data(model)
+    q = np.asarray(q, dtype=float)
     zero = np.zeros(model.nq)
-    K = np.empty((model.nq, model.nq))
-    for j in range(model.nq):
-        step = np.zeros(model.nq)
-        step[j] = _STEP
-        K[:, j] = (spatial_rnea(model, data, q0 + step, zero, zero)
-                   - spatial_rnea(model, data, q0 - step, zero, zero)) / (2 * _STEP)
-    return 0.5 * (K + K.T)
+    Kg = np.zeros((model.nq, model.nq))
+    if _has_gravity(model):
+        def gravity(qq):
+            return spatial_rnea(model, data, qq, zero, zero) - spatial_rnea(model, data, qq, zero, zero, gravity=False)
+        Kg = _gravity_stiffness(gravity, q, step * _coordinate_scale(model))
+    return np.asarray(model.K) + Kg, Kg
+
+
+def task_rows(task) -> tuple:
+    """The task's row names: 'position', 'pose' or a sequence of names from :data:`TASK_ROWS`."""
+    rows = TASKS.get(task) if isinstance(task, str) else tuple(task) if task is not None else None
+    if not rows or any(r not in TASK_ROWS for r in rows) or len(set(rows)) != len(rows):
+        raise OptionError("task", repr(task), "expected 'position', 'pose' or distinct names from "
+                          + ", ".join(TASK_ROWS))
+    return rows
+
+
+def spatial_task_jacobians(model: SpatialModel, q, task="position", data=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(J_theta, J_e)`` (r, n), (r, nq - n): the task rows of the end effector's Jacobian at q
+    (Damaren eq. 16-19 in 3-D: position rows in m, rotation rows in rad)."""
+    J = spatial_tip_jacobian(model, data or make_spatial_data(model), q)
+    J = J[[_JACOBIAN_ROW[r] for r in task_rows(task)]]
+    n = model.n_links
+    return J[:, :n].copy(), J[:, n:].copy()
+
+
+def spatial_endpoint_node_measure(model: SpatialModel, theta=None, task="position") -> np.ndarray:
+    """Damaren's ``J_alpha = |J_theta theta_a + J_e q_ea| / |J_theta theta_a|`` (eq. 33) of every
+    unconstrained vibration mode at ``(theta, q_e = 0)``, ascending frequency (see
+    :func:`spatial_modal`)."""
+    return spatial_modal(model, theta, "free", task).j_alpha
+
+
+def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="position") -> ModalResult:
+    """Unconstrained (``joints='free'``) or constrained (``'locked'``) modes of a spatial arm at theta.
+
+    The same :class:`~flexarm.linear.ModalResult` as the planar :func:`~flexarm.linear.modes`, with
+    3-D stations: ``x`` (n_links, G + 2) the root, the engine's Gauss stations and the tip; ``points``
+    (n_links, G + 2, 3) their world positions; ``shapes`` (m, n_links, G + 2, 3) their displacement per
+    unit modal amplitude. ``j_alpha`` is taken on ``task`` (:func:`spatial_task_jacobians`); a mode
+    the joints do not move (``J_theta theta_a = 0``: no joint torque excites it) has ``inf``.
+    """
+    _choice("joints", joints, JOINTS)
+    rows = task_rows(task)
+    data = make_spatial_data(model)
+    q = spatial_operating_point(model, theta)
+    n = model.n_links
+    M = spatial_mass_matrix(model, data, q)
+    Kt, _ = spatial_stiffness_matrix(model, q, data)
+    omega, zeta, V, rigid_omega, rigid_V = modal_solution(M, Kt, np.asarray(model.D), n, joints,
+                                                          _has_gravity(model))
+    ja = modal_jalpha(lambda: spatial_task_jacobians(model, q, rows, data), V, n, joints)
+    points, shapes = _station_shapes(model, q, V)
+    length = model.arrays.length[:, None]
+    x = np.hstack([np.zeros_like(length), model.arrays.station_x, length])
+    return ModalResult(
+        joints=joints, equilibrium="undeformed", theta_rad=q[:n].copy(), q_bar=q,
+        frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
+        rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=x, points=points,
+        shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
+
+
+def _station_shapes(model: SpatialModel, q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World stations (n_links, p, 3) at q and their displacements per unit amplitude of each
+    column of V (m, n_links, p, 3): central differences of the centre lines (exact for the
+    quadratic foreshortening; the joint rotations leave ~1e-12 relative at the step used)."""
+    from flexarm.sim.spatial_plot import spatial_centre_lines   # deferred: matplotlib-free but heavy
+
+    points = np.array(spatial_centre_lines(model, q))
+    scale = _coordinate_scale(model)
+    shapes = np.zeros((V.shape[1],) + points.shape)
+    for a in range(V.shape[1]):
+        h = 1e-6 / max(float(np.abs(V[:, a] / scale).max()), 1e-300)
+        plus = np.array(spatial_centre_lines(model, q + h * V[:, a]))
+        minus = np.array(spatial_centre_lines(model, q - h * V[:, a]))
+        shapes[a] = (plus - minus) / (2 * h)
+    return points, shapes
 
 
 def spatial_modes(model: SpatialModel, theta=None, joints: str = "free") -> np.ndarray:
@@ -40,16 +134,45 @@ def spatial_modes(model: SpatialModel, theta=None, joints: str = "free") -> np.n
     ----------
     joints : {'free', 'locked'}
     """
-    if joints not in ("free", "locked"):
-        raise OptionError("joints", repr(joints), "expected 'free' or 'locked'")
-    q0 = np.zeros(model.nq)
-    initial = model.spec.initial_theta
-    q0[:model.n_links] = theta if theta is not None else (initial if initial is not None else 0.0)
-    data = make_spatial_data(model)
-    M, K = spatial_mass_matrix(model, data, q0), spatial_stiffness(model, q0, data)
-    n = model.n_links
-    if joints == "locked":
-        M, K = M[n:, n:], K[n:, n:]
-    eig = scipy.linalg.eigh(K, M, eigvals_only=True)
-    omega = np.sqrt(np.clip(np.sort(eig), 0.0, None))
-    return omega[n:] / (2 * np.pi) if joints == "free" else omega / (2 * np.pi)
+    return spatial_modal(model, theta, joints).frequencies_hz
+
+
+def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None = None,
+                             scale: float | None = None, title: str = ""):
+    """Each mode's deformed arm over the undeformed one, in 3-D (the spatial Damaren Fig. 6).
+
+    ``count``: modes to draw (default all, at most 12); ``scale``: displacement magnification
+    (default: the largest displacement drawn as 15 % of the arm's reach). Written atomically to
+    ``path`` if given. Returns the Figure.
+    """
+    from flexarm.sim.plot import _pyplot, save_figure
+
+    m = min(result.n_modes if count is None else int(count), result.n_modes, 12)
+    if m == 0:
+        raise ModelError("plot_spatial_mode_shapes: the result has no vibration modes (rigid links?)")
+    cols = min(m, 4)
+    rows = int(np.ceil(m / cols))
+    fig = _pyplot().figure(figsize=(3.4 * cols, 3.4 * rows))
+    pts = result.points
+    reach = float(np.max(np.linalg.norm(pts.reshape(-1, 3), axis=1))) or 1.0
+    for a in range(m):
+        ax = fig.add_subplot(rows, cols, a + 1, projection="3d")
+        disp = result.shapes[a]
+        s = scale if scale is not None else 0.15 * reach / max(float(np.abs(disp).max()), 1e-300)
+        for i in range(pts.shape[0]):
+            ax.plot(*pts[i].T, color="0.7", lw=1.2, ls="--")
+            deformed = pts[i] + s * disp[i]
+            ax.plot(*deformed.T, lw=2, color=f"C{i}")
+            ax.scatter(*deformed[-1], color="k", s=8)
+        label = f"mode {a + 1}: {result.frequencies_hz[a]:.2f} Hz"
+        if np.isfinite(result.j_alpha[a]):
+            label += f"\nJ = {result.j_alpha[a]:.3g}"
+        ax.set_title(label, fontsize=9)
+        ax.tick_params(labelsize=6)
+        for axis_label, setter in zip("xyz", (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)):
+            setter(f"{axis_label} [m]", fontsize=7)
+    fig.suptitle(title or f"{'unconstrained' if result.joints == 'free' else 'constrained'} mode shapes, "
+                 f"theta = {np.round(np.degrees(result.theta_rad), 1).tolist()} deg", fontsize=10)
+    if path is not None:
+        save_figure(fig, os.fspath(path), option="path")
+    return fig

@@ -28,7 +28,7 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians, link_frames, point_jacobian, tip_deflections
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model
-from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _has_gravity
+from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _gravity_stiffness, _has_gravity
 from flexarm.linear.export import save_mat, save_npz, to_control
 
 OUTPUTS = ("theta", "theta_dot", "q", "v", "end_effector", "end_effector_dot", "end_effector_angle",
@@ -75,16 +75,9 @@ def stiffness_matrix(model: Model, q, data=None, step: float = 1e-4) -> tuple[np
     """
     data = _data(model, data)
     q = np.asarray(q, dtype=float)
-    nq = model.nq
-    Kg = np.zeros((nq, nq))
+    Kg = np.zeros((model.nq, model.nq))
     if _has_gravity(model):
-        h = step * _coordinate_scale(model)
-        for j in range(nq):
-            e = np.zeros(nq)
-            e[j] = h[j]
-            f = [gravity_forces(model, data, q + k * e) for k in (2, 1, -1, -2)]
-            Kg[:, j] = (-f[0] + 8.0 * f[1] - 8.0 * f[2] + f[3]) / (12.0 * h[j])
-        Kg = 0.5 * (Kg + Kg.T)
+        Kg = _gravity_stiffness(lambda qq: gravity_forces(model, data, qq), q, step * _coordinate_scale(model))
     return np.asarray(model.K) + Kg, Kg
 
 
@@ -370,6 +363,16 @@ class LinearModel:
         save_mat(self, path)
 
 
+def output_groups(outputs, allowed: Sequence[str]) -> tuple:
+    """The output group names (one name or a sequence; aliases resolved), each one of ``allowed``."""
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    outs = tuple(_ALIASES.get(o, o) for o in outputs)
+    for o in outs:
+        _choice("outputs", o, allowed)
+    return outs
+
+
 def linearize(model: Model, theta=None, equilibrium: str = "undeformed",
               outputs: Sequence[str] = ("theta", "theta_dot"), mu: float = 1.0, y_max=None,
               data=None) -> LinearModel:
@@ -394,21 +397,28 @@ def linearize(model: Model, theta=None, equilibrium: str = "undeformed",
     LinearModel
     """
     _choice("equilibrium", equilibrium, EQUILIBRIA)
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    outs = tuple(_ALIASES.get(o, o) for o in outputs)
-    for o in outs:
-        _choice("outputs", o, OUTPUTS)
+    outs = output_groups(outputs, OUTPUTS)
     mu = _finite_mu(mu)
     data = _data(model, data)
     q = operating_point(model, theta, equilibrium, data)
-    n, nq = model.n_links, model.nq
     M = mass_matrix(model, data, q)
     Kt, Kg = stiffness_matrix(model, q, data)
-    Dm = damping_matrix(model, q, data)
-    Bq = np.eye(nq, n)
+    rows = [_output_rows(model, q, o, mu, y_max) for o in outs]
+    z = np.zeros(model.nq)
+    return assemble_linear_model(model, q, M, Kt, Kg, damping_matrix(model, q, data), rows,
+                                 rnea(model, data, q, z, z), equilibrium, outs, mu)
+
+
+def assemble_linear_model(model, q: np.ndarray, M: np.ndarray, Kt: np.ndarray, Kg: np.ndarray,
+                          Dm: np.ndarray, rows: list, static: np.ndarray, equilibrium: str,
+                          outs: tuple, mu: float) -> LinearModel:
+    """The first-order model ``A = [[0, I], [-M^-1 K_t, -M^-1 D]]``, ``B = [[0], [M^-1 B_q]]`` and
+    the output map from the output groups ``rows`` ((C_q, C_v, names, y_bar) each), for any engine
+    (planar or spatial); ``static`` (nq,) is the inverse dynamics at rest at q."""
     import scipy.linalg   # deferred (start-up): only responses and linearisations need it
 
+    n, nq = model.n_links, model.nq
+    Bq = np.eye(nq, n)
     try:
         cho = scipy.linalg.cho_factor(M)
     except np.linalg.LinAlgError:
@@ -418,13 +428,10 @@ def linearize(model: Model, theta=None, equilibrium: str = "undeformed",
     MiB = scipy.linalg.cho_solve(cho, Bq)
     A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [-MiK, -MiD]])
     B = np.vstack([np.zeros((nq, n)), MiB])
-    rows = [_output_rows(model, q, o, mu, y_max) for o in outs]
     Cq = np.vstack([r[0] for r in rows]) if rows else np.zeros((0, nq))
     Cv = np.vstack([r[1] for r in rows]) if rows else np.zeros((0, nq))
     names = tuple(s for r in rows for s in r[2])
     ybar = np.concatenate([r[3] for r in rows]) if rows else np.zeros(0)
-    z = np.zeros(nq)
-    static = rnea(model, data, q, z, z)
     return LinearModel(
         A=A, B=B, C=np.hstack([Cq, Cv]), D=np.zeros((len(names), n)),
         state_names=tuple(model.q_names) + tuple(f"{s}_dot" for s in model.q_names),

@@ -90,22 +90,29 @@ def transfer_matrix(model: Model, theta=None, mu: float = 1.0, data=None,
     M = mass_matrix(model, data, q)
     K = np.asarray(model.K).copy()
     Jt, Je = task_jacobians(model, q, angle)
+    names = {1: ["n"], 2: ["x", "y"], 3: ["x", "y", "phi"]}[Jt.shape[0]]
+    return damaren_transfer(q[:n], M, K, Jt, Je, mu, names, _has_gravity(model))
+
+
+def damaren_transfer(theta: np.ndarray, M: np.ndarray, K: np.ndarray, Jt: np.ndarray, Je: np.ndarray,
+                     mu: float, task_names, gravity_ignored: bool) -> DamarenTransfer:
+    """Eq. 10-12 from the pieces at ``(theta, q_e = 0)``: M, K (nq, nq), the square J_theta (r, n)
+    and J_e (r, nq - n), for any engine; ``task_names`` (r,) label the task coordinates."""
     if Jt.shape[0] != Jt.shape[1] or abs(np.linalg.det(Jt)) < 1e-12 * max(1.0, np.abs(Jt).max()) ** Jt.shape[0]:
         raise ModelError("transfer_matrix: J_theta is not square and invertible at this configuration "
                          "(Damaren's u = J_theta^-T tau needs it; avoid theta2 = 0 or pi)")
+    n = theta.size
     w, V = _eig(K, M)
     Vv = V[:, n:]
     omega = np.sqrt(np.clip(w[n:], 0.0, None))
     b = (Jt @ Vv[:n]).T
     c = (Jt @ Vv[:n] + mu * (Je @ Vv[n:])).T
     R0 = Jt @ np.linalg.solve(M[:n, :n], Jt.T)
-    r = Jt.shape[0]
-    names = {1: ["n"], 2: ["x", "y"], 3: ["x", "y", "phi"]}[r]
-    return DamarenTransfer(mu=mu, theta_rad=q[:n].copy(), R0=0.5 * (R0 + R0.T), omega=omega, b=b, c=c,
-                           residues=np.einsum("ai,aj->aij", c, b), M=M, K=K, J_theta=Jt, J_e=Je,
-                           input_names=tuple(f"u_{s}" for s in names),
-                           output_names=tuple(f"{s}_mu_dot" for s in names),
-                           gravity_ignored=_has_gravity(model))
+    return DamarenTransfer(mu=mu, theta_rad=np.array(theta, dtype=float), R0=0.5 * (R0 + R0.T), omega=omega,
+                           b=b, c=c, residues=np.einsum("ai,aj->aij", c, b), M=M, K=K, J_theta=Jt, J_e=Je,
+                           input_names=tuple(f"u_{s}" for s in task_names),
+                           output_names=tuple(f"{s}_mu_dot" for s in task_names),
+                           gravity_ignored=gravity_ignored)
 
 
 @dataclass(frozen=True, eq=False)
