@@ -77,6 +77,12 @@ def test_a_planar_arm_read_as_spatial_gives_the_planar_jalpha_state_space_and_tr
     z_rows = [k for k, name in enumerate(s_lin.output_names) if name in ("z_ee",) or name.endswith(".z")]
     assert np.max(np.abs(s_lin.C[z_rows])) == 0.0      # nothing leaves the plane
 
+    p_sag = linearize(p_model, equilibrium="gravity", outputs=PLANAR_OUTPUTS)
+    s_sag = spatial_linearize(s_model, equilibrium="gravity", outputs=PLANAR_OUTPUTS)
+    assert _relative(s_sag.q_bar, p_sag.q_bar) < 1e-10     # the same static deflection
+    assert _relative(s_sag.A, p_sag.A) < 1e-10
+    assert _relative(s_sag.y_bar[planar_rows], p_sag.y_bar) < 1e-10
+
     if spec.n_links >= 2:   # Damaren's G(s) needs a square J_theta
         p_tf, s_tf = transfer_matrix(p_model, mu=0.7), spatial_transfer_matrix(s_model, mu=0.7, task=task)
         assert _relative(s_tf.omega, p_tf.omega) < 1e-10
@@ -92,7 +98,8 @@ def test_the_spatial_state_space_poles_are_the_spatial_modes():
     eigenvalues of A (a nonsymmetric eigenproblem of size 2 nq) against the modes (Cholesky
     reduction and a symmetric one of size nq). A's norm is set by its kHz torsion modes
     (omega^2 ~ 1e9 s^-2), so the nonsymmetric solver's error on the 6 Hz mode is about
-    eps |A| / omega ~ 1e-16 x 1e9 / 40 ~ 3e-9 rad/s, 1e-10 relative: 1e-8 is the bound."""
+    eps |A| / omega ~ 1e-16 x 1e9 / 40 ~ 3e-9 rad/s, 1e-10 relative at worst (observed 1.4e-12):
+    the bound is 1e-9."""
     spec = load_example("spatial_waist")
     spec = replace(spec, links=tuple(replace(link, damping_ratio=0.0) for link in spec.links))
     model = build_spatial_model(spec)
@@ -103,20 +110,20 @@ def test_the_spatial_state_space_poles_are_the_spatial_modes():
     vibration = poles[poles.imag > 0.5 * result.omega[0]]     # the rigid (pendulum) poles are far below
     vibration = vibration[np.argsort(vibration.imag)]
     assert vibration.size == result.n_modes
-    assert np.max(np.abs(vibration.real) / vibration.imag) < 1e-8      # undamped: on the axis
-    assert np.max(np.abs(vibration.imag / result.omega - 1)) < 1e-8
+    assert np.max(np.abs(vibration.real) / vibration.imag) < 1e-9      # undamped: on the axis
+    assert np.max(np.abs(vibration.imag / result.omega - 1)) < 1e-9
 
 
 # --------------------------------------------------------------------------------------------
 # (c) against finite differences of two independent forward dynamics
 # --------------------------------------------------------------------------------------------
-def _fd_first_order(forward, q0, n, step=1e-6):
-    """A, B of ``x' = (v, forward(q, v, tau))`` at (q0, 0, 0) by central differences."""
-    nq = q0.size
+def _fd_first_order(forward, q0, tau0, step=1e-6):
+    """A, B of ``x' = (v, forward(q, v, tau))`` at (q0, 0, tau0) by central differences."""
+    nq, n = q0.size, tau0.size
     A = np.zeros((2 * nq, 2 * nq))
     A[:nq, nq:] = np.eye(nq)
     B = np.zeros((2 * nq, n))
-    zero_v, zero_tau = np.zeros(nq), np.zeros(n)
+    zero_v, zero_tau = np.zeros(nq), tau0
     for j in range(nq):
         e = np.zeros(nq)
         e[j] = step
@@ -125,7 +132,7 @@ def _fd_first_order(forward, q0, n, step=1e-6):
     for j in range(n):
         e = np.zeros(n)
         e[j] = step
-        B[nq:, j] = (forward(q0, zero_v, e) - forward(q0, zero_v, -e)) / (2 * step)
+        B[nq:, j] = (forward(q0, zero_v, tau0 + e) - forward(q0, zero_v, tau0 - e)) / (2 * step)
     return A, B
 
 
@@ -141,19 +148,29 @@ def _responses(A, B, C, t, u):
     return np.array(step), np.array(impulse)
 
 
-def test_step_and_impulse_responses_match_finite_differences_of_two_forward_dynamics():
+@pytest.mark.parametrize("gravity", [False, True])
+def test_step_and_impulse_responses_match_finite_differences_of_two_forward_dynamics(gravity):
     """A random three-joint spatial arm (random axes and mounts, 3x3 bodies, geared rotors,
-    (1 + 1 + 1) modes per link, 2 % damping) without gravity, so that (theta, 0) is an
-    equilibrium. The linear model (mass matrix, K, D) against central differences (step 1e-6)
-    of (i) the engine's articulated-body forward dynamics and (ii) the Lagrangian reference's:
-    truncation ~1e-12 and round-off ~eps / step ~ 1e-10 relative, so 1e-6 on A and B and on
-    2 s of step and impulse responses of the tip position and the joint angles. The end-effector
-    rows of C against central differences of the reference's tip position."""
-    spec = replace(random_spatial_arm(3, (1, 1, 1), seed=4, damping=0.02, stiffness=0.05), gravity=(0.0, 0.0, 0.0))
+    (1 + 1 + 1) modes per link, 2 % damping), without gravity (every (theta, 0) is an equilibrium)
+    or with a random 3-D gravity about the static deflection, held by the joint torques tau_bar
+    (then the gravity stiffness is tested as well). The linear model (mass matrix, K_t, D) against
+    central differences (step 1e-6) of (i) the engine's articulated-body forward dynamics and
+    (ii) the Lagrangian reference's, about (q_bar, 0, tau_bar): truncation ~1e-12, round-off
+    ~eps |tau_bar| / step (the accelerations at rest are differences of forces of order tau_bar,
+    up to 23 N m here) ~ 1e-9 relative; observed 1e-11 (A) to 4e-11 (responses) without gravity
+    and 1.3e-9 (B, responses) about the sagged and unstable gravity equilibrium (its responses
+    grow 1e4 times in the 2 s), so the bound is 1e-7 on A, B and 2 s of step and impulse responses
+    of the joint angles and the tip position. The end-effector rows of C against central
+    differences of the reference's tip position."""
+    spec = random_spatial_arm(3, (1, 1, 1), seed=4, damping=0.02, stiffness=0.05)
+    spec = spec if gravity else replace(spec, gravity=(0.0, 0.0, 0.0))
     model = build_spatial_model(spec)
     ref = SpatialLagrangianArm(spec)
     theta = np.array([0.4, -0.8, 1.3])
-    lin = spatial_linearize(model, theta, outputs=("theta", "end_effector"))
+    lin = spatial_linearize(model, theta, outputs=("theta", "end_effector"),
+                            equilibrium="gravity" if gravity else "undeformed")
+    assert np.max(np.abs(lin.residual)) < 1e-9 * max(1.0, np.max(np.abs(lin.tau_bar)))
+    assert (np.max(np.abs(lin.q_bar[3:])) > 1e-3) == gravity     # the arm sags under gravity
     q0 = lin.q_bar
     data = make_spatial_data(model)
     engines = {"articulated": lambda q, v, tau: spatial_forward_dynamics(model, data, q, v, tau),
@@ -162,12 +179,12 @@ def test_step_and_impulse_responses_match_finite_differences_of_two_forward_dyna
     u = np.array([0.3, -0.2, 0.1])
     step, impulse = _responses(lin.A, lin.B, lin.C, t, u)
     for name, forward in engines.items():
-        A, B = _fd_first_order(forward, q0, model.n_links)
-        assert _relative(lin.A, A) < 1e-6, name
-        assert _relative(lin.B, B) < 1e-6, name
+        A, B = _fd_first_order(forward, q0, lin.tau_bar)
+        assert _relative(lin.A, A) < 1e-7, name
+        assert _relative(lin.B, B) < 1e-7, name
         fd_step, fd_impulse = _responses(A, B, lin.C, t, u)
-        assert _relative(step, fd_step) < 1e-6, name
-        assert _relative(impulse, fd_impulse) < 1e-6, name
+        assert _relative(step, fd_step) < 1e-7, name
+        assert _relative(impulse, fd_impulse) < 1e-7, name
     assert np.max(np.abs(step[-1])) > 1e-3          # the arm did move
     h = 1e-6
     C_tip = np.array([(ref.end_effector(q0 + h * e)[0] - ref.end_effector(q0 - h * e)[0]) / (2 * h)
@@ -248,11 +265,11 @@ def test_flexarm_modes_on_a_spatial_arm_prints_jalpha_and_writes_the_export_and_
 
 
 def test_spatial_linear_mistakes_are_one_line_errors():
-    """A task row or an output group that does not exist, and the gravity equilibrium."""
+    """A task row, an output group or an equilibrium that does not exist."""
     model = build_spatial_model(load_example("spatial_waist"))
     with pytest.raises(OptionError, match="task"):
         spatial_modal(model, task=("x", "w"))
     with pytest.raises(OptionError, match="outputs"):
         spatial_linearize(model, outputs=("root_strain",))
     with pytest.raises(OptionError, match="equilibrium"):
-        spatial_linearize(model, equilibrium="gravity")
+        spatial_linearize(model, equilibrium="sagging")

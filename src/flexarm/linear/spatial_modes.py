@@ -22,7 +22,7 @@ from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import ModelError, OptionError
 from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
 from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution
-from flexarm.linear.state_space import _coordinate_scale
+from flexarm.linear.state_space import EQUILIBRIA, _coordinate_scale, newton_equilibrium
 
 __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
            "spatial_task_jacobians", "spatial_endpoint_node_measure", "spatial_modal", "spatial_modes",
@@ -34,25 +34,42 @@ TASKS = {"position": ("x", "y", "z"), "pose": TASK_ROWS}
 _JACOBIAN_ROW = {"x": 3, "y": 4, "z": 5, "rx": 0, "ry": 1, "rz": 2}   # of spatial_tip_jacobian
 
 
-def spatial_operating_point(model: SpatialModel, theta=None) -> np.ndarray:
-    """``q0 = (theta, q_e = 0)`` (nq,); theta (n_links,) defaults to the arm's initial_theta."""
+def spatial_operating_point(model: SpatialModel, theta=None, equilibrium: str = "undeformed",
+                            data=None) -> np.ndarray:
+    """``q0`` (nq,): ``(theta, 0)`` for ``'undeformed'``, ``(theta, q_e*)`` for ``'gravity'`` (the
+    static deflection under gravity at fixed joint angles, Newton as the planar
+    :func:`~flexarm.linear.static_equilibrium`); theta (n_links,) defaults to initial_theta."""
+    _choice("equilibrium", equilibrium, EQUILIBRIA)
+    n = model.n_links
     q = np.zeros(model.nq)
-    q[:model.n_links] = joint_angles(model, theta)
-    return q
+    q[:n] = joint_angles(model, theta)
+    if equilibrium == "undeformed" or model.nq == n or not _has_gravity(model):
+        return q
+    data = data or make_spatial_data(model)
+    zero = np.zeros(model.nq)
+    a = model.arrays
+    masses = float(a.tip_mass.sum() + a.root_mass.sum()) + sum(link.mass for link in model.spec.links)
+    scale = max(float(np.linalg.norm(model.gravity)) * masses,
+                float(np.abs(_gravity_forces(model, data, q)[n:]).max()))
+    return newton_equilibrium(q, n, lambda qq: spatial_rnea(model, data, qq, zero, zero)[n:],
+                              lambda qq: spatial_stiffness_matrix(model, qq, data)[0], scale, 1e-12, 50)
+
+
+def _gravity_forces(model: SpatialModel, data, q: np.ndarray) -> np.ndarray:
+    """``g(q) = rnea(q, 0, 0) - rnea(q, 0, 0, gravity=False)`` (nq,): minus the generalised weight."""
+    zero = np.zeros(model.nq)
+    return spatial_rnea(model, data, q, zero, zero) - spatial_rnea(model, data, q, zero, zero, gravity=False)
 
 
 def spatial_stiffness_matrix(model: SpatialModel, q, data=None, step: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
     """``(K_t, K_g)`` (nq, nq) at rest at q: ``K_t = K + dg/dq``, the gravity part ``K_g`` by the
     fourth-order differences of the planar :func:`~flexarm.linear.stiffness_matrix` (steps ``step``
-    x 1 rad or x the link length) of ``g(q) = rnea(q, 0, 0) - rnea(q, 0, 0, gravity=False)``."""
+    x 1 rad or x the link length) of :func:`_gravity_forces`."""
     data = data or make_spatial_data(model)
     q = np.asarray(q, dtype=float)
-    zero = np.zeros(model.nq)
     Kg = np.zeros((model.nq, model.nq))
     if _has_gravity(model):
-        def gravity(qq):
-            return spatial_rnea(model, data, qq, zero, zero) - spatial_rnea(model, data, qq, zero, zero, gravity=False)
-        Kg = _gravity_stiffness(gravity, q, step * _coordinate_scale(model))
+        Kg = _gravity_stiffness(lambda qq: _gravity_forces(model, data, qq), q, step * _coordinate_scale(model))
     return np.asarray(model.K) + Kg, Kg
 
 
@@ -81,7 +98,8 @@ def spatial_endpoint_node_measure(model: SpatialModel, theta=None, task="positio
     return spatial_modal(model, theta, "free", task).j_alpha
 
 
-def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="position") -> ModalResult:
+def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="position",
+                  equilibrium: str = "undeformed") -> ModalResult:
     """Unconstrained (``joints='free'``) or constrained (``'locked'``) modes of a spatial arm at theta.
 
     The same :class:`~flexarm.linear.ModalResult` as the planar :func:`~flexarm.linear.modes`, with
@@ -89,11 +107,13 @@ def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="p
     (n_links, G + 2, 3) their world positions; ``shapes`` (m, n_links, G + 2, 3) their displacement per
     unit modal amplitude. ``j_alpha`` is taken on ``task`` (:func:`spatial_task_jacobians`); a mode
     the joints do not move (``J_theta theta_a = 0``: no joint torque excites it) has ``inf``.
+    ``equilibrium``: about ``q_e = 0`` or the static deflection under gravity
+    (:func:`spatial_operating_point`).
     """
     _choice("joints", joints, JOINTS)
     rows = task_rows(task)
     data = make_spatial_data(model)
-    q = spatial_operating_point(model, theta)
+    q = spatial_operating_point(model, theta, equilibrium, data)
     n = model.n_links
     M = spatial_mass_matrix(model, data, q)
     Kt, _ = spatial_stiffness_matrix(model, q, data)
@@ -104,7 +124,7 @@ def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="p
     length = model.arrays.length[:, None]
     x = np.hstack([np.zeros_like(length), model.arrays.station_x, length])
     return ModalResult(
-        joints=joints, equilibrium="undeformed", theta_rad=q[:n].copy(), q_bar=q,
+        joints=joints, equilibrium=equilibrium, theta_rad=q[:n].copy(), q_bar=q,
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
         rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=x, points=points,
         shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)

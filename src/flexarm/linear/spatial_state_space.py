@@ -1,4 +1,4 @@
-"""The linear model and Damaren's transfer matrix of a spatial arm about ``(theta, q_e = 0)``
+"""The linear model and Damaren's transfer matrix of a spatial arm about ``(theta, q_e_bar)``
 (docs/spatial.md section 10): :func:`spatial_linearize` -> :class:`~flexarm.linear.LinearModel`
 (the planar class: the same A, B, C, D, names, ``.npz`` / ``.mat`` files) and
 :func:`spatial_transfer_matrix` -> :class:`~flexarm.linear.DamarenTransfer`.
@@ -6,8 +6,8 @@
 ``M dq'' + D dq' + K_t dq = B_q du`` with the spatial engine's M, D and
 ``K_t = K + dg/dq`` (:func:`~flexarm.linear.spatial_modes.spatial_stiffness_matrix`), the
 velocity terms being quadratic in v. Without gravity every ``(theta, 0)`` is an equilibrium;
-under gravity the elastic rows of the static forces are left in ``residual`` (as the planar
-``equilibrium='undeformed'``).
+under gravity ``equilibrium='gravity'`` linearises about the static deflection, and
+``'undeformed'`` leaves the elastic rows of the static forces in ``residual`` (as the planar).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import numpy as np
 from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix, spatial_rnea,
                                              spatial_tip_jacobian, spatial_tip_pose)
 from flexarm.engine.spatial_model import SpatialModel
-from flexarm.errors import OptionError
 from flexarm.linear._common import _finite_mu, _has_gravity
 from flexarm.linear.spatial_modes import (spatial_operating_point, spatial_stiffness_matrix,
                                           spatial_task_jacobians, task_rows)
@@ -96,7 +95,7 @@ def _output_rows(model: SpatialModel, data, q: np.ndarray, name: str, mu: float)
 
 def spatial_linearize(model: SpatialModel, theta=None, outputs: Sequence[str] = ("theta", "theta_dot"),
                       mu: float = 1.0, equilibrium: str = "undeformed") -> LinearModel:
-    """Linearise the spatial arm about ``(theta, q_e = 0)``, ``v = 0``.
+    """Linearise the spatial arm about ``(theta, q_e_bar)``, ``v = 0``.
 
     Parameters
     ----------
@@ -107,25 +106,23 @@ def spatial_linearize(model: SpatialModel, theta=None, outputs: Sequence[str] = 
         Output groups from :data:`SPATIAL_OUTPUTS` (aliases as the planar linearize), in order.
     mu : float
         Damaren's mu for the 'mu_tip' / 'mu_tip_rate' outputs.
-    equilibrium : {'undeformed'}
-        The static deflection under gravity is not available for spatial arms yet.
+    equilibrium : {'undeformed', 'gravity'}
+        ``q_e_bar = 0``, or the static deflection under gravity (:func:`spatial_operating_point`).
 
     Returns
     -------
     LinearModel
     """
-    if equilibrium != "undeformed":
-        raise OptionError("equilibrium", repr(equilibrium), "expected 'undeformed' for a spatial arm")
     outs = output_groups(outputs, SPATIAL_OUTPUTS)
     mu = _finite_mu(mu)
     data = make_spatial_data(model)
-    q = spatial_operating_point(model, theta)
+    q = spatial_operating_point(model, theta, equilibrium, data)
     M = spatial_mass_matrix(model, data, q)
     Kt, Kg = spatial_stiffness_matrix(model, q, data)
     rows = [_output_rows(model, data, q, o, mu) for o in outs]
     zero = np.zeros(model.nq)
     return assemble_linear_model(model, q, M, Kt, Kg, np.asarray(model.D), rows,
-                                 spatial_rnea(model, data, q, zero, zero), "undeformed", outs, mu)
+                                 spatial_rnea(model, data, q, zero, zero), equilibrium, outs, mu)
 
 
 def spatial_transfer_matrix(model: SpatialModel, theta=None, mu: float = 1.0, task="position") -> DamarenTransfer:

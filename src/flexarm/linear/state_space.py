@@ -125,20 +125,26 @@ def static_equilibrium(model: Model, theta=None, data=None, tol: float = 1e-12,
     if nq == n or not _has_gravity(model):
         return q
     z = np.zeros(nq)
-
-    def residual(qq):
-        return rnea(model, data, qq, z, z)[n:]
-
-    r = residual(q)
     # the weight of the arm (N) sets the scale of the modal forces; the transverse gravity load
     # alone would be zero for a link that hangs straight along gravity
-    weight = float(np.hypot(*model.gravity)) * (float(model.tip_mass.sum())
-                                                + sum(link.mass for link in model.spec.links))
-    scale = max(weight, float(np.abs(gravity_forces(model, data, q)[n:]).max()), 1e-300)
+    weight = float(np.linalg.norm(model.gravity)) * (float(model.tip_mass.sum())
+                                                     + sum(link.mass for link in model.spec.links))
+    scale = max(weight, float(np.abs(gravity_forces(model, data, q)[n:]).max()))
+    return newton_equilibrium(q, n, lambda qq: rnea(model, data, qq, z, z)[n:],
+                              lambda qq: stiffness_matrix(model, qq, data)[0], scale, tol, max_iter)
+
+
+def newton_equilibrium(q: np.ndarray, n: int, residual, stiffness, scale: float, tol: float,
+                       max_iter: int) -> np.ndarray:
+    """Newton on the elastic coordinates from q (nq,) until ``|residual(q)| <= tol scale``, with the
+    tangent stiffness ``stiffness(q)`` (nq, nq) and step halving, for any engine; ``residual(q)``
+    is the elastic rows of the static forces (N)."""
+    scale = max(scale, 1e-300)
+    r = residual(q)
     for _ in range(max_iter):
         if np.abs(r).max() <= tol * scale:
             return q
-        Kt, _ = stiffness_matrix(model, q, data)
+        Kt = stiffness(q)
         try:
             dq = -np.linalg.solve(Kt[n:, n:], r)
         except np.linalg.LinAlgError:
