@@ -236,6 +236,19 @@ def test_jalpha_of_a_spatial_link_rotated_out_of_plane_is_the_pinned_free_beams(
     assert np.max(np.abs(result.j_alpha[swing] - planar_result.j_alpha)) < 1e-10
 
 
+def test_the_3d_mode_shapes_move_the_tip_as_the_reference_jacobian_says():
+    """Each mode's drawn tip displacement (central differences of the centre lines, ~1e-12) is
+    the reference's end-effector Jacobian (its own chain of frames) times the mode vector, and
+    each link's root follows the previous link's tip: 1e-8 relative."""
+    spec = load_example("spatial_waist")
+    model, ref = build_spatial_model(spec), SpatialLagrangianArm(spec)
+    result = spatial_modal(model, theta=[0.3, -0.5, 1.2])
+    expected_tip = (ref.end_effector_jacobian(result.q_bar)[3:] @ result.vectors).T      # (m, 3)
+    assert _relative(result.shapes[:, -1, -1], expected_tip) < 1e-8
+    assert np.max(np.abs(result.shapes[:, 1:, 0] - result.shapes[:, :-1, -1])) < 1e-8 * np.abs(expected_tip).max()
+    assert np.max(np.abs(result.points[-1, -1] - ref.end_effector(result.q_bar)[0])) < 1e-13
+
+
 # --------------------------------------------------------------------------------------------
 # The command line
 # --------------------------------------------------------------------------------------------
@@ -262,6 +275,11 @@ def test_flexarm_modes_on_a_spatial_arm_prints_jalpha_and_writes_the_export_and_
     assert main(["modes", "spatial_waist"]) == 0
     text = capsys.readouterr().out
     assert "J_alpha" in text and "spatial arm" in text
+    assert main(["modes", "spatial_waist", "--task", "pose", "--json"]) == 0
+    pose = spatial_modal(model, task="pose").j_alpha
+    assert np.allclose(json.loads(capsys.readouterr().out)["j_alpha"], pose, rtol=1e-12, atol=0)
+    assert main(["modes", "damaren1998", "--task", "pose"]) == 2
+    assert "--task 'pose'" in capsys.readouterr().err
 
 
 def test_spatial_linear_mistakes_are_one_line_errors():

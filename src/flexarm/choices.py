@@ -24,6 +24,9 @@ JOINT_EFFORT_UNITS = {"revolute": "N m", "prismatic": "N"}
 SPACES = ("planar", "spatial")
 """What an arm file describes: a planar arm (the default) or a spatial one (docs/spatial.md)."""
 
+SPATIAL_TASKS = ("position", "pose")
+"""End-effector tasks of a spatial arm's J_alpha: the tip position, or its position and rotation."""
+
 MOTOR_MODELS = ("complete", "approximate")
 """Rotor models: gyroscopic coupling kept (complete) or Bascetta's approximation."""
 

@@ -27,7 +27,7 @@ FLAGS = {
     "max_wall_s": "--max-wall",
     # model and analyses
     "modes_per_link": "--modes-per-link", "motor_model": "--motor-model", "theta": "--theta",
-    "joints": "--joints", "sections": "--sections", "gravity": "--gravity", "link": "--link",
+    "joints": "--joints", "task": "--task", "sections": "--sections", "gravity": "--gravity", "link": "--link",
     # sweep
     "parameters": "--param", "metrics": "--metric", "run": "--simulate", "design": "--design",
     "samples": "--samples", "seed": "--seed", "scheduler": "--scheduler", "workers": "--workers",

@@ -3,7 +3,7 @@ export (:mod:`flexarm.linear`)."""
 
 from __future__ import annotations
 
-from flexarm.choices import JOINT_UNITS
+from flexarm.choices import JOINT_UNITS, SPATIAL_TASKS
 from flexarm.cli.options import (build_arm_model, check_output, format_joint_coordinates,
                                  joint_coordinates, model_options, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
@@ -40,6 +40,8 @@ def register(add, arm_args) -> None:
     p.add_argument("--joints", choices=("free", "locked"), default="free", help="default free")
     p.add_argument("--json", action="store_true", help="print the modes as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw the mode shapes (Damaren Fig. 6)")
+    p.add_argument("--task", choices=SPATIAL_TASKS, default=None,
+                   help="spatial arms: J_alpha on the tip position (default) or its pose (position and rotation)")
     p.add_argument("--export", metavar="FILE.npz|.mat",
                    help="save the linear state-space model (A, B, C, D and names) at theta")
 
@@ -68,7 +70,8 @@ def command_modes(args) -> int:
         out(dumps_json({**summary, "files": files}))
         return 0
     at = format_joint_coordinates(result.theta_rad, kinds)
-    space = " (spatial arm; J_alpha on the 3-D tip position)" if spec.space == "spatial" else ""
+    space = ("" if spec.space != "spatial" else " (spatial arm)" if args.joints == "locked" else
+             f" (spatial arm; J_alpha on the tip {args.task or 'position'})")
     out(f"{spec.name or 'arm'}: {args.joints} joints at theta = ({at}), nq = {model.nq}{space}")
     rows = [[k + 1, f, z, j] for k, (f, z, j) in enumerate(zip(
         summary["frequencies_hz"], summary["damping_ratios"], summary["j_alpha"]))]
@@ -81,6 +84,9 @@ def _planar_analysis(spec, args) -> tuple:
     """(model, joint kinds, ModalResult, plot function, linearize function) of a planar arm."""
     from flexarm.linear import linearize, modes, plot_mode_shapes
 
+    if args.task:
+        raise OptionError("--task", repr(args.task), "a planar arm's task follows its number of links "
+                          "(flexarm docs linear); --task is for a spatial arm")
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     theta = None if args.theta is None else joint_coordinates("--theta", args.theta, model.joint_kinds)
     return model, model.joint_kinds, modes(model, theta, joints=args.joints), plot_mode_shapes, linearize
@@ -98,4 +104,5 @@ def _spatial_analysis(spec, args) -> tuple:
     model = build_spatial_model(spec, not args.no_stiffening, args.motor_model)
     kinds = ("revolute",) * model.n_links
     theta = None if args.theta is None else joint_coordinates("--theta", args.theta, kinds)
-    return model, kinds, spatial_modal(model, theta, joints=args.joints), plot_spatial_mode_shapes, spatial_linearize
+    result = spatial_modal(model, theta, joints=args.joints, task=args.task or "position")
+    return model, kinds, result, plot_spatial_mode_shapes, spatial_linearize

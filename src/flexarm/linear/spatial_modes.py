@@ -15,6 +15,7 @@ import os
 
 import numpy as np
 
+from flexarm.choices import SPATIAL_TASKS
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix, spatial_rnea,
                                              spatial_tip_jacobian)
@@ -30,7 +31,7 @@ __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_m
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
 """End-effector task coordinates: world position (m) and small world rotation (rad)."""
-TASKS = {"position": ("x", "y", "z"), "pose": TASK_ROWS}
+TASKS = dict(zip(SPATIAL_TASKS, (("x", "y", "z"), TASK_ROWS)))
 _JACOBIAN_ROW = {"x": 3, "y": 4, "z": 5, "rx": 0, "ry": 1, "rz": 2}   # of spatial_tip_jacobian
 
 
@@ -157,6 +158,15 @@ def spatial_modes(model: SpatialModel, theta=None, joints: str = "free") -> np.n
     return spatial_modal(model, theta, joints).frequencies_hz
 
 
+def _equal_axes(ax, points: np.ndarray) -> None:
+    """One scale on x, y and z: a cube around the points (a straight arm stays straight)."""
+    centre = 0.5 * (points.max(axis=0) + points.min(axis=0))
+    half = 0.5 * float(np.max(points.max(axis=0) - points.min(axis=0))) or 1.0
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - half, c + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+
+
 def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None = None,
                              scale: float | None = None, title: str = ""):
     """Each mode's deformed arm over the undeformed one, in 3-D (the spatial Damaren Fig. 6).
@@ -179,11 +189,12 @@ def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None =
         ax = fig.add_subplot(rows, cols, a + 1, projection="3d")
         disp = result.shapes[a]
         s = scale if scale is not None else 0.15 * reach / max(float(np.abs(disp).max()), 1e-300)
+        deformed = pts + s * disp
         for i in range(pts.shape[0]):
             ax.plot(*pts[i].T, color="0.7", lw=1.2, ls="--")
-            deformed = pts[i] + s * disp[i]
-            ax.plot(*deformed.T, lw=2, color=f"C{i}")
-            ax.scatter(*deformed[-1], color="k", s=8)
+            ax.plot(*deformed[i].T, lw=2, color=f"C{i}")
+            ax.scatter(*deformed[i, -1], color="k", s=8)
+        _equal_axes(ax, np.concatenate([pts.reshape(-1, 3), deformed.reshape(-1, 3), np.zeros((1, 3))]))
         label = f"mode {a + 1}: {result.frequencies_hz[a]:.2f} Hz"
         if np.isfinite(result.j_alpha[a]):
             label += f"\nJ = {result.j_alpha[a]:.3g}"
@@ -193,6 +204,7 @@ def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None =
             setter(f"{axis_label} [m]", fontsize=7)
     fig.suptitle(title or f"{'unconstrained' if result.joints == 'free' else 'constrained'} mode shapes, "
                  f"theta = {np.round(np.degrees(result.theta_rad), 1).tolist()} deg", fontsize=10)
+    fig.subplots_adjust(hspace=0.3, wspace=0.15)
     if path is not None:
         save_figure(fig, os.fspath(path), option="path")
     return fig
