@@ -17,11 +17,12 @@ import scipy.linalg
 from flexarm.arm.examples import load_example
 from flexarm.arm.spec import ArmSpec, Link, SpatialLink
 from flexarm.engine.model import build_model
-from flexarm.engine.spatial_dynamics import make_spatial_data, spatial_forward_dynamics
+from flexarm.engine.spatial_dynamics import make_spatial_data, spatial_forward_dynamics, spatial_mass_matrix
 from flexarm.engine.spatial_model import build_spatial_model
 from flexarm.errors import OptionError
-from flexarm.linear import linearize, load_npz, modes, transfer_matrix
-from flexarm.linear.spatial_modes import spatial_endpoint_node_measure, spatial_modal
+from flexarm.linear import lemma1_residual, linearize, load_npz, modes, transfer_matrix
+from flexarm.linear.spatial_modes import (spatial_endpoint_node_measure, spatial_lemma1_residual, spatial_modal,
+                                          spatial_task_jacobians)
 from flexarm.linear.spatial_state_space import spatial_linearize, spatial_transfer_matrix
 from reference.spatial_lagrange import SpatialLagrangianArm
 from spatial_arms import random_spatial_arm
@@ -83,7 +84,8 @@ def test_a_planar_arm_read_as_spatial_gives_the_planar_jalpha_state_space_and_tr
     assert _relative(s_sag.A, p_sag.A) < 1e-10
     assert _relative(s_sag.y_bar[planar_rows], p_sag.y_bar) < 1e-10
 
-    if spec.n_links >= 2:   # Damaren's G(s) needs a square J_theta
+    if spec.n_links >= 2:   # Damaren's G(s) and Lemma 1 need a square J_theta
+        assert _relative(spatial_lemma1_residual(s_model, task=task), lemma1_residual(p_model)) < 1e-10
         p_tf, s_tf = transfer_matrix(p_model, mu=0.7), spatial_transfer_matrix(s_model, mu=0.7, task=task)
         assert _relative(s_tf.omega, p_tf.omega) < 1e-10
         assert _relative(s_tf(s), p_tf(s)) < 1e-10
@@ -112,6 +114,28 @@ def test_the_spatial_state_space_poles_are_the_spatial_modes():
     assert vibration.size == result.n_modes
     assert np.max(np.abs(vibration.real) / vibration.imag) < 1e-9      # undamped: on the axis
     assert np.max(np.abs(vibration.imag / result.omega - 1)) < 1e-9
+
+
+def test_lemma1_predicts_every_modes_tip_motion_on_the_spatial_arm():
+    """Without gravity the joint rows of the eigenproblem read M_thth theta_a + M_thetae q_ea = 0
+    (omega_a > 0), so the tip motion of mode a is ``J_theta theta_a + J_e q_ea = J_theta M_thth^-1 R
+    q_ea`` with Lemma 1's R: the residual (M, the Jacobians, one solve) against the modes (the
+    eigen-solver's vectors) on the waist arm's 3-D position task. The vectors carry ~1e-12 of the
+    solver's round-off relative to the largest mode component: 1e-8 relative to |J_theta theta_a|."""
+    spec = replace(load_example("spatial_waist"), gravity=(0.0, 0.0, 0.0))
+    model = build_spatial_model(spec)
+    theta = np.array([0.2, 0.7, -1.1])
+    result = spatial_modal(model, theta)
+    R = spatial_lemma1_residual(model, theta)
+    Jt, _ = spatial_task_jacobians(model, result.q_bar)
+    n, V = model.n_links, result.vectors
+    M_thth = spatial_mass_matrix(model, make_spatial_data(model), result.q_bar)[:n, :n]
+    predicted = Jt @ np.linalg.solve(M_thth, R @ V[n:])
+    rigid = Jt @ V[:n]
+    finite = np.isfinite(result.j_alpha)
+    assert np.all(finite) and np.max(np.abs(R)) > 1e-3          # no node: R is not zero
+    assert np.allclose(np.linalg.norm(predicted, axis=0) / np.linalg.norm(rigid, axis=0), result.j_alpha,
+                       rtol=1e-8, atol=0)
 
 
 # --------------------------------------------------------------------------------------------

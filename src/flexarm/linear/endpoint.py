@@ -72,9 +72,13 @@ def lemma1_residual(model: Model, theta=None, data=None, normalized: bool = Fals
     """
     data = _data(model, data)
     q = operating_point(model, theta, "undeformed", data)
-    n = model.n_links
-    M = mass_matrix(model, data, q)
-    Jt, Je = task_jacobians(model, q, angle)
+    return lemma1_matrix(mass_matrix(model, data, q), *task_jacobians(model, q, angle), normalized)
+
+
+def lemma1_matrix(M: np.ndarray, Jt: np.ndarray, Je: np.ndarray, normalized: bool) -> np.ndarray:
+    """``M_thth J_theta^-1 J_e - M_thetae`` from M (nq, nq) and the square task Jacobians, for any
+    engine (see :func:`lemma1_residual`)."""
+    n = Jt.shape[1]
     if Jt.shape[0] != Jt.shape[1]:
         raise ModelError(f"lemma1_residual: J_theta is {Jt.shape[0]}x{Jt.shape[1]}, not square")
     try:

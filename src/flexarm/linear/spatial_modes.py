@@ -22,11 +22,13 @@ from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_mat
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import ModelError, OptionError
 from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
+from flexarm.linear.endpoint import lemma1_matrix
 from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution
 from flexarm.linear.state_space import EQUILIBRIA, _coordinate_scale, newton_equilibrium
 
 __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
-           "spatial_task_jacobians", "spatial_endpoint_node_measure", "spatial_modal", "spatial_modes",
+           "spatial_task_jacobians", "spatial_endpoint_node_measure", "spatial_lemma1_residual",
+           "spatial_modal", "spatial_modes",
            "plot_spatial_mode_shapes"]
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
@@ -97,6 +99,16 @@ def spatial_endpoint_node_measure(model: SpatialModel, theta=None, task="positio
     unconstrained vibration mode at ``(theta, q_e = 0)``, ascending frequency (see
     :func:`spatial_modal`)."""
     return spatial_modal(model, theta, "free", task).j_alpha
+
+
+def spatial_lemma1_residual(model: SpatialModel, theta=None, task="position", normalized: bool = False) -> np.ndarray:
+    """Damaren's Lemma 1, ``M_thth J_theta^-1 J_e - M_thetae`` (n, N_e) at ``(theta, 0)``: zero iff
+    every unconstrained mode has a node at the end effector on ``task`` (whose J_theta must be
+    square: 'position' for three joints); ``normalized``: divided by ``|M_thetae|_F``."""
+    data = make_spatial_data(model)
+    q = spatial_operating_point(model, theta)
+    Jt, Je = spatial_task_jacobians(model, q, task, data)
+    return lemma1_matrix(spatial_mass_matrix(model, data, q), Jt, Je, normalized)
 
 
 def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="position",
