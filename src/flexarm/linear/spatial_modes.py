@@ -1,5 +1,5 @@
 """Vibration modes, Damaren's endpoint-node measure and mode-shape pictures of a spatial arm
-linearised about a configuration (docs/spatial.md sections 9-10).
+linearised about a configuration (docs/spatial.md sections 9 and 11).
 
 ``(K_t - omega^2 M(q0)) x = 0`` at ``q0 = (theta, q_e = 0)`` with ``K_t = K + dg/dq`` (the
 elastic stiffness and the gravity stiffness: fourth-order central differences of the spatial
