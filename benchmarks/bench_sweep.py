@@ -1,15 +1,23 @@
-"""CPU and wall time of 100,000 modal analyses of the Damaren arm on a local Dask cluster of 1
+"""Wall and CPU time of 100,000 modal analyses of the Damaren arm on a local Dask cluster of 1
 and of 2 workers (issue 16's target: at most 10 s on 2 cores, speed-up >= 1.7).
 
-    .venv/bin/python benchmarks/bench_sweep.py [--points 100000] [--workers 1,2] [--repeats 2]
+    .venv/bin/python benchmarks/bench_sweep.py [--points 100000] [--workers 1,2] [--repeats 5]
 
-The points: theta1 x theta2 over a grid (frequencies, J_alpha, passivity margin at each). The
-cluster starts, and every worker builds the model and loads the kernels, before the clock starts
-(its seconds are printed apart). Wall time counts everything the sweep does (chunks, transfers,
-the Parquet store). CPU time (time.process_time, which does not depend on what else a shared
-machine runs) is given for the client and for each worker; the CPU critical path is the client's
-CPU plus the busiest worker's, and its ratio between 1 and 2 workers is the speed-up the sweep
-would show on otherwise idle cores.
+The points: theta1 x theta2 over a grid (frequencies, J_alpha, passivity margin at each), into a
+Parquet store. Both clusters start, and every worker builds the model and loads the kernels,
+before any clock starts (those seconds are printed apart). The repeats alternate between the
+cluster sizes, so that a change in what else the machine runs falls on both alike; each figure
+is the median over the repeats, with the 1-minute load average seen during them.
+
+Wall time counts everything the sweep does (design, chunks, transfers, the store, the table).
+On a shared machine it depends on the other work; CPU time (time.process_time) does not. It is
+printed per process: the client (which holds the local scheduler) and each worker. Two
+speed-ups from CPU times:
+
+* critical path: client CPU + the busiest worker's, as if none of the client's work overlapped
+  the workers' (a lower bound on the speed-up idle cores would show);
+* two cores: the wall time two otherwise idle cores would need, max(busiest worker, all CPU / 2)
+  (the client's work overlaps the workers', as it does: it writes parts while they compute).
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import tempfile
 import time
 
@@ -29,51 +38,83 @@ def _cpu() -> float:
     return time.process_time()
 
 
-def measure(points: int, workers: int, repeats: int) -> dict:
+def _sweep(points: int):
+    return make_sweep(load_example("damaren1998"),
+                      [f"theta1=0:90deg:{points // 1000}", "theta2=1:179deg:1000"],
+                      ["frequencies", "j_alpha", "passivity_margin"])
+
+
+def _once(sweep, client, address: str, points: int) -> dict:
+    """One sweep on the cluster at ``address``: wall, client CPU, each worker's CPU, load."""
+    folder = tempfile.mkdtemp()
+    try:
+        before = client.run(_cpu)
+        load = os.getloadavg()[0]
+        c0, t0 = time.process_time(), time.perf_counter()
+        table = run_sweep(sweep, out=os.path.join(folder, "sweep.parquet"), scheduler=address)
+        wall = time.perf_counter() - t0
+        client_cpu = time.process_time() - c0
+        after = client.run(_cpu)
+    finally:
+        shutil.rmtree(folder)
+    assert len(table) == points and (table["status"] == "ok").all()
+    return {"wall": wall, "client": client_cpu, "workers": sorted(after[w] - before[w] for w in after),
+            "load": max(load, os.getloadavg()[0])}
+
+
+def _summary(workers: int, startup: float, runs: list) -> dict:
+    median = statistics.median
+    each = [median(run["workers"][k] for run in runs) for k in range(workers)]
+    client = median(run["client"] for run in runs)
+    return {"workers": workers, "startup": startup, "wall": median(run["wall"] for run in runs),
+            "client": client, "each": each, "path": client + max(each),
+            "two_cores": max(max(each), (client + sum(each)) / 2),
+            "load": (min(run["load"] for run in runs), max(run["load"] for run in runs))}
+
+
+def measure(points: int, sizes: list, repeats: int) -> list:
     from distributed import Client, LocalCluster
 
-    sweep = make_sweep(load_example("damaren1998"),
-                       [f"theta1=0:90deg:{points // 1000}", "theta2=1:179deg:1000"],
-                       ["frequencies", "j_alpha", "passivity_margin"])
-    started = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=40) as cluster, Client(cluster) as client:
-        client.run(_prepare_worker, sweep)
-        startup = time.perf_counter() - started
-        walls, workers_cpu, client_cpu = [], [], []
+    sweep = _sweep(points)
+    clusters, startup = {}, {}
+    try:
+        for workers in sizes:
+            started = time.perf_counter()
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=40)
+            client = Client(cluster)
+            clusters[workers] = (cluster, client)
+            client.run(_prepare_worker, sweep)
+            startup[workers] = time.perf_counter() - started
+        runs = {workers: [] for workers in sizes}
         for _ in range(repeats):
-            folder = tempfile.mkdtemp()
-            before = client.run(_cpu)
-            c0, t0 = time.process_time(), time.perf_counter()
-            table = run_sweep(sweep, out=os.path.join(folder, "sweep.parquet"),
-                              scheduler=cluster.scheduler_address)
-            walls.append(time.perf_counter() - t0)
-            client_cpu.append(time.process_time() - c0)
-            after = client.run(_cpu)
-            workers_cpu.append(sorted(after[w] - before[w] for w in after))
-            assert len(table) == points and (table["status"] == "ok").all()
-            shutil.rmtree(folder)
-    best = min(range(repeats), key=lambda k: client_cpu[k] + workers_cpu[k][-1])
-    return {"workers": workers, "startup_s": startup, "wall_s": min(walls),
-            "client_cpu_s": client_cpu[best], "worker_cpu_s": workers_cpu[best]}
+            for workers, (cluster, client) in clusters.items():
+                runs[workers].append(_once(sweep, client, cluster.scheduler_address, points))
+    finally:
+        for cluster, client in clusters.values():
+            client.close()
+            cluster.close()
+    return [_summary(workers, startup[workers], runs[workers]) for workers in sizes]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=100_000)
     parser.add_argument("--workers", default="1,2")
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    rows = [measure(args.points, int(w), args.repeats) for w in args.workers.split(",")]
-    print(f"{args.points} modal analyses of the Damaren arm (min of {args.repeats}); load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    print(f"{'workers':>7} {'startup s':>10} {'wall s':>8} {'client CPU s':>13} {'worker CPU s':>20} "
-          f"{'critical path s':>16} {'speed-up':>9}")
-    path = [row["client_cpu_s"] + max(row["worker_cpu_s"]) for row in rows]
-    for row, p in zip(rows, path):
-        each = ", ".join(f"{c:.2f}" for c in row["worker_cpu_s"])
-        print(f"{row['workers']:>7} {row['startup_s']:>10.2f} {row['wall_s']:>8.2f} "
-              f"{row['client_cpu_s']:>13.2f} {each:>20} {p:>16.2f} {path[0] / p:>9.2f}")
+    rows = measure(args.points, [int(w) for w in args.workers.split(",")], args.repeats)
+    print(f"{args.points} modal analyses of the Damaren arm, median of {args.repeats} (alternating); "
+          f"{os.cpu_count()} CPUs")
+    print(f"{'workers':>7} {'load':>9} {'startup s':>9} {'wall s':>7} {'client CPU s':>12} "
+          f"{'worker CPU s':>14} {'path s':>7} {'2-core s':>8} | speed-up: {'wall':>5} {'path':>5} {'2-core':>6}")
+    base = rows[0]
+    for row in rows:
+        each = ", ".join(f"{c:.2f}" for c in row["each"])
+        print(f"{row['workers']:>7} {row['load'][0]:>4.1f}-{row['load'][1]:<4.1f} {row['startup']:>9.2f} "
+              f"{row['wall']:>7.2f} {row['client']:>12.2f} {each:>14} {row['path']:>7.2f} "
+              f"{row['two_cores']:>8.2f} | {'':>9} {base['wall'] / row['wall']:>5.2f} "
+              f"{base['path'] / row['path']:>5.2f} {base['two_cores'] / row['two_cores']:>6.2f}")
 
 
 if __name__ == "__main__":

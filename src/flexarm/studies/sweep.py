@@ -27,6 +27,7 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -34,8 +35,8 @@ from flexarm.arm.spec import ArmSpec, arm_from_document, dump_arm
 from flexarm.choices import DESIGNS, MODAL_METRICS, MOTOR_MODELS, RUN_METRICS, SWEEP_METRICS
 from flexarm.errors import FlexarmError, ModelError, OptionError
 
-__all__ = ["Parameter", "Sweep", "parse_parameter", "make_sweep", "design_points",
-           "evaluate_points", "metric_columns", "RUN_PARAMETERS"]
+__all__ = ["Parameter", "Sweep", "parse_parameter", "make_sweep", "design_size", "design_values",
+           "design_points", "evaluate_points", "evaluate_columns", "metric_columns", "RUN_PARAMETERS"]
 
 RUN_PARAMETERS = ("mu", "duration", "t_end", "bandwidth_hz", "zeta")
 """Sweepable options of :func:`flexarm.control.plan.plan_run` (``mu`` also sets the passivity
@@ -240,23 +241,36 @@ def _jsonable(value):
 # --------------------------------------------------------------------------------------------
 # The design
 # --------------------------------------------------------------------------------------------
+def design_size(sweep: Sweep) -> int:
+    """The number of points of the design."""
+    return sweep.samples if sweep.design == "lhs" else math.prod(len(p.values) for p in sweep.parameters)
+
+
+def design_values(sweep: Sweep, index=None) -> dict:
+    """The parameter values of the design's points ``index (N,)`` (default: all, 0..N-1): a
+    column (N,) per parameter. A grid point comes from its index alone (C order over the
+    parameters), so a chunk of points costs only its own size."""
+    index = np.arange(design_size(sweep)) if index is None else np.asarray(index, dtype=np.int64)
+    if sweep.design == "grid":
+        axes = np.unravel_index(index, tuple(len(p.values) for p in sweep.parameters))
+        return {p.name: np.asarray(p.values, dtype=float)[axis] for p, axis in zip(sweep.parameters, axes)}
+    return {name: column[index] for name, column in _latin_hypercube(sweep).items()}
+
+
 def design_points(sweep: Sweep):
     """The points of the sweep: a DataFrame (index ``point`` 0..N-1, a column per parameter)."""
     import pandas as pd
 
-    if sweep.design == "grid":
-        axes = np.meshgrid(*[np.asarray(p.values) for p in sweep.parameters], indexing="ij")
-        columns = {p.name: axis.ravel() for p, axis in zip(sweep.parameters, axes)}
-    else:
-        columns = _latin_hypercube(sweep)
-    frame = pd.DataFrame(columns)
+    frame = pd.DataFrame(design_values(sweep))
     frame.index.name = "point"
     return frame
 
 
+@lru_cache(maxsize=4)
 def _latin_hypercube(sweep: Sweep) -> dict:
     """One stratum of [0, 1) per point and parameter, strata shuffled independently per
-    parameter (McKay et al. 1979), mapped onto each range (in log where asked)."""
+    parameter (McKay et al. 1979), mapped onto each range (in log where asked); kept per sweep,
+    so that the chunks of a worker draw it once."""
     rng = np.random.default_rng(sweep.seed)
     n = sweep.samples
     columns = {}
@@ -372,79 +386,98 @@ def metric_columns(sweep: Sweep) -> list:
 def evaluate_points(sweep: Sweep, points):
     """Every metric at every row of ``points`` (a slice of :func:`design_points`): a DataFrame
     indexed like ``points`` with the parameters, :func:`metric_columns`, ``status`` ('ok' or
-    what went wrong) and ``message``. A point the model cannot answer gets its status, NaN
-    metrics, and does not stop the others."""
+    what went wrong) and ``message`` (:func:`evaluate_columns` as a table)."""
     import pandas as pd
 
-    table = pd.DataFrame(index=points.index.copy())
-    for name in sweep.names:
-        table[name] = points[name].to_numpy(float)
-    for column in metric_columns(sweep):
-        table[column] = np.nan
-    table["status"] = "ok"
-    table["message"] = ""
-    arm_names = [p.name for p in sweep.parameters if p.kind == "arm"]
-    groups = points.groupby(arm_names, sort=False) if arm_names else [((), points)]
-    for values, group in groups:
-        values = values if isinstance(values, tuple) else (values,)
+    columns = evaluate_columns(sweep, points.index.to_numpy(),
+                               {name: points[name].to_numpy(float) for name in sweep.names})
+    return pd.DataFrame(columns).set_index("point")
+
+
+def evaluate_columns(sweep: Sweep, index, values: dict) -> dict:
+    """Every metric at the points ``index (N,)`` whose parameters take ``values`` (a column (N,)
+    per parameter name): a dict of arrays (N,), 'point', the parameters, :func:`metric_columns`,
+    'status' ('ok' or what went wrong) and 'message'. A point the model cannot answer gets its
+    status, NaN metrics, and does not stop the others."""
+    n = len(index)
+    columns = {"point": np.asarray(index, dtype=np.int64)}
+    columns.update({name: np.asarray(values[name], dtype=float) for name in sweep.names})
+    columns.update({column: np.full(n, np.nan) for column in metric_columns(sweep)})
+    columns["status"] = np.full(n, "ok", dtype=object)
+    columns["message"] = np.full(n, "", dtype=object)
+    for arm_values, rows in _arm_groups(sweep, columns, n):
         try:
-            model, data = _point_model(sweep, dict(zip(arm_names, map(float, values))))
+            model, data = _point_model(sweep, arm_values)
         except FlexarmError as error:
-            table.loc[group.index, "status"] = type(error).__name__
-            table.loc[group.index, "message"] = error.one_line()
+            _fail(columns, rows, error)
             continue
         if any(m in MODAL_METRICS for m in sweep.metrics):
-            _modal_metrics(sweep, model, data, group, table)
+            _modal_metrics(sweep, model, data, columns, rows)
         if sweep.simulates:
-            for k, point in enumerate(group.index):
-                _run_metrics(sweep, model, group.iloc[k:k + 1], table, point)
-    return table
+            for row in rows:
+                _run_metrics(sweep, model, columns, row)
+    return columns
 
 
-def _configurations(sweep: Sweep, model, frame) -> np.ndarray:
-    """(B, n) joint coordinates of the rows of ``frame``: the arm's initial_theta with the swept
+def _arm_groups(sweep: Sweep, columns: dict, n: int) -> list:
+    """(arm parameter values, rows) of each distinct arm of the points, in order of first
+    appearance (one model each)."""
+    names = [p.name for p in sweep.parameters if p.kind == "arm"]
+    if not names or n == 0:
+        return [({}, np.arange(n))] if n else []
+    keys, first, inverse = np.unique(np.column_stack([columns[name] for name in names]), axis=0,
+                                     return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    rows = np.split(np.argsort(inverse, kind="stable"), np.cumsum(np.bincount(inverse))[:-1])
+    return [(dict(zip(names, map(float, keys[g]))), rows[g]) for g in np.argsort(first)]
+
+
+def _fail(columns: dict, rows, error: FlexarmError) -> None:
+    columns["status"][rows] = type(error).__name__
+    columns["message"][rows] = error.one_line()
+
+
+def _configurations(sweep: Sweep, model, columns: dict, rows) -> np.ndarray:
+    """(B, n) joint coordinates of the points ``rows``: the arm's initial_theta with the swept
     ones set."""
     from flexarm.engine.inputs import joint_angles
 
-    thetas = np.repeat(joint_angles(model, None)[None], len(frame), axis=0)
+    thetas = np.repeat(joint_angles(model, None)[None], len(rows), axis=0)
     for p in sweep.parameters:
         match = _CONFIGURATION.match(p.name)
         if match:
-            thetas[:, int(match.group(1)) - 1] = frame[p.name].to_numpy(float)
+            thetas[:, int(match.group(1)) - 1] = columns[p.name][rows]
     return thetas
 
 
-def _mus(sweep: Sweep, frame) -> np.ndarray:
-    return frame["mu"].to_numpy(float) if "mu" in sweep.names else np.full(len(frame), sweep.mu)
+def _mus(sweep: Sweep, columns: dict, rows) -> np.ndarray:
+    return columns["mu"][rows] if "mu" in sweep.names else np.full(len(rows), sweep.mu)
 
 
-def _modal_metrics(sweep: Sweep, model, data, group, table) -> None:
-    """Modal metrics of a group of points on one model: the compiled batch where it applies
+def _modal_metrics(sweep: Sweep, model, data, columns: dict, rows) -> None:
+    """Modal metrics of the points ``rows`` on one model: the compiled batch where it applies
     (no gravity), one :func:`flexarm.linear.modes` per point otherwise."""
     from flexarm.studies.sweep_modal import batch_applies, modal_batch
 
-    thetas = _configurations(sweep, model, group)
-    mus = _mus(sweep, group)
+    thetas = _configurations(sweep, model, columns, rows)
+    mus = _mus(sweep, columns, rows)
     m = min(sweep.n_modes, model.nq - model.n_links)
     if batch_applies(model):
         for mu in np.unique(mus):
-            rows = mus == mu
-            batch = modal_batch(model, thetas[rows], mu)
-            index = group.index[rows]
-            _store_modal(sweep, table, index, batch.frequencies_hz[:, :m], batch.j_alpha[:, :m],
+            at = mus == mu
+            batch = modal_batch(model, thetas[at], mu)
+            _store_modal(sweep, columns, rows[at], batch.frequencies_hz[:, :m], batch.j_alpha[:, :m],
                          batch.passivity_margin)
-            bad = index[~batch.ok]
-            table.loc[bad, "status"] = "ModelError"
-            table.loc[bad, "message"] = "the mass matrix is not positive definite"
+            columns["status"][rows[at][~batch.ok]] = "ModelError"
+            columns["message"][rows[at][~batch.ok]] = "the mass matrix is not positive definite"
         return
-    for k, point in enumerate(group.index):
+    for k, row in enumerate(rows):
         try:
             f, ja, margin = _one_modal_analysis(model, data, thetas[k], mus[k])
         except FlexarmError as error:
-            table.loc[point, "status"] = type(error).__name__
-            table.loc[point, "message"] = error.one_line()
+            _fail(columns, [row], error)
             continue
-        _store_modal(sweep, table, [point], f[None, :m], ja[None, :m], np.array([margin]))
+        _store_modal(sweep, columns, [row], f[None, :m], ja[None, :m], np.array([margin]))
 
 
 def _one_modal_analysis(model, data, theta, mu) -> tuple:
@@ -463,14 +496,14 @@ def _one_modal_analysis(model, data, theta, mu) -> tuple:
     return result.frequencies_hz, result.j_alpha, margin
 
 
-def _store_modal(sweep: Sweep, table, index, freqs, ja, margin) -> None:
-    m = freqs.shape[1]
-    if "frequencies" in sweep.metrics:
-        table.loc[index, [f"f{a + 1}_hz" for a in range(m)]] = freqs
-    if "j_alpha" in sweep.metrics:
-        table.loc[index, [f"j_alpha{a + 1}" for a in range(m)]] = ja
+def _store_modal(sweep: Sweep, columns: dict, rows, freqs, ja, margin) -> None:
+    for a in range(freqs.shape[1]):
+        if "frequencies" in sweep.metrics:
+            columns[f"f{a + 1}_hz"][rows] = freqs[:, a]
+        if "j_alpha" in sweep.metrics:
+            columns[f"j_alpha{a + 1}"][rows] = ja[:, a]
     if "passivity_margin" in sweep.metrics:
-        table.loc[index, "passivity_margin"] = margin
+        columns["passivity_margin"][rows] = margin
 
 
 def run_metrics(model, plan, result, tolerance: float = DEFAULT_SETTLING_TOLERANCE) -> dict:
@@ -495,29 +528,28 @@ def run_metrics(model, plan, result, tolerance: float = DEFAULT_SETTLING_TOLERAN
             "settling_time_s": settled}
 
 
-def _run_metrics(sweep: Sweep, model, row, table, point) -> None:
-    """Plan and simulate the point's manoeuvre (``row``: its one-row frame) as
-    ``flexarm simulate`` does, then its metrics."""
+def _run_metrics(sweep: Sweep, model, columns: dict, row: int) -> None:
+    """Plan and simulate the manoeuvre of the point ``row`` as ``flexarm simulate`` does, then
+    its metrics."""
     from flexarm.control.plan import plan_run
     from flexarm.sim.simulate import simulate
 
     options = dict(sweep.run)
-    options.update({name: float(row[name].iloc[0]) for name in sweep.names if name in RUN_PARAMETERS})
+    options.update({name: float(columns[name][row]) for name in sweep.names if name in RUN_PARAMETERS})
     if any(_CONFIGURATION.match(name) for name in sweep.names):
-        options["start"] = _configurations(sweep, model, row)[0]
+        options["start"] = _configurations(sweep, model, columns, [row])[0]
     try:
         plan = plan_run(model, **options)
         result = simulate(model, plan.trajectory, plan.controller, prescribed=plan.prescribed,
                           **plan.settings)
     except FlexarmError as error:
-        table.loc[point, "status"] = type(error).__name__
-        table.loc[point, "message"] = error.one_line()
+        _fail(columns, [row], error)
         return
     values = run_metrics(model, plan, result, sweep.settling_tolerance)
     for metric in sweep.metrics:
         if metric in RUN_METRICS:
             column = metric_columns(Sweep(**{**sweep.__dict__, "metrics": (metric,)}))[0]
-            table.loc[point, column] = values[column]
+            columns[column][row] = values[column]
     if result.status != "ok":
-        table.loc[point, "status"] = "run"
-        table.loc[point, "message"] = str(result.status)
+        columns["status"][row] = "run"
+        columns["message"][row] = str(result.status)

@@ -22,36 +22,44 @@ import numpy as np
 
 from flexarm.errors import OptionError
 from flexarm.files import atomic_write
-from flexarm.studies.sweep import Sweep, design_points, evaluate_points
+from flexarm.studies.sweep import Sweep, design_size, design_values, evaluate_columns
 
-__all__ = ["run_sweep", "read_store", "to_dataset", "chunk_size_for", "MANIFEST"]
+__all__ = ["run_sweep", "read_store", "to_dataset", "chunk_size_for", "evaluate_chunk", "MANIFEST"]
 
 MANIFEST = "_sweep.json"
 _MODAL_CHUNK = 25_000    # points per task at most, modal metrics (~0.35 s of compiled work)
 _RUN_CHUNK = 1           # a simulation is task enough
+_TASKS_PER_WORKER = 2    # the second chunk computes while the first is written
 
 
 def chunk_size_for(sweep: Sweep, total: int, workers: int) -> int:
-    """Points per task: several tasks per worker (load balance, little lost with a worker),
-    each long enough to hide the scheduler's ~1 ms per task."""
+    """Points per task: two chunks per worker (the first result is written while the second
+    computes, and little is lost with a worker), each long enough to hide the scheduler's few
+    ms per task; one point per simulation."""
     if sweep.simulates:
         return _RUN_CHUNK
-    return int(max(1, min(_MODAL_CHUNK, -(-total // (4 * max(workers, 1))))))
+    return int(max(1, min(_MODAL_CHUNK, -(-total // (_TASKS_PER_WORKER * max(workers, 1))))))
 
 
-def _evaluate_on_worker(sweep: Sweep, points):
-    """The task: one chunk, on a worker (its models stay cached there between chunks)."""
-    return evaluate_points(sweep, points)
+def evaluate_chunk(sweep: Sweep, index):
+    """The task: the design's points ``index (N,)`` evaluated where it runs (their parameter
+    values computed there, the models kept between chunks), as a pyarrow Table with the columns
+    of :func:`flexarm.studies.sweep.evaluate_columns` (a compact, cheap transfer)."""
+    import pyarrow as pa
+
+    columns = evaluate_columns(sweep, index, design_values(sweep, index))
+    return pa.table({name: pa.array(column, type=pa.string()) if column.dtype == object else column
+                     for name, column in columns.items()})
 
 
 def _prepare_worker(sweep: Sweep) -> int:
-    """Build the sweep's first model on this worker and run one point (kernels loaded, model
-    cached for the chunks to come); returns the worker's process id."""
-    evaluate_points(sweep, design_points(sweep).iloc[:1])
+    """Build the sweep's first model on this worker and run one point (kernels and pyarrow
+    loaded, model cached for the chunks to come); returns the worker's process id."""
+    evaluate_chunk(sweep, np.zeros(1, dtype=np.int64))
     return os.getpid()
 
 
-def _open_store(sweep: Sweep, out: str, total: int) -> tuple[set, int]:
+def _open_store(sweep: Sweep, out: str, total: int) -> tuple[np.ndarray, int]:
     """Create or reopen the store: (points already done, this session's number)."""
     if os.path.exists(out) and not os.path.isdir(out):
         raise OptionError("out", out, "expected a Parquet folder (or a new name), not a file")
@@ -65,11 +73,9 @@ def _open_store(sweep: Sweep, out: str, total: int) -> tuple[set, int]:
     elif os.path.isdir(out) and os.listdir(out):
         raise OptionError("out", out, "is a folder that is not a sweep's store; choose a new name")
     os.makedirs(out, exist_ok=True)
-    done = set()
-    sessions = [0]
-    for name in _parts(out):
-        sessions.append(int(name.split("-")[1]))
-        done.update(_read_points(os.path.join(out, name)))
+    names = _parts(out)
+    sessions = [0] + [int(name.split("-")[1]) for name in names]
+    done = np.concatenate([np.zeros(0, dtype=np.int64)] + [_read_points(os.path.join(out, name)) for name in names])
     manifest = {"token": sweep.token, "points": total, "arm": sweep.arm_name,
                 "parameters": list(sweep.names), "metrics": list(sweep.metrics)}
     atomic_write(manifest_path, lambda tmp: _write_json(tmp, manifest), option="out")
@@ -92,27 +98,47 @@ def _read_points(path: str) -> np.ndarray:
 
 
 def _write_part(out: str, session: int, table) -> None:
-    first = int(table.index.min())
+    """One finished chunk (a pyarrow Table) as a part of the store. Only the text columns are
+    dictionary-encoded and nothing is compressed: metrics are floats that neither shrinks (the
+    part is 4 % larger, and written five times faster)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    first = int(pc.min(table.column("point")).as_py())
     path = os.path.join(out, f"part-{session:04d}-{first:09d}.parquet")
-    atomic_write(path, lambda tmp: table.reset_index().to_parquet(tmp, index=False), option="out")
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, use_dictionary=["status", "message"],
+                                                  compression="none"),
+                 option="out")
+
+
+def _read_tables(out: str, before: int | None = None) -> list:
+    import pyarrow.parquet as pq
+
+    return [pq.read_table(os.path.join(out, name)) for name in _parts(out)
+            if before is None or int(name.split("-")[1]) < before]
+
+
+def _frame(tables: list):
+    """pyarrow Tables of finished points -> one DataFrame indexed by point, sorted."""
+    import pandas as pd
+    import pyarrow as pa
+
+    if not tables:
+        return pd.DataFrame()
+    tables = sorted(tables, key=lambda table: table.column("point")[0].as_py() if table.num_rows else -1)
+    frame = pa.concat_tables(tables).to_pandas().set_index("point")
+    return frame if frame.index.is_monotonic_increasing else frame.sort_index()
 
 
 def read_store(out: str, before: int | None = None):
     """The finished points of a store (of its sessions before ``before``, if given), one row per
     point, sorted (a DataFrame indexed by point)."""
-    import pandas as pd
-
-    names = [name for name in _parts(out) if before is None or int(name.split("-")[1]) < before]
-    parts = [pd.read_parquet(os.path.join(out, name)) for name in names]
-    if not parts:
-        return pd.DataFrame()
-    table = pd.concat(parts, ignore_index=True).set_index("point").sort_index()
-    return table
+    return _frame(_read_tables(out, before))
 
 
 def run_sweep(sweep: Sweep, out: str | None = None, scheduler: str | None = None,
               workers: int | None = None, chunk: int | None = None,
-              progress: Callable[[int, int], None] | None = None, points=None):
+              progress: Callable[[int, int], None] | None = None):
     """Evaluate every point of ``sweep`` on Dask; returns the table (DataFrame, index 'point').
 
     Parameters
@@ -127,48 +153,47 @@ def run_sweep(sweep: Sweep, out: str | None = None, scheduler: str | None = None
         Points per task (default :func:`chunk_size_for`).
     progress : callable(done, total), optional
         Called as chunks finish (and once at the start).
-    points : DataFrame, optional
-        The design (default :func:`design_points` of the sweep).
     """
-    import pandas as pd
-
-    points = design_points(sweep) if points is None else points
-    total = len(points)
-    done, session = _open_store(sweep, out, total) if out is not None else (set(), 1)
-    remaining = points[~points.index.isin(list(done))]
-    kept: list = []        # this session's tables, as they arrive
+    total = design_size(sweep)
+    done, session = _open_store(sweep, out, total) if out is not None else (np.zeros(0, dtype=np.int64), 1)
+    todo = np.ones(total, dtype=bool)
+    todo[done] = False
+    remaining = np.flatnonzero(todo)
     if progress is not None:
-        progress(total - len(remaining), total)
-    if len(remaining):
-        evaluate_points(sweep, remaining.iloc[:1])   # compiled (or loaded) here once, not per worker
+        progress(total - remaining.size, total)
+    first = evaluate_chunk(sweep, remaining[:1])    # compiled (or loaded) here once, not per worker
+    tables = []            # this session's results, as they arrive
+    if remaining.size:
         with _client(scheduler, workers) as client:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})) or (workers or 1))
-            size = chunk or chunk_size_for(sweep, len(remaining), n_workers)
-            _run_chunks(client, sweep, remaining, size, out, session, kept, progress,
-                        total - len(remaining), total)
-    if out is not None and done:     # the earlier sessions' points, from their parts
-        kept += [read_store(out, before=session)]
-    return pd.concat(kept).sort_index() if kept else evaluate_points(sweep, points.iloc[:0])
+            size = chunk or chunk_size_for(sweep, remaining.size, n_workers)
+            tables = _run_chunks(client, sweep, remaining, size, out, session, progress,
+                                 total - remaining.size, total)
+    if out is not None and done.size:     # the earlier sessions' points, from their parts
+        tables += _read_tables(out, before=session)
+    return _frame(tables or [first.slice(0, 0)])
 
 
-def _run_chunks(client, sweep, remaining, size, out, session, keep, progress, done, total) -> None:
+def _run_chunks(client, sweep, remaining, size, out, session, progress, done, total) -> list:
     """Submit the chunks and take each result as it arrives: written to the store ``out`` (if
-    given) and appended to ``keep``."""
+    given) while the workers compute the others; returns the results (pyarrow Tables)."""
     from distributed import as_completed
 
     shared = client.scatter(sweep, broadcast=True)
     client.run(_prepare_worker, sweep)
-    futures = [client.submit(_evaluate_on_worker, shared, remaining.iloc[k:k + size], pure=False)
-               for k in range(0, len(remaining), size)]
+    futures = [client.submit(evaluate_chunk, shared, remaining[k:k + size], pure=False)
+               for k in range(0, remaining.size, size)]
+    tables = []
     for future in as_completed(futures):
         table = future.result()
         future.release()
         if out is not None:
             _write_part(out, session, table)
-        keep.append(table)
-        done += len(table)
+        tables.append(table)
+        done += table.num_rows
         if progress is not None:
             progress(done, total)
+    return tables
 
 
 class _client:
