@@ -11,13 +11,15 @@ is the median over the repeats, with the 1-minute load average seen during them.
 
 Wall time counts everything the sweep does (design, chunks, transfers, the store, the table).
 On a shared machine it depends on the other work; CPU time (time.process_time) does not. It is
-printed per process: the client (which holds the local scheduler) and each worker. Two
+printed per process: the client (which holds the local scheduler), each worker, and the
+workers' nannies together (psutil). Two
 speed-ups from CPU times:
 
 * critical path: client CPU + the busiest worker's, as if none of the client's work overlapped
   the workers' (a lower bound on the speed-up idle cores would show);
 * two cores: the wall time two otherwise idle cores would need, max(busiest worker, all CPU / 2)
-  (the client's work overlaps the workers', as it does: it writes parts while they compute).
+  (the client's and nannies' work overlaps the workers', as it does: the client writes parts
+  while they compute).
 """
 
 from __future__ import annotations
@@ -31,11 +33,18 @@ import time
 
 from flexarm.arm.examples import load_example
 from flexarm.studies.sweep import make_sweep
-from flexarm.studies.sweep_run import _prepare_worker, run_sweep
+from flexarm.studies.sweep_run import _prepare_worker, local_cluster, run_sweep
 
 
 def _cpu() -> float:
     return time.process_time()
+
+
+def _children_cpu() -> float:
+    """CPU seconds of this process's children so far (the clusters' nannies and workers)."""
+    import psutil
+
+    return sum(sum(child.cpu_times()[:2]) for child in psutil.Process().children(recursive=True))
 
 
 def _sweep(points: int):
@@ -49,39 +58,41 @@ def _once(sweep, client, address: str, points: int) -> dict:
     folder = tempfile.mkdtemp()
     try:
         before = client.run(_cpu)
-        load = os.getloadavg()[0]
+        load, children = os.getloadavg()[0], _children_cpu()
         c0, t0 = time.process_time(), time.perf_counter()
         table = run_sweep(sweep, out=os.path.join(folder, "sweep.parquet"), scheduler=address)
         wall = time.perf_counter() - t0
         client_cpu = time.process_time() - c0
+        children = _children_cpu() - children
         after = client.run(_cpu)
     finally:
         shutil.rmtree(folder)
     assert len(table) == points and (table["status"] == "ok").all()
-    return {"wall": wall, "client": client_cpu, "workers": sorted(after[w] - before[w] for w in after),
-            "load": max(load, os.getloadavg()[0])}
+    workers = sorted(after[w] - before[w] for w in after)
+    return {"wall": wall, "client": client_cpu, "workers": workers,
+            "nannies": max(0.0, children - sum(workers)), "load": max(load, os.getloadavg()[0])}
 
 
 def _summary(workers: int, startup: float, runs: list) -> dict:
     median = statistics.median
     each = [median(run["workers"][k] for run in runs) for k in range(workers)]
     client = median(run["client"] for run in runs)
+    nannies = median(run["nannies"] for run in runs)
     return {"workers": workers, "startup": startup, "wall": median(run["wall"] for run in runs),
-            "client": client, "each": each, "path": client + max(each),
-            "two_cores": max(max(each), (client + sum(each)) / 2),
+            "client": client, "each": each, "nannies": nannies, "path": client + max(each),
+            "two_cores": max(max(each), (client + nannies + sum(each)) / 2),
             "load": (min(run["load"] for run in runs), max(run["load"] for run in runs))}
 
 
 def measure(points: int, sizes: list, repeats: int) -> list:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     sweep = _sweep(points)
     clusters, startup = {}, {}
     try:
         for workers in sizes:
             started = time.perf_counter()
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)
+            cluster = local_cluster(workers)     # as run_sweep makes it
             client = Client(cluster)
             clusters[workers] = (cluster, client)
             client.run(_prepare_worker, sweep)
@@ -107,12 +118,13 @@ def main() -> None:
     print(f"{args.points} modal analyses of the Damaren arm, median of {args.repeats} (alternating); "
           f"{os.cpu_count()} CPUs")
     print(f"{'workers':>7} {'load':>9} {'startup s':>9} {'wall s':>7} {'client CPU s':>12} "
-          f"{'worker CPU s':>14} {'path s':>7} {'2-core s':>8} | speed-up: {'wall':>5} {'path':>5} {'2-core':>6}")
+          f"{'worker CPU s':>14} {'nannies s':>9} {'path s':>7} {'2-core s':>8} | speed-up: {'wall':>5} "
+          f"{'path':>5} {'2-core':>6}")
     base = rows[0]
     for row in rows:
         each = ", ".join(f"{c:.2f}" for c in row["each"])
         print(f"{row['workers']:>7} {row['load'][0]:>4.1f}-{row['load'][1]:<4.1f} {row['startup']:>9.2f} "
-              f"{row['wall']:>7.2f} {row['client']:>12.2f} {each:>14} {row['path']:>7.2f} "
+              f"{row['wall']:>7.2f} {row['client']:>12.2f} {each:>14} {row['nannies']:>9.2f} {row['path']:>7.2f} "
               f"{row['two_cores']:>8.2f} | {'':>9} {base['wall'] / row['wall']:>5.2f} "
               f"{base['path'] / row['path']:>5.2f} {base['two_cores'] / row['two_cores']:>6.2f}")
 

@@ -196,6 +196,25 @@ def _run_chunks(client, sweep, remaining, size, out, session, progress, done, to
     return tables
 
 
+QUIET_DASK = {"distributed.worker.profile.enabled": False,
+              "distributed.admin.tick.interval": "1s",
+              "distributed.admin.system-monitor.interval": "1s"}
+"""Dask settings of a local cluster: no statistical profiler on the workers, the event-loop and
+system monitors once a second (defaults 10 ms, 20 ms, 0.5 s). On 2 cores this cuts the
+cluster's own CPU, which the sweep's processes share, from about 0.09 to 0.04 s per second
+(client, nannies and 2 workers, idle)."""
+
+
+def local_cluster(workers: int):
+    """A local Dask cluster of ``workers`` single-threaded processes, with :data:`QUIET_DASK`."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_DASK):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=40)
+
+
 class _client:
     """A Dask client on ``scheduler`` or on a new local cluster (closed on exit)."""
 
@@ -210,7 +229,7 @@ class _client:
         from flexarm.linear.export import MissingDependencyError
 
         try:
-            from distributed import Client, LocalCluster
+            from distributed import Client
         except ImportError:
             raise MissingDependencyError("a sweep runs on Dask: pip install 'flexarm[sweep]'") from None
         if self.scheduler is not None:
@@ -220,9 +239,7 @@ class _client:
                 raise OptionError("scheduler", self.scheduler, f"expected a running Dask scheduler "
                                   f"({type(exc).__name__})") from None
             return self.client
-        count = self.workers or len(os.sched_getaffinity(0))
-        self.cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                    dashboard_address=":0", silence_logs=40)
+        self.cluster = local_cluster(self.workers or len(os.sched_getaffinity(0)))
         self.client = Client(self.cluster)
         return self.client
 
