@@ -4,8 +4,8 @@ and of 2 workers (issue 16's target: at most 10 s on 2 cores, speed-up >= 1.7).
     .venv/bin/python benchmarks/bench_sweep.py [--points 100000] [--workers 1,2] [--repeats 5]
 
 The points: theta1 x theta2 over a grid (frequencies, J_alpha, passivity margin at each), into a
-Parquet store. Both clusters start, and every worker builds the model and loads the kernels,
-before any clock starts (those seconds are printed apart). The repeats alternate between the
+Parquet store. Both clusters start, every worker builds the model and loads the kernels, and
+one sweep runs on each, before any clock starts (those seconds are printed apart). The repeats alternate between the
 cluster sizes, so that a change in what else the machine runs falls on both alike; each figure
 is the median over the repeats, with the 1-minute load average seen during them.
 
@@ -96,6 +96,7 @@ def measure(points: int, sizes: list, repeats: int) -> list:
             client = Client(cluster)
             clusters[workers] = (cluster, client)
             client.run(_prepare_worker, sweep)
+            _once(sweep, client, cluster.scheduler_address, points)   # first-time imports, untimed
             startup[workers] = time.perf_counter() - started
         runs = {workers: [] for workers in sizes}
         for _ in range(repeats):

@@ -265,9 +265,9 @@ def test_warmup_compiles_every_stage_and_later_runs_find_the_cache(tmp_path, mon
 
     monkeypatch.setenv("FLEXARM_CACHE", str(tmp_path))     # the generated C models land here
     rc, table, progress = run("warmup")
-    assert rc == 0 and progress.count("flexarm warmup:") == 5      # one progress line per stage
-    for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau",
-                  "closed loop, --engine generated", "total"):
+    assert rc == 0 and progress.count("flexarm warmup:") == 6      # one progress line per stage
+    for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau", "linear analysis",
+                  "modal sweep kernel", "closed loop, --engine generated", "total"):
         assert stage in table
     missing = _generated_engine_missing()     # built where it can be, else skipped with the reason
     assert (missing is None) == ("skipped" not in progress)
@@ -276,6 +276,7 @@ def test_warmup_compiles_every_stage_and_later_runs_find_the_cache(tmp_path, mon
     else:
         assert f"skipped, {missing}" in progress
     assert is_compiled("closed_loop", "integrate_arm") and is_compiled("closed_loop", "integrate_arm_radau")
+    assert is_compiled("sweep_modal", "_modal_kernel")            # a sweep's workers load it
     assert not is_compiled("closed_loop", "no_such_function")
 
 

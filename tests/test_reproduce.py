@@ -64,3 +64,38 @@ def test_complete_energy_along_a_complete_run_is_the_run_s_own_energy():
     np.testing.assert_allclose(b.complete_energy_along(run), run.total_energy, rtol=1e-12, atol=1e-14)
     # the paper's e_E of an exact balance is the round-off: below 1e-10 %
     assert np.abs(b.paper_energy_error(run.total_energy, run.work)).max() < 1e-10
+
+
+def test_large_deflection_item_meets_the_elastica_with_eight_segments(tmp_path):
+    from flexarm.studies import reproduce_morris as m
+
+    item = m.large_deflection(tmp_path)
+    errors = {r.quantity: abs(r.difference) for r in item.rows}
+    for load in m.ELASTICA_LOADS:
+        # the exact elastica (shooting on the beam ODE) against the engine's static equilibrium:
+        # one floating frame over-predicts the 35 % sag by > 10 % (quadratic foreshortening),
+        # 8 welded segments meet issue 17's 0.1 %, and each doubling gains > 6x (third order)
+        one, four, eight = (errors[f"{load}: flexarm, {n} segment{'s' * (n > 1)}, tip sag (m)"] for n in (1, 4, 8))
+        assert one > 0.1 and eight < 1e-3 and four / eight > 6.0
+        # linear theory is exactly one frame's small-angle answer without foreshortening: > 10 % off
+        assert errors[f"{load}: linear theory (eq. 3), tip sag (m)"] > 0.1
+    assert item.status == "matches" and (tmp_path / item.figures[0]).stat().st_size > 10_000
+
+
+def test_spatial_motor_model_item_separates_gyroscopic_from_mass_effects(tmp_path):
+    from flexarm.studies import reproduce_bascetta as b
+
+    item = b.spatial_motor_models(tmp_path)
+    rows = {r.quantity: r.flexarm for r in item.rows}
+    waist, shoulder, elbow = rows["quintic: largest torque difference, waist / shoulder / elbow (N m)"]
+    # joint 1's rotor turns on the fixed base: both models give it the same energy, so the waist
+    # torques agree to round-off; the shoulder's and elbow's rotors ride on the turning waist, so
+    # the complete model's coupling terms do change their torques
+    assert abs(waist) < 1e-12 and shoulder > 1e-6 and elbow > 1e-6
+    kept = rows["largest free-frequency difference, approximate vs complete, stators kept (%)"]
+    dropped = rows["the same, approximate model without the stators (%)"]
+    # the status follows the numbers: below the paper's smallest difference (2 %) with the
+    # stators kept -> 'differs', and the stators' masses account for the paper's size of effect
+    assert item.status == ("matches" if kept >= 2.0 else "differs")
+    assert dropped > 10 * max(kept, 0.1)
+    assert f"{dropped:.0f} %" in item.reason

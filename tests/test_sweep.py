@@ -181,6 +181,34 @@ def test_cli_errors_are_one_line():
         assert rc == 2 and err.count("\n") == 1 and fragment in err, err
 
 
+def test_to_dataset_puts_each_point_at_its_coordinates():
+    pytest.importorskip("xarray")
+    from flexarm import linear as fl
+    from flexarm.engine.model import build_model
+    from flexarm.studies.sweep_run import to_dataset
+
+    sweep = make_sweep(DAMAREN, ["theta1=0,30deg", "theta2=20:160deg:3", "mu=0.5"], MODAL)
+    table = evaluate_points(sweep, design_points(sweep)).iloc[::-1]     # any row order
+    dataset = to_dataset(sweep, table)
+    assert dict(dataset.sizes) == {"theta1": 2, "theta2": 3}          # the fixed mu is no dimension
+    np.testing.assert_allclose(dataset["theta2"], np.radians([20, 90, 160]))
+    assert (dataset["status"] == "ok").all() and float(dataset["mu"].min()) == 0.5
+    model = build_model(DAMAREN)
+    for theta1 in np.radians([0, 30]):
+        for theta2 in np.radians([20, 90, 160]):
+            # each cell against its own modal analysis (scipy's eigh in flexarm.linear.modes, not
+            # the sweep's Cholesky batch): round-off, as in test_sweep_point_equals_flexarm_modes
+            single = fl.modes(model, (theta1, theta2))
+            cell = dataset.sel(theta1=theta1, theta2=theta2)
+            np.testing.assert_allclose([float(cell[f"f{a}_hz"]) for a in range(1, 5)],
+                                       single.frequencies_hz, rtol=1e-11)
+            np.testing.assert_allclose([float(cell[f"j_alpha{a}"]) for a in range(1, 5)],
+                                       single.j_alpha, rtol=1e-8)
+    lhs = make_sweep(DAMAREN, ["theta2=0:180deg"], ["frequencies"], design="lhs", samples=4)
+    with pytest.raises(OptionError, match="grid design"):
+        to_dataset(lhs, evaluate_points(lhs, design_points(lhs)))
+
+
 # --------------------------------------------------------------------------------------------
 # Dask: interruption and resumption, a killed worker
 # --------------------------------------------------------------------------------------------

@@ -15,8 +15,8 @@ examples:
   flexarm warmup
 
 Runs each compiled path once on the bundled Damaren 1998 arm: the dynamics kernels, the closed
-loop under Dormand-Prince and under Radau (with every controller), the post-processing, and
-the linear analysis. Where the codegen extra (SymEngine) and a C compiler are present it also
+loop under Dormand-Prince and under Radau (with every controller), the post-processing, the
+linear analysis, and the modal batch of `flexarm sweep` (so that its workers load it too). Where the codegen extra (SymEngine) and a C compiler are present it also
 builds the closed loop of `simulate --engine generated` (the compiled loop serves every arm;
 each arm's C model is still generated on its first run, in about a second); where they are
 not, it says which is missing and skips that stage. Later processes load the compiled code
@@ -40,6 +40,7 @@ def _stages():
     from flexarm.engine.model import build_model, make_data
     from flexarm.linear import modes
     from flexarm.sim.simulate import simulate
+    from flexarm.studies.sweep_modal import modal_batch
 
     model = build_model(load_example("damaren1998"))
     data = make_data(model)
@@ -63,7 +64,8 @@ def _stages():
 
     stages = [("dynamics kernels", dynamics), ("closed loop, dopri5", run("dopri5")),
               ("closed loop, radau", run("radau")),
-              ("linear analysis", lambda: modes(model, [0.0, 1.0]))]
+              ("linear analysis", lambda: modes(model, [0.0, 1.0])),
+              ("modal sweep kernel", lambda: modal_batch(model, [[0.0, 1.0]]))]
     missing = _generated_engine_missing()
     generated = "closed loop, --engine generated"
     stages.append((generated, run("dopri5", "radau", engine="generated")) if missing is None

@@ -1,6 +1,7 @@
 """Bascetta et al. (FLEXROB) for ``flexarm reproduce``: Table 2 (unconstrained frequencies of the
 complete and approximate motor models), Table 3 (RMS energy drift, e_E as the paper defines it),
-Figs. 1-2 (the two models overlaid), and the operation counts of section 3.
+Figs. 1-2 (the two models overlaid), the operation counts of section 3, and section 3's claim
+about the approximate motor model tried on the spatial arm ``spatial_waist`` (issue 12).
 
 The manoeuvres are not given in the paper: both joints 0 -> 90 deg in T = 1 s (PP: the quintic;
 ST: the step acceleration), 2 s simulated, 25,000 points, joint PD at 2 Hz (docs/simulation.md).
@@ -15,7 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from flexarm.studies.reproduce import Entry, Item, row, save_figure_in
+from flexarm.studies.reproduce import Entry, Item, Row, row, save_figure_in
 
 PAPER = "bascetta"
 TABLE2_COMPLETE = (6.77, 32.44, 114.87, 176.40)
@@ -32,8 +33,11 @@ def _arm(model: str):
     from flexarm.arm.examples import load_example
 
     spec = load_example("bascetta_prototype")
-    if model != "approximate":
-        return spec
+    return _without_stators(spec) if model == "approximate" else spec
+
+
+def _without_stators(spec):
+    """The arm with its motors' stators (masses and inertias) left out: rotors only."""
     return replace(spec, links=tuple(replace(link, motor=replace(link.motor, stator_mass=0.0, stator_inertia=0.0))
                                      for link in spec.links))
 
@@ -194,10 +198,82 @@ def operation_counts(out_dir) -> Item:
                        "cannot be traced); the trigonometric calls match", docs="codegen.md")
 
 
+SPATIAL_GOAL = (1.0, 0.5, -0.8)
+"""The waist/shoulder/elbow quintic of the spatial comparison: from rest at 0 to these angles
+(rad) in 1 s (docs/spatial.md)."""
+
+
+def _rigid_torques(model, trajectory, t) -> np.ndarray:
+    """(T, n) joint torques of the rigid motion (q_e = 0) along ``trajectory`` at the times t:
+    the spatial inverse dynamics, gravity included."""
+    from flexarm.engine.spatial_dynamics import make_spatial_data, spatial_rnea
+
+    data, n = make_spatial_data(model), model.n_links
+    torques = []
+    for time in t:
+        q, v, a = (np.zeros(model.nq) for _ in range(3))
+        q[:n], v[:n], a[:n] = trajectory(time)
+        torques.append(spatial_rnea(model, data, q, v, a)[:n])
+    return np.array(torques)
+
+
+def spatial_motor_models(out_dir) -> Item:
+    """Bascetta's claim (section 3: the approximate motor model, which keeps only the rotors'
+    own spin, "neglecting gyroscopic and mass effects", errs by 2-60 % in frequency) on the
+    spatial arm, where the gyroscopic terms act: the two models with the stators kept in both,
+    and the approximate one without them."""
+    from flexarm.arm.examples import load_example
+    from flexarm.engine.spatial_model import build_spatial_model
+    from flexarm.linear.spatial_modes import spatial_modes
+    from flexarm.sim.plot import _pyplot
+    from flexarm.sim.trajectory import JointTrajectory
+
+    spec = load_example("spatial_waist")
+    models = {"complete": build_spatial_model(spec, motor_model="complete"),
+              "approximate": build_spatial_model(spec, motor_model="approximate"),
+              "approximate, no stators": build_spatial_model(_without_stators(spec), motor_model="approximate")}
+    frequencies = {name: spatial_modes(model) for name, model in models.items()}
+    spread = {name: 100 * float(np.abs(f / frequencies["complete"] - 1).max()) for name, f in frequencies.items()}
+    quintic = JointTrajectory("quintic", np.zeros(3), np.array(SPATIAL_GOAL), 1.0)
+    t = np.linspace(0.0, 1.0, 201)
+    complete, approximate = (_rigid_torques(models[m], quintic, t) for m in ("complete", "approximate"))
+    difference, peak = np.abs(complete - approximate).max(axis=0), np.abs(complete).max(axis=0)
+    paper = 100 * max(abs(a / c - 1) for a, c in zip(TABLE2_APPROXIMATE, TABLE2_COMPLETE))
+    rows = (Row("largest free-frequency difference, approximate vs complete, stators kept (%)", paper, spread["approximate"]),
+            Row("the same, approximate model without the stators (%)", paper, spread["approximate, no stators"]),
+            *(Row(f"free frequencies, {name} (Hz)", None, tuple(float(x) for x in f[:6]))
+              for name, f in frequencies.items()),
+            Row("quintic: largest torque difference, waist / shoulder / elbow (N m)", None, tuple(map(float, difference))),
+            Row("quintic: peak torque, waist / shoulder / elbow (N m)", None, tuple(map(float, peak))))
+    fig = _pyplot().figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
+    for j, name in enumerate(("waist", "shoulder", "elbow")):
+        ax.plot(t, complete[:, j] - approximate[:, j], label=name)
+    ax.set(xlabel="t [s]", ylabel="complete - approximate torque [N m]",
+           title="spatial_waist, rigid quintic to (1.0, 0.5, -0.8) rad in 1 s")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    name = save_figure_in(out_dir, "bascetta_spatial_motor_models.png", fig)
+    relative = 100 * difference[1:] / peak[1:]
+    gyroscopic_matters = spread["approximate"] >= 2.0        # the paper's smallest difference
+    masses_matter = spread["approximate, no stators"] >= 2.0
+    return Item(PAPER, "Section 3, spatial", "complete vs approximate motor model on a spatial arm (spatial_waist)",
+                "matches" if gyroscopic_matters else "differs", rows=rows,
+                reason=f"the paper (Table 2: 2-60 %) blames gyroscopic and mass effects together. With the "
+                       f"stators' masses in both models the gyroscopic and rotor-coupling terms change the "
+                       f"shoulder and elbow torques by {relative[0]:.2g} % and {relative[1]:.2g} % of their "
+                       f"peaks and the free frequencies by {spread['approximate']:.2g} % at most; leaving "
+                       f"the stators out as well moves them by up to {spread['approximate, no stators']:.0f} %"
+                       + (": the paper's errors are mass effects" if masses_matter and not gyroscopic_matters else ""),
+                docs="spatial.md", figures=(name,))
+
+
 ENTRIES = (
     Entry(PAPER, "Table 2", "unconstrained natural frequencies", True, table2),
     Entry(PAPER, "Table 3", "RMS energy drift (25,000 points)", False, table3),
     Entry(PAPER, "Fig. 1", "joint angles and rates, PP", False, figure1),
     Entry(PAPER, "Fig. 2", "link strains, ST", False, figure2),
     Entry(PAPER, "Section 3", "operation counts of the generated model", True, operation_counts),
+    Entry(PAPER, "Section 3, spatial", "complete vs approximate motor model on a spatial arm (spatial_waist)",
+          False, spatial_motor_models),
 )

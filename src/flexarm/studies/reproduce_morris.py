@@ -1,6 +1,8 @@
 """Morris & Madani (1995) for ``flexarm reproduce``: the rigid closed form (eq. 31-38), the
 workspace (eq. 39-42, Fig. 3), the impulse responses (Figs. 4, 6), the double impulses (Figs. 5,
-7) and the +30/-30 deg superposition manoeuvre (Figs. 9-16); docs/morris.md."""
+7), the +30/-30 deg superposition manoeuvre (Figs. 9-16); docs/morris.md. And the large
+deflections that eq. 5-8 correct, computed with links cut into welded segments against the
+exact elastica (issue 17, docs/large-deflection.md)."""
 
 from __future__ import annotations
 
@@ -138,10 +140,76 @@ def superposition(out_dir) -> Item:
                 docs="morris.md", figures=(name,))
 
 
+ELASTICA_LOADS = {"tip load": (1.2044, 0.0), "own weight": (0.0, 3.1120)}
+"""(P l^2 / EI, q l^3 / EI): each bends a 1 m cantilever of EI = 1 N m^2 to a tip deflection of
+35 % of its length (docs/large-deflection.md section 5)."""
+SEGMENTS = (1, 2, 4, 8)
+GRAVITY = 9.81
+
+
+def _cantilever(segments: int, tip_load: float, weight: float):
+    """The horizontal 1 m cantilever under gravity, loaded by a tip mass (on a nearly massless
+    link) or by its own weight; ``segments`` welded pieces of 3 clamped-tip modes each."""
+    from flexarm.arm.spec import ArmSpec, Link, TipBody
+
+    link = Link(length=1.0, EI=1.0, mass=weight / GRAVITY if weight else 1e-9, modes=3, segments=segments,
+                tip=TipBody(tip_load / GRAVITY) if tip_load else None)
+    return ArmSpec(links=(link,), gravity=(0.0, -GRAVITY))
+
+
+def _segmented_sag(segments: int, tip_load: float, weight: float) -> float:
+    """The static tip sag (m, positive down) of the cut cantilever."""
+    from flexarm.engine.kinematics import tip_positions
+    from flexarm.engine.model import build_model
+    from flexarm.linear import static_equilibrium
+
+    model = build_model(_cantilever(segments, tip_load, weight))
+    return float(-tip_positions(model, static_equilibrium(model, [0.0]))[0][1])
+
+
+def large_deflection(out_dir) -> Item:
+    """Issue 17: links cut into ``segments = N`` welded pieces against the exact elastica at 35 %
+    deflection, beside the linear theory (eq. 3) and Morris's correction (eq. 5-8)."""
+    from flexarm.link.statics import corrected_deflection, elastica_deflection, linear_deflection
+    from flexarm.sim.plot import _pyplot
+
+    fig = _pyplot().figure(figsize=(6.4, 4.4))
+    ax = fig.subplots()
+    rows, worst = [], 0.0
+    for (label, (P, q)), marker in zip(ELASTICA_LOADS.items(), "os"):
+        exact = elastica_deflection(1.0, 1.0, P=P, q=q).tip_deflection
+        rows.append(row(f"{label}: linear theory (eq. 3), tip sag (m)", exact,
+                        linear_deflection(1.0, 1.0, P=P, q=q).tip_deflection))
+        rows.append(row(f"{label}: Morris's correction (eq. 5-8, 6 sections), tip sag (m)", exact,
+                        corrected_deflection(1.0, 1.0, sections=6, P=P, q=q).tip_deflection))
+        errors = []
+        for n in SEGMENTS:
+            rows.append(row(f"{label}: flexarm, {n} segment{'s' * (n > 1)}, tip sag (m)", exact,
+                            _segmented_sag(n, P, q)))
+            errors.append(abs(rows[-1].difference))
+        worst = max(worst, errors[-1])
+        ax.loglog(SEGMENTS, errors, marker + "-", label=label)
+    ax.loglog(SEGMENTS, 0.2 * np.array(SEGMENTS, float) ** -3, "k--", lw=0.8, label="N^-3")
+    ax.axhline(1e-3, color="r", lw=0.8, ls=":", label="0.1 % (issue 17)")
+    ax.set(xlabel="segments N", ylabel="|sag / elastica - 1|",
+           title="cantilever at 35 % deflection against the exact elastica")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    name = save_figure_in(out_dir, "large_deflection_convergence.png", fig)
+    return Item(PAPER, "Eq. 5-8, large deflection", "segmented links against the exact elastica at 35 % deflection",
+                "matches" if worst < 1e-3 else "differs", rows=tuple(rows),
+                reason=f"the 'paper' column is the exact elastica (the paper's correction, eq. 5-8, tends "
+                       f"to the arc length of the linear curve, not to it); {SEGMENTS[-1]} welded segments "
+                       f"meet it to {100 * worst:.2g} % at most (issue 17: 0.1 %), the error falling like N^-3",
+                docs="large-deflection.md", figures=(name,))
+
+
 ENTRIES = (
     Entry(PAPER, "Eq. 31-38", "rigid two-link dynamics", True, rigid_dynamics),
     Entry(PAPER, "Fig. 3", "workspace radius under gravity (eq. 39-42)", True, workspace),
     Entry(PAPER, "Figs. 4, 6", "impulse responses, corrected and uncorrected", True, impulse_responses),
     Entry(PAPER, "Figs. 5, 7", "double-impulse torque sets", True, double_impulses),
     Entry(PAPER, "Figs. 9-16", "superposition, +30/-30 deg manoeuvre", False, superposition),
+    Entry(PAPER, "Eq. 5-8, large deflection", "segmented links against the exact elastica at 35 % deflection",
+          True, large_deflection),
 )

@@ -257,7 +257,7 @@ def to_dataset(sweep: Sweep, table):
     try:
         import xarray  # noqa: F401
     except ImportError:
-        raise MissingDependencyError("to_dataset needs xarray: pip install xarray") from None
+        raise MissingDependencyError("to_dataset needs xarray: pip install 'flexarm[sweep]'") from None
     if sweep.design != "grid":
         raise OptionError("design", sweep.design, "a Dataset needs a grid design (a Latin "
                           "hypercube stays a table)")
