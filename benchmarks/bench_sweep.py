@@ -20,6 +20,11 @@ speed-ups from CPU times:
 * two cores: the wall time two otherwise idle cores would need, max(busiest worker, all CPU / 2)
   (the client's and nannies' work overlaps the workers', as it does: the client writes parts
   while they compute).
+
+'cores' is the CPU the sweep's processes got per wall second. Where the kernel groups processes
+by session for fair sharing (Linux's autogroup, /proc/sys/kernel/sched_autogroup_enabled) and
+other sessions keep the cores busy, a session gets about the same share whatever its number of
+processes: then 'cores' stays the same for 1 and 2 workers, and so does the wall time.
 """
 
 from __future__ import annotations
@@ -80,6 +85,7 @@ def _summary(workers: int, startup: float, runs: list) -> dict:
     nannies = median(run["nannies"] for run in runs)
     return {"workers": workers, "startup": startup, "wall": median(run["wall"] for run in runs),
             "client": client, "each": each, "nannies": nannies, "path": client + max(each),
+            "cores": median((run["client"] + run["nannies"] + sum(run["workers"])) / run["wall"] for run in runs),
             "two_cores": max(max(each), (client + nannies + sum(each)) / 2),
             "load": (min(run["load"] for run in runs), max(run["load"] for run in runs))}
 
@@ -118,14 +124,14 @@ def main() -> None:
     rows = measure(args.points, [int(w) for w in args.workers.split(",")], args.repeats)
     print(f"{args.points} modal analyses of the Damaren arm, median of {args.repeats} (alternating); "
           f"{os.cpu_count()} CPUs")
-    print(f"{'workers':>7} {'load':>9} {'startup s':>9} {'wall s':>7} {'client CPU s':>12} "
+    print(f"{'workers':>7} {'load':>9} {'startup s':>9} {'wall s':>7} {'cores':>5} {'client CPU s':>12} "
           f"{'worker CPU s':>14} {'nannies s':>9} {'path s':>7} {'2-core s':>8} | speed-up: {'wall':>5} "
           f"{'path':>5} {'2-core':>6}")
     base = rows[0]
     for row in rows:
         each = ", ".join(f"{c:.2f}" for c in row["each"])
         print(f"{row['workers']:>7} {row['load'][0]:>4.1f}-{row['load'][1]:<4.1f} {row['startup']:>9.2f} "
-              f"{row['wall']:>7.2f} {row['client']:>12.2f} {each:>14} {row['nannies']:>9.2f} {row['path']:>7.2f} "
+              f"{row['wall']:>7.2f} {row['cores']:>5.2f} {row['client']:>12.2f} {each:>14} {row['nannies']:>9.2f} {row['path']:>7.2f} "
               f"{row['two_cores']:>8.2f} | {'':>9} {base['wall'] / row['wall']:>5.2f} "
               f"{base['path'] / row['path']:>5.2f} {base['two_cores'] / row['two_cores']:>6.2f}")
 

@@ -126,7 +126,8 @@ def _frame(tables: list):
     if not tables:
         return pd.DataFrame()
     tables = sorted(tables, key=lambda table: table.column("point")[0].as_py() if table.num_rows else -1)
-    frame = pa.concat_tables(tables).to_pandas().set_index("point")
+    # permissive: a part written by pandas holds large_string text columns
+    frame = pa.concat_tables(tables, promote_options="permissive").to_pandas().set_index("point")
     return frame if frame.index.is_monotonic_increasing else frame.sort_index()
 
 
