@@ -29,7 +29,8 @@ lists the others as not run.
 def register(add, arm_args) -> None:
     """Add ``reproduce`` to the parser."""
     p = add("reproduce", "the seed papers' tables and figures, beside flexarm's numbers",
-            REPRODUCE_EPILOG, command_reproduce, docs=("sweep", "morris", "control", "codegen"))
+            REPRODUCE_EPILOG, command_reproduce,
+            docs=("sweep", "morris", "control", "codegen", "spatial", "large-deflection"))
     p.add_argument("target", metavar="PAPER", choices=REPRODUCE_TARGETS,
                    help="|".join(REPRODUCE_TARGETS))
     p.add_argument("--out", metavar="DIR", required=True, help="folder of the report (created)")
