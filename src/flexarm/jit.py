@@ -13,7 +13,7 @@ import numba
 from numba import njit, types
 from numba.extending import overload
 
-__all__ = ["njit", "overload", "types", "is_compiled"]
+__all__ = ["njit", "overload", "types", "is_compiled", "has_disk_cache"]
 
 
 def _key_numba_cache_to_the_source() -> None:
@@ -49,6 +49,12 @@ def _key_numba_cache_to_the_source() -> None:
 
 
 _key_numba_cache_to_the_source()
+
+
+def has_disk_cache() -> bool:
+    """Whether compiled kernels go to a known cache folder (so that :func:`is_compiled` can tell
+    and another process can fill it)."""
+    return bool(numba.config.CACHE_DIR)
 
 
 def is_compiled(module: str, function: str) -> bool:

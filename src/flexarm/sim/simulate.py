@@ -8,6 +8,8 @@ tuples of :mod:`flexarm.sim.closed_loop`, runs the compiled integrator segment b
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 from dataclasses import replace
 from datetime import datetime, timezone
@@ -23,6 +25,7 @@ from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matr
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
 from flexarm.errors import ModelError, OptionError
+from flexarm.jit import has_disk_cache, is_compiled
 from flexarm.sim import radau
 from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
                                      integrate_arm, integrate_arm_radau, make_scratch,
@@ -97,8 +100,10 @@ class Switching:
         self.changes.append((0.0, "dopri5"))
 
     def _start_radau(self, args, x, t: float, rtol, atol) -> None:
-        cpu = time.process_time()
-        self.jit_s += _warm_up(integrate_arm_radau, "radau", args, x, rtol, atol)
+        cpu, started = time.process_time(), time.perf_counter()
+        wait_for_radau_aside()
+        _compile_integrator(integrate_arm_radau, "radau", args, x, rtol, atol)
+        self.jit_s += time.perf_counter() - started
         self.jit_cpu_s += time.process_time() - cpu
         self.workspace = radau.radau_workspace(x.size)
         self.method = "radau"
@@ -118,6 +123,58 @@ class Switching:
         status, written, accepted_r, rejected_r, reached = integrate_arm_radau(
             args, x0, grid, rtol, atol, max_steps - accepted - rejected, x_out, self.workspace)
         return status, written, accepted + accepted_r, rejected + rejected_r, reached
+
+
+_radau_aside: list = []
+"""The read end of a pipe whose writer is a process compiling Radau aside (at most one)."""
+
+
+def compile_radau_aside(args, x, rtol, atol) -> bool:
+    """Method 'auto' on a fresh install: compile Radau in a background process while this one
+    compiles and runs Dormand-Prince, so that a run found stiff waits only for what is left of
+    Radau's compilation (about half a first run's compiling, on a machine with a core free).
+
+    The process is forked (it compiles exactly this run's types) and writes Numba's disk cache,
+    from which :class:`Switching` then loads Radau; if the run is not stiff it finishes on its
+    own, and the next stiff run finds Radau compiled. Nothing is forked (False) where Radau is
+    compiled already, where the cache is not on disk, on a platform without fork, or in a
+    process running other threads (a fork copies only the calling thread)."""
+    if (_radau_aside or not hasattr(os, "fork") or threading.active_count() > 1
+            or not has_disk_cache() or is_compiled("closed_loop", "integrate_arm_radau")):
+        return False
+    read_end, write_end = os.pipe()
+    child = os.fork()
+    if child == 0:      # a child that forks the compiler and leaves, so that no zombie is left
+        try:
+            os.close(read_end)
+            if os.fork() == 0:
+                _compile_aside(args, x, rtol, atol)
+        finally:
+            os._exit(0)
+    os.close(write_end)
+    os.waitpid(child, 0)
+    _radau_aside.append(read_end)
+    return True
+
+
+def _compile_aside(args, x, rtol, atol) -> None:
+    """The background compiler's work (its write end of the pipe closes when it exits)."""
+    try:
+        devnull = os.open(os.devnull, os.O_RDWR)
+        for stream in (0, 1, 2):    # no output, and no pipe of the caller's held open
+            os.dup2(devnull, stream)
+        _compile_integrator(integrate_arm_radau, "radau", args, x, rtol, atol)
+    finally:
+        os._exit(0)
+
+
+def wait_for_radau_aside() -> None:
+    """Wait until the background compilation of Radau, if one runs, has written the cache."""
+    while _radau_aside:
+        read_end = _radau_aside.pop()
+        while os.read(read_end, 1):
+            pass
+        os.close(read_end)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -278,6 +335,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     atol_entries = default_atol(model, rtol) if atol is None else np.full(x.size, float(atol))
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
     beyond = None   # (time, link, ratio) of the first row past max_deflection
+    if method == "auto":
+        compile_radau_aside(args, x, rtol, atol_entries)
     jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol_entries)
     carry = integrator_carry(method, x.size)
     started, started_cpu = time.perf_counter(), time.process_time()
@@ -428,13 +487,18 @@ def _hold_callback_torque(callback, t: float, x: np.ndarray, model: Model, args)
 
 
 def _warm_up(integrate, method, args, x0, rtol, atol) -> float:
-    """Compile (or load from the disk cache) the integrator with one step; returns its seconds,
-    so that ``wall_s`` measures the run alone."""
+    """Compile (or load from the disk cache) the integrator and the torque pass; returns the
+    seconds, so that ``wall_s`` measures the run alone."""
     started = time.perf_counter()
-    integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
-              integrator_carry(method, x0.size))
+    _compile_integrator(integrate, method, args, x0, rtol, atol)
     _torques(np.zeros(1), x0[None, :], args, args.scratch.tau.size)
     return time.perf_counter() - started
+
+
+def _compile_integrator(integrate, method, args, x0, rtol, atol) -> None:
+    """Compile (or load) the integrator for these arguments' types with one step."""
+    integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
+              integrator_carry(method, x0.size))
 
 
 def _initial_vector(model: Model, value, name: str) -> np.ndarray:

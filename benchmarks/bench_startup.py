@@ -1,0 +1,157 @@
+"""First run and start-up of ``flexarm simulate`` as a user measures it (prints figures; not a test).
+
+    .venv/bin/python benchmarks/bench_startup.py [--warm-only] [--repeats N]
+
+The case is the command line's default (joint PD, method 'auto') on Damaren's L shape::
+
+    flexarm simulate damaren1998 --trajectory cycloidal --to 90,90deg --duration 5 --t-end 10
+
+1. **First run**: one process with an empty Numba cache (NUMBA_CACHE_DIR set to a fresh
+   folder): wall and CPU seconds of the whole process, compilation included; once with Radau
+   compiled in the same process (the CPU figure is then all the compiling) and once as
+   ``flexarm simulate`` does it, with Radau compiled by a process forked aside (its CPU is not
+   in the figure; the wall time is what a user waits on a machine with a core free).
+2. **Warm process** (the cache filled by 1), min of N processes: CPU and wall of the whole
+   process, and the CPU time (``time.process_time``, from the process's start) at which the
+   integration starts (the progress callback's first call, after the compiled code is loaded).
+3. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
+   (``python -X importtime``, one process, microseconds as Python prints them).
+
+On a machine shared with other jobs, CPU seconds are the figure to compare (wall clock waits
+for the other jobs); CPU seconds at the first integration step is the start-up.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+CASE = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
+        "--duration", "5", "--t-end", "10", "--json"]
+
+# the child: the flexarm entry point, with the progress callback timed at its first call (and,
+# given "serial", Radau compiled in this process instead of aside: the whole compiling's CPU)
+CHILD = """
+import sys, time
+from flexarm.cli.main import main as entry
+import flexarm.cli.simulate as command
+import flexarm.sim.simulate as library
+if sys.argv.pop(1) == "serial":
+    library.compile_radau_aside = lambda *args: False
+printer = command.progress_printer
+def timed_printer(*a, **k):
+    inner = printer(*a, **k)
+    def progress(fraction):
+        if fraction == 0.0 and not hasattr(progress, "at"):
+            progress.at = time.process_time()
+            sys.stderr.write(f"@start-cpu {progress.at:.4f}\\n")
+        inner(fraction)
+    return progress
+command.progress_printer = timed_printer
+sys.exit(entry(sys.argv[1:]))
+"""
+
+# the start-up's phases, CPU seconds from the process's start (min over processes)
+PHASES = """
+import time
+marks = [time.process_time()]
+import flexarm.cli.main
+marks.append(time.process_time())
+import numba
+marks.append(time.process_time())
+import flexarm.cli.simulate, flexarm.control.plan, flexarm.sim.simulate
+marks.append(time.process_time())
+import numpy as np
+from flexarm.engine.inputs import _first_nonfinite
+_first_nonfinite(np.zeros(1))
+marks.append(time.process_time())
+print(*marks)
+"""
+PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, numpy)", "numba",
+               "flexarm's simulate modules", "Numba's first dispatch (registries, scipy.linalg)")
+
+
+def phases(env: dict, repeats: int) -> list[float]:
+    """The CPU seconds of each of PHASE_NAMES, min over ``repeats`` processes."""
+    runs = []
+    for _ in range(repeats):
+        done = subprocess.run([sys.executable, "-c", PHASES], env=env, capture_output=True,
+                              text=True, check=True)
+        marks = [float(mark) for mark in done.stdout.split()]
+        runs.append([marks[0]] + [b - a for a, b in zip(marks, marks[1:])])
+    return [min(column) for column in zip(*runs)]
+
+
+def run_process(env: dict, serial: bool = False) -> dict:
+    """One ``flexarm simulate`` process: wall, CPU (user + sys of the process; a compiler
+    forked aside is not counted), CPU at the start of the integration, and the run's JSON
+    summary."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", CHILD, "serial" if serial else "aside", *CASE],
+                          env=env, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    start_cpu = next(float(line.split()[1]) for line in done.stderr.splitlines()
+                     if line.startswith("@start-cpu"))
+    return {"wall": wall, "cpu": cpu, "start_cpu": start_cpu, "summary": json.loads(done.stdout)}
+
+
+def import_times(env: dict, top: int = 12) -> list[tuple[int, str]]:
+    """The ``top`` largest cumulative import times (us) of the entry point's modules."""
+    done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import flexarm.cli.main"],
+                          env=env, capture_output=True, text=True, check=True)
+    rows = []
+    for line in done.stderr.splitlines():
+        if line.startswith("import time:") and "|" in line and "cumulative" not in line:
+            _, cumulative, name = (part.strip() for part in line[len("import time:"):].split("|"))
+            rows.append((int(cumulative), name))
+    return sorted(rows, reverse=True)[:top]
+
+
+def main(argv: list[str]) -> int:
+    repeats = int(argv[argv.index("--repeats") + 1]) if "--repeats" in argv else 5
+    cache = os.environ.get("NUMBA_CACHE_DIR")
+    print(f"case: flexarm {' '.join(CASE)}")
+    made = []
+    if "--warm-only" not in argv:
+        for serial in (True, False):
+            made.append(tempfile.mkdtemp(prefix="flexarm-numba-"))
+            first = run_process(dict(os.environ, NUMBA_CACHE_DIR=made[-1]), serial)
+            how = "Radau in the same process" if serial else "Radau compiled aside"
+            print(f"first run (empty cache, {how}): wall {first['wall']:.1f} s, process CPU "
+                  f"{first['cpu']:.1f} s, integration started at {first['start_cpu']:.1f} s "
+                  f"CPU; compiling {first['summary']['jit_s']:.1f} s wall")
+        cache = made[-1]
+    if not cache:
+        sys.exit("--warm-only needs NUMBA_CACHE_DIR: a cache folder the case has filled")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    warm = [run_process(env) for _ in range(repeats)]
+    best = min(warm, key=lambda run: run["cpu"])
+    print(f"warm process, min of {repeats}: CPU {best['cpu']:.3f} s "
+          f"(wall {min(r['wall'] for r in warm):.3f} s); integration starts at "
+          f"{min(r['start_cpu'] for r in warm):.3f} s CPU; solver "
+          f"wall {min(r['summary']['wall_s'] for r in warm) * 1e3:.1f} ms, "
+          f"{best['summary']['steps']} steps")
+    split = phases(env, repeats)
+    print("before integrating, CPU s (min of each phase): " + ", ".join(
+        f"{name} {seconds:.3f}" for name, seconds in zip(PHASE_NAMES, split))
+          + f"; then planning and loading the compiled code "
+            f"{min(r['start_cpu'] for r in warm) - sum(split):.3f}")
+    print("largest cumulative imports of 'import flexarm.cli.main' (ms):")
+    for us, name in import_times(env):
+        print(f"  {us / 1e3:8.1f}  {name}")
+    for folder in made:
+        shutil.rmtree(folder, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
