@@ -247,8 +247,8 @@ def _first_run_notice(method: str) -> None:
     loop = "integrate_arm_radau" if method == "radau" else "integrate_arm"
     if method != "bdf" and not is_compiled("closed_loop", loop):
         sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
-                         "about 30 s of CPU, 25 s more if the run needs Radau; 'flexarm warmup' "
-                         "does it ahead)\n")
+                         "about 40 s of CPU; method auto compiles Radau alongside, in a second "
+                         "process; 'flexarm warmup' does it ahead)\n")
         sys.stderr.flush()
 
 

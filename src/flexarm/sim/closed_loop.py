@@ -21,7 +21,7 @@ to the arm (the base's wrench times its velocity) is added to the integrated wor
 E(t) - E(0) = W - D still closes (docs/dynamics.md section 13). Like the engine, this is picked
 by the field's type when Numba compiles: on a fixed base (None) both compile to nothing.
 
-``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` call ``arm_rhs`` and inline the one
+``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
 
 Engines: ``forward_dynamics`` and ``control_law`` None run the engine's kernels; ctypes functions
@@ -32,11 +32,8 @@ cached specialisation and the engine path has no branch; the C functions' addres
 from the argument at run time, so one cache serves every arm.
 
 Speed: a compiled call that receives a tuple of arrays pays reference counts on every array in
-it, so the right-hand side's helpers are inlined (``inline="always"``) and hand leaves, not the
-whole ``LoopArgs``, to the functions they call. ``arm_rhs`` itself is one compiled function that
-the drivers call (``rhs_jacobian`` is inlined into Radau's): inlined, Numba would type and lower
-the whole closed loop again at each of its three call sites (about 4 s of a first run's
-compilation each), for no measurable speed (benchmarks/bench_startup.py).
+it, so the right-hand side and its helpers are inlined (``inline="always"``) and hand leaves,
+not the whole ``LoopArgs``, to the functions they call.
 """
 
 from __future__ import annotations
@@ -367,7 +364,7 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arm_rhs(t, x, args, xdot):
     """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
     nq = (x.size - 2) // 2
@@ -398,7 +395,7 @@ def arm_rhs(t, x, args, xdot):
     xdot[2 * nq + 1] = dissipation
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rhs_jacobian(t, x, args, f0, jac):
     """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x).
 

@@ -148,9 +148,9 @@ JAC_CURRENT, DENSE_VALID, ITERATIONS, REJECTED, SINGULAR, HAVE_JAC, NEED_JAC, NO
     N_JAC, N_LU, N_NEWTON = range(11)
 
 
-@njit(cache=True)
-def radau_workspace(nx):
-    """Arrays the pieces share (slots named at module level)."""
+def radau_workspace(nx: int) -> tuple:
+    """Arrays the pieces share (slots named at module level); plain NumPy, so that a run
+    loads no compiled function to allocate them (Numba types the tuple as it would its own)."""
     return (np.zeros((3, nx)), np.zeros((3, nx)), np.zeros((3, nx)), np.zeros(nx),
             np.zeros((nx, nx)), np.zeros((nx, nx)), np.zeros(nx, np.int64),
             np.zeros((nx, nx), np.complex128), np.zeros(nx, np.int64), np.zeros((3, nx)),
