@@ -13,7 +13,9 @@ The case is the command line's default (joint PD, method 'auto') on Damaren's L 
    in the figure; the wall time is what a user waits on a machine with a core free).
 2. **Warm process** (the cache filled by 1), min of N processes: CPU and wall of the whole
    process, and the CPU time (``time.process_time``, from the process's start) at which the
-   integration starts (the progress callback's first call, after the compiled code is loaded).
+   integration starts (the progress callback's first call, after the compiled code is loaded),
+   split into phases (Python, the command's imports, Numba's import, flexarm's simulate
+   modules, Numba's first dispatch, then planning and loading the compiled code).
 3. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
    (``python -X importtime``, one process, microseconds as Python prints them).
 
