@@ -259,8 +259,8 @@ def _first_run_notice(method: str, spatial: bool = False) -> None:
     loop += "_radau" if method == "radau" else ""
     if method != "bdf" and not is_compiled(module, loop):
         sys.stderr.write("flexarm: compiling the simulation kernels for this installation (once; "
-                         "about 30 s of CPU, 25 s more if the run needs Radau; 'flexarm warmup' "
-                         "does it ahead)\n")
+                         "about 40 s of CPU; method auto compiles Radau alongside, in a second "
+                         "process; 'flexarm warmup' does it ahead)\n")
         sys.stderr.flush()
 
 
