@@ -1,5 +1,6 @@
 """The one door to Numba: ``from flexarm.jit import njit`` (and ``overload``, ``types`` for a
-function whose compiled body depends on an argument's type).
+function whose compiled body depends on an argument's type; ``njit_borrowing`` for a hot function
+that only reads and writes the arrays it is given).
 
 Importing this module keys Numba's disk cache to the package's source before any kernel is
 decorated (a cached kernel inlines the functions it calls from other files, so any edit must
@@ -13,7 +14,7 @@ import numba
 from numba import njit, types
 from numba.extending import overload
 
-__all__ = ["njit", "overload", "types", "is_compiled"]
+__all__ = ["njit", "njit_borrowing", "overload", "types", "is_compiled"]
 
 
 def _key_numba_cache_to_the_source() -> None:
@@ -49,6 +50,18 @@ def _key_numba_cache_to_the_source() -> None:
 
 
 _key_numba_cache_to_the_source()
+
+
+def njit_borrowing(**options):
+    """``njit`` without Numba's reference counting (its NRT), for a function that allocates
+    nothing and keeps none of the arrays it is given, such as the closed loop's right-hand side.
+
+    Numba counts references to every array a variable holds, with an atomic add and subtract,
+    and a body that reads some forty arrays from nested named tuples pays over a microsecond
+    per call for them (benchmarks/bench_cpu_time.py). Compiled this way the body borrows the
+    caller's arrays; an allocation inside it fails to compile, loudly. The functions it calls
+    are compiled as they are declared."""
+    return njit(_nrt=False, **options)
 
 
 def is_compiled(module: str, function: str) -> bool:

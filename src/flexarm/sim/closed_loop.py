@@ -31,9 +31,11 @@ and :func:`_generated_law` pick one by the field's type when Numba compiles, so 
 cached specialisation and the engine path has no branch; the C functions' addresses are read
 from the argument at run time, so one cache serves every arm.
 
-Speed: a compiled call that receives a tuple of arrays pays reference counts on every array in
-it, so the right-hand side and its helpers are inlined (``inline="always"``) and hand leaves,
-not the whole ``LoopArgs``, to the functions they call.
+Speed: Numba counts references (an atomic add and subtract) to every array a variable takes
+from the nested named tuples, which cost the right-hand side about 1.5 us per call on the
+Damaren arm, more than its forward dynamics. So ``arm_rhs`` and ``torques_along``, which
+allocate nothing, are compiled without reference counting (:func:`flexarm.jit.njit_borrowing`),
+with their helpers inlined into them (``inline="always"``); the drivers call ``arm_rhs``.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 from flexarm.engine.tips import link_tips, rigid_jacobian
-from flexarm.jit import njit, overload, types
+from flexarm.jit import njit, njit_borrowing, overload, types
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.trajectory import evaluate_reference
@@ -364,7 +366,7 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc)
 
 
-@njit(cache=True, inline="always")
+@njit_borrowing(cache=True)
 def arm_rhs(t, x, args, xdot):
     """x' for x = (q, v, W, D): the compiled closed loop (see the module docstring)."""
     nq = (x.size - 2) // 2
@@ -416,7 +418,7 @@ def rhs_jacobian(t, x, args, f0, jac):
         jac[i, nx - 1] = 0.0
 
 
-@njit(cache=True)
+@njit_borrowing(cache=True)
 def torques_along(t_out, x_out, args, torques):
     """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
     nq = (x_out.shape[1] - 2) // 2
@@ -429,7 +431,8 @@ def torques_along(t_out, x_out, args, torques):
                           args.work, args.control, args.reference, scratch, tau, args.control_law)
         if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
             _prescribed_accelerations(args, q, v, tau, acc)
-        torques[k, :] = tau
+        for j in range(tau.size):
+            torques[k, j] = tau[j]
 
 
 # ---------------------------------------------------------------------------------------------
