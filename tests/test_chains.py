@@ -13,8 +13,11 @@ from test_crosscheck import assert_frames_agree
 from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody, dump_arm, loads_arm
 from flexarm.errors import ArmFileError
 from flexarm.engine import dynamics, kinematics
+from flexarm.engine.layout import BASE_ANGLE, BASE_STATE
 from flexarm.engine.model import build_model, make_data
-from flexarm.engine.tips import link_tips, rigid_jacobian
+from flexarm.engine.positions import position_pass
+from flexarm.engine.tips import (end_effector_from_positions, link_tips, rigid_jacobian,
+                                 rigid_tip_and_jacobian)
 
 TOL = 1e-10   # relative to the norm of the quantity: both sides are exact to round-off (the
               # reference's Gauss rules integrate the mode products to ~1e-14, docs/dynamics.md 10)
@@ -129,6 +132,37 @@ def test_kinematics_agree(pair):
     J_rigid = np.zeros((2, spec.n_links))
     rigid_jacobian(model.ilink, model.flink, q[:spec.n_links].copy(), J_rigid)
     assert rel(J_rigid, ref.jacobian(q0)[:, :spec.n_links]) < 1e-12
+
+
+def test_closed_loop_end_effector_agrees(pair):
+    """The mu-tip loop's end-effector kernels against the reference: the deflected end effector
+    read off a position pass already in work (also from a pass started in a base frame turned by
+    0.7 rad, which the kernel turns back), and the rigid chain's end effector, its velocity
+    J theta' and its Jacobian in one pass. Both sides are exact: round-off tolerances as in
+    test_kinematics_agree."""
+    spec, ref, model, _ = pair
+    q, v, _ = random_state(np.random.default_rng(spec.nq + 5), spec)
+    n = spec.n_links
+    scale = sum(link.length for link in spec.links) + np.abs(q[:n]).sum()
+    J_end = ref.jacobian(q)
+    out = np.zeros(4)
+    for base_angle in (0.0, 0.7):
+        work = make_data(model).work
+        work[BASE_STATE + BASE_ANGLE] = base_angle
+        position_pass(*model.kernel_args, q, work)
+        end_effector_from_positions(*model.kernel_args[:3], work, v, out)
+        np.testing.assert_allclose(out[:2], ref.joint_frames(q)[-1][2], atol=1e-12 * scale)
+        np.testing.assert_allclose(out[2:], J_end @ v,
+                                   atol=1e-12 * np.linalg.norm(J_end) * np.linalg.norm(v))
+    q0 = q.copy()
+    q0[n:] = 0.0
+    J = np.zeros((2, n))
+    rigid_tip_and_jacobian(model.ilink, model.flink, q, v, J, out)
+    J_rigid = ref.jacobian(q0)[:, :n]
+    assert rel(J, J_rigid) < 1e-12
+    np.testing.assert_allclose(out[:2], ref.joint_frames(q0)[-1][2], atol=1e-12 * scale)
+    np.testing.assert_allclose(out[2:], J_rigid @ v[:n],
+                               atol=1e-12 * np.linalg.norm(J_rigid) * np.linalg.norm(v[:n]))
 
 
 def test_the_comparison_has_teeth():

@@ -4,6 +4,7 @@ mass matrix and its Cholesky factorisation in the head of ``work`` (O(nq^3), the
 for small arms).
 
     forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out)   -> int status
+    forward_dynamics_at_positions(...)   (same, with the position pass at q already in work)
     mass_matrix_route(...), articulated_route(...)                             (same arguments)
 """
 
@@ -19,7 +20,7 @@ from flexarm.jit import njit
 from flexarm.engine.layout import MASS_MATRIX_HEAD
 
 __all__ = ["PIVOT_RTOL", "ARTICULATED_FROM_NQ", "cholesky_solve", "forward_dynamics_kernel",
-           "mass_matrix_route", "articulated_route"]
+           "forward_dynamics_at_positions", "mass_matrix_route", "articulated_route"]
 
 ARTICULATED_FROM_NQ = 6
 """Arms with at least this many coordinates take the articulated-body route; smaller ones the
@@ -28,11 +29,17 @@ mass matrix (the crossover measured by benchmarks/bench_growth.py, docs/dynamics
 
 @njit(cache=True)
 def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
-    """Forward dynamics by the mass matrix: bias pass, ``rhs = [tau; 0] - bias``, the mass pass,
-    an in-place Cholesky factorisation and two triangular solves."""
+    """Forward dynamics by the mass matrix: the position pass, the bias pass,
+    ``rhs = [tau; 0] - bias``, the mass pass, an in-place Cholesky factorisation and two
+    triangular solves."""
+    position_pass(ilink, flink, modal, glob, q, work)
+    return _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+
+
+@njit(cache=True)
+def _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     nq = q.size
     a0x, a0y = root_acceleration(glob, work, True)   # the base state at the head of work
-    position_pass(ilink, flink, modal, glob, q, work)
     rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     for i in range(nq):
         out[i] = -out[i]
@@ -44,13 +51,28 @@ def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
 
 @njit(cache=True)
 def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
-    """Forward dynamics by the articulated-body recursion: the bias accelerations and loads of
-    the forward Newton-Euler sweep (a = 0, the base state at the head of work), then one backward
-    and one forward sweep (the base's motion is all in the bias accelerations)."""
-    a0x, a0y = root_acceleration(glob, work, True)
+    """Forward dynamics by the articulated-body recursion: the position pass, the bias
+    accelerations and loads of the forward Newton-Euler sweep (a = 0, the base state at the head
+    of work), then one backward and one forward sweep (the base's motion is all in the bias
+    accelerations)."""
     position_pass(ilink, flink, modal, glob, q, work)
+    return _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+
+
+@njit(cache=True)
+def _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+    a0x, a0y = root_acceleration(glob, work, True)
     rnea_forward(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     return articulated_pass(ilink, flink, modal, glob, work, tau, out)
+
+
+@njit(cache=True)
+def forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+    """:func:`forward_dynamics_kernel` with the position pass at q already in work (the closed
+    loop shares it with its tip kinematics)."""
+    if q.size >= ARTICULATED_FROM_NQ:
+        return _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+    return _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
 @njit(cache=True)
@@ -64,6 +86,5 @@ def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
     definite; which one depends on the route: ``mass_matrix_route`` names the first in q order,
     as :func:`flexarm.engine.dynamics.forward_dynamics` reports it); ``out`` is then undefined.
     """
-    if q.size >= ARTICULATED_FROM_NQ:
-        return articulated_route(ilink, flink, modal, glob, work, q, v, tau, out)
-    return mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out)
+    position_pass(ilink, flink, modal, glob, q, work)
+    return forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)

@@ -33,9 +33,11 @@ from the argument at run time, so one cache serves every arm.
 
 Speed: Numba counts references (an atomic add and subtract) to every array a variable takes
 from the nested named tuples, which cost the right-hand side about 1.5 us per call on the
-Damaren arm, more than its forward dynamics. So ``arm_rhs`` and ``torques_along``, which
-allocate nothing, are compiled without reference counting (:func:`flexarm.jit.njit_borrowing`),
-with their helpers inlined into them (``inline="always"``); the drivers call ``arm_rhs``.
+Damaren arm, more than its forward dynamics. So ``arm_rhs``, ``torques_along`` and the rows of
+``along_the_run``, which allocate nothing, are compiled without reference counting
+(:func:`flexarm.jit.njit_borrowing`), with their helpers inlined into them (``inline="always"``);
+the drivers call ``arm_rhs``. Under mu-tip the arm's position pass at q serves both the
+deflected end effector and forward dynamics.
 """
 
 from __future__ import annotations
@@ -47,13 +49,15 @@ import numpy as np
 from flexarm.choices import FEEDBACKS
 from flexarm.engine.base_motion import base_to_world, evaluate_base
 from flexarm.engine.energy import energy_pass
-from flexarm.engine.forward_dynamics import cholesky_solve, forward_dynamics_kernel
+from flexarm.engine.forward_dynamics import (cholesky_solve, forward_dynamics_at_positions,
+                                             forward_dynamics_kernel)
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
-                                   GRAVITY_X, GRAVITY_Y, N_MODES, OFF_DAMPING, Q0, ROOT_FX,
-                                   ROOT_FY, ROOT_NZ)
+                                   GRAVITY_X, GRAVITY_Y, JOINT_ANGLE, JOINT_KIND, JOINT_Q, LENGTH,
+                                   N_MODES, OFF_DAMPING, Q0, ROOT_FX, ROOT_FY, ROOT_NZ)
 from flexarm.engine.mass_matrix import mass_matrix_kernel
-from flexarm.engine.rnea import bias_kernel, rnea_kernel
-from flexarm.engine.tips import link_tips, rigid_jacobian
+from flexarm.engine.positions import position_pass
+from flexarm.engine.rnea import rnea_kernel, rnea_pass, root_acceleration
+from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_tip_and_jacobian
 from flexarm.jit import njit, njit_borrowing, overload, types
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
@@ -108,7 +112,9 @@ class Scratch(NamedTuple):
     q_rigid: np.ndarray           # (nq,) the measured joints with q_e = 0
     zeros: np.ndarray             # (nq,)
     generalized: np.ndarray       # (nq,) inverse-dynamics output
-    tips: np.ndarray              # (4, n, 4) deflected, rigid, reference tips; mu-tip errors
+    tips: np.ndarray              # (4, n, 4) deflected, rigid, reference end effector (row
+                                  # n - 1; the reference's link tips where they are computed
+                                  # on their own); mu-tip errors (row 0)
     jacobian: np.ndarray          # (2, n) rigid Jacobian
     tau: np.ndarray               # (n,) joint torques
     acc: np.ndarray               # (nq,) accelerations
@@ -176,15 +182,18 @@ def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, referen
                       control_law):
     """The joint torques (n,) of the controller at time t and state (q, v), written into tau:
     feedforward table + rigid inverse dynamics along the reference + feedback, on the engine's
-    kernels (``control_law`` None) or in the generated C ``fa_control_law``."""
+    kernels (``control_law`` None) or in the generated C ``fa_control_law``. Returns True when
+    it leaves the arm's position pass at q in work (for forward dynamics to share)."""
     _reference_and_table(t, control, reference, scratch, tau)
-    if not _generated_law(control_law, q, v, control, scratch, tau):
-        _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau)
+    if _generated_law(control_law, q, v, control, scratch, tau):
+        return False
+    return _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau)
 
 
 @njit(cache=True, inline="always")
 def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
-    """Add the rigid inverse dynamics along the reference (in scratch) and the feedback to tau."""
+    """Add the rigid inverse dynamics along the reference (in scratch) and the feedback to tau;
+    True when the position pass at q is left in work (mu-tip)."""
     feedback, Kp, Kd, mu = control.feedback, control.Kp, control.Kd, control.mu
     gravity_compensation, inverse_dynamics, rigid = (control.gravity_compensation,
                                                      control.inverse_dynamics, control.rigid)
@@ -210,11 +219,18 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
             for j in range(n):
                 tau[j] += generalized[j]
     elif feedback == MU_TIP:
-        link_tips(ilink, flink, modal, q, v, True, tips[0])
-        link_tips(ilink, flink, modal, q, v, False, tips[1])
-        link_tips(ilink, flink, modal, ref_theta, ref_rate, False, tips[2])
-        rigid_jacobian(ilink, flink, q[:n], jacobian)
         e = n - 1
+        # the deflected tip on the position pass that forward dynamics then reuses; the rigid
+        # tip and the Jacobian in one pass; the reference's tip on the rigid model's position
+        # pass of its inverse dynamics where that is the same chain
+        position_pass(ilink, flink, modal, glob, q, work)
+        end_effector_from_positions(ilink, flink, modal, work, v, tips[0, e])
+        rigid_tip_and_jacobian(ilink, flink, q, v, jacobian, tips[1, e])
+        if inverse_dynamics and _same_rigid_chain(ilink, flink, rigid.ilink, rigid.flink):
+            end_effector_from_positions(rigid.ilink, rigid.flink, rigid.modal, rigid.work,
+                                        ref_rate, tips[2, e])
+        else:
+            link_tips(ilink, flink, modal, ref_theta, ref_rate, False, tips[2])
         for r in range(2):
             rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
             rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
@@ -225,6 +241,22 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
         fy = Kd[1, 0] * err[2] + Kp[1, 0] * err[0] + Kd[1, 1] * err[3] + Kp[1, 1] * err[1]
         for j in range(n):
             tau[j] -= jacobian[0, j] * fx + jacobian[1, j] * fy
+        return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _same_rigid_chain(ilink, flink, r_ilink, r_flink):
+    """Whether the rigid model's bodies are the arm's, joint for joint and length for length
+    (then its position pass along the reference gives the reference's tip)."""
+    if r_ilink.shape[0] != ilink.shape[0]:
+        return False
+    for i in range(ilink.shape[0]):
+        if (r_ilink[i, JOINT_KIND] != ilink[i, JOINT_KIND] or r_ilink[i, JOINT_Q] != ilink[i, JOINT_Q]
+                or r_flink[i, LENGTH] != flink[i, LENGTH]
+                or r_flink[i, JOINT_ANGLE] != flink[i, JOINT_ANGLE]):
+            return False
+    return True
 
 
 def _generated_law(control_law, q, v, control, scratch, tau):
@@ -263,8 +295,11 @@ def _prescribed_accelerations(args, q, v, tau, out):
     s = args.scratch
     nq = q.size
     prescribed, ref_acc, M = args.prescribed, s.ref_accel, s.mass
+    # the mass matrix's position pass at q serves the bias forces too
     mass_matrix_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, M)
-    bias_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, v, s.bias)
+    a0x, a0y = root_acceleration(args.glob, args.work, True)
+    rnea_pass(args.ilink, args.flink, args.modal, args.glob, args.work, q, v, v, False, a0x, a0y,
+              True, s.bias)
     nf = 0
     for i in range(nq):
         if not (i < prescribed.size and prescribed[i]):
@@ -294,19 +329,24 @@ def _prescribed_accelerations(args, q, v, tau, out):
     return status
 
 
-def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
     """Accelerations acc (nq,) of the free arm under tau; returns 0 or a Cholesky failure code
-    (the engine's forward_dynamics_kernel, or the generated C when ``forward_dynamics`` is one)."""
+    (the engine's forward dynamics, on the position pass at q already in work when
+    ``positioned``; or the generated C when ``forward_dynamics`` is one)."""
 
 
 @overload(_accelerations, inline="always")
-def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc,
+                      positioned):
     if isinstance(forward_dynamics, types.NoneType):
-        def engine(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+        def engine(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
+            if positioned:
+                return forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau,
+                                                     acc)
             return forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, acc)
         return engine
 
-    def generated(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc):
+    def generated(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
         # q and v are unit-stride slices of the state; tau and acc are scratch vectors
         return forward_dynamics(q.ctypes.data, v.ctypes.data, tau.ctypes.data, acc.ctypes.data)
     return generated
@@ -327,8 +367,9 @@ def _move_base_of(base, t, work, control):
         evaluate_base(base.shapes, base.knots, base.splines, base.counts, t,
                       work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE])
         if control.inverse_dynamics:
-            control.rigid.work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE] = \
-                work[BASE_STATE:BASE_STATE + BASE_STATE_SIZE]
+            rigid_work = control.rigid.work
+            for i in range(BASE_STATE, BASE_STATE + BASE_STATE_SIZE):
+                rigid_work[i] = work[i]
     return move
 
 
@@ -359,11 +400,12 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
      forward_dynamics, control_law, base) = args
     _move_base(base, t, work, control)
-    controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference, scratch, tau,
-                      control_law)
+    positioned = controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference,
+                                   scratch, tau, control_law)
     if any_prescribed:
         return _prescribed_accelerations(args, q, v, tau, acc)
-    return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc)
+    return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc,
+                          positioned)
 
 
 @njit_borrowing(cache=True)
@@ -458,8 +500,14 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
     """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
     row (times t (nt,), on the base motion ``base``)."""
+    _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid,
+                        np.zeros(BASE_STATE_SIZE))
+
+
+@njit_borrowing(cache=True)
+def _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, state):
+    """:func:`along_the_run` with the base state's scratch (BASE_STATE_SIZE,) given."""
     nq = (x.shape[1] - 2) // 2
-    state = np.zeros(BASE_STATE_SIZE)
     for k in range(x.shape[0]):
         q = x[k, :nq]
         v = x[k, nq: 2 * nq]
