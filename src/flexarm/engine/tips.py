@@ -14,6 +14,17 @@ from flexarm.engine.layout import (BASE_ANGLE, BASE_STATE, JOINT_ANGLE, JOINT_FI
                                    W_DX, W_DY, W_JD, W_MC, W_MS, W_S)
 
 
+@njit(cache=True, inline="always")
+def _along_tip_vector(c, s_, dx, dy, ddx, ddy, rate, px, py, vx, vy):
+    """A chain point (px, py) and its velocity (vx, vy) carried along a link's tip vector
+    (dx, dy) and its rate (ddx, ddy) in the link frame, the frame at angle (cos, sin) = (c, s_)
+    turning at ``rate``."""
+    rx = c * dx - s_ * dy
+    ry = s_ * dx + c * dy
+    return (px + rx, py + ry, vx + (-rate * ry + c * ddx - s_ * ddy),
+            vy + (rate * rx + s_ * ddx + c * ddy))
+
+
 @njit(cache=True)
 def link_tips(ilink, flink, modal, q, v, deflected, out):
     """Every link tip's position and velocity, out[i] = (x, y, x', y') (the last row is the end
@@ -53,12 +64,8 @@ def link_tips(ilink, flink, modal, q, v, deflected, out):
                 s = modal[o_st + j * n + k]
                 dx -= 0.5 * s * q[qo + j] * q[qo + k]
                 ddx -= s * q[qo + j] * v[qo + k]
-        c = np.cos(phi); s_ = np.sin(phi)
-        rx = c * dx - s_ * dy
-        ry = s_ * dx + c * dy
-        px += rx; py += ry
-        vx += -rate * ry + c * ddx - s_ * ddy
-        vy += rate * rx + s_ * ddx + c * ddy
+        px, py, vx, vy = _along_tip_vector(np.cos(phi), np.sin(phi), dx, dy, ddx, ddy, rate,
+                                           px, py, vx, vy)
         phi += alpha
         rate += alpha_rate
         if kind != JOINT_FIXED:
@@ -99,13 +106,8 @@ def end_effector_from_positions(ilink, flink, modal, work, v, out):
             ddx -= work[o_sq + j] * v[qo + j]
             ddy += modal[o_tip + j] * v[qo + j]
             alpha_rate += modal[o_slope + j] * v[qo + j]
-        c = work[wo + W_C]; s_ = work[wo + W_S]
-        dx = work[wo + W_DX]; dy = work[wo + W_DY]
-        rx = c * dx - s_ * dy
-        ry = s_ * dx + c * dy
-        px += rx; py += ry
-        vx += -rate * ry + c * ddx - s_ * ddy
-        vy += rate * rx + s_ * ddx + c * ddy
+        px, py, vx, vy = _along_tip_vector(work[wo + W_C], work[wo + W_S], work[wo + W_DX],
+                                           work[wo + W_DY], ddx, ddy, rate, px, py, vx, vy)
         rate += alpha_rate
     out[0] = px; out[1] = py; out[2] = vx; out[3] = vy
     base = work[BASE_STATE + BASE_ANGLE]
