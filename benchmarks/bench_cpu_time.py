@@ -113,7 +113,7 @@ def main() -> None:
     xdot = np.zeros(x.size)
 
     def show(label, figures):
-        print(f"  {label:22} {figures[0]:7.3f} us (median {figures[1]:7.3f})")
+        print(f"  {label:24} {figures[0]:7.3f} us (median {figures[1]:7.3f})")
 
     print("CPU time per call, min of 7 x 20,000 (Damaren Table 1 arm, nq = 6)")
     show("forward dynamics", per_call_us(lambda n: _fd(a, data.work, q, v, tau, out, n)))
