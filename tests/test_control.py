@@ -330,7 +330,7 @@ def test_default_joint_pd_respects_the_arm(profile, target):
     vibration at most a third of the old one (measured 0.050 and 0.057 m). Radau at rtol 1e-6
     (its error, ~1e-6 m, is far below the margins)."""
     from flexarm.control.plan import plan_run
-    from flexarm.sim.summary import SMALL_DEFLECTION_LIMIT, link_deflection_ratios, run_summary
+    from flexarm.sim.summary import SMALL_DEFLECTION_LIMIT, run_summary
 
     model = build_model(load_example("damaren1998"))
     summaries = []

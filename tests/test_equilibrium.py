@@ -7,7 +7,6 @@ shooting solution of both links of the Morris & Madani arm (docs/statics.md, sec
 
 from dataclasses import replace
 
-import numpy as np
 import pytest
 
 from flexarm.arm.examples import load_example

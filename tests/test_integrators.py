@@ -1,7 +1,6 @@
 """Dormand-Prince 5(4): accuracy against closed-form solutions, convergence order, failure codes."""
 
 import numpy as np
-import pytest
 from numba import njit
 
 from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK,

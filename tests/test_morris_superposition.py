@@ -8,7 +8,7 @@ import pytest
 
 from flexarm.arm.examples import example_path
 from flexarm.arm.spec import load_arm
-from flexarm.link.statics import corrected_deflection, elastica_deflection
+from flexarm.link.statics import corrected_deflection
 from flexarm.studies.superposition import compare_with_engine, superpose
 from flexarm.studies.workspace import workspace_radii
 

@@ -183,7 +183,7 @@ def test_both_EI_and_E_accepted_only_when_consistent():
     assert ok.links[0].EI == 70e9 * I
     e = err(f"[[link]]\nlength = 0.4\nmass = 0.2\nE = 70e9\nEI = {70e9 * I * (1 + 10 * CONSISTENCY_RTOL)!r}\n" + sec)
     assert e.key == "link[1].EI" and "E x section" in e.expected
-    e = err(f"[[link]]\nlength = 0.4\nEI = 1\ndensity = 2700\nmass = 0.3\n" + sec)
+    e = err("[[link]]\nlength = 0.4\nEI = 1\ndensity = 2700\nmass = 0.3\n" + sec)
     assert e.key == "link[1].mass" and "density x section" in e.expected
 
 
