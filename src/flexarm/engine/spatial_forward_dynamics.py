@@ -11,6 +11,8 @@ row, the frame acceleration, ``q_e'' = -E^-1 (G A + h)``, the tip acceleration.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
@@ -21,126 +23,204 @@ from flexarm.jit import njit
 __all__ = ["spatial_forward_dynamics_kernel"]
 
 
-@njit(cache=True)
-def _tip_maps(w, i, ne, TA, Te):
-    """``T_A`` (6, 6): frame acceleration -> tip acceleration; ``T_eta`` (6, ne)."""
-    d = w.d[i]
-    TA[:, :] = 0.0
-    for k in range(6):
-        TA[k, k] = 1.0
-    # a_tip = a + w_dot x d = a - [d]x w_dot
-    TA[3, 1], TA[3, 2] = d[2], -d[1]
-    TA[4, 0], TA[4, 2] = -d[2], d[0]
-    TA[5, 0], TA[5, 1] = d[1], -d[0]
-    for j in range(ne):
-        for r in range(3):
-            Te[r, j] = w.T_rot[i, r, j]
-            Te[3 + r, j] = w.T_pos[i, r, j]
+@njit(cache=True, inline="always")
+def _joint_bias(w, c, out):
+    """``out = IA c_joint + pA`` of link c."""
+    for r in range(6):
+        total = w.pA[c, r]
+        for k in range(6):
+            total += w.IA[c, r, k] * w.c_joint[c, k]
+        out[r] = total
 
 
-@njit(cache=True)
-def _add_child(m, w, i, c, tau, complete):
+@njit(cache=True, inline="always")
+def _add_child(m, w, i, c, tau, complete, Ia, pa, tmp):
     """Add link c (joint and rotor eliminated) to the articulated tip of link i."""
-    s = np.zeros(6)
-    s[:3] = m.axis[c]
-    IA, J = w.IA[c], m.rotor_inertia[c]
-    bias = IA @ w.c_joint[c] + w.pA[c]
-    u, D = w.u[c], w.dj[c]
-    Ia = IA - np.outer(u, u) / D
-    pa = bias + u * ((tau[m.ints[c, L.Q_JOINT]] - s @ bias) / D)
+    J, D = m.rotor_inertia[c], w.dj[c]
+    _joint_bias(w, c, pa)
+    coef = (tau[m.ints[c, L.Q_JOINT]] - (m.axis[c, 0] * pa[0] + m.axis[c, 1] * pa[1]
+                                         + m.axis[c, 2] * pa[2])) / D
+    for r in range(6):
+        pa[r] += w.u[c, r] * coef
+        for k in range(6):
+            Ia[r, k] = w.IA[c, r, k] - w.u[c, r] * w.u[c, k] / D
     if complete:
-        Ia += J * np.outer(s, s)
-        pa[:3] += w.gyro[c]
-    X = np.zeros((6, 6))
-    X[:3, :3] = w.C[c]
-    X[3:, 3:] = w.C[c]
-    w.I_tip[i] += X @ Ia @ X.T
-    w.p_tip[i] += X @ pa
+        for r in range(3):
+            pa[r] += w.gyro[c, r]
+            for k in range(3):
+                Ia[r, k] += J * m.axis[c, r] * m.axis[c, k]
+    # I_tip += X Ia X^T, p_tip += X pa with X = diag(C, C)
+    C = w.C
+    for r in range(3):
+        for k in range(6):
+            tmp[r, k] = C[c, r, 0] * Ia[0, k] + C[c, r, 1] * Ia[1, k] + C[c, r, 2] * Ia[2, k]
+            tmp[3 + r, k] = C[c, r, 0] * Ia[3, k] + C[c, r, 1] * Ia[4, k] + C[c, r, 2] * Ia[5, k]
+    for r in range(6):
+        for b in range(2):
+            for k in range(3):
+                w.I_tip[i, r, 3 * b + k] += (tmp[r, 3 * b] * C[c, k, 0] + tmp[r, 3 * b + 1] * C[c, k, 1]
+                                             + tmp[r, 3 * b + 2] * C[c, k, 2])
+    for b in range(2):
+        for r in range(3):
+            w.p_tip[i, 3 * b + r] += (C[c, r, 0] * pa[3 * b] + C[c, r, 1] * pa[3 * b + 1]
+                                      + C[c, r, 2] * pa[3 * b + 2])
 
 
-@njit(cache=True)
-def _cholesky(A, n):
-    """In place lower Cholesky factor of A[:n, :n]; False when a pivot is not positive."""
+@njit(cache=True, inline="always")
+def _cholesky(A, i, n):
+    """In place lower Cholesky factor of A[i, :n, :n]; False when a pivot is not positive."""
     for j in range(n):
-        s = A[j, j]
+        s = A[i, j, j]
         for k in range(j):
-            s -= A[j, k] * A[j, k]
+            s -= A[i, j, k] * A[i, j, k]
         if not s > 0.0:
             return False
-        A[j, j] = np.sqrt(s)
+        A[i, j, j] = np.sqrt(s)
         for r in range(j + 1, n):
-            t = A[r, j]
+            t = A[i, r, j]
             for k in range(j):
-                t -= A[r, k] * A[j, k]
-            A[r, j] = t / A[j, j]
+                t -= A[i, r, k] * A[i, j, k]
+            A[i, r, j] = t / A[i, j, j]
     return True
 
 
-@njit(cache=True)
-def _solve(Lf, n, b):
-    """``b <- A^-1 b`` with A = Lf Lf^T (b (n,) view)."""
-    for r in range(n):
-        t = b[r]
-        for k in range(r):
-            t -= Lf[r, k] * b[k]
-        b[r] = t / Lf[r, r]
-    for r in range(n - 1, -1, -1):
-        t = b[r]
-        for k in range(r + 1, n):
-            t -= Lf[k, r] * b[k]
-        b[r] = t / Lf[r, r]
+@njit(cache=True, inline="always")
+def _solve_columns(Lf, i, n, B):
+    """``B[i, :n, :] <- A^-1 B[i, :n, :]`` with A = Lf[i] Lf[i]^T (lower Cholesky factor)."""
+    for c in range(B.shape[2]):
+        for r in range(n):
+            t = B[i, r, c]
+            for k in range(r):
+                t -= Lf[i, r, k] * B[i, k, c]
+            B[i, r, c] = t / Lf[i, r, r]
+        for r in range(n - 1, -1, -1):
+            t = B[i, r, c]
+            for k in range(r + 1, n):
+                t -= Lf[i, k, r] * B[i, k, c]
+            B[i, r, c] = t / Lf[i, r, r]
 
 
-@njit(cache=True)
-def _eliminate_link(m, w, i, q, v, tau, full):
+@njit(cache=True, inline="always")
+def _shift_inertia(w, i, D, Y):
+    """``IA[i] += T_A^T It T_A``: the tip's articulated inertia ``It = I_tip[i]`` moved to the link
+    origin, with ``T_A = [[I, 0], [D, I]]``, ``D = -[d]x``: ``A + B D + D^T (B^T + C D)``,
+    ``B + D^T C``, ``C`` (D, Y: 3x3 scratch)."""
+    d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
+    D[0, 0], D[0, 1], D[0, 2] = 0.0, d2, -d1
+    D[1, 0], D[1, 1], D[1, 2] = -d2, 0.0, d0
+    D[2, 0], D[2, 1], D[2, 2] = d1, -d0, 0.0
+    It, IA = w.I_tip, w.IA
+    for r in range(3):
+        for c in range(3):
+            total = It[i, 3 + r, c]
+            for k in range(3):
+                total += It[i, 3 + r, 3 + k] * D[k, c]
+            Y[r, c] = total                               # B^T + C D
+    for r in range(3):
+        for c in range(3):
+            top, right = It[i, r, c], It[i, r, 3 + c]
+            for k in range(3):
+                top += It[i, r, 3 + k] * D[k, c] + D[k, r] * Y[k, c]
+                right += D[k, r] * It[i, 3 + k, 3 + c]
+            IA[i, r, c] += top
+            IA[i, r, 3 + c] += right
+            IA[i, 3 + r, c] += Y[r, c]
+            IA[i, 3 + r, 3 + c] += It[i, 3 + r, 3 + c]
+
+
+@njit(cache=True, inline="always")
+def _eliminate_elastic(m, w, i, q, v, tau, full, sc):
+    """Eliminate link i's elastic rows from its IA, pA (E, G, h of section 6); False when E is
+    not positive definite. ``EG[i] = E^-1 [G | h]``."""
+    ne, q0 = m.ints[i, L.NE], m.ints[i, L.Q0]
+    Mb, Tr, Tp, d0, d1, d2 = w.body, w.T_rot, w.T_pos, w.d[i, 0], w.d[i, 1], w.d[i, 2]
+    ItTe, bt, EG = sc.ItTe, sc.bt, w.EG
+    for j in range(ne):
+        # G = M_er + (It T_eta)^T T_A, h = bias_e + K q + D v - tau_e + T_eta^T b_tip
+        EG[i, j, 0] = ItTe[0, j] + d1 * ItTe[5, j] - d2 * ItTe[4, j]
+        EG[i, j, 1] = ItTe[1, j] + d2 * ItTe[3, j] - d0 * ItTe[5, j]
+        EG[i, j, 2] = ItTe[2, j] + d0 * ItTe[4, j] - d1 * ItTe[3, j]
+        EG[i, j, 3], EG[i, j, 4], EG[i, j, 5] = ItTe[3, j], ItTe[4, j], ItTe[5, j]
+        hj = w.body_bias[i, 6 + j] - (tau[q0 + j] if full else 0.0)
+        for r in range(3):
+            hj += Tr[i, r, j] * bt[r] + Tp[i, r, j] * bt[3 + r]
+        for k in range(6):
+            EG[i, j, k] += Mb[i, 6 + j, k]
+        for k in range(ne):
+            hj += m.K[i, j, k] * q[q0 + k] + m.D[i, j, k] * v[q0 + k]
+            e = Mb[i, 6 + j, 6 + k]
+            for r in range(3):
+                e += Tr[i, r, j] * ItTe[r, k] + Tp[i, r, j] * ItTe[3 + r, k]
+            w.chol[i, j, k] = e                           # E = M_ee + T_eta^T It T_eta
+        EG[i, j, 6] = hj
+    if not _cholesky(w.chol, i, ne):
+        return False
+    G = sc.G
+    for j in range(ne):
+        for k in range(7):
+            G[j, k] = EG[i, j, k]
+    _solve_columns(w.chol, i, ne, EG)
+    for r in range(6):
+        for j in range(ne):
+            w.pA[i, r] -= G[j, r] * EG[i, j, 6]
+            for k in range(6):
+                w.IA[i, r, k] -= G[j, r] * EG[i, j, k]
+    return True
+
+
+@njit(cache=True, inline="always")
+def _eliminate_link(m, w, i, q, v, tau, full, sc):
     """Link i's articulated inertia IA, bias pA from its tip's, its elastic rows eliminated.
     Returns False when the elastic block is not positive definite."""
-    ne, q0 = m.ints[i, L.NE], m.ints[i, L.Q0]
-    TA, Te = np.empty((6, 6)), np.empty((6, ne))
-    _tip_maps(w, i, ne, TA, Te)
-    It = w.I_tip[i]
-    bt = It @ w.c_tip[i] + w.p_tip[i]
-    ItTA = It @ TA
-    ItTe = It @ Te if ne else np.zeros((6, 0))
-    Mb = w.body[i]
-    IA = Mb[:6, :6] + TA.T @ ItTA
-    pA = w.body_bias[i, :6] + TA.T @ bt
-    if ne:
-        E = np.empty((ne, ne))
-        G = np.empty((ne, 6))
-        h = np.empty(ne)
-        for j in range(ne):
-            for k in range(ne):
-                E[j, k] = Mb[6 + j, 6 + k]
-            for k in range(6):
-                G[j, k] = Mb[6 + j, k]
-            h[j] = w.body_bias[i, 6 + j] - (tau[q0 + j] if full else 0.0)
-            for k in range(ne):
-                h[j] += m.K[i, j, k] * q[q0 + k] + m.D[i, j, k] * v[q0 + k]
-        E += Te.T @ ItTe
-        G += Te.T @ ItTA
-        h += Te.T @ bt
-        Lf = w.chol[i]
-        Lf[:ne, :ne] = E
-        if not _cholesky(Lf, ne):
-            return False
+    ne = m.ints[i, L.NE]
+    It, bt, ItTe = w.I_tip, sc.bt, sc.ItTe
+    for r in range(6):
+        total = w.p_tip[i, r]
         for k in range(6):
-            col = G[:, k].copy()
-            _solve(Lf, ne, col)
-            w.EG[i, :ne, k] = col
-        eh = h.copy()
-        _solve(Lf, ne, eh)
-        w.Eh[i, :ne] = eh
-        IA -= G.T @ np.ascontiguousarray(w.EG[i, :ne, :])
-        pA -= G.T @ eh
-    w.IA[i] = IA
-    w.pA[i] = pA
-    s = np.zeros(6)
-    s[:3] = m.axis[i]
+            total += It[i, r, k] * w.c_tip[i, k]
+        bt[r] = total                                     # It c_tip + p_tip
+        for j in range(ne):
+            total = 0.0
+            for k in range(3):
+                total += It[i, r, k] * w.T_rot[i, k, j] + It[i, r, 3 + k] * w.T_pos[i, k, j]
+            ItTe[r, j] = total
+    for r in range(6):
+        w.pA[i, r] = w.body_bias[i, r] + bt[r]
+        for k in range(6):
+            w.IA[i, r, k] = w.body[i, r, k]
+    _shift_inertia(w, i, sc.Ia, sc.tmp)
+    d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
+    w.pA[i, 0] += d1 * bt[5] - d2 * bt[4]                 # T_A^T b_tip: moment about the origin
+    w.pA[i, 1] += d2 * bt[3] - d0 * bt[5]
+    w.pA[i, 2] += d0 * bt[4] - d1 * bt[3]
+    if ne and not _eliminate_elastic(m, w, i, q, v, tau, full, sc):
+        return False
     J, N = m.rotor_inertia[i], m.gear_ratio[i]
-    w.u[i] = IA @ s + (N * J * s if m.glob[L.COMPLETE_MOTOR] > 0.5 else 0.0 * s)
-    w.dj[i] = s @ (IA @ s) + N * N * J
+    rotor = N * J if m.glob[L.COMPLETE_MOTOR] > 0.5 else 0.0
+    sIAs = 0.0
+    for r in range(6):
+        total = w.IA[i, r, 0] * m.axis[i, 0] + w.IA[i, r, 1] * m.axis[i, 1] + w.IA[i, r, 2] * m.axis[i, 2]
+        if r < 3:
+            sIAs += m.axis[i, r] * total
+            total += rotor * m.axis[i, r]
+        w.u[i, r] = total
+    w.dj[i] = sIAs + N * N * J
     return True
+
+
+class _Scratch(NamedTuple):
+    ItTe: np.ndarray
+    G: np.ndarray
+    bt: np.ndarray
+    Ia: np.ndarray
+    pa: np.ndarray
+    tmp: np.ndarray
+
+
+@njit(cache=True)
+def _scratch(E):
+    return _Scratch(np.empty((6, E)), np.empty((E, 7)), np.empty(6), np.empty((6, 6)), np.empty(6),
+                    np.empty((6, 6)))
 
 
 @njit(cache=True)
@@ -152,33 +232,40 @@ def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     position_pass(m, w, q)
     velocity_pass(m, w, q, v)
+    sc = _scratch(w.T_pos.shape[2])
     for i in range(nl - 1, -1, -1):
         w.I_tip[i] = 0.0
-        w.I_tip[i, :3, :3] = w.tip_I[i]
-        for k in range(3):
-            w.I_tip[i, 3 + k, 3 + k] = m.tip_mass[i]
         w.p_tip[i] = 0.0
-        w.p_tip[i, :3] = w.tip_bias[i]
+        for r in range(3):
+            w.I_tip[i, 3 + r, 3 + r] = m.tip_mass[i]
+            w.p_tip[i, r] = w.tip_bias[i, r]
+            for k in range(3):
+                w.I_tip[i, r, k] = w.tip_I[i, r, k]
         if i + 1 < nl:
-            _add_child(m, w, i, i + 1, tau, complete)
-        if not _eliminate_link(m, w, i, q, v, tau, full):
+            _add_child(m, w, i, i + 1, tau, complete, sc.Ia, sc.pa, sc.tmp)
+        if not _eliminate_link(m, w, i, q, v, tau, full, sc):
             return 1 + m.ints[i, L.Q0]
         if not w.dj[i] > 1e-300:
             return 1 + m.ints[i, L.Q_JOINT]
-    parent = np.empty(6)
-    s = np.zeros(6)
+    parent, bias = sc.bt, sc.pa
     for i in range(nl):
         q0, ne, qj = m.ints[i, L.Q0], m.ints[i, L.NE], m.ints[i, L.Q_JOINT]
         if i == 0:
             base_acceleration(m, w, True, parent)
         else:
             joint_acceleration(m, w, i, w.acc_tip[i - 1], parent)
-        s[:3] = m.axis[i]
-        bias = w.IA[i] @ w.c_joint[i] + w.pA[i]
-        thdd = (tau[qj] - w.u[i] @ parent - s @ bias) / w.dj[i]
+        _joint_bias(w, i, bias)
+        thdd = tau[qj]
+        for k in range(6):
+            thdd -= w.u[i, k] * parent[k] + (m.axis[i, k] * bias[k] if k < 3 else 0.0)
+        thdd /= w.dj[i]
         out[qj] = thdd
-        w.acc[i] = parent + w.c_joint[i] + thdd * s
+        for k in range(6):
+            w.acc[i, k] = parent[k] + w.c_joint[i, k] + (thdd * m.axis[i, k] if k < 3 else 0.0)
         for j in range(ne):
-            out[q0 + j] = -(w.EG[i, j, :] @ w.acc[i] + w.Eh[i, j])
+            total = w.EG[i, j, 6]
+            for k in range(6):
+                total += w.EG[i, j, k] * w.acc[i, k]
+            out[q0 + j] = -total
         tip_acceleration(w, i, w.acc[i], out, q0, ne, w.acc_tip[i])
     return 0

@@ -2,8 +2,9 @@
 
 A spatial arm (docs/spatial.md) is packed, once, by :func:`flexarm.engine.spatial_model.
 build_spatial_model` into :class:`SpatialArrays`, a NamedTuple of arrays with one leading row per
-link, *padded* to the largest link: link i uses ``[i, :NG]`` of the station arrays, ``[i, :NY]`` of
-its in-plane bending modes, ``[i, :NZ]`` out of plane, ``[i, :NT]`` of its torsion modes, and
+link, *padded* to the largest link: link i uses ``[i, :NG]`` of the station arrays, ``[i, :NR]``
+of its reduced mass rows (docs/spatial.md section 4a), ``[i, :NY]`` of its in-plane bending
+modes, ``[i, :NZ]`` out of plane, ``[i, :NT]`` of its torsion modes, and
 ``[i, :NE, :NE]`` (``NE = NY + NZ + NT``) of its elastic blocks, whose order is ``(q_y, q_z, q_t)``.
 The sizes of link i are the named columns of ``ints[i]``. Kernels index named fields and columns
 only; the scratch arrays of :class:`SpatialWork` follow the same padding.
@@ -23,7 +24,8 @@ __all__ = ["SpatialArrays", "SpatialWork", "INT_COLUMNS", "GLOB_SIZE", "make_wor
 # ---- ints columns ----------------------------------------------------------------------------
 NY, NZ, NT, NE, NG = 0, 1, 2, 3, 4   # modes in plane, out of plane, torsion; their sum; stations
 Q_JOINT, Q0 = 5, 6                     # index in q of the joint coordinate, of the first q_e
-INT_COLUMNS = 7
+NR = 7                                 # reduced mass rows
+INT_COLUMNS = 8
 
 # ---- glob --------------------------------------------------------------------------------------
 GRAVITY_X, GRAVITY_Y, GRAVITY_Z, COMPLETE_MOTOR = 0, 1, 2, 3
@@ -39,9 +41,14 @@ class SpatialArrays(NamedTuple):
 
     ints (nl, INT_COLUMNS) int64; glob (GLOB_SIZE,); axis (nl, 3) unit joint axes (link frame);
     mount (nl, 3, 3) fixed mounting rotations; length (nl,);
-    station_x, station_mass, station_polar (nl, G): Gauss stations, rho w_g, rho I_p w_g;
-    phi_y (nl, G, Y), phi_z (nl, G, Z), psi (nl, G, T): shapes at the stations;
+    station_x (nl, G): Gauss stations (centre-line points for pictures);
+    phi_y (nl, G, Y), phi_z (nl, G, Z): bending shapes at the stations;
     S_y (nl, G, Y, Y), S_z (nl, G, Z, Z): foreshortening matrices at the stations (0: stiffening off);
+    row_one, row_x (nl, R), row_phi_y (nl, R, Y), row_phi_z (nl, R, Z), row_S_y (nl, R, Y, Y),
+    row_S_z (nl, R, Z, Z): the reduced mass rows, values of (1, x, phi_y, phi_z, S_y, S_z) whose
+    products summed over the R rows are the link's mass integrals ``int rho f g dx``;
+    polar_inertia (nl,), polar_psi (nl, T), polar_psi_psi (nl, T, T): ``int rho I_p (1, psi,
+    psi psi^T) dx``;
     tip_phi_y, tip_dphi_y (nl, Y), tip_phi_z, tip_dphi_z (nl, Z), tip_psi (nl, T): at x = l;
     tip_S_y (nl, Y, Y), tip_S_z (nl, Z, Z); K, D (nl, E, E) elastic stiffness and damping;
     tip_mass (nl,), tip_inertia (nl, 3, 3) (tip frame, about the tip point), root_mass (nl,),
@@ -54,13 +61,19 @@ class SpatialArrays(NamedTuple):
     mount: np.ndarray
     length: np.ndarray
     station_x: np.ndarray
-    station_mass: np.ndarray
-    station_polar: np.ndarray
     phi_y: np.ndarray
     phi_z: np.ndarray
-    psi: np.ndarray
     S_y: np.ndarray
     S_z: np.ndarray
+    row_one: np.ndarray
+    row_x: np.ndarray
+    row_phi_y: np.ndarray
+    row_phi_z: np.ndarray
+    row_S_y: np.ndarray
+    row_S_z: np.ndarray
+    polar_inertia: np.ndarray
+    polar_psi: np.ndarray
+    polar_psi_psi: np.ndarray
     tip_phi_y: np.ndarray
     tip_dphi_y: np.ndarray
     tip_phi_z: np.ndarray
@@ -83,12 +96,12 @@ class SpatialWork(NamedTuple):
 
     Positions: R (world rotation), p (world origin), C (link frame -> parent link frame), Re
     (elastic tip rotation), d (tip point), T_pos, T_rot (3, E): d(tip point)/dq_e and the tip
-    rotation rate per q_e_dot. Velocities: w, v (link frame), w_tip, v_tip, c_tip (6) and c_joint
+    rotation rate per q_e_dot, tip_axes (2, 3) the Cardan axes u2, u3. Velocities: w, v (link frame), w_tip, v_tip, c_tip (6) and c_joint
     (6) (velocity-product accelerations), psi_dot and gyro (3) of the rotor of joint i, tip_I
     (tip inertia in link axes), tip_bias (3); body (6+E, 6+E) and body_bias (6+E): the link's own
     mass matrix and velocity loads over (w_dot, a, q_e_ddot), first_moment (3) and link_mass
     (its stations and root body). Articulated: IA (6, 6), pA (6),
-    I_tip (6, 6), p_tip (6), EG (E, 6), Eh (E), chol (E, E), u (6), dj (1). Motion: acc (6),
+    I_tip (6, 6), p_tip (6), EG (E, 7) = E^-1 [G | h], chol (E, E), u (6), dj (1). Motion: acc (6),
     acc_tip (6), eta_dd (E), load (6), load_tip (6), psi_dd.
     """
 
@@ -99,6 +112,7 @@ class SpatialWork(NamedTuple):
     d: np.ndarray
     T_pos: np.ndarray
     T_rot: np.ndarray
+    tip_axes: np.ndarray
     w: np.ndarray
     v: np.ndarray
     w_tip: np.ndarray
@@ -118,7 +132,6 @@ class SpatialWork(NamedTuple):
     I_tip: np.ndarray
     p_tip: np.ndarray
     EG: np.ndarray
-    Eh: np.ndarray
     chol: np.ndarray
     u: np.ndarray
     dj: np.ndarray
@@ -134,10 +147,10 @@ def make_work(n_links: int, max_elastic: int) -> SpatialWork:
     """Zeroed scratch for ``n_links`` links of at most ``max_elastic`` elastic coordinates."""
     n, E = n_links, max_elastic
     shapes = dict(R=(n, 3, 3), p=(n, 3), C=(n, 3, 3), Re=(n, 3, 3), d=(n, 3), T_pos=(n, 3, E),
-                  T_rot=(n, 3, E), w=(n, 3), v=(n, 3), w_tip=(n, 3), v_tip=(n, 3), c_tip=(n, 6),
+                  T_rot=(n, 3, E), tip_axes=(n, 2, 3), w=(n, 3), v=(n, 3), w_tip=(n, 3), v_tip=(n, 3), c_tip=(n, 6),
                   c_joint=(n, 6), psi_dot=(n,), gyro=(n, 3), tip_I=(n, 3, 3), tip_bias=(n, 3),
                   body=(n, 6 + E, 6 + E), body_bias=(n, 6 + E), first_moment=(n, 3), link_mass=(n,), IA=(n, 6, 6), pA=(n, 6),
-                  I_tip=(n, 6, 6), p_tip=(n, 6), EG=(n, E, 6), Eh=(n, E), chol=(n, E, E),
+                  I_tip=(n, 6, 6), p_tip=(n, 6), EG=(n, E, 7), chol=(n, E, E),
                   u=(n, 6), dj=(n,), acc=(n, 6), acc_tip=(n, 6), eta_dd=(n, E), load=(n, 6),
                   load_tip=(n, 6), psi_dd=(n,))
     return SpatialWork(**{name: np.zeros(shape) for name, shape in shapes.items()})

@@ -182,9 +182,12 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
     G = max(_station_count(b, n[2], link.length) for link, _, _, _, n, b in per_link)
     Y, Z, T = (max(p[4][k] for p in per_link) for k in range(3))
     E = max(sum(p[4]) for p in per_link)
-    arrays = _empty_arrays(nl, G, Y, Z, T, E)
+    rows = [mass_rows(link.mass_per_length, bases, link.length, G, geometric_stiffening)
+            for link, _, _, _, _, bases in per_link]
+    arrays = _empty_arrays(nl, G, max(r.shape[0] for r in rows), Y, Z, T, E)
     K, D = np.zeros((nq, nq)), np.zeros((nq, nq))
     for i, (link, sp, mt, Jt, n, bases) in enumerate(per_link):
+        _pack_rows(arrays, i, rows[i], n)
         Ke, De = _pack_link(arrays, i, link, sp, mt, Jt, n, bases, offsets[i], geometric_stiffening)
         sl = slice(offsets[i], offsets[i] + sum(n))
         K[sl, sl], D[sl, sl] = Ke, De
@@ -198,16 +201,66 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
                         K=K, D=D, arrays=arrays, max_elastic=E)
 
 
-def _empty_arrays(nl: int, G: int, Y: int, Z: int, T: int, E: int) -> L.SpatialArrays:
+def _empty_arrays(nl: int, G: int, R: int, Y: int, Z: int, T: int, E: int) -> L.SpatialArrays:
     shapes = dict(glob=(L.GLOB_SIZE,), axis=(nl, 3), mount=(nl, 3, 3), length=(nl,),
-                  station_x=(nl, G), station_mass=(nl, G), station_polar=(nl, G),
-                  phi_y=(nl, G, Y), phi_z=(nl, G, Z), psi=(nl, G, T), S_y=(nl, G, Y, Y),
-                  S_z=(nl, G, Z, Z), tip_phi_y=(nl, Y), tip_dphi_y=(nl, Y), tip_phi_z=(nl, Z),
+                  station_x=(nl, G), phi_y=(nl, G, Y), phi_z=(nl, G, Z), S_y=(nl, G, Y, Y),
+                  S_z=(nl, G, Z, Z), row_one=(nl, R), row_x=(nl, R), row_phi_y=(nl, R, Y),
+                  row_phi_z=(nl, R, Z), row_S_y=(nl, R, Y, Y), row_S_z=(nl, R, Z, Z),
+                  polar_inertia=(nl,), polar_psi=(nl, T), polar_psi_psi=(nl, T, T),
+                  tip_phi_y=(nl, Y), tip_dphi_y=(nl, Y), tip_phi_z=(nl, Z),
                   tip_dphi_z=(nl, Z), tip_psi=(nl, T), tip_S_y=(nl, Y, Y), tip_S_z=(nl, Z, Z),
                   K=(nl, E, E), D=(nl, E, E), tip_mass=(nl,), tip_inertia=(nl, 3, 3),
                   root_mass=(nl,), root_inertia=(nl, 3, 3), rotor_inertia=(nl,), gear_ratio=(nl,))
     fields = {name: np.zeros(shape) for name, shape in shapes.items()}
     return L.SpatialArrays(ints=np.zeros((nl, L.INT_COLUMNS), dtype=np.int64), **fields)
+
+
+ROW_RTOL = 1e-14
+"""Directions of the weighted station samples (columns scaled to unit norm) with a singular value
+below ROW_RTOL x the largest are dropped from the reduced mass rows: the mass integrals then
+change by about ROW_RTOL**2 relative."""
+
+
+def mass_rows(mass_per_length: float, bases: tuple, length: float, points: int,
+              stiffening: bool) -> np.ndarray:
+    """The reduced mass rows of one link (docs/spatial.md section 4a), (R, F).
+
+    Every mass integral of the link is ``int rho f g dx`` for f, g in the span of the station
+    functions ``F(x) = (1, x, phi_y, phi_z, S_y (flat), S_z (flat))``. On the ``points``-point
+    Gauss rule these are ``W^T W`` with ``W[g] = sqrt(rho w_g) F(x_g)``; with the thin SVD
+    ``W = P diag(sigma) V^T`` (rank R) the rows ``P^T W`` give the same products over R rows
+    instead of ``points`` stations, R at most the number of independent station functions.
+    """
+    x, w = gauss_points(length, points)
+    columns = [np.ones_like(x), x]
+    for basis in bases:
+        if basis.n:
+            columns += list(basis.shapes(x))
+    for basis in bases:
+        if basis.n:
+            S = foreshortening_matrix(basis, x) if stiffening else np.zeros((x.size, basis.n, basis.n))
+            columns += list(S.reshape(x.size, -1).T)
+    W = np.sqrt(mass_per_length * w)[:, None] * np.column_stack(columns)
+    scale = np.linalg.norm(W, axis=0)
+    scale[scale == 0.0] = 1.0
+    P, sigma, _ = np.linalg.svd(W / scale, full_matrices=False)
+    rank = int(np.sum(sigma > ROW_RTOL * sigma[0])) if sigma.size and sigma[0] > 0 else 0
+    return P[:, :rank].T @ W
+
+
+def _pack_rows(a: L.SpatialArrays, i: int, rows: np.ndarray, n: tuple) -> None:
+    """Row i of the reduced mass-row arrays from :func:`mass_rows`' columns."""
+    ny, nz = n[0], n[1]
+    R = rows.shape[0]
+    a.ints[i, L.NR] = R
+    a.row_one[i, :R], a.row_x[i, :R] = rows[:, 0], rows[:, 1]
+    at = 2
+    a.row_phi_y[i, :R, :ny] = rows[:, at:at + ny]
+    a.row_phi_z[i, :R, :nz] = rows[:, at + ny:at + ny + nz]
+    at += ny + nz
+    a.row_S_y[i, :R, :ny, :ny] = rows[:, at:at + ny * ny].reshape(R, ny, ny)
+    at += ny * ny
+    a.row_S_z[i, :R, :nz, :nz] = rows[:, at:at + nz * nz].reshape(R, nz, nz)
 
 
 def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt: np.ndarray,
@@ -222,7 +275,7 @@ def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt:
     a.axis[i] = axis / np.linalg.norm(axis)
     a.mount[i] = mounting_rotation(link)
     a.length[i] = l
-    a.station_x[i], a.station_mass[i], a.station_polar[i] = x, rho * w, sp.polar_mass * w
+    a.station_x[i] = x
     stiff_blocks, mass_diag = [], []
     for basis, EI, shapes, S, tip, dtip, tip_S in (
             (bases[0], link.EI, a.phi_y, a.S_y, a.tip_phi_y, a.tip_dphi_y, a.tip_S_y),
@@ -240,8 +293,13 @@ def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt:
         stiff_blocks.append(0.5 * (mi.Kee + mi.Kee.T))
         mass_diag.append(np.diag(mi.Mee))
     if nt:
-        a.psi[i, :, :nt] = shaft_shapes(nt, l, x).T
+        psi = shaft_shapes(nt, l, x)                     # (nt, G)
+        a.polar_inertia[i] = sp.polar_mass * w.sum()
+        a.polar_psi[i, :nt] = sp.polar_mass * (psi @ w)
+        a.polar_psi_psi[i, :nt, :nt] = sp.polar_mass * (psi * w) @ psi.T
         a.tip_psi[i, :nt] = shaft_shapes(nt, l, [l])[:, 0]
+    else:
+        a.polar_inertia[i] = sp.polar_mass * l
     stiff_blocks.append(shaft_stiffness(nt, l, sp.GJ))
     mass_diag.append(np.full(nt, sp.polar_mass * l))
     ne = ny + nz + nt

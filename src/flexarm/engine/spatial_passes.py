@@ -4,8 +4,13 @@
 ``T_pos = dd/dq_e``, the elastic tip rotation ``Re`` and ``T_rot`` (tip angular velocity per
 ``q_e_dot``), and the tip bodies' inertia in link axes. :func:`velocity_pass` (q, v): the frame
 velocities, the velocity-product accelerations ``c_joint``, ``c_tip``, the rotor rates and
-gyroscopic moments, and each link's own mass matrix and velocity loads over its Gauss stations.
-Both write into :class:`~flexarm.engine.spatial_layout.SpatialWork`.
+gyroscopic moments, and each link's own mass matrix and velocity loads over its reduced mass
+rows (docs/spatial.md section 4a). Both write into
+:class:`~flexarm.engine.spatial_layout.SpatialWork`.
+
+The helpers address vectors and 3x3 matrices as ``(stack, index)`` pairs rather than as views
+``stack[i]``: each view costs Numba two atomic reference-count updates, which made up half of a
+call's time when taken per link and per mass row.
 """
 
 from __future__ import annotations
@@ -15,51 +20,72 @@ import numpy as np
 from flexarm.engine import spatial_layout as L
 from flexarm.jit import njit
 
-__all__ = ["position_pass", "velocity_pass", "cross", "axis_rotation", "station_point", "columns_times"]
+__all__ = ["position_pass", "velocity_pass", "cross", "axis_rotation", "station_point",
+           "columns_times", "mat3_mul", "mat3t_vec"]
+
+# rows of the 3-vector scratch of velocity_pass
+_WM, _VREL, _T1, _T2, _DDOT, _WREL, _R, _RDOT, _ACC = range(9)
+_SCRATCH_ROWS = 9
 
 
 @njit(cache=True, inline="always")
-def cross(a, b, out):
-    """``out = a x b`` (3-vectors; out must not alias a or b)."""
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
+def cross(A, a, B, b, out, o):
+    """``out[o] = A[a] x B[b]`` (stacks of 3-vectors; out[o] must alias neither)."""
+    out[o, 0] = A[a, 1] * B[b, 2] - A[a, 2] * B[b, 1]
+    out[o, 1] = A[a, 2] * B[b, 0] - A[a, 0] * B[b, 2]
+    out[o, 2] = A[a, 0] * B[b, 1] - A[a, 1] * B[b, 0]
 
 
-@njit(cache=True)
-def axis_rotation(n, angle, out):
-    """Rodrigues: ``out = I + sin(a) [n]x + (1 - cos(a)) [n]x^2`` (n a unit vector)."""
+@njit(cache=True, inline="always")
+def mat3_vec(A, a, x, xi, out, o):
+    """``out[o] = A[a] x[xi]`` (stacks of 3x3 matrices and of 3-vectors)."""
+    for r in range(3):
+        out[o, r] = A[a, r, 0] * x[xi, 0] + A[a, r, 1] * x[xi, 1] + A[a, r, 2] * x[xi, 2]
+
+
+@njit(cache=True, inline="always")
+def mat3t_vec(A, a, x, xi, x0, out, o, o0):
+    """``out[o, o0:o0 + 3] = A[a]^T x[xi, x0:x0 + 3]``."""
+    for r in range(3):
+        out[o, o0 + r] = A[a, 0, r] * x[xi, x0] + A[a, 1, r] * x[xi, x0 + 1] + A[a, 2, r] * x[xi, x0 + 2]
+
+
+@njit(cache=True, inline="always")
+def mat3_mul(A, a, B, b, out, o):
+    """``out[o] = A[a] B[b]`` (stacks of 3x3; out[o] must alias neither)."""
+    for r in range(3):
+        for c in range(3):
+            out[o, r, c] = A[a, r, 0] * B[b, 0, c] + A[a, r, 1] * B[b, 1, c] + A[a, r, 2] * B[b, 2, c]
+
+
+@njit(cache=True, inline="always")
+def axis_rotation(axes, i, angle, out, o):
+    """Rodrigues: ``out[o] = I + sin(a) [n]x + (1 - cos(a)) [n]x^2``, n = axes[i] a unit vector."""
     c, s = np.cos(angle), np.sin(angle)
     k = 1.0 - c
-    out[0, 0] = c + k * n[0] * n[0]
-    out[0, 1] = k * n[0] * n[1] - s * n[2]
-    out[0, 2] = k * n[0] * n[2] + s * n[1]
-    out[1, 0] = k * n[1] * n[0] + s * n[2]
-    out[1, 1] = c + k * n[1] * n[1]
-    out[1, 2] = k * n[1] * n[2] - s * n[0]
-    out[2, 0] = k * n[2] * n[0] - s * n[1]
-    out[2, 1] = k * n[2] * n[1] + s * n[0]
-    out[2, 2] = c + k * n[2] * n[2]
+    n0, n1, n2 = axes[i, 0], axes[i, 1], axes[i, 2]
+    out[o, 0, 0] = c + k * n0 * n0
+    out[o, 0, 1] = k * n0 * n1 - s * n2
+    out[o, 0, 2] = k * n0 * n2 + s * n1
+    out[o, 1, 0] = k * n1 * n0 + s * n2
+    out[o, 1, 1] = c + k * n1 * n1
+    out[o, 1, 2] = k * n1 * n2 - s * n0
+    out[o, 2, 0] = k * n2 * n0 - s * n1
+    out[o, 2, 1] = k * n2 * n1 + s * n0
+    out[o, 2, 2] = c + k * n2 * n2
 
 
 @njit(cache=True, inline="always")
-def columns_times(T, x, x0, n, out):
-    """``out = T[:, :n] @ x[x0:x0 + n]`` for a (3, E) partials array."""
+def columns_times(T, i, x, x0, n, out, o, o0):
+    """``out[o, o0:o0 + 3] = T[i, :, :n] @ x[x0:x0 + n]`` for a (nl, 3, E) partials stack."""
     for r in range(3):
         total = 0.0
         for j in range(n):
-            total += T[r, j] * x[x0 + j]
-        out[r] = total
+            total += T[i, r, j] * x[x0 + j]
+        out[o, o0 + r] = total
 
 
-@njit(cache=True)
-def _tip_axes(az, ay, u2, u3):
-    """The Cardan axes of ``Re = Rz(az) Ry(ay) Rx(ax)``: ``u2 = Rz e_y``, ``u3 = Rz Ry e_x``."""
-    u2[0], u2[1], u2[2] = -np.sin(az), np.cos(az), 0.0
-    u3[0], u3[1], u3[2] = np.cos(az) * np.cos(ay), np.sin(az) * np.cos(ay), -np.sin(ay)
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tip_angles(m, i, q, q0):
     """Cardan angles (az, ay, ax) of link i's tip: in-plane slope, minus out-of-plane slope, twist."""
     ny, nz, nt = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NT]
@@ -73,95 +99,140 @@ def _tip_angles(m, i, q, q0):
     return az, ay, ax
 
 
-@njit(cache=True)
-def _quadratic(S, q, q0, n):
-    """``q.S q`` over n coordinates starting at q0 (S (n, n) view)."""
+@njit(cache=True, inline="always")
+def _dot3(S, i, j, q, q0, n):
+    """``S[i, j, :n] . q[q0:q0 + n]``."""
+    total = 0.0
+    for c in range(n):
+        total += S[i, j, c] * q[q0 + c]
+    return total
+
+
+@njit(cache=True, inline="always")
+def _quadratic3(S, i, q, q0, n):
+    """``q.S[i] q`` over n coordinates starting at q0 (S (nl, n, n))."""
     total = 0.0
     for j in range(n):
-        row = 0.0
-        for k in range(n):
-            row += S[j, k] * q[q0 + k]
-        total += q[q0 + j] * row
+        total += q[q0 + j] * _dot3(S, i, j, q, q0, n)
     return total
+
+
+@njit(cache=True, inline="always")
+def _dot4(S, i, k, j, q, q0, n):
+    """``S[i, k, j, :n] . q[q0:q0 + n]``."""
+    total = 0.0
+    for c in range(n):
+        total += S[i, k, j, c] * q[q0 + c]
+    return total
+
+
+@njit(cache=True, inline="always")
+def _quadratic4(S, i, k, q, q0, n):
+    """``q.S[i, k] q`` (S (nl, K, n, n))."""
+    total = 0.0
+    for j in range(n):
+        total += q[q0 + j] * _dot4(S, i, k, j, q, q0, n)
+    return total
+
+
+@njit(cache=True, inline="always")
+def _point(X, PY, PZ, SY, SZ, i, k, ny, nz, q, q0, r, ri, Phi):
+    """Centre-line point ``r[ri]`` and ``Phi = dr/dq_e`` (first ny + nz columns) of station (or
+    reduced mass row) k of link i, from the packed values ``X[i, k]`` (x), ``PY, PZ`` (shapes)
+    and ``SY, SZ`` (foreshortening)."""
+    r[ri, 0], r[ri, 1], r[ri, 2] = X[i, k], 0.0, 0.0
+    for j in range(ny):
+        Sq = _dot4(SY, i, k, j, q, q0, ny)
+        r[ri, 0] -= 0.5 * q[q0 + j] * Sq
+        r[ri, 1] += PY[i, k, j] * q[q0 + j]
+        Phi[0, j], Phi[1, j], Phi[2, j] = -Sq, PY[i, k, j], 0.0
+    for j in range(nz):
+        Sq = _dot4(SZ, i, k, j, q, q0 + ny, nz)
+        r[ri, 0] -= 0.5 * q[q0 + ny + j] * Sq
+        r[ri, 2] += PZ[i, k, j] * q[q0 + ny + j]
+        Phi[0, ny + j], Phi[1, ny + j], Phi[2, ny + j] = -Sq, 0.0, PZ[i, k, j]
 
 
 @njit(cache=True)
 def station_point(m, i, g, q, r, Phi):
     """Centre-line point r (3,) of station g of link i and ``Phi = dr/dq_e`` (3, NE) (link frame)."""
-    ny, nz, q0 = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.Q0]
-    r[0], r[1], r[2] = m.station_x[i, g], 0.0, 0.0
     for j in range(Phi.shape[1]):
         Phi[0, j] = Phi[1, j] = Phi[2, j] = 0.0
+    point = np.empty((1, 3))
+    _point(m.station_x, m.phi_y, m.phi_z, m.S_y, m.S_z, i, g, m.ints[i, L.NY], m.ints[i, L.NZ],
+           q, m.ints[i, L.Q0], point, 0, Phi)
+    r[0], r[1], r[2] = point[0, 0], point[0, 1], point[0, 2]
+
+
+@njit(cache=True, inline="always")
+def _cardan(az, ay, ax, out, o):
+    """``out[o] = Rz(az) Ry(ay) Rx(ax)``."""
+    cz, sz, cy, sy, cx, sx = np.cos(az), np.sin(az), np.cos(ay), np.sin(ay), np.cos(ax), np.sin(ax)
+    out[o, 0, 0], out[o, 1, 0], out[o, 2, 0] = cz * cy, sz * cy, -sy
+    out[o, 0, 1], out[o, 1, 1], out[o, 2, 1] = -sz * cx + cz * sy * sx, cz * cx + sz * sy * sx, cy * sx
+    out[o, 0, 2], out[o, 1, 2], out[o, 2, 2] = sz * sx + cz * sy * cx, -cz * sx + sz * sy * cx, cy * cx
+    return cz, sz, cy, sy
+
+
+@njit(cache=True, inline="always")
+def _tip_point(m, w, i, q, q0, ny, nz, nt):
+    """Tip point d, ``T_pos = dd/dq_e`` and the bending columns of ``T_rot`` of link i."""
+    w.d[i, 0] = m.length[i] - 0.5 * (_quadratic3(m.tip_S_y, i, q, q0, ny)
+                                     + _quadratic3(m.tip_S_z, i, q, q0 + ny, nz))
+    w.d[i, 1] = w.d[i, 2] = 0.0
+    for j in range(ny + nz + nt):
+        for r in range(3):
+            w.T_pos[i, r, j] = w.T_rot[i, r, j] = 0.0
     for j in range(ny):
-        Sq = 0.0
-        for k in range(ny):
-            Sq += m.S_y[i, g, j, k] * q[q0 + k]
-        r[0] -= 0.5 * q[q0 + j] * Sq
-        r[1] += m.phi_y[i, g, j] * q[q0 + j]
-        Phi[0, j], Phi[1, j] = -Sq, m.phi_y[i, g, j]
+        w.d[i, 1] += m.tip_phi_y[i, j] * q[q0 + j]
+        w.T_pos[i, 0, j] = -_dot3(m.tip_S_y, i, j, q, q0, ny)
+        w.T_pos[i, 1, j] = m.tip_phi_y[i, j]
+        w.T_rot[i, 2, j] = m.tip_dphi_y[i, j]
     for j in range(nz):
-        Sq = 0.0
-        for k in range(nz):
-            Sq += m.S_z[i, g, j, k] * q[q0 + ny + k]
-        r[0] -= 0.5 * q[q0 + ny + j] * Sq
-        r[2] += m.phi_z[i, g, j] * q[q0 + ny + j]
-        Phi[0, ny + j], Phi[2, ny + j] = -Sq, m.phi_z[i, g, j]
+        w.d[i, 2] += m.tip_phi_z[i, j] * q[q0 + ny + j]
+        w.T_pos[i, 0, ny + j] = -_dot3(m.tip_S_z, i, j, q, q0 + ny, nz)
+        w.T_pos[i, 2, ny + j] = m.tip_phi_z[i, j]
 
 
 @njit(cache=True)
 def position_pass(m, w, q):
     """Frames, tip points and their partials of every link (section 2)."""
     nl = m.ints.shape[0]
-    rot = np.empty((3, 3))
-    tmp = np.empty((3, 3))
-    u2, u3 = np.empty(3), np.empty(3)
+    rot = np.empty((2, 3, 3))                             # Rot(n, theta), M Rot
+    shift = np.empty((1, 3))
     for i in range(nl):
         ny, nz, nt = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NT]
         q0 = m.ints[i, L.Q0]
-        axis_rotation(m.axis[i], q[m.ints[i, L.Q_JOINT]], rot)
-        C, R = w.C[i], w.R[i]
-        C[:, :] = m.mount[i] @ rot
+        axis_rotation(m.axis, i, q[m.ints[i, L.Q_JOINT]], rot, 0)
         if i == 0:
-            R[:, :] = C
+            mat3_mul(m.mount, i, rot, 0, w.C, i)
+            w.R[i, :, :] = w.C[i]
             w.p[i, :] = 0.0
         else:
-            tmp[:, :] = w.Re[i - 1] @ C
-            C[:, :] = tmp
-            R[:, :] = w.R[i - 1] @ C
-            w.p[i, :] = w.p[i - 1] + w.R[i - 1] @ w.d[i - 1]
-        # tip point d and T_pos = dd/dq_e
-        d, Tp, Tr = w.d[i], w.T_pos[i], w.T_rot[i]
-        d[0] = m.length[i] - 0.5 * (_quadratic(m.tip_S_y[i], q, q0, ny)
-                                    + _quadratic(m.tip_S_z[i], q, q0 + ny, nz))
-        d[1] = d[2] = 0.0
-        Tp[:, :] = 0.0
-        Tr[:, :] = 0.0
-        for j in range(ny):
-            d[1] += m.tip_phi_y[i, j] * q[q0 + j]
-            Tp[0, j] = -(m.tip_S_y[i, j, :ny] @ q[q0:q0 + ny])
-            Tp[1, j] = m.tip_phi_y[i, j]
-        for j in range(nz):
-            d[2] += m.tip_phi_z[i, j] * q[q0 + ny + j]
-            Tp[0, ny + j] = -(m.tip_S_z[i, j, :nz] @ q[q0 + ny:q0 + ny + nz])
-            Tp[2, ny + j] = m.tip_phi_z[i, j]
-        # elastic tip rotation Re = Rz(az) Ry(ay) Rx(ax) and its rate map T_rot
+            mat3_mul(m.mount, i, rot, 0, rot, 1)
+            mat3_mul(w.Re, i - 1, rot, 1, w.C, i)
+            mat3_mul(w.R, i - 1, w.C, i, w.R, i)
+            mat3_vec(w.R, i - 1, w.d, i - 1, shift, 0)
+            for k in range(3):
+                w.p[i, k] = w.p[i - 1, k] + shift[0, k]
+        _tip_point(m, w, i, q, q0, ny, nz, nt)
+        # elastic tip rotation Re = Rz(az) Ry(ay) Rx(ax), its Cardan axes u2 = Rz e_y, u3 = Rz Ry e_x
         az, ay, ax = _tip_angles(m, i, q, q0)
-        _tip_axes(az, ay, u2, u3)
-        for j in range(ny):
-            Tr[2, j] = m.tip_dphi_y[i, j]
+        cz, sz, cy, sy = _cardan(az, ay, ax, w.Re, i)
+        u = w.tip_axes
+        u[i, 0, 0], u[i, 0, 1], u[i, 0, 2] = -sz, cz, 0.0
+        u[i, 1, 0], u[i, 1, 1], u[i, 1, 2] = cz * cy, sz * cy, -sy
         for j in range(nz):
-            Tr[:, ny + j] = -m.tip_dphi_z[i, j] * u2
+            for k in range(3):
+                w.T_rot[i, k, ny + j] = -m.tip_dphi_z[i, j] * u[i, 0, k]
         for j in range(nt):
-            Tr[:, ny + nz + j] = m.tip_psi[i, j] * u3
-        e = np.array([0.0, 0.0, 1.0])
-        axis_rotation(e, az, rot)
-        e[:] = (0.0, 1.0, 0.0)
-        axis_rotation(e, ay, tmp)
-        w.Re[i] = rot @ tmp
-        e[:] = (1.0, 0.0, 0.0)
-        axis_rotation(e, ax, tmp)
-        w.Re[i] = w.Re[i] @ tmp
-        w.tip_I[i] = w.Re[i] @ m.tip_inertia[i] @ w.Re[i].T
+            for k in range(3):
+                w.T_rot[i, k, ny + nz + j] = m.tip_psi[i, j] * u[i, 1, k]
+        mat3_mul(w.Re, i, m.tip_inertia, i, rot, 0)
+        for r in range(3):
+            for c in range(3):
+                w.tip_I[i, r, c] = (rot[0, r, 0] * w.Re[i, c, 0] + rot[0, r, 1] * w.Re[i, c, 1]
+                                    + rot[0, r, 2] * w.Re[i, c, 2])
 
 
 @njit(cache=True)
@@ -169,131 +240,142 @@ def velocity_pass(m, w, q, v):
     """Frame velocities, velocity-product accelerations, rotor terms and each link's own mass
     matrix and velocity loads (sections 3-4). Needs :func:`position_pass` first."""
     nl = m.ints.shape[0]
+    E = w.T_pos.shape[2]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
-    wm, vrel, t1, t2, u2, u3 = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    s = np.empty((_SCRATCH_ROWS, 3))
+    Phi, Lg = np.zeros((3, E)), np.zeros((3, 6 + E))
     for i in range(nl):
-        ny, nz, nt, ne = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NT], m.ints[i, L.NE]
+        ny, nz, ne = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NE]
         q0, thd = m.ints[i, L.Q0], v[m.ints[i, L.Q_JOINT]]
-        axis = m.axis[i]
         # the mounting frame's motion, the joint and its rotor
         if i == 0:
-            wm[:] = 0.0
+            s[_WM, :] = 0.0
             w.v[i, :] = 0.0
         else:
-            wm[:] = w.C[i].T @ w.w_tip[i - 1]
-            w.v[i, :] = w.C[i].T @ w.v_tip[i - 1]
-        w.w[i, :] = wm + thd * axis
-        cross(wm, thd * axis, t1)
-        w.c_joint[i, :3], w.c_joint[i, 3:] = t1, 0.0
-        w.psi_dot[i] = axis @ wm + m.gear_ratio[i] * thd
-        cross(wm, axis, t1)
-        w.gyro[i, :] = (m.rotor_inertia[i] * w.psi_dot[i]) * t1 if complete else 0.0 * t1
-        # the tip: velocity and velocity-product acceleration (T_rot's Cardan rate terms)
-        ddot, wrel = np.empty(3), np.empty(3)
-        columns_times(w.T_pos[i], v, q0, ne, ddot)
-        columns_times(w.T_rot[i], v, q0, ne, wrel)
-        om = w.w[i]
-        w.w_tip[i, :] = om + wrel
-        cross(om, w.d[i], t1)
-        w.v_tip[i, :] = w.v[i] + t1 + ddot
-        az, ay, _ = _tip_angles(m, i, q, q0)
-        _tip_axes(az, ay, u2, u3)
-        adz, ady, adx = _tip_angles(m, i, v, q0)
-        vrel[:] = (0.0, 0.0, adz)                        # e_z rate
-        cross(vrel, u2, t1)
-        t2[:] = ady * t1                                 # ady (adz e_z x u2)
-        vrel += ady * u2
-        cross(vrel, u3, t1)
-        t2 += adx * t1                                   # + adx ((adz e_z + ady u2) x u3)
-        cross(om, wrel, t1)
-        w.c_tip[i, :3] = t2 + t1
-        cross(om, w.d[i], t1)
-        cross(om, t1, t2)                                # w x (w x d)
-        cross(om, ddot, t1)
-        w.c_tip[i, 3:] = t2 + 2.0 * t1
-        w.c_tip[i, 3] -= (_quadratic(m.tip_S_y[i], v, q0, ny) + _quadratic(m.tip_S_z[i], v, q0 + ny, nz))
-        t1[:] = w.tip_I[i] @ w.w_tip[i]
-        cross(w.w_tip[i], t1, t2)
-        w.tip_bias[i, :] = t2
-        _body(m, w, i, q, v, q0, ny, nz, nt, ne)
-
-
-@njit(cache=True)
-def _body(m, w, i, q, v, q0, ny, nz, nt, ne):
-    """Link i's own mass matrix over (w_dot, a_origin, q_e_ddot) and its velocity loads, summed
-    over the Gauss stations (point masses and thin rigid sections) and the root body."""
-    Mb, bb, om = w.body[i], w.body_bias[i], w.w[i]
-    Mb[:, :] = 0.0
-    bb[:] = 0.0
-    w.first_moment[i, :] = 0.0
-    Phi = np.empty((3, ne))
-    Lg = np.zeros((3, 6 + ne))
-    r, rdot, acc, t1, t2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    mass = m.root_mass[i]
-    eta_d = v[q0:q0 + ne]
-    for g in range(m.ints[i, L.NG]):
-        mg = m.station_mass[i, g]
-        station_point(m, i, g, q, r, Phi)
-        mass += mg
+            mat3t_vec(w.C, i, w.w_tip, i - 1, 0, s, _WM, 0)
+            mat3t_vec(w.C, i, w.v_tip, i - 1, 0, w.v, i, 0)
+        cross(s, _WM, m.axis, i, s, _T1)
+        w.psi_dot[i] = (m.axis[i, 0] * s[_WM, 0] + m.axis[i, 1] * s[_WM, 1] + m.axis[i, 2] * s[_WM, 2]
+                        + m.gear_ratio[i] * thd)
+        gyro = m.rotor_inertia[i] * w.psi_dot[i] if complete else 0.0
         for k in range(3):
-            w.first_moment[i, k] += mg * r[k]
-        for r_ in range(3):
-            total = 0.0
-            for j in range(ne):
-                total += Phi[r_, j] * eta_d[j]
-            rdot[r_] = total
-        # a_bias = w x (w x r) + 2 w x r_dot + r_ddot(quadratic part)
-        cross(om, r, t1)
-        cross(om, t1, acc)
-        cross(om, rdot, t2)
-        acc += 2.0 * t2
-        acc[0] -= _station_quadratic(m, i, g, v, q0, ny, nz)
-        # L = [-[r]x | I | Phi]: the point's velocity per (w, v_origin, q_e_dot)
-        Lg[0, 0], Lg[0, 1], Lg[0, 2] = 0.0, r[2], -r[1]
-        Lg[1, 0], Lg[1, 1], Lg[1, 2] = -r[2], 0.0, r[0]
-        Lg[2, 0], Lg[2, 1], Lg[2, 2] = r[1], -r[0], 0.0
-        Lg[0, 3], Lg[1, 4], Lg[2, 5] = 1.0, 1.0, 1.0
-        Lg[:, 6:] = Phi
-        _accumulate(Mb, bb, Lg, acc, mg, 6 + ne)
-        # thin section: inertia rho I_p dx about the link axis, turning at w_x + psi.q_t_dot
-        # (upper triangle; the lower one is copied below)
-        Jp = m.station_polar[i, g]
-        if Jp != 0.0:
-            Omega = om[0]
-            Mb[0, 0] += Jp
-            for k in range(nt):
-                c = ny + nz + k
-                Omega += m.psi[i, g, k] * eta_d[c]
-                Mb[0, 6 + c] += Jp * m.psi[i, g, k]
-                for kk in range(k, nt):
-                    Mb[6 + c, 6 + ny + nz + kk] += Jp * m.psi[i, g, k] * m.psi[i, g, kk]
-            bb[1] += Jp * Omega * om[2]                  # w x (J Omega e_x)
-            bb[2] -= Jp * Omega * om[1]
-    for a_ in range(6 + ne):
-        for b_ in range(a_):
-            Mb[a_, b_] = Mb[b_, a_]
-    w.link_mass[i] = mass
-    Mb[:3, :3] += m.root_inertia[i]
-    for k in range(3):
-        Mb[3 + k, 3 + k] += m.root_mass[i]
-    t1[:] = m.root_inertia[i] @ om
-    cross(om, t1, t2)
-    bb[:3] += t2
+            w.w[i, k] = s[_WM, k] + thd * m.axis[i, k]
+            w.c_joint[i, k], w.c_joint[i, 3 + k] = thd * s[_T1, k], 0.0
+            w.gyro[i, k] = gyro * s[_T1, k]
+        # the tip: velocity and velocity-product acceleration (T_rot's Cardan rate terms)
+        columns_times(w.T_pos, i, v, q0, ne, s, _DDOT, 0)
+        columns_times(w.T_rot, i, v, q0, ne, s, _WREL, 0)
+        cross(w.w, i, w.d, i, s, _T1)
+        for k in range(3):
+            w.w_tip[i, k] = w.w[i, k] + s[_WREL, k]
+            w.v_tip[i, k] = w.v[i, k] + s[_T1, k] + s[_DDOT, k]
+        adz, ady, adx = _tip_angles(m, i, v, q0)
+        u = w.tip_axes[i]
+        s[_VREL, 0], s[_VREL, 1], s[_VREL, 2] = 0.0, 0.0, adz        # e_z rate
+        cross(s, _VREL, u, 0, s, _T1)
+        for k in range(3):
+            s[_T2, k] = ady * s[_T1, k]                   # ady (adz e_z x u2)
+            s[_VREL, k] += ady * u[0, k]
+        cross(s, _VREL, u, 1, s, _T1)
+        for k in range(3):
+            s[_T2, k] += adx * s[_T1, k]                  # + adx ((adz e_z + ady u2) x u3)
+        cross(w.w, i, s, _WREL, s, _T1)
+        for k in range(3):
+            w.c_tip[i, k] = s[_T2, k] + s[_T1, k]
+        cross(w.w, i, w.d, i, s, _T1)
+        cross(w.w, i, s, _T1, s, _T2)                     # w x (w x d)
+        cross(w.w, i, s, _DDOT, s, _T1)
+        for k in range(3):
+            w.c_tip[i, 3 + k] = s[_T2, k] + 2.0 * s[_T1, k]
+        w.c_tip[i, 3] -= _quadratic3(m.tip_S_y, i, v, q0, ny) + _quadratic3(m.tip_S_z, i, v, q0 + ny, nz)
+        mat3_vec(w.tip_I, i, w.w_tip, i, s, _T1)
+        cross(w.w_tip, i, s, _T1, w.tip_bias, i)
+        _body(m, w, i, q, v, Phi, Lg, s)
 
 
 @njit(cache=True, inline="always")
-def _accumulate(Mb, bb, Lg, acc, mg, n):
-    """Upper triangle of ``Mb += mg Lg^T Lg`` and ``bb += mg Lg^T acc`` (Lg (3, n))."""
+def _body(m, w, i, q, v, Phi, Lg, s):
+    """Link i's own mass matrix over (w_dot, a_origin, q_e_ddot) and its velocity loads: point
+    masses summed over the link's reduced mass rows (section 4a), the sections' torsion
+    integrals and the root body."""
+    ny, nz, ne, q0 = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NE], m.ints[i, L.Q0]
+    n, nb = 6 + ne, 6 + ny + nz
+    Mb, bb = w.body, w.body_bias
+    for a in range(n):
+        bb[i, a] = 0.0
+        for b in range(n):
+            Mb[i, a, b] = 0.0
+    w.first_moment[i, :] = 0.0
+    mass = m.root_mass[i]
+    for k in range(m.ints[i, L.NR]):
+        c = m.row_one[i, k]
+        _point(m.row_x, m.row_phi_y, m.row_phi_z, m.row_S_y, m.row_S_z, i, k, ny, nz, q, q0,
+               s, _R, Phi)
+        mass += c * c
+        for a in range(3):
+            w.first_moment[i, a] += c * s[_R, a]
+            total = 0.0
+            for j in range(ny + nz):
+                total += Phi[a, j] * v[q0 + j]
+            s[_RDOT, a] = total
+        # a_bias = w x (w x r) + 2 w x r_dot + r_ddot(quadratic part)
+        cross(w.w, i, s, _R, s, _T1)
+        cross(w.w, i, s, _T1, s, _ACC)
+        cross(w.w, i, s, _RDOT, s, _T1)
+        for a in range(3):
+            s[_ACC, a] += 2.0 * s[_T1, a]
+        s[_ACC, 0] -= (_quadratic4(m.row_S_y, i, k, v, q0, ny)
+                       + _quadratic4(m.row_S_z, i, k, v, q0 + ny, nz))
+        # L = [-[r]x | c I | Phi]: the point's velocity per (w, v_origin, q_e_dot)
+        Lg[0, 1], Lg[0, 2] = s[_R, 2], -s[_R, 1]
+        Lg[1, 0], Lg[1, 2] = -s[_R, 2], s[_R, 0]
+        Lg[2, 0], Lg[2, 1] = s[_R, 1], -s[_R, 0]
+        Lg[0, 3], Lg[1, 4], Lg[2, 5] = c, c, c
+        for j in range(ny + nz):
+            Lg[0, 6 + j], Lg[1, 6 + j], Lg[2, 6 + j] = Phi[0, j], Phi[1, j], Phi[2, j]
+        _accumulate(Mb, bb, i, Lg, s, nb)
+    _sections(m, w, i, v)
+    for a in range(n):
+        for b in range(a):
+            Mb[i, a, b] = Mb[i, b, a]
+    w.link_mass[i] = mass
+    for a in range(3):
+        Mb[i, 3 + a, 3 + a] += m.root_mass[i]
+        for b in range(3):
+            Mb[i, a, b] += m.root_inertia[i, a, b]
+    mat3_vec(m.root_inertia, i, w.w, i, s, _T1)
+    cross(w.w, i, s, _T1, s, _ACC)
+    for a in range(3):
+        bb[i, a] += s[_ACC, a]
+
+
+@njit(cache=True, inline="always")
+def _sections(m, w, i, v):
+    """The sections' inertia ``rho I_p dx`` about the link axis, turning at ``w_x + psi.q_t_dot``:
+    upper triangle of the mass rows (e_x, psi) and the bias ``w x (J Omega e_x)``, from the
+    integrals ``int rho I_p (1, psi, psi psi^T)``."""
+    nb, nt, q0 = m.ints[i, L.NY] + m.ints[i, L.NZ], m.ints[i, L.NT], m.ints[i, L.Q0]
+    Mb = w.body
+    Mb[i, 0, 0] += m.polar_inertia[i]
+    spin = m.polar_inertia[i] * w.w[i, 0]                # int rho I_p Omega
+    for k in range(nt):
+        c = 6 + nb + k
+        Mb[i, 0, c] += m.polar_psi[i, k]
+        spin += m.polar_psi[i, k] * v[q0 + nb + k]
+        for kk in range(k, nt):
+            Mb[i, c, 6 + nb + kk] += m.polar_psi_psi[i, k, kk]
+    w.body_bias[i, 1] += spin * w.w[i, 2]
+    w.body_bias[i, 2] -= spin * w.w[i, 1]
+
+
+@njit(cache=True, inline="always")
+def _accumulate(Mb, bb, i, Lg, s, n):
+    """Upper triangle of ``Mb[i] += Lg^T Lg`` and ``bb[i] += Lg^T acc`` (Lg (3, n), acc = s[_ACC])."""
+    a0, a1, a2 = s[_ACC, 0], s[_ACC, 1], s[_ACC, 2]
     for a in range(n):
         la0, la1, la2 = Lg[0, a], Lg[1, a], Lg[2, a]
         if la0 == 0.0 and la1 == 0.0 and la2 == 0.0:
             continue
-        bb[a] += mg * (la0 * acc[0] + la1 * acc[1] + la2 * acc[2])
+        bb[i, a] += la0 * a0 + la1 * a1 + la2 * a2
         for b in range(a, n):
-            Mb[a, b] += mg * (la0 * Lg[0, b] + la1 * Lg[1, b] + la2 * Lg[2, b])
-
-
-@njit(cache=True)
-def _station_quadratic(m, i, g, v, q0, ny, nz):
-    """``v_y.S_y v_y + v_z.S_z v_z`` at station g (the foreshortening's velocity product)."""
-    return _quadratic(m.S_y[i, g], v, q0, ny) + _quadratic(m.S_z[i, g], v, q0 + ny, nz)
+            Mb[i, a, b] += la0 * Lg[0, b] + la1 * Lg[1, b] + la2 * Lg[2, b]

@@ -14,41 +14,49 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
-from flexarm.engine.spatial_passes import columns_times, cross, position_pass, velocity_pass
+from flexarm.engine.spatial_passes import position_pass, velocity_pass
 from flexarm.jit import njit
 
 __all__ = ["spatial_rnea_kernel", "spatial_mass_matrix_kernel", "base_acceleration",
            "tip_acceleration", "joint_acceleration"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def base_acceleration(m, w, gravity, out):
     """``(0, -g)`` in link 1's axes (0 without gravity): the base's acceleration seen by joint 1."""
-    out[:] = 0.0
-    if gravity:
-        g = np.array([m.glob[L.GRAVITY_X], m.glob[L.GRAVITY_Y], m.glob[L.GRAVITY_Z]])
-        out[3:] = -(w.C[0].T @ g)
+    C = w.C[0]
+    for k in range(3):
+        out[k] = 0.0
+        out[3 + k] = -(C[0, k] * m.glob[L.GRAVITY_X] + C[1, k] * m.glob[L.GRAVITY_Y]
+                       + C[2, k] * m.glob[L.GRAVITY_Z]) if gravity else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_acceleration(m, w, i, parent_tip, out):
     """``out = X_i^T A_tip(i-1)``: the parent's tip acceleration in link i's axes (no joint rate)."""
     if i == 0:
         return
-    C = w.C[i]
-    out[:3] = C.T @ parent_tip[:3]
-    out[3:] = C.T @ parent_tip[3:]
+    for r in range(3):
+        out[r] = w.C[i, 0, r] * parent_tip[0] + w.C[i, 1, r] * parent_tip[1] + w.C[i, 2, r] * parent_tip[2]
+        out[3 + r] = (w.C[i, 0, r] * parent_tip[3] + w.C[i, 1, r] * parent_tip[4]
+                      + w.C[i, 2, r] * parent_tip[5])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tip_acceleration(w, i, acc, q, q0, ne, out):
     """``out = T_A acc + T_eta q_e'' + c_tip`` (q holds q_e'' at q0)."""
-    t1, t2 = np.empty(3), np.empty(3)
-    columns_times(w.T_rot[i], q, q0, ne, t1)
-    out[:3] = acc[:3] + t1 + w.c_tip[i, :3]
-    cross(acc[:3], w.d[i], t2)
-    columns_times(w.T_pos[i], q, q0, ne, t1)
-    out[3:] = acc[3:] + t2 + t1 + w.c_tip[i, 3:]
+    d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
+    out[0], out[1], out[2] = acc[0], acc[1], acc[2]
+    out[3] = acc[3] + acc[1] * d2 - acc[2] * d1            # a + w_dot x d
+    out[4] = acc[4] + acc[2] * d0 - acc[0] * d2
+    out[5] = acc[5] + acc[0] * d1 - acc[1] * d0
+    for r in range(3):
+        rot, pos = w.c_tip[i, r], w.c_tip[i, 3 + r]
+        for j in range(ne):
+            rot += w.T_rot[i, r, j] * q[q0 + j]
+            pos += w.T_pos[i, r, j] * q[q0 + j]
+        out[r] += rot
+        out[3 + r] += pos
 
 
 @njit(cache=True)
@@ -110,7 +118,10 @@ def _backward(m, w, q, v, a, stiffness, out):
         w.load_tip[i, :] = ft
         # the link's own loads over (A, q_e'')
         y = body_loads(w, i, w.acc[i], w.eta_dd[i], ne)
-        cross(w.d[i], ft[3:], t1)
+        d = w.d[i]
+        t1[0] = d[1] * ft[5] - d[2] * ft[4]             # d x f_tip
+        t1[1] = d[2] * ft[3] - d[0] * ft[5]
+        t1[2] = d[0] * ft[4] - d[1] * ft[3]
         w.load[i, :3] = y[:3] + ft[:3] + t1
         w.load[i, 3:] = y[3:6] + ft[3:]
         for j in range(ne):
