@@ -22,7 +22,7 @@ from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_bias_for
 from flexarm.engine.spatial_model import build_spatial_model
 from flexarm.link.beam import clamped_free_roots
 from reference.spatial_lagrange import SpatialLagrangianArm
-from spatial_arms import random_spatial_arm, random_state
+from spatial_arms import free_energy_drift, random_spatial_arm, random_state, released_start
 
 # Both sides evaluate converged integrals (Gauss rules of 24 + 1.5 beta l and 48 stations: about
 # 1e-14 relative); the differences observed are 1e-15..5e-14, so 1e-10 leaves a wide margin for
@@ -176,6 +176,20 @@ def test_energy_is_conserved_over_ten_seconds_of_free_motion_of_a_spatial_arm_wi
     drift, sol = _free_energy_drift(spec)
     assert sol.success
     assert drift < 1e-9
+
+
+def test_energy_is_conserved_in_free_motion_of_the_bundled_spatial_arm():
+    """spatial_waist (waist, shoulder, elbow; two links bending in both planes and twisting, free
+    frequencies up to 500 Hz; geared rotors, complete model; gravity; no damping, no torque),
+    released undeformed with the joints turning: 0.5 s here (benchmarks/spatial_energy.py runs
+    the Must-show's 10 s: 1e-14). Dormand-Prince 5(4) in machine code at rtol 1e-11 drifts by
+    about 1e-14 of the peak kinetic energy, so 1e-9 (the issue's bound) fails only on a wrong
+    term of the equations (any inconsistency between M, h and the energy is >= 1e-6 here)."""
+    model = build_spatial_model(load_example("spatial_waist"))
+    q0, v0 = released_start(model)
+    result = free_energy_drift(model, q0, v0, 0.5, 1e-11, 1e-12, outputs=101)
+    assert result["status"] == 0
+    assert result["drift_over_peak_kinetic"] < 1e-9
 
 
 # --------------------------------------------------------------------------------------------
