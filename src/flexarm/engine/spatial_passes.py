@@ -10,7 +10,9 @@ rows (docs/spatial.md section 4a). Both write into
 
 The helpers address vectors and 3x3 matrices as ``(stack, index)`` pairs rather than as views
 ``stack[i]``: each view costs Numba two atomic reference-count updates, which made up half of a
-call's time when taken per link and per mass row.
+call's time when taken per link and per mass row. For the same reason both passes are inlined
+into the kernels: a compiled call taking the two NamedTuples updates the counts of all their
+~70 arrays on entry and again on return.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ __all__ = ["position_pass", "velocity_pass", "cross", "axis_rotation", "station_
            "columns_times", "mat3_mul", "mat3t_vec"]
 
 # rows of the 3-vector scratch of velocity_pass
-_WM, _VREL, _T1, _T2, _DDOT, _WREL, _R, _RDOT, _ACC = range(9)
-_SCRATCH_ROWS = 9
+_WM, _VREL, _T1, _T2, _DDOT, _WREL, _R, _RDOT, _ACC, _ACC_SUM = range(10)
+_SCRATCH_ROWS = 10
 
 
 @njit(cache=True, inline="always")
@@ -194,7 +196,7 @@ def _tip_point(m, w, i, q, q0, ny, nz, nt):
         w.T_pos[i, 2, ny + j] = m.tip_phi_z[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def position_pass(m, w, q):
     """Frames, tip points and their partials of every link (section 2)."""
     nl = m.ints.shape[0]
@@ -235,7 +237,7 @@ def position_pass(m, w, q):
                                     + rot[0, r, 2] * w.Re[i, c, 2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def velocity_pass(m, w, q, v):
     """Frame velocities, velocity-product accelerations, rotor terms and each link's own mass
     matrix and velocity loads (sections 3-4). Needs :func:`position_pass` first."""
@@ -243,7 +245,7 @@ def velocity_pass(m, w, q, v):
     E = w.T_pos.shape[2]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     s = np.empty((_SCRATCH_ROWS, 3))
-    Phi, Lg = np.zeros((3, E)), np.zeros((3, 6 + E))
+    Phi, Lg, Phi_sum = np.zeros((3, E)), np.zeros((3, 3 + E)), np.zeros((3, E))
     for i in range(nl):
         ny, nz, ne = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NE]
         q0, thd = m.ints[i, L.Q0], v[m.ints[i, L.Q_JOINT]]
@@ -290,14 +292,15 @@ def velocity_pass(m, w, q, v):
         w.c_tip[i, 3] -= _quadratic3(m.tip_S_y, i, v, q0, ny) + _quadratic3(m.tip_S_z, i, v, q0 + ny, nz)
         mat3_vec(w.tip_I, i, w.w_tip, i, s, _T1)
         cross(w.w_tip, i, s, _T1, w.tip_bias, i)
-        _body(m, w, i, q, v, Phi, Lg, s)
+        _body(m, w, i, q, v, Phi, Lg, Phi_sum, s)
 
 
 @njit(cache=True, inline="always")
-def _body(m, w, i, q, v, Phi, Lg, s):
+def _body(m, w, i, q, v, Phi, Lg, Phi_sum, s):
     """Link i's own mass matrix over (w_dot, a_origin, q_e_ddot) and its velocity loads: point
     masses summed over the link's reduced mass rows (section 4a), the sections' torsion
-    integrals and the root body."""
+    integrals and the root body. The rows of a_origin come from the sums of c, c r, c Phi and
+    c a_bias (its velocity column of each row is c I)."""
     ny, nz, ne, q0 = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NE], m.ints[i, L.Q0]
     n, nb = 6 + ne, 6 + ny + nz
     Mb, bb = w.body, w.body_bias
@@ -306,7 +309,9 @@ def _body(m, w, i, q, v, Phi, Lg, s):
         for b in range(n):
             Mb[i, a, b] = 0.0
     w.first_moment[i, :] = 0.0
-    mass = m.root_mass[i]
+    s[_ACC_SUM, :] = 0.0
+    Phi_sum[:, :] = 0.0
+    mass = 0.0
     for k in range(m.ints[i, L.NR]):
         c = m.row_one[i, k]
         _point(m.row_x, m.row_phi_y, m.row_phi_z, m.row_S_y, m.row_S_z, i, k, ny, nz, q, q0,
@@ -317,6 +322,7 @@ def _body(m, w, i, q, v, Phi, Lg, s):
             total = 0.0
             for j in range(ny + nz):
                 total += Phi[a, j] * v[q0 + j]
+                Phi_sum[a, j] += c * Phi[a, j]
             s[_RDOT, a] = total
         # a_bias = w x (w x r) + 2 w x r_dot + r_ddot(quadratic part)
         cross(w.w, i, s, _R, s, _T1)
@@ -326,14 +332,18 @@ def _body(m, w, i, q, v, Phi, Lg, s):
             s[_ACC, a] += 2.0 * s[_T1, a]
         s[_ACC, 0] -= (_quadratic4(m.row_S_y, i, k, v, q0, ny)
                        + _quadratic4(m.row_S_z, i, k, v, q0 + ny, nz))
-        # L = [-[r]x | c I | Phi]: the point's velocity per (w, v_origin, q_e_dot)
+        for a in range(3):
+            s[_ACC_SUM, a] += c * s[_ACC, a]
+        # L = [-[r]x | c I | Phi]: the point's velocity per (w, v_origin, q_e_dot), without its
+        # c I columns
         Lg[0, 1], Lg[0, 2] = s[_R, 2], -s[_R, 1]
         Lg[1, 0], Lg[1, 2] = -s[_R, 2], s[_R, 0]
         Lg[2, 0], Lg[2, 1] = s[_R, 1], -s[_R, 0]
-        Lg[0, 3], Lg[1, 4], Lg[2, 5] = c, c, c
         for j in range(ny + nz):
-            Lg[0, 6 + j], Lg[1, 6 + j], Lg[2, 6 + j] = Phi[0, j], Phi[1, j], Phi[2, j]
-        _accumulate(Mb, bb, i, Lg, s, nb)
+            Lg[0, 3 + j], Lg[1, 3 + j], Lg[2, 3 + j] = Phi[0, j], Phi[1, j], Phi[2, j]
+        _accumulate(Mb, bb, i, Lg, s, nb - 3)
+    _origin_rows(w, i, ny + nz, mass, Phi_sum, s)
+    mass += m.root_mass[i]
     _sections(m, w, i, v)
     for a in range(n):
         for b in range(a):
@@ -347,6 +357,23 @@ def _body(m, w, i, q, v, Phi, Lg, s):
     cross(w.w, i, s, _T1, s, _ACC)
     for a in range(3):
         bb[i, a] += s[_ACC, a]
+
+
+@njit(cache=True, inline="always")
+def _origin_rows(w, i, nb, mass, Phi_sum, s):
+    """Upper triangle of the a_origin rows of link i's mass matrix: ``(sum c^2) I``, ``[f]x^T``
+    against w_dot (f = sum c r the first moment), ``sum c Phi`` against q_e''; and their loads
+    ``sum c a_bias``."""
+    f0, f1, f2 = w.first_moment[i, 0], w.first_moment[i, 1], w.first_moment[i, 2]
+    Mb = w.body
+    Mb[i, 0, 4], Mb[i, 0, 5] = -f2, f1                    # (-[f]x)[k, a] at [a, 3 + k]
+    Mb[i, 1, 3], Mb[i, 1, 5] = f2, -f0
+    Mb[i, 2, 3], Mb[i, 2, 4] = -f1, f0
+    for k in range(3):
+        Mb[i, 3 + k, 3 + k] = mass
+        w.body_bias[i, 3 + k] = s[_ACC_SUM, k]
+        for j in range(nb):
+            Mb[i, 3 + k, 6 + j] = Phi_sum[k, j]
 
 
 @njit(cache=True, inline="always")
@@ -370,12 +397,13 @@ def _sections(m, w, i, v):
 
 @njit(cache=True, inline="always")
 def _accumulate(Mb, bb, i, Lg, s, n):
-    """Upper triangle of ``Mb[i] += Lg^T Lg`` and ``bb[i] += Lg^T acc`` (Lg (3, n), acc = s[_ACC])."""
+    """Upper triangle of ``Mb[i] += Lg^T Lg`` and ``bb[i] += Lg^T acc`` (acc = s[_ACC]) over the
+    w_dot and q_e'' columns: Lg (3, n) holds columns 0-2 (w_dot) and then those of q_e'' (at
+    6 + j in Mb)."""
     a0, a1, a2 = s[_ACC, 0], s[_ACC, 1], s[_ACC, 2]
     for a in range(n):
         la0, la1, la2 = Lg[0, a], Lg[1, a], Lg[2, a]
-        if la0 == 0.0 and la1 == 0.0 and la2 == 0.0:
-            continue
-        bb[i, a] += la0 * a0 + la1 * a1 + la2 * a2
+        row = a if a < 3 else a + 3
+        bb[i, row] += la0 * a0 + la1 * a1 + la2 * a2
         for b in range(a, n):
-            Mb[i, a, b] += la0 * Lg[0, b] + la1 * Lg[1, b] + la2 * Lg[2, b]
+            Mb[i, row, b if b < 3 else b + 3] += la0 * Lg[0, b] + la1 * Lg[1, b] + la2 * Lg[2, b]
