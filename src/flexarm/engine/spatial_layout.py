@@ -96,8 +96,8 @@ class SpatialWork(NamedTuple):
 
     Positions: R (world rotation), p (world origin), C (link frame -> parent link frame), Re
     (elastic tip rotation), d (tip point), T_pos, T_rot (3, E): d(tip point)/dq_e and the tip
-    rotation rate per q_e_dot, tip_axes (2, 3) the Cardan axes u2, u3. Velocities: w, v (link frame), w_tip, v_tip, c_tip (6) and c_joint
-    (6) (velocity-product accelerations), psi_dot and gyro (3) of the rotor of joint i, tip_I
+    rotation rate per q_e_dot, tip_axes (2, 3) the Cardan axes u2, u3. Velocities: w, v (link
+    frame), w_tip, v_tip, c_tip (6) and c_joint (6) (velocity-product accelerations), psi_dot and gyro (3) of the rotor of joint i, tip_I
     (tip inertia in link axes), tip_bias (3); body (6+E, 6+E) and body_bias (6+E): the link's own
     mass matrix and velocity loads over (w_dot, a, q_e_ddot), first_moment (3) and link_mass
     (its stations and root body). Articulated: IA (6, 6), pA (6),
@@ -147,7 +147,8 @@ def make_work(n_links: int, max_elastic: int) -> SpatialWork:
     """Zeroed scratch for ``n_links`` links of at most ``max_elastic`` elastic coordinates."""
     n, E = n_links, max_elastic
     shapes = dict(R=(n, 3, 3), p=(n, 3), C=(n, 3, 3), Re=(n, 3, 3), d=(n, 3), T_pos=(n, 3, E),
-                  T_rot=(n, 3, E), tip_axes=(n, 2, 3), w=(n, 3), v=(n, 3), w_tip=(n, 3), v_tip=(n, 3), c_tip=(n, 6),
+                  T_rot=(n, 3, E), tip_axes=(n, 2, 3), w=(n, 3), v=(n, 3), w_tip=(n, 3),
+                  v_tip=(n, 3), c_tip=(n, 6),
                   c_joint=(n, 6), psi_dot=(n,), gyro=(n, 3), tip_I=(n, 3, 3), tip_bias=(n, 3),
                   body=(n, 6 + E, 6 + E), body_bias=(n, 6 + E), first_moment=(n, 3), link_mass=(n,), IA=(n, 6, 6), pA=(n, 6),
                   I_tip=(n, 6, 6), p_tip=(n, 6), EG=(n, E, 7), chol=(n, E, E),
