@@ -27,6 +27,7 @@ from flexarm.engine.spatial_model import SpatialModel
 from flexarm.control.spatial import spatial_holding_torques, spatial_static_equilibrium
 from flexarm.errors import OptionError
 from flexarm.sim.controller import Controller
+from flexarm.sim.spatial_simulate import spatial_tip_deflections
 from flexarm.linear import static_equilibrium
 from flexarm.sim.trajectory import JointTrajectory
 
@@ -111,11 +112,14 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings, rest)
 
 
-def rest_deflections(model: Model, theta) -> np.ndarray:
-    """(n, 2) each link tip's deflection (deflected less rigid tip, m) in the static equilibrium
-    under gravity at theta (zeros where nothing sags)."""
+def rest_deflections(model: Model | SpatialModel, theta) -> np.ndarray:
+    """(n, 2) (spatial arms: (n, 3)) each link tip's deflection (deflected less rigid tip, m) in
+    the static equilibrium under gravity at theta (zeros where nothing sags)."""
+    spatial = isinstance(model, SpatialModel)
     if not _sags(model):
-        return np.zeros((model.n_links, 2))
+        return np.zeros((model.n_links, 3 if spatial else 2))
+    if spatial:
+        return spatial_tip_deflections(model, spatial_static_equilibrium(model, theta))
     q = static_equilibrium(model, theta)
     return tip_positions(model, q) - tip_positions(model, q, deflected=False)
 

@@ -22,7 +22,7 @@ from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_mat
                                              spatial_rnea, spatial_tip_jacobian)
 from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
 from flexarm.errors import ModelError, OptionError
-from flexarm.linear.spatial_modes import spatial_modes, spatial_stiffness
+from flexarm.linear.spatial_modes import spatial_modes, spatial_stiffness_matrix
 
 __all__ = ["rigid_spatial_model", "spatial_static_equilibrium", "spatial_holding_torques",
            "spatial_joint_inertia", "spatial_task_inertia", "spatial_gravity_frequency",
@@ -110,10 +110,10 @@ def spatial_task_inertia(model: SpatialModel, theta) -> np.ndarray:
 def spatial_gravity_frequency(model: SpatialModel, theta) -> float:
     """The undeformed arm's gravity frequency at theta (Hz): ``sqrt(max eig(-M_thth^-1 dg/dtheta))
     / 2 pi`` (:func:`flexarm.control.gains.gravity_frequency`), dg/dtheta the joint block of
-    :func:`flexarm.linear.spatial_modes.spatial_stiffness` (the elastic K has none)."""
+    :func:`flexarm.linear.spatial_modes.spatial_stiffness_matrix` (the elastic K has none)."""
     n = model.n_links
     q = _undeformed(model, theta)
-    stiffness = spatial_stiffness(model, q)[:n, :n]
+    stiffness = spatial_stiffness_matrix(model, q)[0][:n, :n]
     rate = np.linalg.eigvals(np.linalg.solve(spatial_joint_inertia(model, theta), -stiffness)).real
     return float(np.sqrt(max(rate.max(), 0.0)) / (2.0 * np.pi))
 
@@ -187,7 +187,7 @@ def spatial_mu_tip_closed_loop_growth(model: SpatialModel, theta, Kp, Kd, mu: fl
     n, nq = model.n_links, model.nq
     q = _undeformed(model, theta)
     data = make_spatial_data(model)
-    M, K = spatial_mass_matrix(model, data, q), spatial_stiffness(model, q, data)
+    M, K = spatial_mass_matrix(model, data, q), spatial_stiffness_matrix(model, q, data)[0]
     C = spatial_tip_jacobian(model, data, q)[3:].copy()
     J = C[:, :n].copy()
     C[:, n:] *= mu

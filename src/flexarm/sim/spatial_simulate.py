@@ -29,7 +29,8 @@ from flexarm.sim.spatial_loop import (TIP_SIZE, integrate_spatial, integrate_spa
                                       spatial_torques_along)
 from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
-__all__ = ["simulate_spatial", "spatial_state_scales", "spatial_deflection_ratios"]
+__all__ = ["simulate_spatial", "spatial_state_scales", "spatial_deflection_ratios", "spatial_rows",
+           "spatial_tip_deflections"]
 
 COMPILED = {"dopri5": integrate_spatial, "radau": integrate_spatial_radau}
 
@@ -206,12 +207,26 @@ def _root_curvatures(model: SpatialModel, q) -> np.ndarray:
     return out
 
 
-def _result(model: SpatialModel, t, x, torques, status: str) -> Result:
-    n, nq = model.n_links, model.nq
-    energies = np.zeros((t.size, 3))
-    tips, rigid = np.zeros((t.size, n, TIP_SIZE)), np.zeros((t.size, n, TIP_SIZE))
+def spatial_rows(model: SpatialModel, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At the states x (nt, 2 nq + 2): energies (nt, 3) and each link tip's deflected and rigid
+    world positions (nt, n, 3)."""
+    n, rows = model.n_links, x.shape[0]
+    energies = np.zeros((rows, 3))
+    tips, rigid = np.zeros((rows, n, TIP_SIZE)), np.zeros((rows, n, TIP_SIZE))
     spatial_along_the_run(model.arrays, make_work(n, max(model.max_elastic, 1)),
                           np.ascontiguousarray(x), n, energies, tips, rigid)
+    return energies, tips, rigid
+
+
+def spatial_tip_deflections(model: SpatialModel, q) -> np.ndarray:
+    """(n, 3) each link tip's deflected less rigid world position at rest at q."""
+    _, tips, rigid = spatial_rows(model, np.concatenate([q, np.zeros(model.nq + 2)])[None, :])
+    return tips[0] - rigid[0]
+
+
+def _result(model: SpatialModel, t, x, torques, status: str) -> Result:
+    nq = model.nq
+    energies, tips, rigid = spatial_rows(model, x)
     curvatures = _root_curvatures(model, x[:, :nq])
     y_max = np.nan_to_num(section_y_max(model), nan=0.0)
     return Result(t=t, q=x[:, :nq], v=x[:, nq: 2 * nq], tau=torques, work=x[:, 2 * nq],
