@@ -96,7 +96,8 @@ def _spatial_part(folder: str) -> list:
     """A 1.5 s run of the bundled spatial arm (a 1 s quintic of its three joints under the
     default joint PD: about 700 steps, 1 s of CPU; a 0.5 s move rings its undamped kHz torsion
     modes and takes seven times as many), its summary and its 3-D animation; returns the files
-    written."""
+    written. Radau from the start: 'auto' switches to it at once on this arm (its torsion modes
+    are at kHz), and naming it spares a fresh install compiling the spatial Dormand-Prince."""
     from flexarm.arm.examples import load_example
     from flexarm.cli.simulate import write_run_outputs
     from flexarm.control.plan import plan_run
@@ -106,7 +107,7 @@ def _spatial_part(folder: str) -> list:
 
     model = build_spatial_model(load_example("spatial_waist"))
     plan = plan_run(model, to=np.radians(SPATIAL_TARGET_DEG), duration=1.0, t_end=1.5,
-                    controller="joint-pd", dt_out=0.01)
+                    controller="joint-pd", method="radau", dt_out=0.01)
     result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
     files = write_run_outputs(model, result, animation_file=os.path.join(folder, "spatial.gif"))
     summary = run_summary(model, result)
