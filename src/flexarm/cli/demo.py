@@ -1,6 +1,6 @@
 """``flexarm demo``: the tour on the bundled Damaren 1998 arm (check, link 1 as a cantilever, the
 unconstrained modes in the L shape, and the section 5 manoeuvre under mu-tip PD), with plots,
-and a short run of the bundled spatial arm with its 3-D animation."""
+and with --spatial a short run of the bundled spatial arm with its 3-D animation."""
 
 from __future__ import annotations
 
@@ -19,12 +19,15 @@ SPATIAL_TARGET_DEG = [30.0, 20.0, -20.0]
 DEMO_EPILOG = """\
 examples:
   flexarm demo --out demo-output
+  flexarm demo --spatial            # and the bundled spatial arm
 
 Runs flexarm on the bundled Damaren 1998 arm: checks it, analyses link 1 as a cantilever,
 computes the unconstrained modes in the L shape, and simulates the L-shape manoeuvre of
-section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD; then a 1.5 s run of the bundled spatial arm
-(spatial_waist) under joint PD. Prints summaries and writes the plots (modes.png, run.png,
-snapshots.png, run.gif, spatial.gif) and the run (run.h5) into --out.
+section 5 (cycloidal, T = 5 s, 10 s) with mu-tip PD. Prints summaries and writes the plots
+(modes.png, run.png, snapshots.png, run.gif) and the run (run.h5) into --out. With --spatial,
+then a 1.5 s run of the bundled spatial arm (spatial_waist) under joint PD and its 3-D
+animation (spatial.gif); on a fresh install that first compiles the spatial closed loop, about
+four minutes of CPU (`flexarm warmup` does it ahead).
 """
 
 
@@ -33,6 +36,8 @@ def register(add, arm_args) -> None:
     p = add("demo", "run flexarm on the bundled Damaren 1998 arm and write plots", DEMO_EPILOG,
             command_demo, docs=("simulation", "control"))
     p.add_argument("--out", metavar="DIR", default="demo-output", help="folder for the plots")
+    p.add_argument("--spatial", action="store_true",
+                   help="also run the bundled spatial arm (spatial_waist) and write spatial.gif")
 
 
 def command_demo(args) -> int:
@@ -86,7 +91,8 @@ def command_demo(args) -> int:
         ["final end effector [m]", summary["final_tip_xy_m"]],
         ["final end-effector error [m]", error],
         ["largest tip deflection [m]", summary["max_tip_deflection_m"]]]))
-    files += _spatial_part(folder)
+    if args.spatial:
+        files += _spatial_part(folder)
     out()
     report_files(files)
     return 0
