@@ -249,9 +249,11 @@ def test_a_killed_worker_loses_no_point_and_repeats_none(tmp_path):
                                 controller="mu-tip", dt_out=0.005))
     store = tmp_path / "kill.parquet"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0", silence_logs=40) as cluster, \
-            distributed.Client(cluster) as client:
-        pids = list(client.run(os.getpid).values())
+                                  dashboard_address=":0", silence_logs=40) as cluster:
+        # the workers' pids from a client closed before run_sweep opens its own: two clients
+        # alive in one process can bind an asyncio event to the wrong loop (a flaky failure)
+        with distributed.Client(cluster) as client:
+            pids = list(client.run(os.getpid).values())
         finished_at_kill = []
 
         def kill_one_worker_after_the_first_parts():
