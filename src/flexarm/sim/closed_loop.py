@@ -441,23 +441,9 @@ def arm_rhs(t, x, args, xdot):
 
 @njit(cache=True)
 def rhs_jacobian(t, x, args, f0, jac):
-    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x).
-
-    The last two columns (the work and dissipation integrals, which nothing depends on) are
-    zero without an evaluation."""
-    nx = x.size
-    probe = x.copy()
-    column = np.empty(nx)
-    for j in range(nx - 2):
-        step = 1.5e-8 * max(1.0, abs(x[j]))
-        probe[j] = x[j] + step
-        arm_rhs(t, probe, args, column)
-        for i in range(nx):
-            jac[i, j] = (column[i] - f0[i]) / step
-        probe[j] = x[j]
-    for i in range(nx):
-        jac[i, nx - 2] = 0.0
-        jac[i, nx - 1] = 0.0
+    """Forward-difference Jacobian d(arm_rhs)/dx (nx, nx) at (t, x), given f0 = arm_rhs(t, x)
+    (:func:`flexarm.sim.radau.difference_jacobian`)."""
+    radau.difference_jacobian(arm_rhs, t, x, args, f0, jac)
 
 
 @njit_borrowing(cache=True)
