@@ -37,11 +37,11 @@ import time
 CASE = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
         "--duration", "5", "--t-end", "10", "--json"]
 
-# the child: the flexarm entry point, with the progress callback timed at its first call (and,
+# the child: the flexarm program (the console script's run()), with the progress callback timed at its first call (and,
 # given "serial", Radau compiled in this process instead of aside: the whole compiling's CPU)
 CHILD = """
 import sys, time
-from flexarm.cli.main import main as entry
+from flexarm.cli.main import run
 import flexarm.cli.simulate as command
 import flexarm.sim.simulate as library
 if sys.argv.pop(1) == "serial":
@@ -56,7 +56,7 @@ def timed_printer(*a, **k):
         inner(fraction)
     return progress
 command.progress_printer = timed_printer
-sys.exit(entry(sys.argv[1:]))
+run()
 """
 
 # the start-up's phases, CPU seconds from the process's start (min over processes)

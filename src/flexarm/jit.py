@@ -52,6 +52,27 @@ def _key_numba_cache_to_the_source() -> None:
 _key_numba_cache_to_the_source()
 
 
+def _load_cached_kernels_without_the_compiler() -> None:
+    """Let a disk-cache hit load its kernel without first loading the compiler's registries.
+
+    Numba prepares its whole compiler (every typing and lowering registry: some 200 modules'
+    implementations, 0.14 s of CPU) before each cache load, though a cached kernel needs only
+    the runtime that allocates arrays. A hit now initialises that runtime alone; a miss
+    compiles as before, and the compiler loads the registries itself."""
+    from numba.core.caching import Cache
+    from numba.core.runtime import rtsys
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    Cache.load_overload = load_overload
+
+
+_load_cached_kernels_without_the_compiler()
+
+
 def has_disk_cache() -> bool:
     """Whether compiled kernels go to a known cache folder (so that :func:`is_compiled` can tell
     and another process can fill it)."""

@@ -21,7 +21,7 @@ from flexarm.cli.flags import as_flag
 from flexarm.cli.text import FORMATTER, Parser, UsageError
 from flexarm.errors import FlexarmError, OptionError
 
-__all__ = ["main", "build_parser", "docs_pointer"]
+__all__ = ["main", "run", "build_parser", "docs_pointer"]
 
 COMMANDS = (check, beam, simulate, modes, workspace, superpose, sweep, reproduce, codegen, demo, warmup,
             docs)
@@ -106,5 +106,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``flexarm`` program (the console script): :func:`main` on the command line, then the
+    process ends without tearing the interpreter down.
+
+    Python's own shutdown frees every module and object one by one: after a warm ``flexarm
+    simulate`` that is about 0.25 s of CPU (Numba's and LLVM's objects), a quarter of the whole
+    process. The exit handlers still run and the output is flushed; with threads other than this
+    one still running (their shutdown is Python's to order), it exits the ordinary way."""
+    import threading
+
+    status = main()
+    if threading.active_count() > 1:
+        sys.exit(status)
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe or stream: nothing more to say
+            pass
+    os._exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
