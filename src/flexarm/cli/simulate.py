@@ -355,15 +355,12 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                       snapshots_file=None, animation_file=None) -> list[str]:
     """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given;
     returns the paths written, in order."""
-    from flexarm.sim.plot import plot_run, plot_snapshots
-    from flexarm.sim.results import export_csv, save_result
-
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
-    writers = (("--out", results_file, lambda path: save_result(result, path)),
-               ("--csv", csv_file, lambda path: export_csv(result, path)),
-               ("--plot", plot_file, lambda path: plot_run(result, path, title, model=model)),
+    writers = (("--out", results_file, lambda path: _results().save_result(result, path)),
+               ("--csv", csv_file, lambda path: _results().export_csv(result, path)),
+               ("--plot", plot_file, lambda path: _plots().plot_run(result, path, title, model=model)),
                ("--snapshots", snapshots_file,
-                lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
+                lambda path: _plots().plot_snapshots(result, shape_of(model), path, title=title)),
                ("--animate", animation_file, lambda path: _animate(model, result, path)))
     written = []
     for option, path, write in writers:
@@ -372,6 +369,20 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                 write(path)
             written.append(path)
     return written
+
+
+def _results():
+    """flexarm.sim.results, imported when a file is to be written."""
+    from flexarm.sim import results
+
+    return results
+
+
+def _plots():
+    """flexarm.sim.plot, imported when a picture is to be drawn."""
+    from flexarm.sim import plot
+
+    return plot
 
 
 def _animate(model, result, path: str) -> str:

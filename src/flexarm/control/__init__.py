@@ -27,10 +27,6 @@ from flexarm.control.gains import (INERTIAS, Gains, default_joint_pd_gains, defa
                                    default_mu_tip_rate, divergence_rate,
                                    joint_pd_gains, mu_tip_closed_loop_growth,
                                    joint_stiffness, mu_tip_gains, rigid_closed_loop_poles, task_inertia)
-from flexarm.control.spatial import (default_spatial_joint_pd_gains, default_spatial_mu,
-                                    rigid_spatial_model, spatial_mu_tip_gains)
-from flexarm.control.shaping import (Shaper, arm_shaper, convolve, ei, mode_frequencies, multi_mode, residual_vibration,
-                      shape_torque, shape_trajectory, shaper, zv, zvd)
 
 __all__ = [
     "CONTROLLER_KINDS", "make_controller", "gain_configuration",
@@ -43,6 +39,20 @@ __all__ = [
     "Shaper", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode", "residual_vibration",
     "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper",
 ]
+
+_SHAPING = ("Shaper", "zv", "zvd", "ei", "shaper", "convolve", "multi_mode", "residual_vibration",
+            "shape_trajectory", "shape_torque", "mode_frequencies", "arm_shaper")
+
+
+def __getattr__(name: str):
+    """The input shapers, imported on first use (PEP 562): a run without one never loads them."""
+    if name in _SHAPING:
+        from flexarm.control import shaping
+
+        value = getattr(shaping, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'flexarm.control' has no attribute {name!r}")
 
 
 
@@ -94,6 +104,9 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
             raise OptionError("torque_table", "(missing)", "expected (times, torques) for kind 'torque-table'")
         return Controller(feedforward=tuple(torque_table), kind="torque-table")
     spatial = isinstance(model, SpatialModel)
+    if spatial:     # the spatial gain rules, loaded only for a spatial arm
+        from flexarm.control.spatial import (default_spatial_joint_pd_gains, default_spatial_mu,
+                                            rigid_spatial_model, spatial_mu_tip_gains)
     if spatial and (isinstance(feedforward, str) or inertia != "task"):
         raise OptionError("feedforward" if isinstance(feedforward, str) else "inertia",
                           repr(feedforward if isinstance(feedforward, str) else inertia),

@@ -16,20 +16,19 @@ import numpy as np
 
 from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
 from flexarm.control import end_effector_line, make_controller
-from flexarm.control.shaping import arm_shaper, shape_trajectory
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.dynamics import gravity_forces
 from flexarm.engine.kinematics import end_effector, tip_positions
 from flexarm.engine.model import make_data
 from flexarm.engine.model import Model
-from flexarm.engine.spatial_dynamics import make_spatial_data
 from flexarm.engine.spatial_model import SpatialModel
-from flexarm.control.spatial import spatial_holding_torques, spatial_static_equilibrium
 from flexarm.errors import OptionError
 from flexarm.sim.controller import Controller
-from flexarm.sim.spatial_simulate import spatial_tip_deflections
-from flexarm.linear import static_equilibrium
+from flexarm.linear.state_space import static_equilibrium
 from flexarm.sim.trajectory import JointTrajectory
+
+# the shapers and the spatial engine's statics are imported where a run asks for them
+# (start-up: a planar run without a shaper never loads them)
 
 __all__ = ["RunPlan", "plan_run", "LINE_PROFILES"]
 
@@ -92,13 +91,15 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     if shaper is not None:
         if shaper not in SHAPER_KINDS:
             raise OptionError("shaper", shaper, f"expected one of {', '.join(SHAPER_KINDS)}")
+        from flexarm.control.shaping import arm_shaper, shape_trajectory
+
         trajectory = shape_trajectory(trajectory, arm_shaper(model, shaper, trajectory, at="target"))
     if method not in METHODS:
         raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
     if start_state not in START_STATES:
         raise OptionError("start_state", start_state, f"expected one of {', '.join(START_STATES)}")
     at_rest = start_state == "equilibrium" and _sags(model)
-    equilibrium = spatial_static_equilibrium if spatial else static_equilibrium
+    equilibrium = _spatial_statics()[0] if spatial else static_equilibrium
     q0 = equilibrium(model, start) if at_rest else np.concatenate([start, np.zeros(model.nq - n)])
     settings = dict(rtol=rtol, atol=atol, t_end=t_end, method=method, q0=q0,
                     dt_out=min(1e-3, t_end) if dt_out is None else dt_out)
@@ -119,7 +120,9 @@ def rest_deflections(model: Model | SpatialModel, theta) -> np.ndarray:
     if not _sags(model):
         return np.zeros((model.n_links, 3 if spatial else 2))
     if spatial:
-        return spatial_tip_deflections(model, spatial_static_equilibrium(model, theta))
+        from flexarm.sim.spatial_simulate import spatial_tip_deflections
+
+        return spatial_tip_deflections(model, _spatial_statics()[0](model, theta))
     q = static_equilibrium(model, theta)
     return tip_positions(model, q) - tip_positions(model, q, deflected=False)
 
@@ -130,6 +133,14 @@ def _refuse_on_spatial(**given) -> None:
         if value is not None:
             raise OptionError(name, repr(value), "expected it left out: not available on a "
                                                  "spatial arm yet (flexarm docs spatial)")
+
+
+def _spatial_statics():
+    """(static equilibrium, holding torques, workspace maker) of a spatial arm."""
+    from flexarm.control.spatial import spatial_holding_torques, spatial_static_equilibrium
+    from flexarm.engine.spatial_dynamics import make_spatial_data
+
+    return spatial_static_equilibrium, spatial_holding_torques, make_spatial_data
 
 
 def _sags(model: Model) -> bool:
@@ -154,8 +165,11 @@ def _with_flexible_holding_torques(model: Model, trajectory: JointTrajectory, la
     rest, a quasi-static correction while moving (Morris & Madani's static offset u_0)."""
     end = max(trajectory.breakpoints, default=0.0)
     times = np.linspace(0.0, end, samples) if end > 0.0 else np.zeros(1)
-    holding = spatial_holding_torques if isinstance(model, SpatialModel) else holding_torques
-    data = make_spatial_data(model) if isinstance(model, SpatialModel) else make_data(model)
+    if isinstance(model, SpatialModel):
+        _, holding, make_workspace = _spatial_statics()
+    else:
+        holding, make_workspace = holding_torques, make_data
+    data = make_workspace(model)
     correction = np.array([np.subtract(*holding(model, trajectory(t)[0], data)) for t in times])
     if law.feedforward is not None:     # a table already there: add the two on a common grid
         table_times, table = (np.asarray(a, float) for a in law.feedforward)
