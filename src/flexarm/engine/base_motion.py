@@ -86,6 +86,24 @@ def pack_base_motion(motion: BaseMotion | None) -> BaseMotionArgs:
 
 
 @njit(cache=True)
+def interval_of(knots, count, t):
+    """The k with ``knots[k] < t <= knots[k + 1]`` for ``knots[0] < t < knots[count - 1]``
+    (knots non-decreasing): ``np.searchsorted(knots[:count], t) - 1``, by bisection.
+
+    NumPy's searchsorted would give the same index, but a cached kernel that calls it makes
+    every process import Numba's array-math module, and with it all of scipy.linalg (about
+    0.1 s of CPU at each start-up)."""
+    low, high = 0, count - 1      # knots[low] < t <= knots[high]
+    while high - low > 1:
+        middle = (low + high) // 2
+        if knots[middle] < t:
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+@njit(cache=True)
 def _table(knots, splines, count, t):
     """Value, rate and acceleration of a clamped spline table at t (held outside it)."""
     if t <= knots[0]:
@@ -94,7 +112,7 @@ def _table(knots, splines, count, t):
         last = splines[count - 2]
         h = knots[count - 1] - knots[count - 2]
         return ((last[0] * h + last[1]) * h + last[2]) * h + last[3], 0.0, 0.0
-    i = np.searchsorted(knots[:count], t) - 1
+    i = interval_of(knots, count, t)
     c = splines[i]
     h = t - knots[i]
     return (((c[0] * h + c[1]) * h + c[2]) * h + c[3], (3.0 * c[0] * h + 2.0 * c[1]) * h + c[2],

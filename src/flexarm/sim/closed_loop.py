@@ -47,7 +47,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.choices import FEEDBACKS
-from flexarm.engine.base_motion import base_to_world, evaluate_base
+from flexarm.engine.base_motion import base_to_world, evaluate_base, interval_of
 from flexarm.engine.energy import energy_pass
 from flexarm.engine.forward_dynamics import (cholesky_solve, forward_dynamics_at_positions,
                                              forward_dynamics_kernel)
@@ -161,7 +161,7 @@ def _interp_row(times, table, t, j):
         return table[0, j]
     if t >= times[k - 1]:
         return table[k - 1, j]
-    i = np.searchsorted(times, t) - 1
+    i = interval_of(times, k, t)
     u = (t - times[i]) / (times[i + 1] - times[i])
     return (1.0 - u) * table[i, j] + u * table[i + 1, j]
 
