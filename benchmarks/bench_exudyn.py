@@ -18,7 +18,9 @@ the beam's axial stretch and shear, which the assumed-mode model leaves out).
 
 Times: the solver alone (CPU, in this process, warm) and the whole process warm (a fresh
 Python that imports, builds and runs the case; wall and CPU of the child, min of 2; flexarm's
-Numba cache filled by a first run). The machine is shared: ratios come from one run.
+Numba cache filled by a first run). The machine is shared: ratios come from one run. The L
+shape is also timed as the command ``flexarm simulate`` runs it (COMMAND: the console script's
+process, which leaves without the interpreter's teardown; rows every 1 ms).
 
 2. Damaren's L shape under flexarm's default joint PD (bundled damaren1998; cycloid 0 ->
 (90, 90) deg in 5 s, 10 s simulated): the same two-link arm in Exudyn, each link a chain of
@@ -353,11 +355,21 @@ def damaren_frequencies_fe(count: int = 2) -> np.ndarray:
 
 def whole_process(*case: str, repeats: int = 2) -> tuple[float, float]:
     """(wall s, CPU s) of a fresh Python running one case (PROCESSES), min of ``repeats``."""
+    return child_times([sys.executable, __file__, "--process", *case], repeats)
+
+
+COMMAND = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
+           "--duration", "5", "--t-end", "10", "--json"]
+"""The L shape as ``flexarm simulate`` runs it (its defaults: 1 segment, rows every 1 ms)."""
+
+
+def child_times(argv: list, repeats: int = 2) -> tuple[float, float]:
+    """(wall s, CPU s) of the process ``argv``, min of ``repeats``."""
     walls, cpus = [], []
     for _ in range(repeats):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         started = time.perf_counter()
-        subprocess.run([sys.executable, __file__, "--process", *case], check=True)
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
         walls.append(time.perf_counter() - started)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
@@ -467,6 +479,11 @@ def damaren_case() -> None:
     print_rows(rows, D_T_END, "EE err m")
     print_ratio(rows[1], rows[3], "2 segments against 8 elements, nearest in accuracy")
     print_ratio(rows[0], rows[2], "the defaults: 1 segment against 4 elements")
+    wall, cpu = child_times([sys.executable, "-c", "from flexarm.cli.main import run; run()",
+                             *COMMAND])
+    print(f"the command, flexarm {' '.join(COMMAND)}: whole process wall {wall:.2f} s, CPU "
+          f"{cpu:.2f} s ({D_T_END / cpu:.1f}x real time); against Exudyn 4 / 8 elements "
+          f"{rows[2][3][1] / cpu:.2f}x / {rows[3][3][1] / cpu:.2f}x (CPU)")
 
 
 def main() -> None:

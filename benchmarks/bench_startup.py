@@ -14,10 +14,19 @@ The case is the command line's default (joint PD, method 'auto') on Damaren's L 
 2. **Warm process** (the cache filled by 1), min of N processes: CPU and wall of the whole
    process, and the CPU time (``time.process_time``, from the process's start) at which the
    integration starts (the progress callback's first call, after the compiled code is loaded),
-   split into phases (Python, the command's imports, Numba's import, flexarm's simulate
-   modules, Numba's first dispatch, then planning and loading the compiled code).
-3. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
+   split into phases (Python, the command line's modules, NumPy's and Numba's imports,
+   flexarm's simulate modules, Numba's first dispatch, then planning and loading the compiled
+   code).
+3. **Cache loads**: each compiled kernel a warm process loads from Numba's disk cache, and the
+   CPU milliseconds its load takes (min over N processes).
+4. **Light commands**: CPU of ``flexarm check damaren1998`` and ``flexarm --help`` (min of N;
+   neither loads Numba).
+5. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
    (``python -X importtime``, one process, microseconds as Python prints them).
+
+Python compiles flexarm's sources to bytecode in every process where ``PYTHONDONTWRITEBYTECODE``
+is set and no ``__pycache__`` exists (about 0.1 s of the start-up); an ordinary install writes
+the bytecode once. The figures are for the environment the script runs in.
 
 On a machine shared with other jobs, CPU seconds are the figure to compare (wall clock waits
 for the other jobs); CPU seconds at the first integration step is the start-up.
@@ -65,6 +74,8 @@ import time
 marks = [time.process_time()]
 import flexarm.cli.main
 marks.append(time.process_time())
+import numpy
+marks.append(time.process_time())
 import numba
 marks.append(time.process_time())
 import flexarm.cli.simulate, flexarm.control.plan, flexarm.sim.simulate
@@ -75,8 +86,29 @@ _first_nonfinite(np.zeros(1))
 marks.append(time.process_time())
 print(*marks)
 """
-PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, numpy)", "numba",
-               "flexarm's simulate modules", "Numba's first dispatch (registries, scipy.linalg)")
+PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, the commands' parsers)", "numpy",
+               "numba",
+               "flexarm's simulate modules",
+               "Numba's first dispatch (numpy.ma, entry points, code generator)")
+
+# the child that times each kernel's load from the disk cache (printed at exit, on stderr)
+LOADS = """
+import atexit, sys, time
+import numba.core.caching as caching
+load, loads = caching.Cache._load_overload, []
+def timed(self, sig, context):
+    started = time.process_time()
+    loaded = load(self, sig, context)
+    loads.append((self._cache_file._index_name.split("-")[0], time.process_time() - started,
+                  loaded is not None))
+    return loaded
+caching.Cache._load_overload = timed
+atexit.register(lambda: sys.stderr.write("".join(
+    f"@load {name} {seconds:.5f} {hit}\\n" for name, seconds, hit in loads)))
+from flexarm.cli.main import run
+run()
+"""
+LIGHT_COMMANDS = (["check", "damaren1998"], ["--help"])
 
 
 def phases(env: dict, repeats: int) -> list[float]:
@@ -104,6 +136,30 @@ def run_process(env: dict, serial: bool = False) -> dict:
     start_cpu = next(float(line.split()[1]) for line in done.stderr.splitlines()
                      if line.startswith("@start-cpu"))
     return {"wall": wall, "cpu": cpu, "start_cpu": start_cpu, "summary": json.loads(done.stdout)}
+
+
+def cache_loads(env: dict, repeats: int) -> list[tuple[str, float, bool]]:
+    """(kernel, CPU s of its load, whether it was a hit) in load order, min over processes."""
+    runs = []
+    for _ in range(repeats):
+        done = subprocess.run([sys.executable, "-c", LOADS, *CASE], env=env, capture_output=True,
+                              text=True, check=True)
+        runs.append([line.split()[1:] for line in done.stderr.splitlines()
+                     if line.startswith("@load")])
+    return [(name, min(float(run[i][1]) for run in runs), hit == "True")
+            for i, (name, _, hit) in enumerate(runs[0])]
+
+
+def light_command(env: dict, argv: list[str], repeats: int) -> float:
+    """CPU s of one ``flexarm`` command (the console script's run()), min over processes."""
+    cpus = []
+    for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        subprocess.run([sys.executable, "-c", "from flexarm.cli.main import run; run()", *argv],
+                       env=env, capture_output=True, check=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+    return min(cpus)
 
 
 def import_times(env: dict, top: int = 12) -> list[tuple[int, str]]:
@@ -147,6 +203,14 @@ def main(argv: list[str]) -> int:
         f"{name} {seconds:.3f}" for name, seconds in zip(PHASE_NAMES, split))
           + f"; then planning and loading the compiled code "
             f"{min(r['start_cpu'] for r in warm) - sum(split):.3f}")
+    loads = cache_loads(env, repeats)
+    print(f"kernels loaded from the disk cache, CPU ms (min of {repeats}), "
+          f"{sum(seconds for _, seconds, _ in loads) * 1e3:.1f} in all:")
+    for name, seconds, hit in loads:
+        print(f"  {seconds * 1e3:6.1f}  {name}" + ("" if hit else "  (not cached: compiled)"))
+    for argv in LIGHT_COMMANDS:
+        print(f"flexarm {' '.join(argv)}: CPU {light_command(env, argv, repeats):.3f} s "
+              f"(min of {repeats})")
     print("largest cumulative imports of 'import flexarm.cli.main' (ms):")
     for us, name in import_times(env):
         print(f"  {us / 1e3:8.1f}  {name}")

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from flexarm.cli.text import format_table, out, report_files
 from flexarm.errors import OptionError
 
@@ -42,6 +40,8 @@ def register(add, arm_args) -> None:
 
 def command_demo(args) -> int:
     from flexarm.arm.examples import load_example
+    import numpy as np
+
     from flexarm.cli.simulate import write_run_outputs
     from flexarm.control.plan import plan_run
     from flexarm.engine.kinematics import end_effector
@@ -104,6 +104,8 @@ def _spatial_part(folder: str) -> list:
     modes and takes seven times as many), its summary and its 3-D animation; returns the files
     written. Radau from the start: 'auto' switches to it at once on this arm (its torsion modes
     are at kHz), and naming it spares a fresh install compiling the spatial Dormand-Prince."""
+    import numpy as np
+
     from flexarm.arm.examples import load_example
     from flexarm.cli.simulate import write_run_outputs
     from flexarm.control.plan import plan_run

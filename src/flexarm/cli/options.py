@@ -9,12 +9,12 @@ the user wrote (``--kp`` or ``run.toml: controller.kp``).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import tomllib
 from contextlib import contextmanager
 from dataclasses import replace
 
-import numpy as np
 
 from flexarm.arm.spec import MAX_MODES, THETA_MAX, ArmSpec, validate_arm
 from flexarm.choices import JOINT_UNITS, MOTOR_MODELS
@@ -66,11 +66,11 @@ def build_arm_model(spec: ArmSpec, modes_per_link=None, motor_model: str = "comp
 # ---------------------------------------------------------------------------------------------
 # numbers, gains and angles from text (or from a run file's TOML values)
 # ---------------------------------------------------------------------------------------------
-def number(option: str, text, low: float = -np.inf, high: float = np.inf, open_low=False) -> float:
+def number(option: str, text, low: float = -math.inf, high: float = math.inf, open_low=False) -> float:
     """A finite number in [low, high] (or (low, high] with ``open_low``)."""
-    expected = f"expected a number {'>' if open_low else '>='} {low:g}" if low > -np.inf else \
+    expected = f"expected a number {'>' if open_low else '>='} {low:g}" if low > -math.inf else \
         "expected a finite number"
-    if high < np.inf:
+    if high < math.inf:
         expected += f" and <= {high:g}"
     if isinstance(text, bool):
         raise OptionError(option, text, expected)
@@ -78,13 +78,15 @@ def number(option: str, text, low: float = -np.inf, high: float = np.inf, open_l
         value = float(text)
     except (TypeError, ValueError):
         raise OptionError(option, text, expected) from None
-    if not np.isfinite(value) or value < low or (open_low and value == low) or value > high:
+    if not math.isfinite(value) or value < low or (open_low and value == low) or value > high:
         raise OptionError(option, text, expected)
     return value
 
 
 def gains(option: str, text, size: int) -> np.ndarray:
     """A gain list ``"20,10"`` (diagonal) or a single number for every entry."""
+    import numpy as np   # deferred, as in the functions below: 'flexarm check' needs no NumPy
+
     items = str(text).split(",") if not isinstance(text, (list, tuple)) else list(text)
     values = [number(option, item, 0.0) for item in items]
     if len(values) == 1:
@@ -101,6 +103,8 @@ def joint_coordinates(option: str, value, kinds) -> np.ndarray:
     A revolute joint's angle follows :func:`flexarm.cli.text.parse_angles` (deg or rad, default
     rad; the angles among the items form one list for its unit rules); a prismatic joint's
     displacement is in metres, with an optional ``m`` suffix (an angle unit is refused)."""
+    import numpy as np
+
     text = ",".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
     items = text.split(",")
     if len(items) != len(kinds):
@@ -119,6 +123,8 @@ def _units(kinds) -> str:
 
 def format_joint_coordinates(values, kinds) -> str:
     """'30.0 deg, 0.2 m': joint coordinates for people (angles in degrees, slides in metres)."""
+    import numpy as np
+
     return ", ".join(f"{np.degrees(v):.1f} deg" if kind == "revolute" else f"{v:.4g} m"
                      for v, kind in zip(values, kinds))
 
@@ -131,7 +137,7 @@ def _displacement(option: str, text: str, item: str) -> float:
         value = float(number_text)
     except ValueError:
         value = None
-    if value is None or not np.isfinite(value) or abs(value) > THETA_MAX:
+    if value is None or not math.isfinite(value) or abs(value) > THETA_MAX:
         raise OptionError(option, repr(text), f"{raw!r} is a prismatic joint's displacement; expected "
                                               f"a finite number of metres (optional m suffix), e.g. 0.2m")
     return value

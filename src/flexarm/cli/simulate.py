@@ -7,8 +7,6 @@ import sys
 import time
 import warnings
 
-import numpy as np
-
 from flexarm.choices import (CONTROLLER_KINDS, ENGINES, FEEDFORWARD_KINDS, METHODS, PROFILES,
                              SHAPER_KINDS, START_STATES)
 from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
@@ -136,6 +134,8 @@ def register(add, arm_args) -> None:
 
 def _read_torque_table(option: str, path: str, n: int):
     """(times, torques) from a CSV file of rows t,tau1..tauN."""
+    import numpy as np   # deferred (start-up of the commands that need no NumPy)
+
     try:
         with warnings.catch_warnings():   # an empty file: reported below, not as a UserWarning
             warnings.simplefilter("ignore", UserWarning)
@@ -266,6 +266,8 @@ def _first_run_notice(method: str, spatial: bool = False) -> None:
 
 def _recorded(chosen: dict, options: Options, args) -> dict:
     """The run's options as the user gave them (JSON-able, for the result file's meta)."""
+    import numpy as np
+
     record = {key: value.tolist() if isinstance(value, np.ndarray) else value
               for key, value in chosen.items() if key != "torque_table"}
     record.update(torque_table=options.get("--torque-table", "controller", "torque_table"),
