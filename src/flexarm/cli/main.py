@@ -12,20 +12,20 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib import import_module
 from typing import Callable, Sequence
 
 from flexarm import __version__
-from flexarm.cli import (beam, check, codegen, demo, docs, modes, reproduce, simulate, superpose, sweep,
-                         warmup, workspace)
 from flexarm.cli.flags import as_flag
 from flexarm.cli.text import FORMATTER, Parser, UsageError
 from flexarm.errors import FlexarmError, OptionError
 
 __all__ = ["main", "run", "build_parser", "docs_pointer"]
 
-COMMANDS = (check, beam, simulate, modes, workspace, superpose, sweep, reproduce, codegen, demo, warmup,
-            docs)
-"""The command modules, in the order of ``flexarm --help``; each has ``register(add, arm_args)``."""
+COMMANDS = ("check", "beam", "simulate", "modes", "workspace", "superpose", "sweep", "reproduce",
+            "codegen", "demo", "warmup", "docs")
+"""The command modules (``flexarm.cli.NAME``), in the order of ``flexarm --help``; each has
+``register(add, arm_args)`` and registers at least the command of its own name."""
 
 _MAIN_EPILOG = """\
 examples:
@@ -49,8 +49,10 @@ def docs_pointer(topics: Sequence[str]) -> str:
     return "Documentation: " + "; ".join(f"flexarm docs {t}" for t in topics) + "\n"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``flexarm`` argument parser: every module of COMMANDS adds its subcommands."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``flexarm`` argument parser: every module of COMMANDS adds its subcommands; given the
+    name of one of them as ``command``, only that module (start-up: ``flexarm simulate`` does
+    not import the other commands' modules)."""
     parser = Parser(prog="flexarm", formatter_class=FORMATTER,
                      description="Flexible-link planar robot arms: check arm files, analyse links, and more.",
                      epilog=_MAIN_EPILOG)
@@ -73,17 +75,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="arm file (TOML) or a bundled arm's name, e.g. damaren1998")
         p.add_argument("--example", metavar="NAME", help="use the bundled arm NAME (see 'flexarm examples')")
 
-    for command in COMMANDS:
-        command.register(add, arm_args)
+    for name in (command,) if command in COMMANDS else COMMANDS:
+        import_module(f"flexarm.cli.{name}").register(add, arm_args)
     parser._flexarm_commands = commands  # type: ignore[attr-defined]
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``flexarm`` command; returns the exit status (0 ok, 2 user error)."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv[0] if argv else None)
     try:
-        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        args = parser.parse_args(argv)
         if getattr(args, "command", None) is None:
             raise UsageError("a command is required: " + ", ".join(parser._flexarm_commands)  # type: ignore[attr-defined]
                              + " (see 'flexarm --help')")
