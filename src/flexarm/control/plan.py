@@ -109,13 +109,15 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
                       rigid_feedforward=rigid_feedforward)
     if at_rest and law.inverse_dynamics is not None:
         law = _with_flexible_holding_torques(model, trajectory, law)
-    rest = rest_deflections(model, trajectory(float(t_end))[0])
+    # the reference's end is evaluated (a compiled kernel, loaded from the cache) only if needed
+    rest = rest_deflections(model, trajectory(float(t_end))[0] if _sags(model) else None)
     return RunPlan(trajectory, law, list(range(n)) if prescribe else None, settings, rest)
 
 
 def rest_deflections(model: Model | SpatialModel, theta) -> np.ndarray:
     """(n, 2) (spatial arms: (n, 3)) each link tip's deflection (deflected less rigid tip, m) in
-    the static equilibrium under gravity at theta (zeros where nothing sags)."""
+    the static equilibrium under gravity at theta (zeros where nothing sags; theta may then be
+    None)."""
     spatial = isinstance(model, SpatialModel)
     if not _sags(model):
         return np.zeros((model.n_links, 3 if spatial else 2))
