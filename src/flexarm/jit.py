@@ -58,9 +58,14 @@ def _load_cached_kernels_without_the_compiler() -> None:
     Numba prepares its whole compiler (every typing and lowering registry: some 200 modules'
     implementations, 0.14 s of CPU) before each cache load, though a cached kernel needs only
     the runtime that allocates arrays. A hit now initialises that runtime alone; a miss
-    compiles as before, and the compiler loads the registries itself."""
+    compiles as before, and the compiler loads the registries itself. Written against Numba
+    0.59-0.68's ``Cache.load_overload`` (the same body less ``target_context.refresh()``)."""
     from numba.core.caching import Cache
     from numba.core.runtime import rtsys
+
+    if not all(hasattr(Cache, name) for name in ("_load_overload",
+                                                  "_guard_against_spurious_io_errors")):
+        return  # a Numba whose cache is built otherwise: its own loader stays
 
     def load_overload(self, sig, target_context):
         rtsys.initialize(target_context)
