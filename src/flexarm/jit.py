@@ -59,7 +59,7 @@ def _load_cached_kernels_without_the_compiler() -> None:
     implementations, 0.14 s of CPU) before each cache load, though a cached kernel needs only
     the runtime that allocates arrays. A hit now initialises that runtime alone; a miss
     compiles as before, and the compiler loads the registries itself. Written against Numba
-    0.59-0.68's ``Cache.load_overload`` (the same body less ``target_context.refresh()``)."""
+    0.68's ``Cache.load_overload`` (the same body less ``target_context.refresh()``)."""
     from numba.core.caching import Cache
     from numba.core.runtime import rtsys
 
