@@ -6,7 +6,7 @@ from __future__ import annotations
 __all__ = ["MODE_KINDS", "JOINT_KINDS", "JOINT_UNITS", "JOINT_EFFORT_UNITS", "MOTOR_MODELS",
            "PROFILES", "METHODS", "FEEDBACKS", "CONTROLLER_KINDS", "SHAPER_KINDS", "START_STATES",
            "ENGINES", "FEEDFORWARD_KINDS", "MODAL_METRICS", "RUN_METRICS", "SWEEP_METRICS", "DESIGNS",
-           "REPRODUCE_TARGETS", "SPACES"]
+           "REPRODUCE_TARGETS", "SPACES", "EQUILIBRIA", "SPATIAL_TASKS"]
 
 MODE_KINDS = ("clamped-free", "clamped-tip", "pinned-free", "linear")
 """Assumed-mode bases of a link (:func:`flexarm.link.beam.make_basis`)."""
@@ -23,6 +23,10 @@ JOINT_EFFORT_UNITS = {"revolute": "N m", "prismatic": "N"}
 
 SPACES = ("planar", "spatial")
 """What an arm file describes: a planar arm (the default) or a spatial one (docs/spatial.md)."""
+
+EQUILIBRIA = ("undeformed", "gravity")
+"""Operating points of a linearisation: the undeformed arm (q_e = 0), or its static deflection
+under gravity at fixed joint coordinates."""
 
 SPATIAL_TASKS = ("position", "pose")
 """End-effector tasks of a spatial arm's J_alpha: the tip position, or its position and rotation."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from flexarm.cli.options import build_arm_model, model_options
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
+from flexarm.errors import ModelError
 
 CODEGEN_EPILOG = """\
 examples:
@@ -60,6 +61,8 @@ def command_codegen(args) -> int:
     from flexarm.codegen import generate
 
     spec = load_arm_arg(args.arm, args.example)
+    if spec.space == "spatial":
+        raise ModelError("space = 'spatial': the code generator derives planar arms only (flexarm docs codegen)")
     model = build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     summary = generate(model, args.out, target=args.target, lagrange=not args.no_lagrange)
     if args.json:

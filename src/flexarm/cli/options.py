@@ -22,7 +22,7 @@ from flexarm.cli.flags import flag_for
 from flexarm.cli.text import int_option, parse_angles
 from flexarm.errors import ArmFileError, OptionError
 
-__all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "number", "gains",
+__all__ = ["model_options", "build_arm_model", "spatial_modes_per_link", "read_run_file", "Options", "number", "gains",
            "joint_coordinates", "format_joint_coordinates", "check_output", "writing", "two_link_arm", "OUTPUT_SUFFIXES"]
 
 RUN_FILE_KEYS = {
@@ -39,7 +39,9 @@ OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),
 
 def model_options(p) -> None:
     """--modes-per-link, --motor-model, --no-stiffening."""
-    p.add_argument("--modes-per-link", metavar="N", help="override the number of modes of every link and of the base")
+    p.add_argument("--modes-per-link", metavar="N", help="override the number of modes of every link and of the base "
+                   "(spatial arms: N bending modes in each plane, torsion as the file says; or N,M,T: "
+                   "in-plane, out-of-plane, torsion)")
     p.add_argument("--motor-model", choices=MOTOR_MODELS, default="complete",
                    help="rotors with their gyroscopic coupling (complete) or Bascetta's approximation")
     p.add_argument("--no-stiffening", action="store_true",
@@ -49,9 +51,15 @@ def model_options(p) -> None:
 def build_arm_model(spec: ArmSpec, modes_per_link=None, motor_model: str = "complete",
                     stiffening: bool = True):
     """The dynamics model, with the modes of every link and of the flexible base overridden by
-    ``modes_per_link`` if given."""
+    ``modes_per_link`` if given; the spatial model for ``space = "spatial"``
+    (:func:`spatial_modes_per_link` reads its ``--modes-per-link``)."""
     from flexarm.engine.model import build_model
 
+    if spec.space == "spatial":
+        from flexarm.engine.spatial_model import build_spatial_model
+
+        counts = None if modes_per_link is None else spatial_modes_per_link(modes_per_link)
+        return build_spatial_model(spec, stiffening, motor_model, modes_per_link=counts)
     if modes_per_link is not None:
         n = int_option("--modes-per-link", modes_per_link, 0, MAX_MODES)
 
@@ -61,6 +69,18 @@ def build_arm_model(spec: ArmSpec, modes_per_link=None, motor_model: str = "comp
         spec = validate_arm(replace(spec, links=tuple(map(with_modes, spec.links)),
                                     base=None if spec.base is None else with_modes(spec.base)))
     return build_model(spec, geometric_stiffening=stiffening, motor_model=motor_model)
+
+
+def spatial_modes_per_link(text) -> tuple:
+    """A spatial arm's ``--modes-per-link``: ``N`` -> ``(N, N, None)`` (N bending modes in each
+    plane, each link's torsion modes kept) or ``N,M,T`` -> ``(N, M, T)`` (in-plane, out-of-plane,
+    torsion), each 0..MAX_MODES."""
+    items = str(text).split(",")
+    if len(items) not in (1, 3):
+        raise OptionError("--modes-per-link", repr(str(text)), "expected N (bending modes in each plane) "
+                          "or N,M,T (in-plane, out-of-plane, torsion modes) for a spatial arm")
+    counts = [int_option("--modes-per-link", item.strip(), 0, MAX_MODES) for item in items]
+    return (counts[0], counts[0], None) if len(counts) == 1 else tuple(counts)
 
 
 # ---------------------------------------------------------------------------------------------

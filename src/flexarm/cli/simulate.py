@@ -295,14 +295,9 @@ def _check_outputs(args) -> None:
 
 def _arm_model(spec, args):
     """The planar model (build_arm_model), or the spatial one for ``space = "spatial"``."""
-    if spec.space != "spatial":
-        return build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
-    from flexarm.engine.spatial_model import build_spatial_model
-
-    for flag, given in (("--modes-per-link", args.modes_per_link), ("--snapshots", args.snapshots)):
-        if given is not None:
-            raise OptionError(flag, repr(given), "not available for a spatial arm yet (flexarm docs spatial)")
-    return build_spatial_model(spec, not args.no_stiffening, args.motor_model)
+    if spec.space == "spatial" and args.snapshots is not None:
+        raise OptionError("--snapshots", repr(args.snapshots), "not available for a spatial arm yet (flexarm docs spatial)")
+    return build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
 
 
 def command_simulate(args) -> int:

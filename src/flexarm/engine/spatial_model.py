@@ -9,7 +9,7 @@ Coordinates: ``q = (theta_1..theta_n, (q_y, q_z, q_t) of link 1, ..., of link n)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from flexarm.errors import ModelError
 from flexarm.link.beam import foreshortening_matrix, gauss_points, make_basis, modal_integrals
 from flexarm.link.shaft import shaft_shapes, shaft_stiffness, shaft_wave_numbers
 
-__all__ = ["SpatialModel", "build_spatial_model", "mounting_rotation", "body_inertia"]
+__all__ = ["SpatialModel", "build_spatial_model", "with_spatial_modes", "mounting_rotation", "body_inertia"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,8 +143,26 @@ def _check_link(i: int, link, sp: SpatialLink) -> None:
                              f"{'> 0 (the link has modes that need it)' if needed else '>= 0'}")
 
 
+def with_spatial_modes(spec: ArmSpec, counts) -> ArmSpec:
+    """The arm with ``counts = (in-plane, out-of-plane, torsion)`` modes on every flexible link (an
+    entry None keeps each link's own; a link without modes stays rigid; a ``mode_kind =
+    'linear'`` link takes at most 1 in-plane)."""
+    ny, nz, nt = counts
+
+    def one(link):
+        sp = link.spatial or SpatialLink()
+        if not link.modes + sp.modes_out_of_plane + sp.torsion_modes:
+            return link
+        sp = replace(sp, modes_out_of_plane=sp.modes_out_of_plane if nz is None else int(nz),
+                     torsion_modes=sp.torsion_modes if nt is None else int(nt))
+        n = link.modes if ny is None else min(int(ny), 1) if link.mode_kind == "linear" else int(ny)
+        return replace(link, modes=n, spatial=sp)
+
+    return replace(spec, links=tuple(map(one, spec.links)))
+
+
 def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
-                        motor_model: str = "complete") -> SpatialModel:
+                        motor_model: str = "complete", modes_per_link=None) -> SpatialModel:
     """Pack a spatial arm for the compiled spatial kernels.
 
     Parameters
@@ -154,6 +172,9 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
     geometric_stiffening : bool
         Foreshortening of both bending planes on (True) or off.
     motor_model : {'complete', 'approximate'}
+    modes_per_link : (int or None, int or None, int or None), optional
+        (in-plane, out-of-plane, torsion) modes of every link instead of the file's
+        (:func:`with_spatial_modes`; the model's ``spec`` is the arm with them).
 
     Returns
     -------
@@ -169,6 +190,8 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
         raise ModelError(f"motor_model {motor_model!r}: expected one of {', '.join(MOTOR_MODELS)}")
     if spec.base is not None:
         raise ModelError("base: a spatial arm has no flexible base (expected none)")
+    if modes_per_link is not None:
+        spec = with_spatial_modes(spec, modes_per_link)
     nl = spec.n_links
     gravity = np.zeros(3)
     gravity[:len(spec.gravity)] = spec.gravity

@@ -47,6 +47,10 @@ def _gravity_stiffness(gravity_forces, q: np.ndarray, h: np.ndarray) -> np.ndarr
         Kg[:, j] = (-f[0] + 8.0 * f[1] - 8.0 * f[2] + f[3]) / (12.0 * h[j])
     return 0.5 * (Kg + Kg.T)
 
+STILL = 1e-9
+"""A mode whose rigid task motion ``|J_theta theta_a|`` is below this fraction of the largest
+mode's leaves the joints still (its joint part is round-off of decoupled sums): J_alpha = inf."""
+
 _SINGULAR_M = ("the mass matrix is not positive definite at this configuration: with mode_kind 'linear' "
                "(phi = x) and no rotor inertia a joint angle and its root spring move the same body "
                "(Damaren's Lemma 2 is the limit J_r -> 0+: give the motors a small rotor_inertia); "

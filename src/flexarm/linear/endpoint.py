@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Callable, NamedTuple
 
 import numpy as np
 from flexarm.jit import njit
@@ -16,7 +17,7 @@ from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model, build_model, make_data
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.arm.spec import ArmSpec, Link, Motor, TipBody
-from flexarm.linear._common import _SINGULAR_M, _choice, _data, _eig
+from flexarm.linear._common import _SINGULAR_M, STILL, _choice, _data, _eig
 from flexarm.linear.state_space import operating_point
 
 SWEEP_PARAMETERS = ("mass_ratio", "tip_inertia_ratio", "rotor_inertia_ratio")
@@ -183,6 +184,8 @@ def _rigid_jacobians(model: Model, thetas: np.ndarray, angle: bool) -> tuple[np.
 
 
 def _sweep_spec(spec: ArmSpec, parameter: str, value: float) -> ArmSpec:
+    """The arm with the swept quantity set on every link (tip inertia: ``inertia`` about every
+    axis, a spatial ``inertia_matrix`` replaced)."""
     links = []
     for link in spec.links:
         tip = link.tip or TipBody()
@@ -191,104 +194,160 @@ def _sweep_spec(spec: ArmSpec, parameter: str, value: float) -> ArmSpec:
         if parameter == "mass_ratio":
             tip = replace(tip, mass=float(value) * link.mass)
         elif parameter == "tip_inertia_ratio":
-            tip = replace(tip, inertia=float(value) * mt * link.length**2)
+            tip = replace(tip, inertia=float(value) * mt * link.length**2, inertia_matrix=None)
         else:
             motor = replace(motor, rotor_inertia=float(value) * mt * link.length**2)
         links.append(replace(link, tip=tip, motor=motor))
     return replace(spec, links=tuple(links))
 
 
+class SweepEngine(NamedTuple):
+    """What a J_alpha sweep needs from an engine (planar: :func:`_planar_engine`; spatial:
+    :func:`flexarm.linear.spatial_modes.spatial_sweep_engine`).
+
+    build(spec) -> model; mass_matrix(model, q (nq,)) -> (nq, nq);
+    mass_matrices(model, Q (B, nq)) -> (B, nq, nq); jacobians(model, thetas (B, n)) ->
+    ``(J_theta (B, r, n), J_e (B, r, nq - n))`` at ``(theta_b, q_e = 0)``.
+    """
+
+    build: Callable
+    mass_matrix: Callable
+    mass_matrices: Callable
+    jacobians: Callable
+
+
+def _planar_engine(geometric_stiffening: bool, motor_model: str, angle: bool | None, n: int) -> SweepEngine:
+    use_angle = (n >= 3) if angle is None else bool(angle)
+
+    def masses(model, Q):
+        Ms = np.empty((Q.shape[0], model.nq, model.nq))
+        _mass_matrices(*model.kernel_args, np.zeros(model.work_size), np.ascontiguousarray(Q), Ms)
+        return Ms
+
+    return SweepEngine(build=lambda spec: build_model(spec, geometric_stiffening, motor_model),
+                       mass_matrix=lambda model, q: mass_matrix(model, make_data(model), q),
+                       mass_matrices=masses,
+                       jacobians=lambda model, thetas: _rigid_jacobians(model, thetas, use_angle))
+
+
+def _sweep_engine(spec: ArmSpec, geometric_stiffening: bool, motor_model: str, angle, task) -> SweepEngine:
+    """The planar engine, or the spatial one for ``space = 'spatial'`` (``task``: its J_alpha rows)."""
+    if spec.space != "spatial":
+        if task is not None:
+            raise OptionError("task", repr(task), "None for a planar arm (its task follows its number "
+                              "of links; angle= adds or drops the angle row)")
+        return _planar_engine(geometric_stiffening, motor_model, angle, spec.n_links)
+    if angle is not None:
+        raise OptionError("angle", repr(angle), "None for a spatial arm (its J_alpha rows are task=)")
+    from flexarm.linear.spatial_modes import spatial_sweep_engine   # deferred: it imports this module
+
+    return spatial_sweep_engine(geometric_stiffening, motor_model, "position" if task is None else task)
+
+
+def _sweep_parameter(spec: ArmSpec, parameter) -> int | None:
+    """The joint index (0-based) of a ``'thetaK'`` sweep, None for a body parameter."""
+    names = tuple(f"theta{k + 1}" for k in range(spec.n_links))
+    if isinstance(parameter, str) and parameter.startswith("theta") and parameter[5:].isdigit():
+        if parameter not in names:
+            raise OptionError("parameter", repr(parameter), f"expected theta1..theta{spec.n_links}")
+        return names.index(parameter)
+    _choice("parameter", parameter, SWEEP_PARAMETERS + names)
+    return None
+
+
 def jalpha_sweep(spec: ArmSpec, parameter: str, values, theta=None, motor_model: str = "complete",
-                 geometric_stiffening: bool = True, angle: bool | None = None) -> JAlphaSweep:
-    """J_alpha (eq. 33) and unconstrained frequencies along a sweep, vectorised.
+                 geometric_stiffening: bool = True, angle: bool | None = None, task=None) -> JAlphaSweep:
+    """J_alpha (eq. 33) and unconstrained frequencies along a sweep, vectorised, planar or spatial.
 
     Parameters
     ----------
     spec : ArmSpec
-        The base arm (e.g. :func:`damaren_arm`).
+        The base arm (e.g. :func:`damaren_arm`); a ``space = 'spatial'`` arm is analysed by the
+        spatial engine (docs/spatial.md section 11).
     parameter : str
         ``'mass_ratio'``: every link's tip mass set to ``value x`` its link mass (Fig. 2);
-        ``'tip_inertia_ratio'``: tip inertias ``value x m_t l^2`` (Fig. 4);
-        ``'rotor_inertia_ratio'``: rotor inertias ``value x m_t l^2`` of each link's own motor,
-        m_t, l of that link (Fig. 5); ``'theta1'``, ``'theta2'``, ...: that joint angle in rad (Fig. 3).
+        ``'tip_inertia_ratio'``: tip inertias ``value x m_t l^2`` (Fig. 4; about every axis on a
+        spatial arm); ``'rotor_inertia_ratio'``: rotor inertias ``value x m_t l^2`` of each link's
+        own motor, m_t, l of that link (Fig. 5); ``'theta1'``, ``'theta2'``, ...: that joint angle
+        in rad (Fig. 3).
     values : array_like (B,)
     theta : array_like (n,), optional
         Configuration (default ``spec.initial_theta``); for a theta sweep, the other joints.
+    angle : bool, optional
+        Planar arms: the angle row of :func:`task_jacobians` on or off.
+    task : str or sequence of str, optional
+        Spatial arms: the end-effector rows of J_alpha (default ``'position'``; ``'pose'`` or
+        names from ``x, y, z, rx, ry, rz``: :func:`flexarm.linear.spatial_modes.task_rows`).
 
     Notes
     -----
-    The mass matrix at q_e = 0 is affine in tip masses, tip inertias and rotor inertias when the
-    mode shapes do not depend on them, so a parameter sweep builds the model twice (checked at
-    a third value) and forms ``M(p) = M(0) + p (M(1) - M(0))`` for all B values at once; a
-    'clamped-tip' basis depends on the tip body, so that sweep rebuilds per value (~2 ms each).
-    A theta sweep evaluates M with the compiled kernel per configuration. Then one batched
-    Cholesky + eigh solves every eigenproblem.
+    As Damaren's eq. 5 (and :func:`endpoint_node_measure`), the stiffness is the elastic K: the
+    arm's gravity is not part of the measure. The mass matrix at q_e = 0 is affine in tip masses,
+    tip inertias and rotor inertias when the mode shapes do not depend on them, so a parameter
+    sweep builds the model twice (checked at a third value) and forms ``M(p) = M(0) + p (M(1) -
+    M(0))`` for all B values at once; a 'clamped-tip' basis depends on the tip body, so that
+    sweep rebuilds per value (~2 ms each). A theta sweep evaluates M with the compiled kernel per
+    configuration. Then one batched Cholesky + eigh solves every eigenproblem. A mode the joints
+    do not move (its ``|J_theta theta_a|`` below 1e-9 of the largest at that point: a spatial
+    link's bending across its joints' plane) has J_alpha = inf, as in :func:`modes`.
     """
     t0 = time.perf_counter()
     values = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
     if not np.all(np.isfinite(values)):
         raise OptionError("values", "non-finite", "expected finite sweep values")
-    is_theta = isinstance(parameter, str) and parameter.startswith("theta") and parameter[5:].isdigit()
-    if not is_theta:
-        _choice("parameter", parameter, SWEEP_PARAMETERS + tuple(f"theta{k + 1}" for k in range(spec.n_links)))
-    base = build_model(spec, geometric_stiffening, motor_model)
+    joint = _sweep_parameter(spec, parameter)
+    engine = _sweep_engine(spec, geometric_stiffening, motor_model, angle, task)
+    base = engine.build(spec)
     n, nq = base.n_links, base.nq
     th = joint_angles(base, theta)
-    use_angle = (n >= 3) if angle is None else bool(angle)
-    if is_theta:
-        k = int(parameter[5:]) - 1
-        if not 0 <= k < n:
-            raise OptionError("parameter", repr(parameter), f"expected theta1..theta{n}")
-        thetas = np.repeat(th[None], values.size, axis=0)
-        thetas[:, k] = values
+    thetas = np.repeat(th[None], values.size, axis=0)
+    Jt = Je = None
+    if joint is not None:
+        thetas[:, joint] = values
         Q = np.zeros((values.size, nq))
         Q[:, :n] = thetas
-        Ms = np.empty((values.size, nq, nq))
-        _mass_matrices(*base.kernel_args, np.zeros(base.work_size), Q, Ms)
-        K = np.asarray(base.K)
-        method = "kernel"
+        Ms, K, method = engine.mass_matrices(base, Q), np.asarray(base.K), "kernel"
     else:
-        thetas = np.repeat(th[None], values.size, axis=0)
-        q = np.zeros(nq)
-        q[:n] = th
-        # a 'clamped-tip' basis is built for the tip body: M is then not affine in m_t, J_t
-        affine = not any(link.modes and link.mode_kind == "clamped-tip" for link in spec.links)
-        K = np.asarray(base.K)
-        if affine:
-            mods = [build_model(_sweep_spec(spec, parameter, p), geometric_stiffening, motor_model)
-                    for p in (0.0, 1.0, 0.5)]
-            Mp = [mass_matrix(m, make_data(m), q) for m in mods]
-            dM = Mp[1] - Mp[0]
-            if np.abs(Mp[0] + 0.5 * dM - Mp[2]).max() > 1e-10 * np.abs(Mp[1]).max():
-                affine = False
-        if affine:
-            Ms = Mp[0][None] + values[:, None, None] * dM[None]
-            method = "affine"
-        else:   # the basis (so K, J_e and M) changes with the parameter: one model per value
-            Ks = np.empty((values.size, nq, nq))
-            Ms = np.empty((values.size, nq, nq))
-            Jt = np.empty((values.size, 1 if n == 1 else 3 if use_angle else 2, n))
-            Je = np.empty(Jt.shape[:2] + (nq - n,))
-            for b, p in enumerate(values):
-                m = build_model(_sweep_spec(spec, parameter, p), geometric_stiffening, motor_model)
-                Ms[b] = mass_matrix(m, make_data(m), q)
-                Ks[b] = m.K
-                jt, je = _rigid_jacobians(m, th[None], use_angle)
-                Jt[b], Je[b] = jt[0], je[0]
-            K = Ks
-            method = "rebuild"
+        Ms, K, method, Jt, Je = _body_sweep(spec, engine, parameter, values, th, nq)
     try:
         w, V = _batched_modes(Ms, K, n)
     except np.linalg.LinAlgError:
         raise ModelError("jalpha_sweep: a mass matrix along the sweep is not positive definite; "
                          + _SINGULAR_M) from None
-    if method != "rebuild":
-        Jt, Je = _rigid_jacobians(base, thetas, use_angle)
-    Vv = V[:, :, n:]
-    b = Jt @ Vv[:, :n]
-    rho = b + Je @ Vv[:, n:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ja = np.linalg.norm(rho, axis=1) / np.linalg.norm(b, axis=1)
+    if Jt is None:
+        Jt, Je = engine.jacobians(base, thetas)
     freqs = np.sqrt(np.clip(w[:, n:], 0.0, None)) / (2 * np.pi)
     return JAlphaSweep(parameter=parameter, values=values, theta_rad=thetas, frequencies_hz=freqs,
-                       j_alpha=ja, elapsed_s=time.perf_counter() - t0, method=method)
+                       j_alpha=_batched_jalpha(Jt, Je, V[:, :, n:], n),
+                       elapsed_s=time.perf_counter() - t0, method=method)
+
+
+def _body_sweep(spec: ArmSpec, engine: SweepEngine, parameter: str, values: np.ndarray,
+                th: np.ndarray, nq: int) -> tuple:
+    """``(M (B, nq, nq), K, method, J_theta, J_e)`` of a tip-mass, tip-inertia or rotor sweep at
+    theta: affine in the parameter (J's None: the base arm's), or rebuilt per value."""
+    q = np.zeros(nq)
+    q[:th.size] = th
+    # a 'clamped-tip' basis is built for the tip body: M is then not affine in m_t, J_t
+    if not any(link.modes and link.mode_kind == "clamped-tip" for link in spec.links):
+        mods = [engine.build(_sweep_spec(spec, parameter, p)) for p in (0.0, 1.0, 0.5)]
+        Mp = [engine.mass_matrix(m, q) for m in mods]
+        dM = Mp[1] - Mp[0]
+        if np.abs(Mp[0] + 0.5 * dM - Mp[2]).max() <= 1e-10 * np.abs(Mp[1]).max():
+            return Mp[0][None] + values[:, None, None] * dM[None], np.asarray(mods[0].K), "affine", None, None
+    # the basis (so K, J_e and M) changes with the parameter: one model per value
+    models = [engine.build(_sweep_spec(spec, parameter, p)) for p in values]
+    jacobians = [engine.jacobians(m, th[None]) for m in models]
+    return (np.stack([engine.mass_matrix(m, q) for m in models]), np.stack([m.K for m in models]),
+            "rebuild", np.concatenate([j[0] for j in jacobians]), np.concatenate([j[1] for j in jacobians]))
+
+
+def _batched_jalpha(Jt: np.ndarray, Je: np.ndarray, V: np.ndarray, n: int) -> np.ndarray:
+    """Eq. 33 for each point b and vibration mode a: J (B, r, n), (B, r, nq - n); V (B, nq, m);
+    inf where the joints do not move the mode (see :data:`flexarm.linear._common.STILL`)."""
+    b = Jt @ V[:, :n]
+    rigid = np.linalg.norm(b, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ja = np.linalg.norm(b + Je @ V[:, n:], axis=1) / rigid
+    ja[rigid <= STILL * rigid.max(axis=1, keepdims=True)] = np.inf
+    return ja

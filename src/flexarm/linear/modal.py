@@ -12,7 +12,7 @@ from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import point_jacobian, point_position
 from flexarm.engine.model import Model
-from flexarm.linear._common import _choice, _data, _eig, _has_gravity
+from flexarm.linear._common import STILL, _choice, _data, _eig, _has_gravity
 from flexarm.linear.endpoint import _jalpha, task_jacobians
 from flexarm.linear.state_space import EQUILIBRIA, operating_point, stiffness_matrix
 
@@ -186,11 +186,6 @@ def modal_solution(M: np.ndarray, Kt: np.ndarray, Dm: np.ndarray, n: int, joints
     return omega, np.where(omega > 0, zeta, np.nan), V, rigid_omega, rigid_V
 
 
-_STILL = 1e-9
-"""A mode whose rigid task motion ``|J_theta theta_a|`` is below this fraction of the largest
-mode's leaves the joints still (its joint part is round-off of decoupled sums): J_alpha = inf."""
-
-
 def modal_jalpha(jacobians, V: np.ndarray, n: int, joints: str) -> np.ndarray:
     """J_alpha (eq. 33) of the mode vectors V (nq, m) with ``jacobians() -> (J_theta, J_e)``, for
     any engine: nan for locked joints; inf for a mode the joints do not move (no joint torque
@@ -200,7 +195,7 @@ def modal_jalpha(jacobians, V: np.ndarray, n: int, joints: str) -> np.ndarray:
     Jt, Je = jacobians()
     ja = _jalpha(Jt, Je, V, n)
     rigid_motion = np.linalg.norm(Jt @ V[:n], axis=0)
-    ja[rigid_motion <= _STILL * rigid_motion.max()] = np.inf
+    ja[rigid_motion <= STILL * rigid_motion.max()] = np.inf
     return ja
 
 
@@ -261,9 +256,11 @@ def modal_summary(result: "ModalResult") -> dict:
     return {
         "arm": result.name,
         "joints": result.joints,
+        "equilibrium": result.equilibrium,
         "theta_rad": result.theta_rad.tolist(),
         "frequencies_hz": result.frequencies_hz.tolist(),
         "damping_ratios": [None if not np.isfinite(z) else float(z) for z in result.damping_ratios],
         "j_alpha": [None if not np.isfinite(j) else float(j) for j in result.j_alpha],
         "rigid_frequencies_hz": result.rigid_frequencies_hz.tolist(),
+        "q_names": list(result.q_names),
     }

@@ -19,16 +19,16 @@ from flexarm.choices import SPATIAL_TASKS
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix, spatial_rnea,
                                              spatial_tip_jacobian)
-from flexarm.engine.spatial_model import SpatialModel
+from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
 from flexarm.errors import ModelError, OptionError
 from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
-from flexarm.linear.endpoint import lemma1_matrix
+from flexarm.linear.endpoint import SweepEngine, lemma1_matrix
 from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution
 from flexarm.linear.state_space import EQUILIBRIA, _coordinate_scale, newton_equilibrium
 
 __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
            "spatial_task_jacobians", "spatial_endpoint_node_measure", "spatial_lemma1_residual",
-           "spatial_modal", "spatial_modes",
+           "spatial_modal", "spatial_modes", "spatial_sweep_engine",
            "plot_spatial_mode_shapes"]
 
 TASK_ROWS = ("x", "y", "z", "rx", "ry", "rz")
@@ -109,6 +109,30 @@ def spatial_lemma1_residual(model: SpatialModel, theta=None, task="position", no
     q = spatial_operating_point(model, theta)
     Jt, Je = spatial_task_jacobians(model, q, task, data)
     return lemma1_matrix(spatial_mass_matrix(model, data, q), Jt, Je, normalized)
+
+
+def spatial_sweep_engine(geometric_stiffening: bool = True, motor_model: str = "complete",
+                         task="position") -> SweepEngine:
+    """The spatial engine for :func:`flexarm.linear.jalpha_sweep`: spatial models, their mass
+    matrices, and the ``task`` rows of the end-effector Jacobian at ``(theta_b, q_e = 0)``."""
+    rows = task_rows(task)
+
+    def masses(model, Q):
+        data = make_spatial_data(model)
+        return np.stack([spatial_mass_matrix(model, data, q) for q in Q])
+
+    def jacobians(model, thetas):
+        data = make_spatial_data(model)
+        q = np.zeros(model.nq)
+        pairs = []
+        for theta in thetas:
+            q[:model.n_links] = theta
+            pairs.append(spatial_task_jacobians(model, q, rows, data))
+        return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+
+    return SweepEngine(build=lambda spec: build_spatial_model(spec, geometric_stiffening, motor_model),
+                       mass_matrix=lambda model, q: spatial_mass_matrix(model, make_spatial_data(model), q),
+                       mass_matrices=masses, jacobians=jacobians)
 
 
 def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="position",

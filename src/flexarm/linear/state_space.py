@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from flexarm.choices import EQUILIBRIA
 from flexarm.engine.dynamics import gravity_forces, mass_matrix, rnea
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians, link_frames, point_jacobian, tip_deflections
@@ -47,7 +48,6 @@ OUTPUTS = ("theta", "theta_dot", "q", "v", "end_effector", "end_effector_dot", "
 _ALIASES = {"ee": "end_effector", "ee_dot": "end_effector_dot", "ee_angle": "end_effector_angle",
             "joint_angles": "theta", "joint_rates": "theta_dot", "tip_deflections": "tip_deflection",
             "root_strains": "root_strain", "mu_rate": "mu_tip_rate"}
-EQUILIBRIA = ("undeformed", "gravity")
 
 
 def _coordinate_scale(model: Model) -> np.ndarray:

@@ -11,14 +11,17 @@ PAPER = "damaren1998"
 POINTS = 400
 
 
-def jalpha_figure(sweep, x, xlabel: str, title: str, logx: bool = True):
-    """Damaren Figs. 2-5: each J_alpha of a :func:`flexarm.linear.jalpha_sweep` against x."""
+def jalpha_figure(sweep, x, xlabel: str, title: str, logx: bool = True, count: int | None = None):
+    """Damaren Figs. 2-5: each J_alpha of a :func:`flexarm.linear.jalpha_sweep` against x (the
+    first ``count`` modes; a mode the joints do not move, J_alpha = inf, is left out)."""
     from flexarm.sim.plot import _pyplot
 
     fig = _pyplot().figure(figsize=(6, 4.3))
     ax = fig.subplots()
-    for a in range(sweep.j_alpha.shape[1]):
-        ax.plot(x, sweep.j_alpha[:, a], label=f"J_{a + 1}")
+    ja = np.where(np.isfinite(sweep.j_alpha), sweep.j_alpha, np.nan)
+    for a in range(ja.shape[1] if count is None else min(count, ja.shape[1])):
+        if np.isfinite(ja[:, a]).any():
+            ax.plot(x, ja[:, a], label=f"J_{a + 1}")
     ax.set_xscale("log" if logx else "linear")
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)

@@ -192,6 +192,7 @@ def make_sweep(arm: ArmSpec, parameters, metrics, run: dict | None = None, desig
                   samples=int(samples), seed=int(seed), mu=float(mu),
                   settling_tolerance=float(settling_tolerance))
     _check_configuration_names(sweep, arm.n_links)
+    _check_spatial_parameters(sweep, arm.space)
     base = _build_model(sweep, {p.name: _first(p) for p in params if p.kind == "arm"})
     n_modes = base.nq - base.n_links
     return _with_token(Sweep(**{**sweep.__dict__, "n_modes": n_modes}))
@@ -216,6 +217,24 @@ def _check_design(params, design: str, samples: int) -> None:
     if total > _MAX_POINTS:
         raise OptionError("parameters", " x ".join(str(len(p.values)) for p in params),
                           f"expected at most {_MAX_POINTS} grid points, got {total}")
+
+
+SPATIAL_MEANINGLESS = {"segments": "a spatial link is one floating frame (no welded segments)",
+                       "base": "a spatial arm has no flexible base"}
+"""Arm-file keys a spatial arm does not use, and why (a sweep over them is refused)."""
+
+
+def _check_spatial_parameters(sweep: Sweep, space: str) -> None:
+    """A sweep of a key that a spatial arm ignores or cannot have is an OptionError naming it."""
+    if space != "spatial":
+        return
+    for p in sweep.parameters:
+        if p.kind != "arm":
+            continue
+        words = [_SEGMENT.match(segment).group(1) for segment in p.name.split(".")]
+        for word, why in SPATIAL_MEANINGLESS.items():
+            if word in (words[0], words[-1]):
+                raise OptionError("parameters", p.name, f"expected a key that a spatial arm uses ({why})")
 
 
 def _check_configuration_names(sweep: Sweep, n_links: int) -> None:
@@ -347,21 +366,27 @@ def _integer_if_whole(path: str, value: float):
 
 
 def _build_model(sweep: Sweep, arm_values: dict):
+    """The planar model of a point's arm, or the spatial one for ``space = 'spatial'``."""
     from flexarm.engine.model import build_model
+    from flexarm.engine.spatial_model import build_spatial_model
 
-    return build_model(point_spec(sweep, arm_values), sweep.geometric_stiffening, sweep.motor_model)
+    spec = point_spec(sweep, arm_values)
+    build = build_spatial_model if spec.space == "spatial" else build_model
+    return build(spec, sweep.geometric_stiffening, sweep.motor_model)
 
 
 def _point_model(sweep: Sweep, arm_values: dict) -> tuple:
     """(model, data) of a point's arm, built once per process (the last 64 kept)."""
     from flexarm.engine.model import make_data
+    from flexarm.engine.spatial_dynamics import make_spatial_data
+    from flexarm.engine.spatial_model import SpatialModel
 
     key = (sweep.token, tuple(sorted(arm_values.items())))
     if key not in _MODELS:
         if len(_MODELS) >= _MAX_MODELS:
             _MODELS.pop(next(iter(_MODELS)))
         model = _build_model(sweep, arm_values)
-        _MODELS[key] = (model, make_data(model))
+        _MODELS[key] = (model, (make_spatial_data if isinstance(model, SpatialModel) else make_data)(model))
     return _MODELS[key]
 
 
@@ -481,14 +506,19 @@ def _modal_metrics(sweep: Sweep, model, data, columns: dict, rows) -> None:
 
 
 def _one_modal_analysis(model, data, theta, mu) -> tuple:
-    """Frequencies, J_alpha (:func:`flexarm.linear.modes`) and the eq. 11 margin at one point."""
+    """Frequencies, J_alpha (:func:`flexarm.linear.modes`; a spatial arm's on its tip position,
+    :func:`flexarm.linear.spatial_modes.spatial_modal`) and the eq. 11 margin at one point."""
+    from flexarm.engine.spatial_model import SpatialModel
     from flexarm.linear import modes, task_jacobians
+    from flexarm.linear.spatial_modes import spatial_modal, spatial_task_jacobians
     from flexarm.linear.transfer import _coefficient_margins
 
-    result = modes(model, theta, data=data)
+    spatial = isinstance(model, SpatialModel)
+    result = spatial_modal(model, theta) if spatial else modes(model, theta, data=data)
     if not result.n_modes:
         raise ModelError("modes: the arm has no vibration modes (rigid links)")
-    Jt, Je = task_jacobians(model, result.q_bar)
+    Jt, Je = (spatial_task_jacobians(model, result.q_bar, "position", data) if spatial else
+              task_jacobians(model, result.q_bar))
     n = model.n_links
     b = (Jt @ result.vectors[:n]).T
     e = (Je @ result.vectors[n:]).T
@@ -511,13 +541,12 @@ def run_metrics(model, plan, result, tolerance: float = DEFAULT_SETTLING_TOLERAN
     (as :func:`flexarm.sim.summary.run_summary`), the final end-effector error against the
     rigid arm at the target, and the settling time (after which that error stays below
     ``tolerance``, m; NaN if it never does)."""
-    from flexarm.engine.kinematics import end_effector
     from flexarm.sim.summary import run_summary
 
     summary = run_summary(model, result)
     q_target = np.zeros(model.nq)
     q_target[: model.n_links] = plan.trajectory(float(result.t[-1]))[0]
-    target = end_effector(model, q_target, deflected=False)
+    target = _rigid_end_effector(model, q_target)
     error = np.linalg.norm(result.end_effector_xy - target, axis=1)
     outside = np.flatnonzero(error > tolerance)
     settled = (0.0 if outside.size == 0 else float(result.t[outside[-1] + 1])
@@ -526,6 +555,17 @@ def run_metrics(model, plan, result, tolerance: float = DEFAULT_SETTLING_TOLERAN
             "final_error_m": float(error[-1]),
             "energy_error_rms_percent": summary["energy_error_rms_percent"],
             "settling_time_s": settled}
+
+
+def _rigid_end_effector(model, q: np.ndarray) -> np.ndarray:
+    """The end effector's world position (2 or 3 components) at q (nq,) with ``q_e = 0``."""
+    from flexarm.engine.kinematics import end_effector
+    from flexarm.engine.spatial_dynamics import make_spatial_data, spatial_tip_pose
+    from flexarm.engine.spatial_model import SpatialModel
+
+    if isinstance(model, SpatialModel):
+        return spatial_tip_pose(model, make_spatial_data(model), q)[0]
+    return end_effector(model, q, deflected=False)
 
 
 def _run_metrics(sweep: Sweep, model, columns: dict, row: int) -> None:

@@ -37,9 +37,10 @@ class ModalBatch(NamedTuple):
 
 
 def batch_applies(model: Model) -> bool:
-    """The fast path holds: no gravity (K_t = K at every configuration) and revolute joints only
-    (the rigid Jacobians of :func:`flexarm.linear._rigid_jacobians`)."""
-    return (not np.any(np.asarray(model.gravity) != 0.0)
+    """The fast path holds: a planar arm (the planar mass-matrix kernel), no gravity (K_t = K at
+    every configuration) and revolute joints only (the rigid Jacobians of
+    :func:`flexarm.linear._rigid_jacobians`)."""
+    return (isinstance(model, Model) and not np.any(np.asarray(model.gravity) != 0.0)
             and all(kind == "revolute" for kind in model.joint_kinds) and model.nq > model.n_links)
 
 
