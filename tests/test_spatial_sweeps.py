@@ -354,3 +354,26 @@ def test_a_sweep_of_a_key_a_spatial_arm_does_not_use_is_a_one_line_error(paramet
     assert main(["sweep", "spatial_waist", "--param", parameter, "--metric", "frequencies"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"--param {parameter.split('=')[0]}: expected a key that a spatial arm uses" in err
+
+
+def test_junk_in_the_spatial_modes_options_exits_cleanly():
+    """A seeded fuzz of `flexarm modes spatial_waist` (and a planar arm) over the options this
+    file adds: every case exits 0, or 2 with one line on stderr; never a traceback."""
+    import random
+
+    from test_cli_fuzz import check_outcome, run
+
+    rng = random.Random(20261216)
+    junk = ["", "0", "1", "2", "-1", "1.5", "x", "2,1", "2,1,1", "1,0,0", "0,0,0", "2,,1", "99", "3,3,3,3",
+            "nan", "1e3", " 1 , 1 , 1 ", "٣"]
+    for _ in range(40):
+        arm = rng.choice(["spatial_waist", "spatial_waist", "damaren1998"])
+        argv = ["modes", arm, "--json"]
+        if rng.random() < 0.8:
+            argv += ["--modes-per-link", rng.choice(junk)]
+        if rng.random() < 0.5:
+            argv += ["--equilibrium", rng.choice(["gravity", "undeformed", "sag", ""])]
+        if rng.random() < 0.3:
+            argv += ["--theta", rng.choice(["0,30deg,60deg", "0,1", "a,b,c", "0,0,0"])]
+        rc, out, err = run(argv)
+        check_outcome(rc, out, err, None, f"flexarm {' '.join(argv)} -> {err.strip()!r}")

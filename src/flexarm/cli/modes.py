@@ -30,7 +30,8 @@ static sag under gravity at theta (default: the undeformed arm, q_e = 0); --expo
 state space about the same point. On a spatial arm J_alpha is taken on the 3-D tip position,
 --plot draws the shapes in 3-D, --export writes 3-D end-effector outputs and two tip deflections
 per link, and --modes-per-link N sets N bending modes in each plane (torsion as the file says) or
-N,M,T the in-plane, out-of-plane and torsion modes of every link (flexarm docs spatial).
+N,M,T the in-plane, out-of-plane and torsion modes of every flexible link (a rigid link stays
+rigid; flexarm docs spatial).
 """
 
 

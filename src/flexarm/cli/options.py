@@ -40,8 +40,8 @@ OUTPUT_SUFFIXES = {"--out": (".h5", ".hdf5"), "--csv": (".csv",),
 def model_options(p) -> None:
     """--modes-per-link, --motor-model, --no-stiffening."""
     p.add_argument("--modes-per-link", metavar="N", help="override the number of modes of every link and of the base "
-                   "(spatial arms: N bending modes in each plane, torsion as the file says; or N,M,T: "
-                   "in-plane, out-of-plane, torsion)")
+                   "(spatial arms: N bending modes in each plane of every flexible link, torsion as the file "
+                   "says; or N,M,T: in-plane, out-of-plane, torsion)")
     p.add_argument("--motor-model", choices=MOTOR_MODELS, default="complete",
                    help="rotors with their gyroscopic coupling (complete) or Bascetta's approximation")
     p.add_argument("--no-stiffening", action="store_true",

@@ -32,9 +32,12 @@ of a manoeuvre), a run option (mu, duration, t_end, bandwidth_hz, zeta) or any a
 SPEC: LOW:HIGH:COUNT, LOW:HIGH:log:COUNT, V1,V2,... or one value; a Latin hypercube (--design lhs)
 takes LOW:HIGH[:log]; 'deg' after a number makes the SPEC degrees.
 
-Metrics: frequencies, j_alpha (Damaren eq. 33), passivity_margin (eq. 11 at --mu) of the
-unconstrained modes; peak_tip_deflection, final_error, energy_error, settling_time of the run that
+Metrics: frequencies, j_alpha (Damaren eq. 33; a spatial arm's on the 3-D tip position),
+passivity_margin (eq. 11 at --mu) of the unconstrained modes; peak_tip_deflection, final_error, energy_error, settling_time of the run that
 --simulate describes (the options of 'flexarm simulate', in one quoted string).
+
+A spatial arm (space = "spatial") is swept by the spatial engine: one modal analysis per point;
+the keys it does not use (link[K].segments, base.*) are refused.
 
 The points run on a local Dask cluster (--workers processes, default: the CPUs) or on the
 scheduler at --scheduler ADDRESS. With --out FILE.parquet the results stream into a Parquet
