@@ -377,3 +377,34 @@ def test_junk_in_the_spatial_modes_options_exits_cleanly():
             argv += ["--theta", rng.choice(["0,30deg,60deg", "0,1", "a,b,c", "0,0,0"])]
         rc, out, err = run(argv)
         check_outcome(rc, out, err, None, f"flexarm {' '.join(argv)} -> {err.strip()!r}")
+
+
+def test_the_spatial_fig2_item_of_flexarm_reproduce(tmp_path):
+    """The reproduce item: Damaren's arm read as spatial gives the planar Fig. 2 (1e-8), and
+    spatial_waist's bending modes fall as m_l/m_t (Theorem 1; slopes within 0.2 of -1)."""
+    from flexarm.studies.reproduce_damaren import figure2_spatial
+
+    item = figure2_spatial(tmp_path)
+    assert item.status == "matches", item.rows
+    assert item.rows[0].flexarm < 1e-8
+    assert all(abs(s + 1) < 0.2 for s in item.rows[1].flexarm)
+    assert (tmp_path / "damaren_fig2_spatial.png").stat().st_size > 10_000
+
+
+def test_the_run_metrics_of_a_spatial_sweep_hold_the_static_sag():
+    """A spatial point's run: spatial_waist started in its static sag and held there by the
+    flexible feedforward (the holding torques) stays at rest, so its final end-effector error
+    against the rigid arm at the target is the static tip sag, which the fixed-point iteration of
+    `rest_deflections` computes without any integration; 1e-6 m covers the run's tolerance."""
+    from flexarm.control.plan import rest_deflections
+
+    spec = load_example("spatial_waist")
+    run = dict(profile="hold", duration=0.1, t_end=0.1, controller="feedforward")
+    sweep = make_sweep(spec, ["theta3=0.3,0.9"], ["final_error", "peak_tip_deflection"], run=run)
+    table = evaluate_points(sweep, design_points(sweep))
+    assert (table["status"] == "ok").all()
+    model = build_spatial_model(spec)
+    for k, elbow in enumerate((0.3, 0.9)):
+        sag = float(np.linalg.norm(rest_deflections(model, (0.0, 0.0, elbow))[-1]))
+        assert sag > 1e-3
+        assert abs(table["final_error_m"].iloc[k] - sag) < 1e-6

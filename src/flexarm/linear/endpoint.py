@@ -217,6 +217,7 @@ class SweepEngine(NamedTuple):
 
 
 def _planar_engine(geometric_stiffening: bool, motor_model: str, angle: bool | None, n: int) -> SweepEngine:
+    """The planar engine: compiled mass matrices, the vectorised rigid Jacobians of eq. 19."""
     use_angle = (n >= 3) if angle is None else bool(angle)
 
     def masses(model, Q):

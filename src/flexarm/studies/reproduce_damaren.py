@@ -99,6 +99,36 @@ def figure5(out_dir) -> Item:
                 docs="linear.md", figures=(name,))
 
 
+def figure2_spatial(out_dir) -> Item:
+    """Fig. 2 through the spatial engine: Damaren's arm read as a spatial arm (the planar
+    numbers), and the bundled spatial_waist (Theorem 1's J_alpha = O(m_l/m_t) for its bending
+    modes)."""
+    from dataclasses import replace
+
+    from flexarm import linear as fl
+    from flexarm.arm.examples import load_example
+
+    ratios = np.geomspace(0.1, 1e3, POINTS)
+    arm = fl.damaren_arm(10.0)
+    planar = fl.jalpha_sweep(arm, "mass_ratio", ratios)
+    spatial = fl.jalpha_sweep(replace(arm, space="spatial", gravity=(0.0, 0.0, 0.0)), "mass_ratio", ratios)
+    waist = fl.jalpha_sweep(load_example("spatial_waist"), "mass_ratio", ratios, theta=(0.0, 0.5, 1.0))
+    name = save_figure_in(out_dir, "damaren_fig2_spatial.png", jalpha_figure(
+        waist, ratios, "m_t / m_l (every link)", "Fig. 2 on spatial_waist (shoulder 0.5, elbow 1.0 rad)", count=6))
+    difference = float(np.abs(spatial.j_alpha - planar.j_alpha).max())
+    at_100 = int(np.argmin(np.abs(np.log(ratios / 100.0))))
+    slopes = np.log(waist.j_alpha[-1, 1:4] / waist.j_alpha[at_100, 1:4]) / np.log(ratios[-1] / ratios[at_100])
+    ok = difference < 1e-8 and bool(np.all(np.abs(slopes + 1.0) < 0.2))
+    return Item(PAPER, "Fig. 2, spatial", "J_alpha vs tip mass ratio on spatial arms", "matches" if ok else "differs",
+                rows=(row("largest J_alpha difference, the arm read as spatial vs planar", 0.0, difference),
+                      row("spatial_waist modes 2-4: slope of log J_alpha vs log m_t/m_l, 100 to 1000",
+                          "-1 (Theorem 1)", tuple(float(s) for s in slopes)),
+                      row("spatial_waist mode 1 J_alpha at m_t/m_l = 1000", "O(m_l/m_t)", float(waist.j_alpha[-1, 0]))),
+                reason="the bending modes follow Theorem 1; the lowest mode becomes link 2's twist "
+                       "swinging the bent link 3 out of the plane, which no joint balances", docs="spatial.md",
+                figures=(name,))
+
+
 def _tail(sweep, start: int):
     """The sweep from its point ``start`` on (the J_r = 0 points have no place on a log axis)."""
     from dataclasses import replace
@@ -170,6 +200,7 @@ ENTRIES = (
     Entry(PAPER, "Fig. 3", "J_alpha vs configuration", True, figure3),
     Entry(PAPER, "Fig. 4", "J_alpha vs tip inertia", True, figure4),
     Entry(PAPER, "Fig. 5", "J_alpha vs rotor inertia", True, figure5),
+    Entry(PAPER, "Fig. 2, spatial", "J_alpha vs tip mass ratio on spatial arms", False, figure2_spatial),
     Entry(PAPER, "Fig. 6", "unconstrained mode shapes", True, figure6),
     Entry(PAPER, "Figs. 7-8", "tracking: rigid inverse dynamics, then mu-tip PD", False, tracking),
 )
