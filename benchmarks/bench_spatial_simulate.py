@@ -1,8 +1,9 @@
 """CPU time of the spatial closed loop (docs/spatial.md section 10): one right-hand-side call of
-``spatial_rhs`` on spatial_waist (3 joints, 8 elastic coordinates, geared rotors) under joint PD
-and under mu-tip, measured through the compiled finite-difference Jacobian (2 nq calls of the
-right-hand side each), and the 5 s run of issue 18's criterion (default joint PD, 45 deg quintic
-of every joint in 5 s): wall and CPU seconds, steps, largest link deflection.
+``spatial_rhs`` on spatial_waist (3 joints, 8 elastic coordinates, geared rotors) under joint PD,
+under mu-tip on the 3-D position and on the 6-D pose, with no controller and with every joint
+prescribed, measured through the compiled finite-difference Jacobian (2 nq calls of the
+right-hand side each), and the 5 s run of issue 18's criterion (default joint PD, 45 deg
+quintic of every joint in 5 s): wall and CPU seconds, steps, largest link deflection.
 
 CPU seconds (time.process_time), the minimum of several repeats. Run:
 ``python benchmarks/bench_spatial_simulate.py``.
@@ -24,7 +25,7 @@ from flexarm.sim.summary import link_deflection_ratios
 
 def rhs_cpu_s(model, plan, repeats: int = 5, jacobians: int = 20) -> float:
     """CPU seconds per right-hand-side call at the plan's initial state, mid-move (t = 0.25 s)."""
-    args = spatial_loop_args(model, plan.controller, plan.trajectory)
+    args = spatial_loop_args(model, plan.controller, plan.trajectory, plan.prescribed)
     x = np.concatenate([plan.settings["q0"], np.full(model.nq, 0.1), [0.0, 0.0]])
     f0, jac = np.zeros(x.size), np.zeros((x.size, x.size))
     spatial_rhs_jacobian(0.25, x, args, f0, jac)
@@ -40,9 +41,13 @@ def rhs_cpu_s(model, plan, repeats: int = 5, jacobians: int = 20) -> float:
 def main() -> None:
     model = build_spatial_model(load_example("spatial_waist"))
     target = np.radians([45.0, 45.0, 45.0])
-    for controller in ("joint-pd", "mu-tip", "none"):
-        plan = plan_run(model, to=target, duration=0.5, t_end=0.5, controller=controller)
-        print(f"spatial_rhs, {controller}: {1e6 * rhs_cpu_s(model, plan):.1f} us CPU per call")
+    cases = (("joint-pd", {}), ("mu-tip", {}), ("mu-tip", {"task": "pose"}), ("none", {}),
+             ("none", {"prescribe": True}))
+    for controller, options in cases:
+        plan = plan_run(model, to=target, duration=0.5, t_end=0.5, controller=controller,
+                        **options)
+        print(f"spatial_rhs, {controller} {options or ''}: "
+              f"{1e6 * rhs_cpu_s(model, plan, repeats=9):.1f} us CPU per call")
     plan = plan_run(model, to=target, duration=5.0, t_end=5.0, controller="joint-pd",
                     dt_out=0.01)
     result = simulate(model, plan.trajectory, plan.controller, **plan.settings)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from flexarm.arm.examples import load_example
+from flexarm.arm.spec import BaseMotion
 from flexarm.cli.main import main
 from flexarm.control import make_controller
 from flexarm.control.plan import plan_run
@@ -200,12 +201,14 @@ def test_flexarm_simulate_runs_a_spatial_arm(tmp_path, capsys):
 
 def test_spatial_runs_refuse_what_they_cannot_do_yet():
     model = build_spatial_model(load_example("spatial_waist"))
+    with pytest.raises(OptionError, match="base_motion"):
+        simulate(model, base_motion=BaseMotion())
+    with pytest.raises(OptionError, match="engine"):
+        simulate(model, engine="generated")
     with pytest.raises(OptionError, match="prescribed"):
-        simulate(model, prescribed=[0])
+        simulate(model, prescribed=[3])
     with pytest.raises(OptionError, match="shaper"):
-        plan_run(model, to=TARGET, shaper="zv")
-    with pytest.raises(OptionError, match="method"):
-        simulate(model, method="bdf")
+        plan_run(model, to=TARGET, shaper="zz")
     assert main(["simulate", "spatial_waist", "--snapshots", "x.png"]) == 2
 
 

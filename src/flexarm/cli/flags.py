@@ -14,6 +14,7 @@ __all__ = ["FLAGS", "flag_for", "as_flag"]
 FLAGS = {
     # simulate: the reference
     "profile": "--trajectory", "start": "--from", "to": "--to", "theta1": "--to", "to_xy": "--to-xy",
+    "to_xyz": "--to-xyz",
     "duration": "--duration",
     # simulate: the controller
     "controller": "--controller", "kind": "--controller", "feedback": "--controller",

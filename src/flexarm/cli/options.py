@@ -26,9 +26,9 @@ __all__ = ["model_options", "build_arm_model", "read_run_file", "Options", "numb
            "joint_coordinates", "format_joint_coordinates", "check_output", "writing", "two_link_arm", "OUTPUT_SUFFIXES"]
 
 RUN_FILE_KEYS = {
-    "trajectory": {"profile", "from", "to", "to_xy", "duration"},
+    "trajectory": {"profile", "from", "to", "to_xy", "to_xyz", "duration"},
     "controller": {"kind", "mu", "kp", "kd", "bandwidth_hz", "damping", "shaper", "torque_table",
-                   "gravity_compensation", "feedforward"},
+                   "gravity_compensation", "feedforward", "task"},
     "integrator": {"rtol", "atol", "dt", "t_end", "method", "engine"},
 }
 MAX_RUN_FILE_BYTES = 1_000_000

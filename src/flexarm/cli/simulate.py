@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from flexarm.choices import (CONTROLLER_KINDS, ENGINES, FEEDFORWARD_KINDS, METHODS, PROFILES,
-                             SHAPER_KINDS, START_STATES)
+                             SHAPER_KINDS, SPATIAL_TASKS, START_STATES)
 from flexarm.cli.options import (Options, build_arm_model, check_output, gains, joint_coordinates,
                                  model_options, number, read_run_file, writing)
 from flexarm.cli.text import dumps_json, format_table, load_arm_arg, out, report_files
@@ -29,6 +29,7 @@ examples:
   flexarm simulate my_arm.toml --run run.toml --out run.h5 --csv run.csv
   flexarm simulate damaren1998 --from 0,90deg --to-xy 0.2,0.7 --duration 3 --t-end 5 --controller mu-tip
   flexarm simulate spatial_waist --to 45,30,-30deg --duration 1 --t-end 2 --animate waist.gif
+  flexarm simulate spatial_waist --to-xyz 0.3,0.3,0.5 --controller mu-tip --task pose --shaper zv
 
 The joints move from the file's initial_theta (zero if absent) to --to in --duration seconds
 (or, with --to-xy, the end effector moves along a straight line, two-link arms)
@@ -69,8 +70,9 @@ forces one.
 
 Spatial arms (space = "spatial", flexarm docs spatial) run the spatial engine's closed loop:
 the tip positions are 3-D, mu-tip acts on the end effector's 3-D position (--kp/--kd: three
-gains x, y, z), and --to-xy, --shaper, --prescribe, --snapshots, --engine generated and
---method bdf are not available yet.
+gains x, y, z) or with --task pose on its position and rotation (six gains), --to-xyz X,Y,Z
+replaces --to-xy (the joints move to the rigid inverse kinematics of the point), --snapshots
+and --animate draw in 3-D; --engine generated is not available yet.
 """
 
 
@@ -87,6 +89,9 @@ def register(add, arm_args) -> None:
     p.add_argument("--to", metavar="ANGLES", help="target joint coordinates, e.g. 90,90deg (m for a prismatic joint: 0.3m)")
     p.add_argument("--to-xy", metavar="X,Y", help="two-link arms: move the end effector along a "
                    "straight line to (X, Y) m (rigid inverse kinematics, elbow as at the start)")
+    p.add_argument("--to-xyz", metavar="X,Y,Z", help="spatial arms: move the joints to where the "
+                   "rigid arm's end effector is at (X, Y, Z) m (inverse kinematics nearest the "
+                   "start; a joint-space move)")
     p.add_argument("--duration", metavar="T", help="manoeuvre duration in s (default 1)")
     p.add_argument("--t-end", metavar="S", help="simulated time in s (default 2 x duration)")
     p.add_argument("--controller", choices=CONTROLLER_KINDS, default=None, help="default joint-pd")
@@ -103,6 +108,9 @@ def register(add, arm_args) -> None:
                    "under gravity see above)")
     p.add_argument("--mu", metavar="MU", help="mu-tip: the mu of Damaren eq. 3 (default: the one "
                    "whose linearised loop decays fastest; 0.96 on Damaren's arm)")
+    p.add_argument("--task", choices=SPATIAL_TASKS, default=None,
+                   help="mu-tip on a spatial arm: position = the 3-D tip (default); pose = its "
+                        "position and rotation (--kp/--kd: six gains)")
     p.add_argument("--shaper", choices=SHAPER_KINDS, help="input shaper on the first mode")
     p.add_argument("--start", dest="start_state", choices=START_STATES, default="equilibrium",
                    help="equilibrium: the links start in their static sag under gravity and the "
@@ -191,13 +199,15 @@ def run_options(model, options: Options) -> dict:
     o = options.origin
     get = options.get
     kind = get("--controller", "controller", "kind", "joint-pd")
-    size = (3 if model.spec.space == "spatial" else 2) if kind == "mu-tip" else n
+    task = get("--task", "controller", "task", "position")
+    size = _mu_tip_size(model, task) if kind == "mu-tip" else n
     duration = number(o("--duration"), get("--duration", "trajectory", "duration", 1.0), 0.0,
                       open_low=True)
     t_end = number(o("--t-end"), get("--t-end", "integrator", "t_end", 2 * duration), 0.0, 1e6,
                    open_low=True)
     start, to, to_xy = (get("--from", "trajectory", "from"), get("--to", "trajectory", "to"),
                         get("--to-xy", "trajectory", "to_xy"))
+    to_xyz = get("--to-xyz", "trajectory", "to_xyz")
     kp, kd = get("--kp", "controller", "kp"), get("--kd", "controller", "kd")
     table = get("--torque-table", "controller", "torque_table")
     feedforward = get("--feedforward", "controller", "feedforward", "rigid")
@@ -216,6 +226,7 @@ def run_options(model, options: Options) -> dict:
         start=None if start is None else joint_coordinates(o("--from"), start, model.joint_kinds),
         to=None if to is None else joint_coordinates(o("--to"), to, model.joint_kinds),
         to_xy=None if to_xy is None else _point(o("--to-xy"), to_xy),
+        to_xyz=None if to_xyz is None else _point(o("--to-xyz"), to_xyz, 3), task=task,
         duration=duration, t_end=t_end, controller=kind,
         mu=None if mu is None else number(o("--mu"), mu, 0.0, 1.0),
         kp=None if kp is None else gains(o("--kp"), kp, size),
@@ -275,11 +286,19 @@ def _recorded(chosen: dict, options: Options, args) -> dict:
     return record
 
 
-def _point(option: str, value) -> list:
+def _point(option: str, value, size: int = 2) -> list:
     items = str(value).split(",") if not isinstance(value, (list, tuple)) else list(value)
-    if len(items) != 2:
-        raise OptionError(option, value, "expected two numbers X,Y in metres")
+    if len(items) != size:
+        raise OptionError(option, value, "expected " + ("two numbers X,Y" if size == 2 else
+                                                        "three numbers X,Y,Z") + " in metres")
     return [number(option, item) for item in items]
+
+
+def _mu_tip_size(model, task) -> int:
+    """The number of mu-tip gains: 2 on a planar arm, 3 (position) or 6 (pose) on a spatial one."""
+    if model.spec.space != "spatial":
+        return 2
+    return 6 if task == "pose" else 3
 
 
 def _check_outputs(args) -> None:
@@ -299,9 +318,9 @@ def _arm_model(spec, args):
         return build_arm_model(spec, args.modes_per_link, args.motor_model, not args.no_stiffening)
     from flexarm.engine.spatial_model import build_spatial_model
 
-    for flag, given in (("--modes-per-link", args.modes_per_link), ("--snapshots", args.snapshots)):
-        if given is not None:
-            raise OptionError(flag, repr(given), "not available for a spatial arm yet (flexarm docs spatial)")
+    if args.modes_per_link is not None:
+        raise OptionError("--modes-per-link", repr(args.modes_per_link),
+                          "not available for a spatial arm yet (flexarm docs spatial)")
     return build_spatial_model(spec, not args.no_stiffening, args.motor_model)
 
 
@@ -355,15 +374,14 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                       snapshots_file=None, animation_file=None) -> list[str]:
     """Save the run (HDF5, CSV) and draw it (plot, snapshots, animation) where paths are given;
     returns the paths written, in order."""
-    from flexarm.sim.plot import plot_run, plot_snapshots
+    from flexarm.sim.plot import plot_run
     from flexarm.sim.results import export_csv, save_result
 
     title = f"{model.spec.name or 'arm'}: {result.meta['trajectory']}, {result.meta['controller']}"
     writers = (("--out", results_file, lambda path: save_result(result, path)),
                ("--csv", csv_file, lambda path: export_csv(result, path)),
                ("--plot", plot_file, lambda path: plot_run(result, path, title, model=model)),
-               ("--snapshots", snapshots_file,
-                lambda path: plot_snapshots(result, shape_of(model), path, title=title)),
+               ("--snapshots", snapshots_file, lambda path: _snapshots(model, result, path, title)),
                ("--animate", animation_file, lambda path: _animate(model, result, path)))
     written = []
     for option, path, write in writers:
@@ -372,6 +390,16 @@ def write_run_outputs(model, result, results_file=None, csv_file=None, plot_file
                 write(path)
             written.append(path)
     return written
+
+
+def _snapshots(model, result, path: str, title: str):
+    """The planar snapshots, or the 3-D ones of a spatial arm."""
+    from flexarm.sim.plot import plot_snapshots
+
+    if model.spec.space == "spatial":
+        from flexarm.sim.spatial_plot import plot_spatial_snapshots
+        return plot_spatial_snapshots(model, result, path, title=title)
+    return plot_snapshots(result, shape_of(model), path, title=title)
 
 
 def _animate(model, result, path: str) -> str:

@@ -61,7 +61,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                     kp_rate: float | None = None, kd_rate: float | None = None, inertia: str = "task",
                     bandwidth_hz: float | None = None, zeta: float | None = None,
                     feedforward: FeedforwardTable | None | bool = True, dt: float = 1e-3,
-                    gravity_compensation: bool = False, torque_table=None) -> Controller:
+                    gravity_compensation: bool = False, torque_table=None,
+                    task: str = "position") -> Controller:
     """A :class:`flexarm.sim.simulate.Controller` for ``simulate(model, trajectory, controller, ...)``.
 
     kind : 'none' (no torque), 'torque-table' (the joint torques of ``torque_table`` = (times
@@ -84,6 +85,8 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
         to use instead (e.g. from :func:`shape_torque`), or False/None for none.
     gravity_compensation : joint PD only: add the gravity torque of the undeformed arm at the
         measured angles (off by default: the feedforward already carries gravity along theta_d).
+    task : mu-tip on a spatial arm: 'position' (the 3-D tip, default) or 'pose' (position and
+        rotation, 6 x 6 gains; docs/spatial.md section 10)
     """
     if kind not in CONTROLLER_KINDS:
         raise OptionError("kind", repr(kind), f"expected one of {', '.join(CONTROLLER_KINDS)}")
@@ -129,8 +132,13 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
                           arm=arm_fingerprint(model))
     if mu is not None and not (np.isfinite(mu) and 0.0 <= mu <= 1.0):
         raise OptionError("mu", mu, "expected a mu in [0, 1] (Damaren eq. 3; his runs use 0.96)")
-    gains = (spatial_mu_tip_gains(model, theta_g, kp_rate, kd_rate) if spatial
+    if task != "position" and not spatial:
+        raise OptionError("task", repr(task), "expected 'position': the pose task is a spatial "
+                          "arm's (a planar arm's mu-tip output follows its number of links)")
+    gains = (spatial_mu_tip_gains(model, theta_g, kp_rate, kd_rate, task) if spatial
              else mu_tip_gains(model, theta_g, kp_rate, kd_rate, inertia))
+    if spatial:
+        _check_task_gains(task, kp, kd)
     kp, kd, record = _chosen(gains if kp is None or kd is None else None, kp, kd)
     if mu is None:
         mu, record["mu_rule"] = (default_spatial_mu if spatial else default_mu)(
@@ -139,6 +147,15 @@ def make_controller(model: Model, trajectory: JointTrajectory, kind: str = "feed
     return Controller("mu-tip", Kp=kp, Kd=kd, mu=float(mu), feedforward=ff,
                       inverse_dynamics=rigid, kind="mu-tip", gains=record,
                       arm=arm_fingerprint(model))
+
+
+def _check_task_gains(task: str, kp, kd) -> None:
+    """Given mu-tip gains of a spatial arm have the task's size (3 position, 6 pose)."""
+    size = 6 if task == "pose" else 3
+    for name, gain in (("kp", kp), ("kd", kd)):
+        if gain is not None and np.shape(gain)[:1] != (size,):
+            raise OptionError(name, f"{np.shape(gain)} gains", f"expected {size} gains (or a "
+                              f"{size} x {size} matrix) for task {task!r}")
 
 
 def _chosen(default: Gains | None, kp, kd):

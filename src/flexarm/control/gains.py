@@ -24,6 +24,7 @@ from flexarm.linear.modal import modes
 from flexarm.linear.state_space import stiffness_matrix
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
+           "fastest_decaying_mu",
            "mu_tip_closed_loop_growth", "DAMAREN_MU", "MU_CANDIDATES", "joint_pd_gains",
            "default_joint_pd_gains", "joint_stiffness", "rigid_closed_loop_poles",
            "MODE_FRACTION", "MAX_DEFAULT_BANDWIDTH_HZ", "DEFAULT_ZETA", "DAMAREN_RATE",
@@ -221,15 +222,23 @@ def mu_tip_closed_loop_growth(model: Model, theta, Kp, Kd, mu: float) -> float:
 
 def default_mu(model: Model, theta, Kp, Kd) -> tuple[float, str]:
     """(mu, rule): the mu of ``MU_CANDIDATES`` whose linearised mu-tip loop with gains (Kp, Kd) at
-    theta decays fastest (:func:`mu_tip_closed_loop_growth` least; the largest mu on a tie). On
-    Damaren's arm that is his 0.96; the rule says when no candidate makes the loop stable."""
+    theta decays fastest (:func:`mu_tip_closed_loop_growth` least; :func:`fastest_decaying_mu`).
+    On Damaren's arm that is his 0.96."""
     theta = _theta(model, theta)
-    growth = {mu: mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu) for mu in MU_CANDIDATES}
-    best = min(MU_CANDIDATES, key=growth.get)
+    return fastest_decaying_mu(lambda mu: mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu))
+
+
+def fastest_decaying_mu(growth) -> tuple[float, str]:
+    """(mu, rule): the mu of ``MU_CANDIDATES`` with the least ``growth(mu)``, the largest pole
+    real part (1/s) of a linearised mu-tip loop (the largest mu on a tie, as the candidates run
+    from Damaren's down); the rule says when no candidate makes the loop stable. Shared by the
+    planar and spatial defaults, which differ only in the loop they linearise."""
+    growths = {mu: growth(mu) for mu in MU_CANDIDATES}
+    best = min(MU_CANDIDATES, key=growths.get)
     rule = (f"mu = {best:g} of {MU_CANDIDATES[-1]:g}..{DAMAREN_MU:g}: the fastest-decaying "
-            f"linearised loop at theta (largest pole real part {growth[best]:.3g} 1/s; "
-            f"{growth[DAMAREN_MU]:.3g} 1/s at Damaren's {DAMAREN_MU:g})")
-    if growth[best] >= 0:
+            f"linearised loop at theta (largest pole real part {growths[best]:.3g} 1/s; "
+            f"{growths[DAMAREN_MU]:.3g} 1/s at Damaren's {DAMAREN_MU:g})")
+    if growths[best] >= 0:
         rule += "; no mu makes it stable with these gains: raise them"
     return best, rule
 

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 
-from flexarm.choices import CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, START_STATES
+from flexarm.choices import (CONTROLLER_KINDS, METHODS, PROFILES, SHAPER_KINDS, SPATIAL_TASKS,
+                             START_STATES)
 from flexarm.control import end_effector_line, make_controller
 from flexarm.control.shaping import arm_shaper, shape_trajectory
 from flexarm.engine.inputs import joint_angles
@@ -24,8 +25,9 @@ from flexarm.engine.model import make_data
 from flexarm.engine.model import Model
 from flexarm.engine.spatial_dynamics import make_spatial_data
 from flexarm.engine.spatial_model import SpatialModel
-from flexarm.control.spatial import spatial_holding_torques, spatial_static_equilibrium
-from flexarm.errors import OptionError
+from flexarm.control.spatial import (spatial_holding_torques, spatial_inverse_kinematics,
+                                    spatial_static_equilibrium)
+from flexarm.errors import ModelError, OptionError
 from flexarm.sim.controller import Controller
 from flexarm.sim.spatial_simulate import spatial_tip_deflections
 from flexarm.linear import static_equilibrium
@@ -52,14 +54,14 @@ class RunPlan:
 
 
 def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_xy=None,
-             duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
+             to_xyz=None, duration: float = 1.0, t_end: float | None = None, controller: str = "joint-pd",
              mu: float | None = None, kp=None, kd=None, bandwidth_hz: float | None = None,
              zeta: float | None = None,
              gravity_compensation: bool = False, rigid_feedforward: bool = True,
              shaper: str | None = None, torque_table=None,
              prescribe: bool = False, rtol: float | None = None, atol: float | None = None,
              dt_out: float | None = None, method: str = "auto",
-             start_state: str = "equilibrium") -> RunPlan:
+             start_state: str = "equilibrium", task: str = "position") -> RunPlan:
     """Plan a run of ``model``.
 
     Parameters
@@ -68,6 +70,10 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
         section 5)
     start, to : (n,) joint angles (rad; default: the file's initial_theta, and no motion)
     to_xy : (2,) end-effector goal (m) of a straight line instead of ``to`` (two-link arms)
+    to_xyz : (3,) end-effector goal (m) of a spatial arm instead of ``to``: the joints move to
+        the rigid arm's inverse kinematics solution nearest ``start``
+        (:func:`flexarm.control.spatial.spatial_inverse_kinematics`; a joint-space move, not a
+        straight line)
     duration, t_end : manoeuvre and simulated time (s; ``t_end`` defaults to 2 x duration)
     controller : one of ``CONTROLLER_KINDS``; its options ``mu``, ``kp``, ``kd`` (matrices),
         ``bandwidth_hz``, ``zeta`` (joint PD; None: :func:`flexarm.control.default_joint_pd_gains`,
@@ -81,14 +87,15 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     start_state : 'equilibrium' (default: the links start in their static equilibrium under
         gravity at ``start``, and the rigid feedforward is corrected to the flexible arm's holding
         torques, so an arm at rest stays at rest) or 'undeformed' (q_e = 0)
+    task : mu-tip on a spatial arm: 'position' (the 3-D tip) or 'pose' (position and rotation)
     """
     n = model.n_links
     spatial = isinstance(model, SpatialModel)
-    if spatial:
-        _refuse_on_spatial(to_xy=to_xy, shaper=shaper, prescribe=prescribe or None)
+    _check_space(spatial, to_xy, to_xyz, task)
     start = joint_angles(model, start, "start")
     t_end = 2.0 * duration if t_end is None else t_end
-    trajectory = _reference(model, profile, start, to, to_xy, duration)
+    trajectory = (_reference(model, profile, start, to, to_xy, duration) if to_xyz is None
+                  else _spatial_reference(model, profile, start, to, to_xyz, duration))
     if shaper is not None:
         if shaper not in SHAPER_KINDS:
             raise OptionError("shaper", shaper, f"expected one of {', '.join(SHAPER_KINDS)}")
@@ -105,7 +112,7 @@ def plan_run(model: Model, *, profile: str = "quintic", start=None, to=None, to_
     law = _controller(model, trajectory, controller, mu=mu, kp=kp, kd=kd,
                       bandwidth_hz=bandwidth_hz, zeta=zeta, torque_table=torque_table,
                       gravity_compensation=gravity_compensation,
-                      rigid_feedforward=rigid_feedforward)
+                      rigid_feedforward=rigid_feedforward, task=task)
     if at_rest and law.inverse_dynamics is not None:
         law = _with_flexible_holding_torques(model, trajectory, law)
     rest = rest_deflections(model, trajectory(float(t_end))[0])
@@ -124,12 +131,32 @@ def rest_deflections(model: Model | SpatialModel, theta) -> np.ndarray:
     return tip_positions(model, q) - tip_positions(model, q, deflected=False)
 
 
-def _refuse_on_spatial(**given) -> None:
-    """What plan_run cannot do on a spatial arm yet: OptionError naming the first one given."""
-    for name, value in given.items():
-        if value is not None:
-            raise OptionError(name, repr(value), "expected it left out: not available on a "
-                                                 "spatial arm yet (flexarm docs spatial)")
+def _check_space(spatial: bool, to_xy, to_xyz, task) -> None:
+    """The Cartesian target and the mu-tip task that this kind of arm takes."""
+    if spatial and to_xy is not None:
+        raise OptionError("to_xy", repr(to_xy), "expected to_xyz (x, y, z) on a spatial arm")
+    if not spatial and to_xyz is not None:
+        raise OptionError("to_xyz", repr(to_xyz), "expected to_xy (x, y) on a planar arm")
+    if task not in SPATIAL_TASKS:
+        raise OptionError("task", repr(task), f"expected one of {', '.join(SPATIAL_TASKS)}")
+
+
+def _spatial_reference(model: SpatialModel, profile: str, start, to, to_xyz,
+                       duration) -> JointTrajectory:
+    """The joint reference from start to the rigid inverse kinematics of the point to_xyz."""
+    if profile not in PROFILES:
+        raise OptionError("profile", profile, f"expected one of {', '.join(PROFILES)}")
+    if to is not None:
+        raise OptionError("to_xyz", list(np.ravel(to_xyz)), "give either to (joint angles) or "
+                                                            "to_xyz, not both")
+    goal = np.asarray(to_xyz, float).reshape(-1)
+    if goal.size != 3 or not np.all(np.isfinite(goal)):
+        raise OptionError("to_xyz", list(np.ravel(to_xyz)), "expected three numbers x, y, z in metres")
+    try:
+        target = spatial_inverse_kinematics(model, goal, start)
+    except ModelError as error:
+        raise OptionError("to_xyz", goal.tolist(), f"expected a point the arm reaches ({error})") from None
+    return JointTrajectory(profile, start, target, duration)
 
 
 def _sags(model: Model) -> bool:
@@ -193,7 +220,7 @@ def _reference(model: Model, profile: str, start, to, to_xy, duration) -> JointT
 
 def _controller(model: Model, trajectory: JointTrajectory, kind: str, *, mu, kp, kd,
                 bandwidth_hz, zeta, torque_table, gravity_compensation,
-                rigid_feedforward) -> Controller:
+                rigid_feedforward, task) -> Controller:
     if kind not in CONTROLLER_KINDS:
         raise OptionError("controller", kind, f"expected one of {', '.join(CONTROLLER_KINDS)}")
     if not isinstance(rigid_feedforward, bool):
@@ -204,6 +231,9 @@ def _controller(model: Model, trajectory: JointTrajectory, kind: str, *, mu, kp,
     if torque_table is not None and kind != "torque-table":
         raise OptionError("torque_table", "given", f"a torque table is the 'torque-table' "
                           f"controller's input; expected controller 'torque-table', not {kind!r}")
+    if task != "position" and kind != "mu-tip":
+        raise OptionError("task", repr(task), f"the task is the mu-tip output's; expected "
+                          f"controller 'mu-tip', not {kind!r}")
     return make_controller(model, trajectory, kind, mu=mu, kp=kp, kd=kd, bandwidth_hz=bandwidth_hz,
                            zeta=zeta, gravity_compensation=gravity_compensation,
-                           torque_table=torque_table, feedforward=rigid_feedforward)
+                           torque_table=torque_table, feedforward=rigid_feedforward, task=task)

@@ -30,6 +30,7 @@ from flexarm.choices import SHAPER_KINDS
 from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.model import Model, make_data
+from flexarm.engine.spatial_model import SpatialModel
 from flexarm.sim.trajectory import JointTrajectory
 from flexarm.control.feedforward import _EDGE, FeedforwardTable, _span, reference_samples
 
@@ -338,6 +339,8 @@ def mode_frequencies(model: Model, theta=None, joints: str = "free",
     """
     if joints not in ("free", "locked"):
         raise OptionError("joints", repr(joints), "expected 'free' or 'locked'")
+    if isinstance(model, SpatialModel):
+        return _spatial_mode_frequencies(model, theta, joints, equilibrium)
     try:
         from flexarm.linear import modes
     except ImportError:  # pragma: no cover - linear.py is part of the package
@@ -345,6 +348,18 @@ def mode_frequencies(model: Model, theta=None, joints: str = "free",
         return _own_modes(model, th, joints)
     res = modes(model, theta, joints=joints, equilibrium=equilibrium, n_points=2)
     return np.asarray(res.frequencies_hz), np.asarray(res.damping_ratios)
+
+
+def _spatial_mode_frequencies(model: SpatialModel, theta, joints: str,
+                              equilibrium: str) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mode_frequencies` of a spatial arm (:func:`flexarm.linear.spatial_modes.spatial_modal`),
+    without the free modes that no joint moves (J_alpha inf: no joint torque excites them, so a
+    shaped reference has nothing to cancel there)."""
+    from flexarm.linear.spatial_modes import spatial_modal
+
+    res = spatial_modal(model, theta, joints, equilibrium=equilibrium)
+    excited = np.isfinite(res.j_alpha) if joints == "free" else np.ones(res.omega.size, bool)
+    return np.asarray(res.frequencies_hz)[excited], np.asarray(res.damping_ratios)[excited]
 
 
 def arm_shaper(model: Model, kind: str = "zv", trajectory: JointTrajectory | None = None,

@@ -3,9 +3,11 @@ feedforward, the static sag, and the default joint PD and mu-tip gains by the pl
 :mod:`flexarm.control.gains`, with the spatial engine's mass matrix, stiffness and modes.
 
 The mu-tip output is the end effector's 3-D world position (Damaren 1998 eq. 3 with rho in R^3:
-``rho_mu = F(theta) + mu (rho - F(theta))``); its gains are 3 x 3 and scaled by the task-space
-inertia ``(J M_thth^-1 J^T)^+`` (a pseudo-inverse: a planar arm's out-of-plane direction has no
-inertia and gets no gain).
+``rho_mu = F(theta) + mu (rho - F(theta))``) or, with ``task='pose'``, its 6-D pose (position
+and world rotation vector, :mod:`flexarm.sim.spatial_loop`); its gains are 3 x 3 or 6 x 6 and
+scaled by the task-space inertia ``(J M_thth^-1 J^T)^+`` (a pseudo-inverse: a planar arm's
+out-of-plane direction, or the three rotations a three-joint arm cannot set apart from its
+position, get no gain).
 """
 
 from __future__ import annotations
@@ -16,18 +18,23 @@ import numpy as np
 
 from flexarm.arm.spec import SpatialLink
 from flexarm.control.feedforward import rigid_spec
-from flexarm.control.gains import (DAMAREN_MU, DAMAREN_RATE, DEFAULT_ZETA, GRAVITY_MARGIN,
-                                   MAX_DEFAULT_BANDWIDTH_HZ, MODE_FRACTION, MU_CANDIDATES, Gains)
-from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix,
-                                             spatial_rnea, spatial_tip_jacobian)
+from flexarm.choices import SPATIAL_TASKS
+from flexarm.control.gains import (DAMAREN_RATE, DEFAULT_ZETA, GRAVITY_MARGIN,
+                                   MAX_DEFAULT_BANDWIDTH_HZ, MODE_FRACTION, Gains,
+                                   fastest_decaying_mu)
+from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_mass_matrix, spatial_rnea,
+                                             spatial_tip_pose)
 from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
 from flexarm.errors import ModelError, OptionError
-from flexarm.linear.spatial_modes import spatial_modes, spatial_stiffness_matrix
+from flexarm.linear.spatial_modes import (spatial_modes, spatial_stiffness_matrix,
+                                          spatial_task_jacobians)
+from flexarm.sim.spatial_loop import POSE_SIZE
 
 __all__ = ["rigid_spatial_model", "spatial_static_equilibrium", "spatial_holding_torques",
            "spatial_joint_inertia", "spatial_task_inertia", "spatial_gravity_frequency",
            "default_spatial_joint_pd_gains", "spatial_mu_tip_gains",
-           "spatial_mu_tip_closed_loop_growth", "default_spatial_mu"]
+           "spatial_mu_tip_closed_loop_growth", "spatial_mu_tip_closed_loop", "default_spatial_mu",
+           "gains_task", "spatial_inverse_kinematics"]
 
 
 def rigid_spatial_model(model: SpatialModel) -> SpatialModel:
@@ -87,20 +94,23 @@ def spatial_joint_inertia(model: SpatialModel, theta) -> np.ndarray:
     return spatial_mass_matrix(model, make_spatial_data(model), _undeformed(model, theta))[:n, :n]
 
 
-def _rigid_tip_jacobian(model: SpatialModel, theta) -> np.ndarray:
-    """(3, n): the end effector's velocity per joint rate at (theta, 0)."""
-    q = _undeformed(model, theta)
-    return spatial_tip_jacobian(model, make_spatial_data(model), q)[3:, : model.n_links]
+def _task(task: str) -> str:
+    if task not in SPATIAL_TASKS:
+        raise OptionError("task", repr(task), f"expected one of {', '.join(SPATIAL_TASKS)}")
+    return task
 
 
-def spatial_task_inertia(model: SpatialModel, theta) -> np.ndarray:
-    """``(J M_thth^-1 J^T)^+`` (3, 3) kg at (theta, 0): Khatib's operational-space inertia of the
-    end-effector position, a pseudo-inverse where the arm cannot move the tip in some direction
-    (a planar arm's normal); ModelError where it cannot in two (singular J)."""
-    J = _rigid_tip_jacobian(model, theta)
+def spatial_task_inertia(model: SpatialModel, theta, task: str = "position") -> np.ndarray:
+    """``(J M_thth^-1 J^T)^+`` at (theta, 0): Khatib's operational-space inertia of the end
+    effector's position (3, 3) kg, or of its pose (``task='pose'``, 6 x 6 over x, y, z in m and
+    the world rotation vector in rad), J the task rows of the tip Jacobian
+    (:func:`flexarm.linear.spatial_modes.spatial_task_jacobians`); a pseudo-inverse where the
+    arm cannot move the tip in some direction (a planar arm's normal, the pose of a three-joint
+    arm); ModelError where it cannot move the position in two (singular J)."""
+    J = spatial_task_jacobians(model, _undeformed(model, theta), _task(task))[0]
     A = J @ np.linalg.solve(spatial_joint_inertia(model, theta), J.T)
     A = 0.5 * (A + A.T)
-    eig = np.linalg.eigvalsh(A)
+    eig = np.linalg.eigvalsh(A[:3, :3])
     if np.sum(eig > 1e-9 * eig[-1]) < min(2, model.n_links):
         raise ModelError(f"theta = {np.degrees(theta).round(6).tolist()} deg: the end-effector "
                          f"Jacobian is singular there; the task-space inertia is undefined")
@@ -155,9 +165,10 @@ def default_spatial_joint_pd_gains(model: SpatialModel, theta, bandwidth_hz: flo
 
 
 def spatial_mu_tip_gains(model: SpatialModel, theta_d, kp_rate: float | None = None,
-                         kd_rate: float | None = None) -> Gains:
-    """Damaren's section 5 gains on the 3-D tip: ``K_p = k^2 M``, ``K_d = 2 k M`` (kd_rate given:
-    ``kd_rate M``), M the task-space inertia at theta_d; k None: Damaren's 4 rad/s, raised to
+                         kd_rate: float | None = None, task: str = "position") -> Gains:
+    """Damaren's section 5 gains on the 3-D tip position (3 x 3) or its pose (``task='pose'``,
+    6 x 6): ``K_p = k^2 M``, ``K_d = 2 k M`` (kd_rate given: ``kd_rate M``), M the task-space
+    inertia at theta_d (:func:`spatial_task_inertia`); k None: Damaren's 4 rad/s, raised to
     GRAVITY_MARGIN x the rate 2 pi f_g at which the undeformed arm falls from theta_d
     (:func:`spatial_gravity_frequency`; the planar rule takes the flexible arm's rate)."""
     why = "given"
@@ -172,40 +183,83 @@ def spatial_mu_tip_gains(model: SpatialModel, theta_d, kp_rate: float | None = N
     for name, val in (("kp_rate", kp_rate), ("kd_rate", kd_rate)):
         if not (np.isfinite(val) and val >= 0):
             raise OptionError(name, val, "expected a finite rate >= 0 rad/s")
-    M = spatial_task_inertia(model, theta_d)
+    M = spatial_task_inertia(model, theta_d, task)
+    what = "3-D tip" if task == "position" else "tip pose (x, y, z, rotation vector)"
     return Gains(kp_rate ** 2 * M, kd_rate * M, "mu-tip", "task", np.asarray(theta_d, float),
-                 rule=f"Damaren section 5 on the 3-D tip: Kp = ({kp_rate:.4g} rad/s)^2 M, "
+                 rule=f"Damaren section 5 on the {what}: Kp = ({kp_rate:.4g} rad/s)^2 M, "
                       f"Kd = {kd_rate:.4g} rad/s M, M = the task-space inertia at theta; "
                       f"rate: {why}")
+
+
+def gains_task(Kp) -> str:
+    """The mu-tip task that gains of this size act on: 'pose' for 6 x 6, else 'position'."""
+    return "pose" if np.shape(Kp)[0] == POSE_SIZE else "position"
 
 
 def spatial_mu_tip_closed_loop_growth(model: SpatialModel, theta, Kp, Kd, mu: float) -> float:
     """The largest real part (1/s) of the mu-tip loop's poles linearised about (theta, 0):
     ``M x'' + D x' + K_t x = -B J^T (K_p C_mu x + K_d C_mu x')``, ``C_mu = [J, mu J_e]`` (the
-    tip's position per joint and per elastic coordinate), K_t the elastic and gravity
-    stiffness, B the joint rows (:func:`flexarm.control.mu_tip_closed_loop_growth`)."""
+    tip's position, or pose for 6 x 6 gains, per joint and per elastic coordinate), K_t the
+    elastic and gravity stiffness, B the joint rows
+    (:func:`flexarm.control.mu_tip_closed_loop_growth`)."""
+    return float(np.max(np.linalg.eigvals(spatial_mu_tip_closed_loop(model, theta, Kp, Kd, mu)).real))
+
+
+def spatial_mu_tip_closed_loop(model: SpatialModel, theta, Kp, Kd, mu: float) -> np.ndarray:
+    """A (2 nq, 2 nq) of the mu-tip loop linearised about (theta, 0), state (x, x')
+    (:func:`spatial_mu_tip_closed_loop_growth`)."""
     n, nq = model.n_links, model.nq
     q = _undeformed(model, theta)
     data = make_spatial_data(model)
     M, K = spatial_mass_matrix(model, data, q), spatial_stiffness_matrix(model, q, data)[0]
-    C = spatial_tip_jacobian(model, data, q)[3:].copy()
-    J = C[:, :n].copy()
-    C[:, n:] *= mu
+    J, J_e = spatial_task_jacobians(model, q, gains_task(Kp), data)
+    C = np.hstack([J, mu * J_e])
     feedback_p, feedback_d = np.zeros((nq, nq)), np.zeros((nq, nq))
     feedback_p[:n], feedback_d[:n] = J.T @ np.asarray(Kp) @ C, J.T @ np.asarray(Kd) @ C
     Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((nq, nq)), np.eye(nq)],
-                  [-Minv @ (K + feedback_p), -Minv @ (model.D + feedback_d)]])
-    return float(np.max(np.linalg.eigvals(A).real))
+    return np.block([[np.zeros((nq, nq)), np.eye(nq)],
+                     [-Minv @ (K + feedback_p), -Minv @ (model.D + feedback_d)]])
 
 
 def default_spatial_mu(model: SpatialModel, theta, Kp, Kd) -> tuple[float, str]:
-    """(mu, rule): the candidate whose linearised loop decays fastest (:func:`flexarm.control.default_mu`)."""
-    growth = {mu: spatial_mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu) for mu in MU_CANDIDATES}
-    best = min(MU_CANDIDATES, key=growth.get)
-    rule = (f"mu = {best:g} of {MU_CANDIDATES[-1]:g}..{DAMAREN_MU:g}: the fastest-decaying "
-            f"linearised loop at theta (largest pole real part {growth[best]:.3g} 1/s; "
-            f"{growth[DAMAREN_MU]:.3g} 1/s at Damaren's {DAMAREN_MU:g})")
-    if growth[best] >= 0:
-        rule += "; no mu makes it stable with these gains: raise them"
-    return best, rule
+    """(mu, rule): the candidate whose linearised loop decays fastest
+    (:func:`flexarm.control.gains.fastest_decaying_mu`, the planar default's rule)."""
+    return fastest_decaying_mu(
+        lambda mu: spatial_mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu))
+
+
+def spatial_inverse_kinematics(model: SpatialModel, point, theta0, tol: float = 1e-12,
+                               iterations: int = 100) -> np.ndarray:
+    """Joint angles (n,) at which the rigid arm's end effector is at ``point`` (3,) m: Newton's
+    iteration on ``F(theta) = point`` from theta0 (so the solution branch nearest the start),
+    least-squares steps ``J^+ (point - F)`` (J the (3, n) position rows of the tip Jacobian at
+    q_e = 0) halved until the distance falls. ModelError where it stalls above
+    ``tol`` x the reach (the point is out of reach, or a two-joint arm's surface misses it)."""
+    data = make_spatial_data(model)
+    goal = np.asarray(point, float).reshape(3)
+    theta = np.asarray(theta0, float).copy()
+    reach = float(np.sum(model.arrays.length))
+
+    def miss(angles):
+        return goal - spatial_tip_pose(model, data, _undeformed(model, angles))[0]
+
+    error = miss(theta)
+    for _ in range(iterations):
+        if np.linalg.norm(error) <= tol * reach:
+            return theta
+        J = spatial_task_jacobians(model, _undeformed(model, theta), "position", data)[0]
+        step = np.linalg.lstsq(J, error, rcond=1e-12)[0]
+        for _ in range(40):
+            trial = theta + step
+            trial_error = miss(trial)
+            if np.linalg.norm(trial_error) < np.linalg.norm(error):
+                break
+            step *= 0.5
+        else:
+            break
+        theta, error = trial, trial_error
+    if np.linalg.norm(error) <= tol * reach:
+        return theta
+    raise ModelError(f"point = {goal.tolist()} m: the rigid arm's end effector cannot reach it "
+                     f"(closest {np.linalg.norm(error):.3g} m away, from theta = "
+                     f"{np.degrees(theta0).round(3).tolist()} deg)")

@@ -304,8 +304,9 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         return simulate_spatial(model, trajectory, controller, t_end=t_end, dt_out=dt_out, q0=q0,
                                 v0=v0, rtol=rtol, atol=atol, prescribed=prescribed,
                                 max_steps=max_steps, progress=progress, method=method,
-                                callback=callback, max_deflection=max_deflection,
-                                max_wall_s=max_wall_s, engine=engine, base_motion=base_motion)
+                                callback=callback, control_rate=control_rate,
+                                max_deflection=max_deflection, max_wall_s=max_wall_s,
+                                engine=engine, base_motion=base_motion)
     _check_kinds(model, trajectory, controller)
     n = model.n_links
     if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
@@ -326,14 +327,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
                                           f"(t_end / dt = {t_end / dt_out:.3g}); raise the step")
     q0 = _initial_q(model, q0)
     v0 = _initial_vector(model, v0, "v0")
-    controller = controller or Controller()
-    if callback is not None:
-        if not (np.isfinite(control_rate) and control_rate > 0):
-            raise OptionError("control_rate", control_rate, "expected a rate > 0 Hz")
-        if controller.feedforward is not None:
-            raise OptionError("callback", "with a feedforward table",
-                              "expected one of them: the callback's torque is held in the table")
-        controller = replace(controller, feedforward=(np.zeros(1), np.zeros((1, n))))
+    controller = _with_callback_table(controller or Controller(), callback, control_rate, n)
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     _check_trajectory(trajectory, n)
     prescribed = _check_prescribed(prescribed, n)
@@ -448,8 +442,9 @@ def _options_record(trajectory, controller, integrator, q0, v0, prescribed, call
     }
 
 
-def _bdf_integrator(failures: list):
-    """An integrate_arm look-alike over scipy.integrate.solve_ivp's BDF.
+def _bdf_integrator(failures: list, rhs=arm_rhs, difference_jacobian=rhs_jacobian):
+    """An integrate_arm look-alike over scipy.integrate.solve_ivp's BDF on the compiled
+    right-hand side ``rhs`` and its ``difference_jacobian`` (the planar loop's by default).
 
     Its step count is SciPy's number of right-hand-side evaluations (SciPy reports no step
     count), and the budget ``max_steps`` is not enforced; a solver failure's message is appended
@@ -462,12 +457,12 @@ def _bdf_integrator(failures: list):
 
         def fun(t, x):
             out = np.empty(x.size)
-            arm_rhs(t, x, args, out)
+            rhs(t, x, args, out)
             return out
 
         def jacobian(t, x):
-            arm_rhs(t, x, args, f0)
-            rhs_jacobian(t, x, args, f0, jac)
+            rhs(t, x, args, f0)
+            difference_jacobian(t, x, args, f0, jac)
             return jac
 
         solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method="BDF", t_eval=grid, rtol=rtol,
@@ -484,6 +479,20 @@ def _bdf_integrator(failures: list):
         return STATUS_SOLVER_FAILED, max(written, 1), int(solution.nfev), 0, reached
 
     return integrate
+
+
+def _with_callback_table(controller: Controller, callback, control_rate: float,
+                         n: int) -> Controller:
+    """The controller with a one-row feedforward table that holds the callback's torque (as it
+    is, without a callback)."""
+    if callback is None:
+        return controller
+    if not (np.isfinite(control_rate) and control_rate > 0):
+        raise OptionError("control_rate", control_rate, "expected a rate > 0 Hz")
+    if controller.feedforward is not None:
+        raise OptionError("callback", "with a feedforward table",
+                          "expected one of them: the callback's torque is held in the table")
+    return replace(controller, feedforward=(np.zeros(1), np.zeros((1, n))))
 
 
 def _control_ticks(t_end: float, control_rate: float) -> tuple:

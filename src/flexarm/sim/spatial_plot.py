@@ -8,9 +8,10 @@ import numpy as np
 from flexarm.engine.spatial_layout import NG, make_work
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.engine.spatial_passes import position_pass, station_point
-from flexarm.sim.plot import ANIMATION_DPI, _pyplot, save_figure, write_animation
+from flexarm.sim.plot import ANIMATION_DPI, _instants, _pyplot, save_figure, write_animation
 
-__all__ = ["spatial_centre_lines", "plot_spatial_arm", "animate_spatial_run"]
+__all__ = ["spatial_centre_lines", "plot_spatial_arm", "plot_spatial_snapshots",
+           "animate_spatial_run"]
 
 
 def spatial_centre_lines(model: SpatialModel, q) -> list[np.ndarray]:
@@ -54,6 +55,28 @@ def plot_spatial_arm(model: SpatialModel, q, path: str, scale: float = 1.0):
     ax.set_title(f"{model.spec.name or 'arm'}" + (f" (deflections x {scale:g})" if scale != 1 else ""))
     ax.legend(loc="upper left", fontsize=8)
     save_figure(fig, path)
+    return fig
+
+
+def plot_spatial_snapshots(model: SpatialModel, result, path: str | None = None, count: int = 8,
+                           title: str = ""):
+    """The deformed arm in 3-D at ``count`` instants spread over the motion (as the planar
+    :func:`flexarm.sim.plot.plot_snapshots`: one colour per instant, the end effector's path
+    dotted); saved to ``path`` if given. Returns the Figure."""
+    from matplotlib import colormaps
+
+    fig = _pyplot().figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    rows = _instants(result, count)
+    for colour, k in zip(colormaps["viridis"](np.linspace(0, 1, rows.size)), rows):
+        for j, points in enumerate(spatial_centre_lines(model, result.q[k])):
+            ax.plot(*points.T, color=colour, lw=2,
+                    label=f"t = {result.t[k]:.2f} s" if j == 0 else None)
+    ax.plot(*result.tip_xy[:, -1, :].T, "k:", lw=1, label="end-effector path")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=title or "deformed arm")
+    ax.legend(fontsize=7, loc="upper left")
+    if path is not None:
+        save_figure(fig, path)
     return fig
 
 

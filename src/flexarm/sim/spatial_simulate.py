@@ -13,6 +13,7 @@ import numpy as np
 
 from flexarm import __version__
 from flexarm.arm.spec import dump_arm
+from flexarm.choices import METHODS
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.spatial_layout import make_work
 from flexarm.engine.spatial_model import SpatialModel
@@ -25,8 +26,8 @@ from flexarm.sim.controller import Controller
 from flexarm.sim.dopri5 import STATUS_OK
 from flexarm.sim.results import Result
 from flexarm.sim.spatial_loop import (TIP_SIZE, integrate_spatial, integrate_spatial_radau,
-                                      spatial_along_the_run, spatial_loop_args,
-                                      spatial_torques_along)
+                                      spatial_along_the_run, spatial_loop_args, spatial_rhs,
+                                      spatial_rhs_jacobian, spatial_torques_along)
 from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
 __all__ = ["simulate_spatial", "spatial_state_scales", "spatial_deflection_ratios", "spatial_rows",
@@ -66,22 +67,15 @@ def spatial_deflection_ratios(model: SpatialModel, q) -> np.ndarray:
     return out
 
 
-def _refuse(name: str, value, given: bool) -> None:
-    if given:
-        raise OptionError(name, value, "expected None: not available on a spatial arm yet "
-                                       "(flexarm docs spatial)")
-
-
-def _check_spatial_run(model, trajectory, controller, prescribed, callback, engine,
-                       base_motion, method) -> None:
-    _refuse("prescribed", prescribed, prescribed is not None)
-    _refuse("callback", "given", callback is not None)
-    _refuse("base_motion", "given", base_motion is not None)
+def _check_spatial_run(model, trajectory, controller, engine, base_motion, method) -> None:
+    if base_motion is not None:
+        raise OptionError("base_motion", "given", "expected None: a moving base is not "
+                                                  "available on a spatial arm yet (flexarm docs spatial)")
     if engine != "engine":
         raise OptionError("engine", engine, "expected 'engine' on a spatial arm (the generated "
                                             "C code is planar)")
-    if method not in ("auto", "dopri5", "radau"):
-        raise OptionError("method", method, "expected auto, dopri5 or radau on a spatial arm")
+    if method not in METHODS:
+        raise OptionError("method", method, f"expected one of {', '.join(METHODS)}")
     if trajectory is not None and not isinstance(trajectory, JointTrajectory):
         raise OptionError("trajectory", type(trajectory).__name__,
                           "expected a JointTrajectory (flexarm.sim.trajectory) or None")
@@ -94,19 +88,28 @@ def _check_spatial_run(model, trajectory, controller, prescribed, callback, engi
                           "built for this spatial arm by make_controller(model, ...)")
 
 
+def _integrator(method: str, failures: list):
+    """The compiled integrator of ``method``, the switching one (auto) or SciPy's BDF."""
+    if method == "auto":
+        return planar.Switching(integrate_spatial, integrate_spatial_radau, spatial_torques_along)
+    if method == "bdf":
+        return planar._bdf_integrator(failures, spatial_rhs, spatial_rhs_jacobian)
+    return COMPILED[method]
+
+
 def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = None,
                      controller: Controller | None = None, t_end: float = 1.0,
                      dt_out: float = 1e-3, q0=None, v0=None, rtol: float | None = None,
                      atol: float | None = None, prescribed=None, max_steps: int = 10_000_000,
                      progress=None, method: str = "auto", callback=None,
+                     control_rate: float = 1000.0,
                      max_deflection: float | None = planar.DIVERGENCE_LIMIT,
                      max_wall_s: float = 3600.0, engine: str = "engine",
                      base_motion=None) -> Result:
     """:func:`flexarm.sim.simulate.simulate` for a spatial arm (same parameters and Result;
     ``tip_xy`` and ``tip_rigid_xy`` are (nt, n, 3) world positions). Not yet on spatial arms:
-    ``prescribed``, ``callback``, ``base_motion``, engine 'generated', method 'bdf'."""
-    _check_spatial_run(model, trajectory, controller, prescribed, callback, engine, base_motion,
-                       method)
+    ``base_motion``, engine 'generated'."""
+    _check_spatial_run(model, trajectory, controller, engine, base_motion, method)
     n = model.n_links
     if not (np.isfinite(t_end) and t_end >= MIN_DURATION):
         raise OptionError("t_end", t_end, f"expected a finite end time >= {MIN_DURATION:g} s")
@@ -120,25 +123,34 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
     q0 = (np.concatenate([joint_angles(model, None), np.zeros(model.nq - n)]) if q0 is None
           else vector(model, q0, "q0").copy())
     v0 = np.zeros(model.nq) if v0 is None else vector(model, v0, "v0").copy()
-    controller = controller or Controller()
+    controller = planar._with_callback_table(controller or Controller(), callback, control_rate, n)
     trajectory = trajectory or JointTrajectory("hold", q0[:n], q0[:n], 1.0)
     planar._check_trajectory(trajectory, n)
-    args = spatial_loop_args(model, controller, trajectory)
+    prescribed = planar._check_prescribed(prescribed, n)
+    args = spatial_loop_args(model, controller, trajectory, prescribed)
     t_out = planar.output_times(t_end, dt_out)
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     atol_entries = (rtol * spatial_state_scales(model) if atol is None
                     else np.full(x.size, float(atol)))
-    integrate = (planar.Switching(integrate_spatial, integrate_spatial_radau, spatial_torques_along)
-                 if method == "auto" else COMPILED[method])
+    failures: list = []
+    integrate = _integrator(method, failures)
     jit_s = planar._warm_up(COMPILED.get(method, integrate_spatial), method, args, x, rtol,
                             atol_entries, spatial_torques_along)
     carry = planar.integrator_carry(method, x.size)
     started, started_cpu = time.perf_counter(), time.process_time()
-    rows, steps, status, reached, beyond = [x[None, :]], 0, STATUS_OK, 0.0, None
+    rows, torques, steps, status, reached, beyond = [x[None, :]], [], 0, STATUS_OK, 0.0, None
     chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
+    ticks = planar._control_ticks(t_end, control_rate) if callback is not None else ()
+    next_tick = 0
     if progress is not None:
         progress(0.0)
-    for grid, keep in planar._segments(t_out, trajectory.breakpoints + chunks):
+    for grid, keep in planar._segments(t_out, trajectory.breakpoints + chunks + ticks):
+        if callback is not None and (next_tick == 0 or (
+                next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
+            planar._hold_callback_torque(callback, grid[0], x, model, args)
+            next_tick += 1
+            if not torques:     # at t = 0, under the callback's first output
+                torques.append(_torques(grid[:1], x[None, :], args, n))
         x_seg = np.empty((grid.size, x.size))
         status, written, accepted, rejected, reached = integrate(
             args, x, grid, rtol, atol_entries, max_steps - steps, x_seg, carry)
@@ -148,7 +160,10 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
         beyond = _first_beyond(model, times, new_rows, max_deflection)
         if beyond is not None:
             status, new_rows = planar.STATUS_DIVERGED, new_rows[: beyond[3] + 1]
+            times = times[: beyond[3] + 1]
         rows.append(new_rows)
+        if callback is not None:   # torques now, while the held value is this segment's
+            torques.append(_torques(times, new_rows, args, n))
         if status != STATUS_OK:
             break
         x = x_seg[written - 1]
@@ -162,8 +177,8 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
     cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
-    torques = planar._torques(t_all, x_all, args, n, spatial_torques_along)
-    message = planar._status_message(model, status, reached, x_all, [], method, beyond,
+    torques = np.concatenate(torques) if callback is not None else _torques(t_all, x_all, args, n)
+    message = planar._status_message(model, status, reached, x_all, failures, method, beyond,
                                      max_deflection, max_wall_s)
     result = _result(model, t_all, x_all, torques, message)
     result.meta.update(
@@ -179,9 +194,13 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
         options=planar._options_record(trajectory, controller, dict(
             method=method, engine=engine, rtol=rtol, atol=atol, t_end=float(t_end),
             dt_out=float(dt_out), max_steps=int(max_steps), max_deflection=max_deflection,
-            max_wall_s=float(max_wall_s)), q0, v0, None, None, 0.0),
+            max_wall_s=float(max_wall_s)), q0, v0, prescribed, callback, control_rate),
         move_end_s=float(max(trajectory.breakpoints, default=0.0)))
     return result
+
+
+def _torques(t, x, args, n) -> np.ndarray:
+    return planar._torques(t, x, args, n, spatial_torques_along)
 
 
 def _first_beyond(model, times, rows, limit):
