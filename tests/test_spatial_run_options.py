@@ -139,8 +139,8 @@ def test_pose_mu_tip_with_mu_zero_is_joint_rate_feedback():
     torque is ``-J^T K_d J theta'`` whatever the links do, J (6, n) the rigid tip's velocity and
     angular velocity per joint rate. J here comes from the independent Lagrangian reference
     (forward-mode jets of its own kinematics), the torque from the compiled loop's z_j x r rows:
-    they agree to round-off (asserted 1e-10 relative); an error in the rotation rows, their
-    order or their sign breaks it."""
+    they agree to round-off (measured 2.4e-16, asserted 1e-12 relative); an error in the
+    rotation rows, their order or their sign breaks it."""
     from flexarm.sim.spatial_loop import spatial_loop_args, spatial_torques_along
     from reference.spatial_lagrange import SpatialLagrangianArm
 
@@ -157,7 +157,7 @@ def test_pose_mu_tip_with_mu_zero_is_joint_rate_feedback():
     J = SpatialLagrangianArm(model.spec).end_effector_jacobian(np.concatenate([TARGET, np.zeros(model.nq - 3)]))
     J = np.vstack([J[3:, :3], J[:3, :3]])
     expected = -J.T @ law.Kd @ J @ v[:3]
-    assert np.max(np.abs(torque[0] - expected)) < 1e-10 * np.max(np.abs(expected))
+    assert np.max(np.abs(torque[0] - expected)) < 1e-12 * np.max(np.abs(expected))
 
 
 def _no_gravity_waist():
@@ -171,10 +171,12 @@ def test_the_pose_loop_linearises_to_the_closed_loop_model_and_is_stable():
     (default gains, no feedforward). (a) Central differences of the compiled right-hand side
     about the rest point equal spatial_mu_tip_closed_loop's A, assembled from the engine's mass
     matrix, stiffness and task Jacobians (C_mu = [J, mu J_e] with the rotation rows): each
-    block within 1e-6 of its norm (differences at steps of 1e-7 of the state scale; the
-    rotation error log(R R_d^T) must linearise to J_w dtheta + mu J_ew dq_e). (b) With mu = 0
-    the output is collocated, so the loop is a passive plant under a PD: every pole in the
-    left half-plane; the default mu's loop too."""
+    block within 1e-9 of its largest entry (measured 2e-13: central differences at 1e-7 of the
+    state scale, truncation ~1e-14 relative; the rotation error log(R R_d^T) must linearise to
+    J_w dtheta + mu J_ew dq_e). (b) With mu = 0 the output is collocated, so the loop is a
+    passive plant under a PD: every pole in the left half-plane (largest real part -1.41 1/s);
+    the default mu's loop too (mu = 0.7 is not: +6.5 1/s, this arm's tip is far from a node of
+    its modes, J_alpha > 1)."""
     from flexarm.control.spatial import default_spatial_mu, spatial_mu_tip_closed_loop
     from flexarm.sim.spatial_loop import spatial_loop_args, spatial_rhs
 
@@ -199,7 +201,7 @@ def test_the_pose_loop_linearises_to_the_closed_loop_model_and_is_stable():
         for rows in (slice(0, nq), slice(nq, 2 * nq)):
             for cols in (slice(0, nq), slice(nq, 2 * nq)):
                 block = linear[rows, cols]
-                assert np.max(np.abs(A[rows, cols] - block)) <= 1e-6 * max(np.max(np.abs(block)), 1.0)
+                assert np.max(np.abs(A[rows, cols] - block)) <= 1e-9 * max(np.max(np.abs(block)), 1.0)
         if mu == 0.0:
             assert np.max(np.linalg.eigvals(linear).real) < 0.0
     law = _pose_law(model, None, trajectory)
@@ -262,8 +264,9 @@ def test_a_pose_mu_tip_run_diverges_where_its_linearised_loop_is_unstable():
 # ---------------------------------------------------------------------------------------------
 def test_to_xyz_moves_the_joints_to_where_the_rigid_tip_is_at_the_point():
     """plan_run(to_xyz=point): the target joint angles put the rigid end effector at the point
-    to 1e-9 m, measured by the independent Lagrangian reference's kinematics (the point is that
-    reference's tip at angles the solver does not see)."""
+    to 1e-9 m (measured 1.6e-16 m), measured by the independent Lagrangian reference's
+    kinematics (the point is that reference's tip at (60, 40, -70) deg; from zero the solver
+    finds the other elbow, (60, -30, 70) deg)."""
     from flexarm.control.plan import plan_run
     from reference.spatial_lagrange import SpatialLagrangianArm
 

@@ -209,7 +209,7 @@ def test_spatial_runs_refuse_what_they_cannot_do_yet():
         simulate(model, prescribed=[3])
     with pytest.raises(OptionError, match="shaper"):
         plan_run(model, to=TARGET, shaper="zz")
-    assert main(["simulate", "spatial_waist", "--snapshots", "x.png"]) == 2
+    assert main(["simulate", "spatial_waist", "--engine", "generated"]) == 2
 
 
 def test_the_rigid_feedforward_alone_drives_the_rigid_spatial_arm_along_the_reference():
