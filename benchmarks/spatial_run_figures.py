@@ -4,17 +4,19 @@
   rigid tip less the static sag at the target) after a 0.5 s quintic to (45, 30, -30) deg under
   the rigid feedforward alone, unshaped and with ZV / ZVD shapers on the first free mode at the
   target (from the spatial linearisation);
-- ``docs/figures/spatial-pose-mu-tip.png``: the end effector's distance from the target's rigid
-  tip and its rotation error under mu-tip on the 3-D position and on the 6-D pose (2 % modal
-  damping, default gains and mu, 1 s quintic);
+- ``docs/figures/spatial-pose-mu-tip.png``: the end effector's distance from its final rest
+  and its rotation from its final frame (the settling; the rest sits off the target's rigid tip
+  by the sag, about 20 mm and 1.8 deg, printed) under mu-tip on the 6-D pose (default mu, 0 here) and, with
+  mu = 0.1, on the pose and on the 3-D position (2 % modal damping, default gains, 1 s quintic);
 - ``docs/figures/spatial-snapshots.png``: ``flexarm simulate --snapshots`` of the pose run.
 
-Run: ``python benchmarks/spatial_run_figures.py`` (a few minutes on a fresh install: it
+Run: ``python benchmarks/spatial_run_figures.py [--pose-only]`` (a few minutes on a fresh install: it
 compiles the spatial closed loop).
 """
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -61,24 +63,26 @@ def pose_figure(model) -> None:
     target_q = np.concatenate([TARGET, np.zeros(model.nq - 3)])
     target_point, target_frame = spatial_tip_pose(model, data, target_q)
     fig, (top, bottom) = _pyplot().subplots(2, 1, figsize=(7, 6), sharex=True)
-    for task in ("position", "pose"):
-        plan = plan_run(model, to=TARGET, duration=1.0, t_end=4.0, controller="mu-tip",
-                        task=task, dt_out=0.01)
+    for task, mu in (("pose", None), ("pose", 0.1), ("position", 0.1)):
+        plan = plan_run(model, to=TARGET, duration=1.0, t_end=5.0, controller="mu-tip",
+                        task=task, mu=mu, dt_out=0.01)
         run = simulate(model, plan.trajectory, plan.controller, **plan.settings)
         frames = [spatial_tip_pose(model, data, q)[1] for q in run.q]
-        angle = np.array([_rotation_angle(R, target_frame) for R in frames])
-        distance = np.linalg.norm(run.tip_xy[:, -1] - target_point, axis=1)
-        print(f"mu-tip {task}: mu {plan.controller.mu:g}, final distance {1e3 * distance[-1]:.3f} "
-              f"mm, rotation {np.degrees(angle[-1]):.4f} deg, {run.meta['steps']} steps, "
-              f"audit {run.audit().max_percent:.2g} %")
-        top.semilogy(run.t, distance, label=f"{task} (mu = {plan.controller.mu:g})")
-        bottom.semilogy(run.t, np.degrees(angle), label=task)
-        if task == "pose":
+        angle = np.array([_rotation_angle(R, frames[-1]) for R in frames])
+        distance = np.linalg.norm(run.tip_xy[:, -1] - run.tip_xy[-1, -1], axis=1)
+        print(f"mu-tip {task}: mu {plan.controller.mu:g}, rest "
+              f"{1e3 * np.linalg.norm(run.tip_xy[-1, -1] - target_point):.3f} mm and "
+              f"{np.degrees(_rotation_angle(frames[-1], target_frame)):.4f} deg from the target, "
+              f"{run.meta['steps']} steps, audit {run.audit().max_percent:.2g} %")
+        label = f"{task}, mu = {plan.controller.mu:g}" + (" (default)" if mu is None else "")
+        top.semilogy(run.t[:-1], distance[:-1], label=label)
+        bottom.semilogy(run.t[:-1], np.degrees(angle[:-1]), label=label)
+        if mu is None:
             plot_spatial_snapshots(model, run, str(FIGURES / "spatial-snapshots.png"),
                                    title="spatial_waist, pose mu-tip, 1 s quintic")
-    top.set(ylabel="end effector to target [m]",
+    top.set(ylabel="end effector to its rest [m]",
             title="spatial_waist (2 % damping, gravity), mu-tip, 1 s quintic to (45, 30, -30) deg")
-    bottom.set(xlabel="t [s]", ylabel="tip rotation from target [deg]")
+    bottom.set(xlabel="t [s]", ylabel="tip rotation from its rest [deg]")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -87,7 +91,8 @@ def pose_figure(model) -> None:
 
 def main() -> None:
     spec = load_example("spatial_waist")
-    shaper_figure(build_spatial_model(spec))
+    if "--pose-only" not in sys.argv:
+        shaper_figure(build_spatial_model(spec))
     damped = tuple(replace(link, damping_ratio=0.02) if link.modes else link for link in spec.links)
     pose_figure(build_spatial_model(replace(spec, links=damped)))
 
