@@ -6,6 +6,7 @@ for small arms).
     forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out)   -> int status
     forward_dynamics_at_positions(...)   (same, with the position pass at q already in work)
     mass_matrix_route(...), articulated_route(...)                             (same arguments)
+    mass_matrix_at_positions(...), articulated_at_positions(...)   (one route, position pass done)
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from flexarm.jit import njit
 from flexarm.engine.layout import MASS_MATRIX_HEAD
 
 __all__ = ["PIVOT_RTOL", "ARTICULATED_FROM_NQ", "cholesky_solve", "forward_dynamics_kernel",
-           "forward_dynamics_at_positions", "mass_matrix_route", "articulated_route"]
+           "forward_dynamics_at_positions", "mass_matrix_route", "articulated_route",
+           "mass_matrix_at_positions", "articulated_at_positions"]
 
 ARTICULATED_FROM_NQ = 6
 """Arms with at least this many coordinates take the articulated-body route; smaller ones the
@@ -33,11 +35,12 @@ def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
     ``rhs = [tau; 0] - bias``, the mass pass, an in-place Cholesky factorisation and two
     triangular solves."""
     position_pass(ilink, flink, modal, glob, q, work)
-    return _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+    return mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
 @njit(cache=True)
-def _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+def mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+    """:func:`mass_matrix_route` with the position pass at q already in work."""
     nq = q.size
     a0x, a0y = root_acceleration(glob, work, True)   # the base state at the head of work
     rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
@@ -56,11 +59,12 @@ def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
     of work), then one backward and one forward sweep (the base's motion is all in the bias
     accelerations)."""
     position_pass(ilink, flink, modal, glob, q, work)
-    return _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+    return articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
 @njit(cache=True)
-def _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+def articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
+    """:func:`articulated_route` with the position pass at q already in work."""
     a0x, a0y = root_acceleration(glob, work, True)
     rnea_forward(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     return articulated_pass(ilink, flink, modal, glob, work, tau, out)
@@ -71,8 +75,8 @@ def forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau, ou
     """:func:`forward_dynamics_kernel` with the position pass at q already in work (the closed
     loop shares it with its tip kinematics)."""
     if q.size >= ARTICULATED_FROM_NQ:
-        return _articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
-    return _mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+        return articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
+    return mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
 @njit(cache=True)

@@ -9,9 +9,8 @@ tuples below (Numba compiles a NamedTuple as a struct: no Python, no positional 
     LoopArgs(ilink, flink, modal, glob, work,        the arm (flexarm.engine.layout) + workspace
              control=ControlArgs(...),               the controller law
              reference=ReferenceArgs(...),           the joint reference
-             prescribed, any_prescribed,             joints driven along the reference
              scratch=Scratch(...),                   preallocated vectors
-             forward_dynamics=None,                  or the generated C forward dynamics
+             forward_dynamics=Articulated(nq),       how the accelerations are found
              control_law=None,                       or the generated C controller law
              base=None)                              or the prescribed base motion
 
@@ -24,12 +23,15 @@ by the field's type when Numba compiles: on a fixed base (None) both compile to 
 ``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
 driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
 
-Engines: ``forward_dynamics`` and ``control_law`` None run the engine's kernels; ctypes functions
-(the generated ``fa_forward_dynamics`` and ``fa_control_law`` of
-:class:`flexarm.codegen.c_target.CompiledModel`) run the generated C instead. :func:`_accelerations`
-and :func:`_generated_law` pick one by the field's type when Numba compiles, so each engine is its own
-cached specialisation and the engine path has no branch; the C functions' addresses are read
-from the argument at run time, so one cache serves every arm.
+Engines: ``forward_dynamics`` names the route to the accelerations (:func:`loop_dynamics`): the
+engine's articulated-body recursion (:class:`Articulated`), its mass matrix (:class:`MassMatrix`,
+small arms), the mass matrix reduced to the free coordinates where joints are driven along the
+reference (:class:`Prescribed`), or a ctypes function, the generated ``fa_forward_dynamics`` of
+:class:`flexarm.codegen.c_target.CompiledModel`; ``control_law`` None runs the engine's controller
+law, a ctypes ``fa_control_law`` the generated C one. :func:`_accelerations` and
+:func:`_generated_law` pick one by the field's type when Numba compiles, so a run compiles the one
+route it takes, each is its own cached specialisation and the path has no branch; the C
+functions' addresses are read from the argument at run time, so one cache serves every arm.
 
 Speed: Numba counts references (an atomic add and subtract) to every array a variable takes
 from the nested named tuples, which cost the right-hand side about 1.5 us per call on the
@@ -49,8 +51,8 @@ import numpy as np
 from flexarm.choices import FEEDBACKS
 from flexarm.engine.base_motion import base_to_world, evaluate_base
 from flexarm.engine.energy import energy_pass
-from flexarm.engine.forward_dynamics import (cholesky_solve, forward_dynamics_at_positions,
-                                             forward_dynamics_kernel)
+from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_at_positions,
+                                             cholesky_solve, mass_matrix_at_positions)
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
                                    GRAVITY_X, GRAVITY_Y, JOINT_ANGLE, JOINT_KIND, JOINT_Q, LENGTH,
                                    N_MODES, OFF_DAMPING, Q0, ROOT_FX, ROOT_FY, ROOT_NZ)
@@ -64,7 +66,7 @@ from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
-           "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
+           "Articulated", "MassMatrix", "Prescribed", "loop_dynamics", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
 
 JOINT_PD, MU_TIP = FEEDBACKS.index("joint-pd"), FEEDBACKS.index("mu-tip")
@@ -125,6 +127,35 @@ class Scratch(NamedTuple):
     bias: np.ndarray              # (nq,) bias forces
 
 
+class Articulated(NamedTuple):
+    """``LoopArgs.forward_dynamics``: the engine's articulated-body recursion (O(bodies))."""
+    nq: int
+
+
+class MassMatrix(NamedTuple):
+    """``LoopArgs.forward_dynamics``: the engine's mass matrix and its Cholesky factors (the
+    faster route below ARTICULATED_FROM_NQ coordinates)."""
+    nq: int
+
+
+class Prescribed(NamedTuple):
+    """``LoopArgs.forward_dynamics`` where joints are driven along the reference: the engine's
+    mass matrix reduced to the free coordinates (and the torque the driven joints need)."""
+    mask: np.ndarray              # (n,) bool: the driven joints
+
+
+def loop_dynamics(nq: int, prescribed: np.ndarray, generated=None):
+    """The ``LoopArgs.forward_dynamics`` of an arm of nq coordinates with the joints of the
+    mask ``prescribed`` (n,) driven: Prescribed where any is (on the engine's kernels, as the
+    post-processing), else the generated C forward dynamics (a ctypes function) if given, else
+    the engine's faster route for nq. Numba compiles only the route named."""
+    if prescribed.any():
+        return Prescribed(prescribed)
+    if generated is not None:
+        return generated
+    return Articulated(nq) if nq >= ARTICULATED_FROM_NQ else MassMatrix(nq)
+
+
 class LoopArgs(NamedTuple):
     """Everything :func:`arm_rhs` reads."""
     ilink: np.ndarray
@@ -134,12 +165,10 @@ class LoopArgs(NamedTuple):
     work: np.ndarray
     control: ControlArgs
     reference: ReferenceArgs
-    prescribed: np.ndarray        # (n,) bool
-    any_prescribed: bool
     scratch: Scratch
-    forward_dynamics: object = None   # None: the engine; else fa_forward_dynamics (ctypes)
-    control_law: object = None        # None: the engine; else fa_control_law (ctypes)
-    base: object = None               # None: a fixed base; else BaseMotionArgs
+    forward_dynamics: object      # loop_dynamics(): Articulated, MassMatrix, Prescribed or ctypes
+    control_law: object = None    # None: the engine; else fa_control_law (ctypes)
+    base: object = None           # None: a fixed base; else BaseMotionArgs
 
 
 def make_scratch(n: int, nq: int) -> Scratch:
@@ -229,8 +258,8 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
         if inverse_dynamics and _same_rigid_chain(ilink, flink, rigid.ilink, rigid.flink):
             end_effector_from_positions(rigid.ilink, rigid.flink, rigid.modal, rigid.work,
                                         ref_rate, tips[2, e])
-        else:
-            link_tips(ilink, flink, modal, ref_theta, ref_rate, False, tips[2])
+        else:   # bool(): one compiled link_tips for this and along_the_run (not per literal)
+            link_tips(ilink, flink, modal, ref_theta, ref_rate, bool(False), tips[2])
         for r in range(2):
             rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
             rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
@@ -287,19 +316,19 @@ def _generated_law_of(control_law, q, v, control, scratch, tau):
 # ---------------------------------------------------------------------------------------------
 # dynamics with prescribed joints, the right-hand side and its Jacobian
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
-def _prescribed_accelerations(args, q, v, tau, out):
-    """Accelerations with the joints where ``args.prescribed[j]`` is set driven along the
-    reference acceleration; the torque those joints need is written into tau[j]. Returns 0 or a
-    Cholesky failure code."""
-    s = args.scratch
+def _prescribed_accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v,
+                              tau, out, positioned):
+    """Accelerations out with the joints of ``forward_dynamics.mask`` (a Prescribed) driven
+    along the reference acceleration; the torque those joints need is written into tau[j].
+    Returns 0 or a Cholesky failure code. (The implementation of :func:`_accelerations` and
+    :func:`_driven_torques` for Prescribed; it calls nothing inlined.)"""
+    s = scratch
     nq = q.size
-    prescribed, ref_acc, M = args.prescribed, s.ref_accel, s.mass
+    prescribed, ref_acc, M = forward_dynamics.mask, s.ref_accel, s.mass
     # the mass matrix's position pass at q serves the bias forces too
-    mass_matrix_kernel(args.ilink, args.flink, args.modal, args.glob, args.work, q, M)
-    a0x, a0y = root_acceleration(args.glob, args.work, True)
-    rnea_pass(args.ilink, args.flink, args.modal, args.glob, args.work, q, v, v, False, a0x, a0y,
-              True, s.bias)
+    mass_matrix_kernel(ilink, flink, modal, glob, work, q, M)
+    a0x, a0y = root_acceleration(glob, work, True)
+    rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, s.bias)
     nf = 0
     for i in range(nq):
         if not (i < prescribed.size and prescribed[i]):
@@ -329,27 +358,57 @@ def _prescribed_accelerations(args, q, v, tau, out):
     return status
 
 
-def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
-    """Accelerations acc (nq,) of the free arm under tau; returns 0 or a Cholesky failure code
-    (the engine's forward dynamics, on the position pass at q already in work when
-    ``positioned``; or the generated C when ``forward_dynamics`` is one)."""
+def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                   positioned):
+    """Accelerations acc (nq,) under tau, by the route ``forward_dynamics`` names
+    (:func:`loop_dynamics`); returns 0 or a Cholesky failure code. The engine's routes start
+    from the position pass at q, already in work when ``positioned``."""
+
+
+def _is_route(forward_dynamics, route):
+    """Whether the Numba type ``forward_dynamics`` is the named tuple class ``route``."""
+    return (isinstance(forward_dynamics, types.BaseNamedTuple)
+            and forward_dynamics.instance_class is route)
 
 
 @overload(_accelerations, inline="always")
-def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc,
+def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                       positioned):
-    if isinstance(forward_dynamics, types.NoneType):
-        def engine(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
-            if positioned:
-                return forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau,
-                                                     acc)
-            return forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, acc)
-        return engine
+    if _is_route(forward_dynamics, Prescribed):
+        return _prescribed_accelerations
+    if _is_route(forward_dynamics, Articulated) or _is_route(forward_dynamics, MassMatrix):
+        route = (articulated_at_positions if _is_route(forward_dynamics, Articulated)
+                 else mass_matrix_at_positions)
 
-    def generated(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc, positioned):
-        # q and v are unit-stride slices of the state; tau and acc are scratch vectors
-        return forward_dynamics(q.ctypes.data, v.ctypes.data, tau.ctypes.data, acc.ctypes.data)
-    return generated
+        def engine(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                   positioned):
+            if not positioned:
+                position_pass(ilink, flink, modal, glob, q, work)
+            return route(ilink, flink, modal, glob, work, q, v, tau, acc)
+        return engine
+    if isinstance(forward_dynamics, types.ExternalFunctionPointer):
+        def generated(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                      positioned):
+            # q and v are unit-stride slices of the state; tau and acc are scratch vectors
+            return forward_dynamics(q.ctypes.data, v.ctypes.data, tau.ctypes.data,
+                                    acc.ctypes.data)
+        return generated
+    return None
+
+
+def _driven_torques(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                    positioned):
+    """With Prescribed dynamics, the torque the driven joints need into tau (and the
+    accelerations into acc); nothing otherwise (chosen when Numba compiles)."""
+
+
+@overload(_driven_torques, inline="always")
+def _driven_torques_of(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                       positioned):
+    if _is_route(forward_dynamics, Prescribed):
+        return _prescribed_accelerations
+    return (lambda forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+            positioned: 0)
 
 
 def _move_base(base, t, work, control):
@@ -397,15 +456,13 @@ def _torques_and_accelerations(t, q, v, args, tau, acc):
     """Controller torques into tau and accelerations into acc; returns 0 or a Cholesky failure
     code. (The named tuples are unpacked here, once per evaluation, and leaves handed down:
     each nested tuple bound to a local costs reference counts on all its arrays.)"""
-    (ilink, flink, modal, glob, work, control, reference, prescribed, any_prescribed, scratch,
-     forward_dynamics, control_law, base) = args
+    (ilink, flink, modal, glob, work, control, reference, scratch, forward_dynamics, control_law,
+     base) = args
     _move_base(base, t, work, control)
     positioned = controller_torque(t, q, v, ilink, flink, modal, glob, work, control, reference,
                                    scratch, tau, control_law)
-    if any_prescribed:
-        return _prescribed_accelerations(args, q, v, tau, acc)
-    return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, q, v, tau, acc,
-                          positioned)
+    return _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau,
+                          acc, positioned)
 
 
 @njit_borrowing(cache=True)
@@ -455,10 +512,12 @@ def torques_along(t_out, x_out, args, torques):
     for k in range(t_out.size):
         q, v = x_out[k, :nq], x_out[k, nq: 2 * nq]
         _move_base(args.base, t_out[k], args.work, args.control)
-        controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal, args.glob,
-                          args.work, args.control, args.reference, scratch, tau, args.control_law)
-        if args.any_prescribed:      # the torque the driven joints need (no forward dynamics)
-            _prescribed_accelerations(args, q, v, tau, acc)
+        positioned = controller_torque(t_out[k], q, v, args.ilink, args.flink, args.modal,
+                                       args.glob, args.work, args.control, args.reference,
+                                       scratch, tau, args.control_law)
+        # the torque the driven joints need (no forward dynamics otherwise)
+        _driven_torques(args.forward_dynamics, args.ilink, args.flink, args.modal, args.glob,
+                        args.work, scratch, q, v, tau, acc, positioned)
         for j in range(tau.size):
             torques[k, j] = tau[j]
 
@@ -499,8 +558,9 @@ def _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, r
         v = x[k, nq: 2 * nq]
         evaluate_base(base.shapes, base.knots, base.splines, base.counts, t[k], state)
         energy_pass(ilink, flink, modal, glob, state, q, v, energies[k])
-        link_tips(ilink, flink, modal, q, v, True, tips[k])
-        link_tips(ilink, flink, modal, q, v, False, rigid[k])
+        for rigid_pass in range(2):   # a run-time flag: one compiled link_tips for both
+            deflected = rigid_pass == 0
+            link_tips(ilink, flink, modal, q, v, deflected, tips[k] if deflected else rigid[k])
         if base.moving:
             base_to_world(state, tips[k])
             base_to_world(state, rigid[k])

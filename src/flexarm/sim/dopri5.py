@@ -186,8 +186,9 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
     while counters[0] < nt and t_out[counters[0]] <= t_new:
         _dense_output(k, x, x_new, h, (t_out[counters[0]] - t) / h, x_out[counters[0]])
         counters[0] += 1
-    x[:] = x_new
-    k[0, :] = k[6, :]
+    for i in range(x.size):   # element loops: a slice assignment compiles Numba's shape check
+        x[i] = x_new[i]       # and its formatted error message
+        k[0, i] = k[6, i]
     counters[1] += 1
     if not _all_finite(x) or not _all_finite(k[0]):
         return STATUS_NONFINITE, t_new, h
@@ -198,7 +199,8 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
 def begin_run(x0, t_out, x_out):
     """What every driver loop starts from: (x, stage, counters, t, t_end), with the first
     output row written. counters = [written, accepted, rejected]."""
-    x_out[0, :] = x0
+    for i in range(x0.size):
+        x_out[0, i] = x0[i]
     counters = np.zeros(3, dtype=np.int64)
     counters[0] = 1
     return x0.copy(), np.empty(x0.size), counters, t_out[0], t_out[-1]
