@@ -20,6 +20,7 @@ from flexarm.arm.spec import BaseMotion, MotionChannel
 from flexarm.errors import ModelError
 from flexarm.engine.layout import (BASE_ANGLE, BASE_AX, BASE_STATE, BASE_STATE_SIZE, BASE_VX,
                                    BASE_VY, BASE_W, BASE_X, BASE_Y)
+from flexarm.engine.tables import interval_of
 from flexarm.jit import njit
 
 __all__ = ["BaseState", "BaseMotionArgs", "pack_base_motion", "base_state", "evaluate_base",
@@ -94,7 +95,7 @@ def _table(knots, splines, count, t):
         last = splines[count - 2]
         h = knots[count - 1] - knots[count - 2]
         return ((last[0] * h + last[1]) * h + last[2]) * h + last[3], 0.0, 0.0
-    i = np.searchsorted(knots[:count], t) - 1
+    i = interval_of(knots, count, t)
     c = splines[i]
     h = t - knots[i]
     return (((c[0] * h + c[1]) * h + c[2]) * h + c[3], (3.0 * c[0] * h + 2.0 * c[1]) * h + c[2],

@@ -59,6 +59,7 @@ from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.positions import position_pass
 from flexarm.engine.rnea import rnea_kernel, rnea_pass, root_acceleration
+from flexarm.engine.tables import interval_of
 from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_tip_and_jacobian
 from flexarm.jit import njit, njit_borrowing, overload, types
 from flexarm.sim import radau
@@ -190,7 +191,7 @@ def _interp_row(times, table, t, j):
         return table[0, j]
     if t >= times[k - 1]:
         return table[k - 1, j]
-    i = np.searchsorted(times, t) - 1
+    i = interval_of(times, k, t)
     u = (t - times[i]) / (times[i + 1] - times[i])
     return (1.0 - u) * table[i, j] + u * table[i + 1, j]
 
@@ -317,8 +318,8 @@ def _generated_law_of(control_law, q, v, control, scratch, tau):
 # dynamics with prescribed joints, the right-hand side and its Jacobian
 # ---------------------------------------------------------------------------------------------
 def _prescribed_accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v,
-                              tau, out, positioned):
-    """Accelerations out with the joints of ``forward_dynamics.mask`` (a Prescribed) driven
+                              tau, acc, positioned):
+    """Accelerations acc with the joints of ``forward_dynamics.mask`` (a Prescribed) driven
     along the reference acceleration; the torque those joints need is written into tau[j].
     Returns 0 or a Cholesky failure code. (The implementation of :func:`_accelerations` and
     :func:`_driven_torques` for Prescribed; it calls nothing inlined.)"""
@@ -346,14 +347,14 @@ def _prescribed_accelerations(forward_dynamics, ilink, flink, modal, glob, work,
     status = cholesky_solve(s.reduced_mass, nf, s.reduced_rhs)
     for j in range(prescribed.size):
         if prescribed[j]:
-            out[j] = ref_acc[j]
+            acc[j] = ref_acc[j]
     for a in range(nf):
-        out[s.free[a]] = s.reduced_rhs[a]
+        acc[s.free[a]] = s.reduced_rhs[a]
     for j in range(prescribed.size):
         if prescribed[j]:
             total = s.bias[j]
             for k in range(nq):
-                total += M[j, k] * out[k]
+                total += M[j, k] * acc[k]
             tau[j] = total
     return status
 
@@ -544,9 +545,40 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 @njit(cache=True)
 def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
     """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
-    row (times t (nt,), on the base motion ``base``)."""
+    row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
+    base, which compiles no base motion)."""
     _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid,
                         np.zeros(BASE_STATE_SIZE))
+
+
+def _base_at(base, t, state):
+    """The base state at time t into state (left as it is, zero, on a fixed base: ``base``
+    None)."""
+
+
+@overload(_base_at, inline="always")
+def _base_at_of(base, t, state):
+    if isinstance(base, types.NoneType):
+        return lambda base, t, state: None
+    return lambda base, t, state: evaluate_base(base.shapes, base.knots, base.splines,
+                                                base.counts, t, state)
+
+
+def _tips_to_world(base, state, tips, rigid):
+    """Tip rows from the base frame into the world's where the base moves (nothing on a fixed
+    base, ``base`` None)."""
+
+
+@overload(_tips_to_world, inline="always")
+def _tips_to_world_of(base, state, tips, rigid):
+    if isinstance(base, types.NoneType):
+        return lambda base, state, tips, rigid: None
+
+    def turn(base, state, tips, rigid):
+        if base.moving:
+            base_to_world(state, tips)
+            base_to_world(state, rigid)
+    return turn
 
 
 @njit_borrowing(cache=True)
@@ -556,11 +588,9 @@ def _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, r
     for k in range(x.shape[0]):
         q = x[k, :nq]
         v = x[k, nq: 2 * nq]
-        evaluate_base(base.shapes, base.knots, base.splines, base.counts, t[k], state)
+        _base_at(base, t[k], state)
         energy_pass(ilink, flink, modal, glob, state, q, v, energies[k])
         for rigid_pass in range(2):   # a run-time flag: one compiled link_tips for both
             deflected = rigid_pass == 0
             link_tips(ilink, flink, modal, q, v, deflected, tips[k] if deflected else rigid[k])
-        if base.moving:
-            base_to_world(state, tips[k])
-            base_to_world(state, rigid[k])
+        _tips_to_world(base, state, tips[k], rigid[k])

@@ -660,8 +660,7 @@ def _result(model: Model, args, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
     energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
-    base = pack_base_motion(None) if args.base is None else args.base
-    along_the_run(*model.kernel_args, base, t, x, energies, tips, rigid)
+    along_the_run(*model.kernel_args, args.base, t, x, energies, tips, rigid)
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
     curvatures = kinematics.root_curvatures(model, q)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from flexarm.choices import PROFILES
+from flexarm.engine.tables import interval_of
 from flexarm.jit import njit
 
 from flexarm.errors import OptionError
@@ -72,7 +73,7 @@ def _table(times, values, rates, accels, t, j):
         return values[0, j], rates[0, j], accels[0, j]
     if t >= times[n - 1]:
         return values[n - 1, j], rates[n - 1, j], accels[n - 1, j]
-    k = np.searchsorted(times, t) - 1
+    k = interval_of(times, n, t)
     h = times[k + 1] - times[k]
     u = (t - times[k]) / h
     p0, p1 = values[k, j], values[k + 1, j]
