@@ -66,7 +66,7 @@ def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
 def articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     """:func:`articulated_route` with the position pass at q already in work."""
     a0x, a0y = root_acceleration(glob, work, True)
-    rnea_forward(ilink, flink, modal, glob, work, q, v, v, bool(False), a0x, a0y, True, out)
+    rnea_forward(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     return articulated_pass(ilink, flink, modal, glob, work, tau, out)
 
 

@@ -109,9 +109,9 @@ def rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with
     own inertial loads into work (W_WDD, W_AX, W_TAX, W_FX, W_N, W_PSIDD, ...), the link's own
     elastic generalised forces (+ K q + D v if with_kd) into out[Q0 + j].
 
-    ``use_a`` (False: a = 0, the bias) reaches it as a run-time flag (its callers pass
-    ``bool(...)``, not a constant): one compiled recursion serves inverse dynamics and the bias
-    of forward dynamics, where a constant would compile one for each."""
+    ``use_a`` reaches it as a constant (a compiled recursion for each value): False, the bias of
+    forward dynamics, drops the acceleration terms, which a run-time flag would keep (forward
+    dynamics 1.15 -> 1.76 us on the Damaren arm)."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
     complete = glob[COMPLETE_MOTOR] > 0.5
@@ -255,7 +255,7 @@ def rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with
 @njit(cache=True)
 def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
     """The forward recursion, then the backward one: out <- the generalised forces."""
-    rnea_forward(ilink, flink, modal, glob, work, q, v, a, bool(use_a), a0x, a0y, with_kd, out)
+    rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out)
     complete = glob[COMPLETE_MOTOR] > 0.5
     nl = ilink.shape[0]
     fx = 0.0
