@@ -317,15 +317,14 @@ def _generated_law_of(control_law, q, v, control, scratch, tau):
 # ---------------------------------------------------------------------------------------------
 # dynamics with prescribed joints, the right-hand side and its Jacobian
 # ---------------------------------------------------------------------------------------------
-def _prescribed_accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v,
-                              tau, acc, positioned):
-    """Accelerations acc with the joints of ``forward_dynamics.mask`` (a Prescribed) driven
-    along the reference acceleration; the torque those joints need is written into tau[j].
-    Returns 0 or a Cholesky failure code. (The implementation of :func:`_accelerations` and
-    :func:`_driven_torques` for Prescribed; it calls nothing inlined.)"""
-    s = scratch
+@njit_borrowing(cache=True)
+def _prescribed_accelerations(prescribed, ilink, flink, modal, glob, work, s, q, v, tau, acc):
+    """Accelerations acc with the joints of the mask ``prescribed`` (n,) driven along the
+    reference acceleration (in the scratch s); the torque those joints need is written into
+    tau[j]. Returns 0 or a Cholesky failure code. (Compiled on its own, for Prescribed
+    dynamics only: inlined through the overloads below it computed nothing, Numba 0.68.)"""
     nq = q.size
-    prescribed, ref_acc, M = forward_dynamics.mask, s.ref_accel, s.mass
+    ref_acc, M = s.ref_accel, s.mass
     # the mass matrix's position pass at q serves the bias forces too
     mass_matrix_kernel(ilink, flink, modal, glob, work, q, M)
     a0x, a0y = root_acceleration(glob, work, True)
@@ -359,6 +358,13 @@ def _prescribed_accelerations(forward_dynamics, ilink, flink, modal, glob, work,
     return status
 
 
+def _prescribed(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
+                positioned):
+    """The implementation of :func:`_accelerations` and :func:`_driven_torques` for Prescribed."""
+    return _prescribed_accelerations(forward_dynamics.mask, ilink, flink, modal, glob, work,
+                                     scratch, q, v, tau, acc)
+
+
 def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                    positioned):
     """Accelerations acc (nq,) under tau, by the route ``forward_dynamics`` names
@@ -376,7 +382,7 @@ def _is_route(forward_dynamics, route):
 def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                       positioned):
     if _is_route(forward_dynamics, Prescribed):
-        return _prescribed_accelerations
+        return _prescribed
     if _is_route(forward_dynamics, Articulated) or _is_route(forward_dynamics, MassMatrix):
         route = (articulated_at_positions if _is_route(forward_dynamics, Articulated)
                  else mass_matrix_at_positions)
@@ -407,7 +413,7 @@ def _driven_torques(forward_dynamics, ilink, flink, modal, glob, work, scratch, 
 def _driven_torques_of(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                        positioned):
     if _is_route(forward_dynamics, Prescribed):
-        return _prescribed_accelerations
+        return _prescribed
     return (lambda forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
             positioned: 0)
 
