@@ -1,6 +1,6 @@
 """First run and start-up of ``flexarm simulate`` as a user measures it (prints figures; not a test).
 
-    .venv/bin/python benchmarks/bench_startup.py [--warm-only] [--repeats N]
+    .venv/bin/python benchmarks/bench_startup.py [--warm-only] [--repeats N] [--compile-profile]
 
 The case is the command line's default (joint PD, method 'auto') on Damaren's L shape::
 
@@ -18,6 +18,11 @@ The case is the command line's default (joint PD, method 'auto') on Damaren's L 
    modules, Numba's first dispatch, then planning and loading the compiled code).
 3. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
    (``python -X importtime``, one process, microseconds as Python prints them).
+
+4. **Compile profile** (``--compile-profile`` alone): one first run (Radau aside) with Numba's
+   compile events timed in CPU seconds: each top-level compiled function (called from Python,
+   with all it compiles), and the functions with the most CPU of their own (typing, lowering
+   and LLVM of that function, less what it compiles inside; ``xN``: N specialisations).
 
 On a machine shared with other jobs, CPU seconds are the figure to compare (wall clock waits
 for the other jobs); CPU seconds at the first integration step is the start-up.
@@ -79,6 +84,58 @@ PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, numpy)", "numba",
                "flexarm's simulate modules", "Numba's first dispatch (registries, scipy.linalg)")
 
 
+# the child of the compile profile: Numba's compile events, CPU seconds, nested
+PROFILE = """
+import sys, time, collections
+from numba.core import event
+stack, rows = [], []
+class Timer(event.Listener):
+    def on_start(self, ev):
+        f = ev.data["dispatcher"].py_func
+        stack.append([f.__module__ + "." + f.__qualname__, time.process_time(), 0.0])
+    def on_end(self, ev):
+        name, start, inner = stack.pop()
+        spent = time.process_time() - start
+        if stack:
+            stack[-1][2] += spent
+        rows.append((name, spent, spent - inner, len(stack)))
+event.register("numba:compile", Timer())
+import contextlib, io
+from flexarm.cli.main import main
+started = time.process_time()
+with contextlib.redirect_stdout(io.StringIO()):   # the run's own summary
+    try:
+        main(sys.argv[1:])
+    except SystemExit:
+        pass
+print(f"process CPU {time.process_time():.1f} s, of which the command {time.process_time() - started:.1f} s;"
+      f" {len(rows)} compiles of {len({r[0] for r in rows})} functions")
+print("top-level compiled functions (CPU s, with what they compile):")
+for name, spent, own, depth in rows:
+    if depth == 0:
+        print(f"  {spent:6.2f}  {name}")
+own = collections.defaultdict(lambda: [0, 0.0])
+for name, spent, mine, depth in rows:
+    own[name][0] += 1
+    own[name][1] += mine
+print("most CPU of their own (s):")
+for name, (count, mine) in sorted(own.items(), key=lambda item: -item[1][1])[:15]:
+    print(f"  {mine:6.2f}  x{count}  {name}")
+"""
+
+
+def compile_profile() -> None:
+    """Print the compile profile of one first run (an empty cache, Radau compiled aside)."""
+    folder = tempfile.mkdtemp(prefix="flexarm-numba-")
+    try:
+        done = subprocess.run([sys.executable, "-c", PROFILE, *CASE],
+                              env=dict(os.environ, NUMBA_CACHE_DIR=folder), capture_output=True,
+                              text=True, check=True)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    print(done.stdout, end="")
+
+
 def phases(env: dict, repeats: int) -> list[float]:
     """The CPU seconds of each of PHASE_NAMES, min over ``repeats`` processes."""
     runs = []
@@ -122,6 +179,9 @@ def main(argv: list[str]) -> int:
     repeats = int(argv[argv.index("--repeats") + 1]) if "--repeats" in argv else 5
     cache = os.environ.get("NUMBA_CACHE_DIR")
     print(f"case: flexarm {' '.join(CASE)}")
+    if "--compile-profile" in argv:
+        compile_profile()
+        return 0
     made = []
     if "--warm-only" not in argv:
         for serial in (True, False):
