@@ -20,6 +20,7 @@ from flexarm.arm.spec import BaseMotion, MotionChannel
 from flexarm.errors import ModelError
 from flexarm.engine.layout import (BASE_ANGLE, BASE_AX, BASE_STATE, BASE_STATE_SIZE, BASE_VX,
                                    BASE_VY, BASE_W, BASE_X, BASE_Y)
+from flexarm.engine.tables import interval_of
 from flexarm.jit import njit
 
 __all__ = ["BaseState", "BaseMotionArgs", "pack_base_motion", "base_state", "evaluate_base",
@@ -83,24 +84,6 @@ def pack_base_motion(motion: BaseMotion | None) -> BaseMotionArgs:
         splines[c, :coefficients.shape[0]] = coefficients
     moving = bool(np.any(shapes) or np.any(counts))
     return BaseMotionArgs(shapes, knots, splines, counts, moving)
-
-
-@njit(cache=True)
-def interval_of(knots, count, t):
-    """The k with ``knots[k] < t <= knots[k + 1]`` for ``knots[0] < t < knots[count - 1]``
-    (knots non-decreasing): ``np.searchsorted(knots[:count], t) - 1``, by bisection.
-
-    NumPy's searchsorted would give the same index, but a cached kernel that calls it makes
-    every process import Numba's array-math module, and with it all of scipy.linalg (about
-    0.1 s of CPU at each start-up)."""
-    low, high = 0, count - 1      # knots[low] < t <= knots[high]
-    while high - low > 1:
-        middle = (low + high) // 2
-        if knots[middle] < t:
-            low = middle
-        else:
-            high = middle
-    return low
 
 
 @njit(cache=True)

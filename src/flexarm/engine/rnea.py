@@ -107,7 +107,11 @@ def stiffening_rates(ilink, modal, work, i, v, wd):
 def rnea_forward(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd, out):
     """The forward recursion (docs/dynamics.md sections 4-5): every body's accelerations and its
     own inertial loads into work (W_WDD, W_AX, W_TAX, W_FX, W_N, W_PSIDD, ...), the link's own
-    elastic generalised forces (+ K q + D v if with_kd) into out[Q0 + j]."""
+    elastic generalised forces (+ K q + D v if with_kd) into out[Q0 + j].
+
+    ``use_a`` reaches it as a constant (a compiled recursion for each value): False, the bias of
+    forward dynamics, drops the acceleration terms, which a run-time flag would keep (forward
+    dynamics 1.15 -> 1.76 us on the Damaren arm)."""
     nl = ilink.shape[0]
     stiff = glob[STIFFENING] > 0.5
     complete = glob[COMPLETE_MOTOR] > 0.5

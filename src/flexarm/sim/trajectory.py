@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from flexarm.choices import PROFILES
-from flexarm.engine.base_motion import interval_of
+from flexarm.engine.tables import interval_of
 from flexarm.jit import njit
 
 from flexarm.errors import OptionError
