@@ -52,7 +52,7 @@ from flexarm.choices import FEEDBACKS
 from flexarm.engine.base_motion import base_to_world, evaluate_base
 from flexarm.engine.energy import energy_pass
 from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_at_positions,
-                                             cholesky_solve, mass_matrix_at_positions)
+                                             mass_matrix_at_positions)
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
                                    GRAVITY_X, GRAVITY_Y, JOINT_ANGLE, JOINT_KIND, JOINT_Q, LENGTH,
                                    N_MODES, OFF_DAMPING, Q0, ROOT_FX, ROOT_FY, ROOT_NZ)
@@ -64,6 +64,7 @@ from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_ti
 from flexarm.jit import njit, njit_borrowing, overload, types
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
+from flexarm.sim.prescribed import solve_with_prescribed
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
@@ -323,39 +324,12 @@ def _prescribed_accelerations(prescribed, ilink, flink, modal, glob, work, s, q,
     reference acceleration (in the scratch s); the torque those joints need is written into
     tau[j]. Returns 0 or a Cholesky failure code. (Compiled on its own, for Prescribed
     dynamics only: inlined through the overloads below it computed nothing, Numba 0.68.)"""
-    nq = q.size
-    ref_acc, M = s.ref_accel, s.mass
     # the mass matrix's position pass at q serves the bias forces too
-    mass_matrix_kernel(ilink, flink, modal, glob, work, q, M)
+    mass_matrix_kernel(ilink, flink, modal, glob, work, q, s.mass)
     a0x, a0y = root_acceleration(glob, work, True)
     rnea_pass(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, s.bias)
-    nf = 0
-    for i in range(nq):
-        if not (i < prescribed.size and prescribed[i]):
-            s.free[nf] = i
-            nf += 1
-    for a in range(nf):
-        i = s.free[a]
-        total = -s.bias[i] + (tau[i] if i < tau.size else 0.0)
-        for j in range(prescribed.size):
-            if prescribed[j]:
-                total -= M[i, j] * ref_acc[j]
-        s.reduced_rhs[a] = total
-        for b in range(nf):
-            s.reduced_mass[a * nf + b] = M[i, s.free[b]]
-    status = cholesky_solve(s.reduced_mass, nf, s.reduced_rhs)
-    for j in range(prescribed.size):
-        if prescribed[j]:
-            acc[j] = ref_acc[j]
-    for a in range(nf):
-        acc[s.free[a]] = s.reduced_rhs[a]
-    for j in range(prescribed.size):
-        if prescribed[j]:
-            total = s.bias[j]
-            for k in range(nq):
-                total += M[j, k] * acc[k]
-            tau[j] = total
-    return status
+    return solve_with_prescribed(s.mass, s.bias, prescribed, s.ref_accel, tau, acc, s.free,
+                                 s.reduced_rhs, s.reduced_mass)
 
 
 def _prescribed(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
