@@ -23,10 +23,12 @@ def random_inertia(rng, scale: float) -> tuple[float, ...]:
 
 def random_spatial_arm(n_links: int, modes, seed: int = 0, motors: bool = True,
                        damping: float = 0.0, mode_kind: str = "clamped-tip",
-                       stiffness: float = 1.0) -> ArmSpec:
+                       stiffness: float = 1.0, prismatic=(), base=None) -> ArmSpec:
     """A spatial arm of ``n_links`` links, ``modes = (in-plane, out-of-plane, torsion)`` per link
     (one triple for all links, or one per link), random axes, mounts, 3x3 tip and root bodies,
-    geared motors and a 3-D gravity; ``stiffness`` scales EI, EI_y and GJ."""
+    geared motors and a 3-D gravity; ``stiffness`` scales EI, EI_y and GJ. ``prismatic``: the
+    (0-based) links whose joints slide along their random axis; ``base``: the modes triple of a
+    flexible base (None: a rigid one)."""
     rng = np.random.default_rng(seed)
     per_link = [modes] * n_links if np.ndim(modes[0]) == 0 else list(modes)
     links = []
@@ -44,11 +46,29 @@ def random_spatial_arm(n_links: int, modes, seed: int = 0, motors: bool = True,
                               modes_out_of_plane=nz, torsion_modes=nt)
         links.append(Link(length=length, EI=EI, mass=mass, modes=ny, mode_kind=mode_kind,
                           damping_ratio=damping, motor=motor, spatial=spatial,
+                          joint="prismatic" if i in prismatic else "revolute",
                           tip=TipBody(mass=rng.uniform(0.1, 0.5), inertia_matrix=random_inertia(rng, 2e-3)),
                           root=TipBody(mass=rng.uniform(0.0, 0.3), inertia_matrix=random_inertia(rng, 1e-3))))
     payload = Payload(mass=0.3, inertia_matrix=random_inertia(rng, 1e-3))
     gravity = tuple(float(g) for g in rng.normal(size=3) * 4.0)
-    return ArmSpec(links=tuple(links), gravity=gravity, payload=payload, space="spatial")
+    return ArmSpec(links=tuple(links), gravity=gravity, payload=payload, space="spatial",
+                   base=None if base is None else random_base(rng, base, mode_kind, damping, stiffness))
+
+
+def random_base(rng, modes, mode_kind: str = "clamped-tip", damping: float = 0.0,
+                stiffness: float = 1.0) -> Link:
+    """A flexible base (a clamped link: no joint, no motor, no root body) with ``modes = (in-plane,
+    out-of-plane, torsion)``, a random mounting and a 3x3 tip body."""
+    ny, nz, nt = modes
+    length, mass = rng.uniform(0.4, 1.0), rng.uniform(1.0, 4.0)
+    EI = stiffness * rng.uniform(200.0, 1000.0)
+    spatial = SpatialLink(mount_rpy=tuple(rng.uniform(-0.6, 0.6, size=3)),
+                          EI_y=EI * rng.uniform(0.5, 3.0), GJ=EI * rng.uniform(0.3, 1.0),
+                          polar_mass=mass / length * rng.uniform(2e-3, 2e-2),
+                          modes_out_of_plane=nz, torsion_modes=nt)
+    return Link(length=length, EI=EI, mass=mass, modes=ny, mode_kind=mode_kind, damping_ratio=damping,
+                spatial=spatial, joint_angle=float(rng.uniform(-1.0, 1.0)),
+                tip=TipBody(mass=rng.uniform(0.1, 0.5), inertia_matrix=random_inertia(rng, 2e-3)))
 
 
 def random_state(nq: int, seed: int, scale: float = 0.3):

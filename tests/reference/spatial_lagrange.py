@@ -129,20 +129,29 @@ def _inertia(body) -> np.ndarray:
 # One link's data
 # --------------------------------------------------------------------------------------------
 class _Link:
-    """Quadrature, shapes and stiffness of one link (own rules, not the engine's)."""
+    """Quadrature, shapes and stiffness of one link, or of the flexible base (``i = -1``: no
+    joint, joint 1's stator among its tip bodies); own rules, not the engine's."""
 
     def __init__(self, spec: ArmSpec, i: int, offset: int, stiffening: bool, n_quad: int):
         links = spec.links
-        link = links[i]
+        link = spec.base if i < 0 else links[i]
         sp = link.spatial or SpatialLink()
+        self.kind = "fixed" if i < 0 else link.joint
         self.l, self.rho = float(link.length), float(link.mass_per_length)
         self.polar = float(sp.polar_mass)
-        self.axis = np.asarray(sp.axis, float)
         c, s = np.cos(link.joint_angle), np.sin(link.joint_angle)
         self.mount = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ _rpy(sp.mount_rpy)
+        # the slide of a prismatic joint: its axis (link frame), for a planar link the mounting
+        # frame's x axis seen from the link turned by joint_angle; its rotor spins about the link
+        # frame's z axis (the planar engine's: it turns with the mounting frame, plus N d)
+        if link.spatial is None and self.kind == "prismatic":
+            self.axis = np.array([c, -s, 0.0])
+        else:
+            self.axis = np.asarray(sp.axis, float) / np.linalg.norm(sp.axis)
+        self.rotor_axis = self.axis if self.kind == "revolute" else np.array([0.0, 0.0, 1.0])
         self.tip_m, self.tip_I = 0.0, np.zeros((3, 3))
-        for body in (link.tip, links[i + 1].motor if i + 1 < len(links) else None,
-                     spec.payload if i == len(links) - 1 else None):
+        stator = links[0].motor if i < 0 else (links[i + 1].motor if i + 1 < len(links) else None)
+        for body in (link.tip, stator, spec.payload if i == len(links) - 1 else None):
             if body is None:
                 continue
             if hasattr(body, "stator_mass"):
@@ -155,6 +164,7 @@ class _Link:
         self.root_I = _inertia(link.root)
         self.rotor = link.motor.rotor_inertia if link.motor is not None else 0.0
         self.ratio = link.motor.gear_ratio if link.motor is not None else 1.0
+        self.joint = i
         self.ny, self.nz, self.nt = int(link.modes), int(sp.modes_out_of_plane), int(sp.torsion_modes)
         self.offset = offset
         self.x, w = _gauss(0.0, self.l, n_quad)
@@ -212,7 +222,9 @@ class _Link:
 # --------------------------------------------------------------------------------------------
 class SpatialLagrangianArm:
     """Reference dynamics of a spatial ArmSpec (a planar spec is read as a spatial arm in the
-    x-y plane). Coordinates ``q = (theta_1..theta_n, [q_y, q_z, q_t] of link 1, ...)``.
+    x-y plane), revolute and prismatic joints, optionally on a flexible base. Coordinates ``q =
+    (theta_1..theta_n, [q_y, q_z, q_t] of the base, of link 1, ...)`` (a prismatic joint's
+    theta is its travel along its axis, in m).
 
     Parameters
     ----------
@@ -231,8 +243,8 @@ class SpatialLagrangianArm:
         g[:len(spec.gravity)] = spec.gravity
         self.gravity = g
         offset = self.n_links
-        self.links = []
-        for i in range(self.n_links):
+        self.links = []                                 # the chain: the flexible base first
+        for i in ([-1] if spec.base is not None else []) + list(range(self.n_links)):
             link = _Link(spec, i, offset, geometric_stiffening, n_quad)
             self.links.append(link)
             offset += link.ny + link.nz + link.nt
@@ -249,14 +261,18 @@ class SpatialLagrangianArm:
         particles, rigid = [], []
         R = _const(np.eye(3), qj)
         origin = _const(np.zeros(3), qj)
-        for i, L in enumerate(self.links):
-            theta = qj[i]
+        for L in self.links:
+            theta = qj[L.joint] if L.kind != "fixed" else _const(0.0, qj)
             mount = _matmul(R, L.mount, qj)                            # the joint's stator frame
             if L.rotor and self.complete:
-                rotor = _matmul(mount, _axis_rotation(L.axis, theta * L.ratio, qj), qj)
-                n = L.axis / np.linalg.norm(L.axis)
+                rotor = _matmul(mount, _axis_rotation(L.rotor_axis, theta * L.ratio, qj), qj)
+                n = L.rotor_axis
                 rigid.append((rotor, L.rotor * np.outer(n, n)))
-            R = _matmul(mount, _axis_rotation(L.axis, theta, qj), qj)
+            if L.kind == "revolute":
+                R = _matmul(mount, _axis_rotation(L.axis, theta, qj), qj)
+            else:                                  # the link slides by theta along its axis
+                R = mount
+                origin = origin + _matvec(R, theta * L.axis, qj)
             qy = qj[L.offset:L.offset + L.ny]
             qz = qj[L.offset + L.ny:L.offset + L.ny + L.nz]
             qt = qj[L.offset + L.ny + L.nz:L.offset + L.ny + L.nz + L.nt]
@@ -339,7 +355,8 @@ class SpatialLagrangianArm:
             M += np.einsum("ipa,pab,jpb->ij", lead, np.broadcast_to(Ib, R.val.shape).reshape(-1, 3, 3), lead)
             h += np.einsum("ipa,pa->i", lead, load.reshape(-1, 3))
             T += 0.5 * float(np.sum(w * Iw))
-        for i, L in enumerate(self.links):
+        for L in self.links:
+            i = L.joint
             if L.rotor and not self.complete:
                 M[i, i] += L.ratio**2 * L.rotor
                 T += 0.5 * L.ratio**2 * L.rotor * float(np.asarray(v)[i]) ** 2 if v is not None else 0.0

@@ -271,7 +271,8 @@ class ArmSpec:
     @property
     def nq(self) -> int:
         """Coordinates: joints, modes (a spatial link's out-of-plane and torsion modes too)."""
-        spatial = sum(l.spatial.modes_out_of_plane + l.spatial.torsion_modes for l in self.links if l.spatial)
+        bodies = self.links + ((self.base,) if self.base is not None else ())
+        spatial = sum(l.spatial.modes_out_of_plane + l.spatial.torsion_modes for l in bodies if l.spatial)
         return self.n_links + sum(self.n_modes) + self.base_modes + spatial
 
 
@@ -307,6 +308,8 @@ SPATIAL_LINK_KEYS = ("axis", "mount_rpy", "EI_y", "GJ", "polar_mass", "modes_out
 """The keys a link of a ``space = "spatial"`` arm adds (docs/spatial.md)."""
 LINK_KEYS += SPATIAL_LINK_KEYS
 BASE_KEYS = tuple(k for k in LINK_KEYS if k not in ("motor", "joint", "root", "segments") + SPATIAL_LINK_KEYS)
+SPATIAL_BASE_KEYS = BASE_KEYS + tuple(k for k in SPATIAL_LINK_KEYS if k != "axis")
+"""The keys of the flexible [base] of a spatial arm (a clamped link: no joint axis)."""
 SECTION_KEYS = {"rectangle": ("width", "height"), "circle": ("diameter",),
                 "tube": ("diameter", "inner_diameter")}
 BODY_KEYS = ("mass", "inertia", "radius")
@@ -620,8 +623,9 @@ class _Reader:
         return tuple(flat)
 
     def spatial_link(self, raw: dict, where: str, E: float | None, G: float | None, density: float | None,
-                     section: Section | None, EI: float) -> SpatialLink | None:
-        """The spatial keys of a link (None in a planar arm, where they are refused)."""
+                     section: Section | None, EI: float, joint: str) -> SpatialLink | None:
+        """The spatial keys of a link (None in a planar arm, where they are refused). The axis
+        defaults to the link frame's z axis for a revolute joint, its x axis for a prismatic one."""
         given = [k for k in SPATIAL_LINK_KEYS if k in raw]
         if not self.spatial:
             if given:
@@ -641,7 +645,8 @@ class _Reader:
             return value
 
         return SpatialLink(
-            axis=self.vector(raw, "axis", 3, -1e3, 1e3, "the joint axis in the mounting frame") if "axis" in raw else (0.0, 0.0, 1.0),
+            axis=self.vector(raw, "axis", 3, -1e3, 1e3, "the joint axis in the mounting frame") if "axis" in raw
+            else ((1.0, 0.0, 0.0) if joint == "prismatic" else (0.0, 0.0, 1.0)),
             mount_rpy=self.vector(raw, "mount_rpy", 3, -JOINT_ANGLE_MAX, JOINT_ANGLE_MAX, "roll, pitch, yaw in rad")
             if "mount_rpy" in raw else (0.0, 0.0, 0.0),
             EI_y=derived("EI_y", EI if section is None else (E * section.out_of_plane_moment if E else None), "out-of-plane bending stiffness, N m^2"),
@@ -733,10 +738,11 @@ class _Reader:
                       f'roots: use mode_kind = "clamped-tip" or "clamped-free")')
         tip = self.body(raw, "tip", where, "[link.tip]")
         motor = self.motor(raw, where)
-        spatial = self.spatial_link(raw, where, E, G, density, section, EI)
+        joint = self.choice(raw, "joint", where, JOINT_KINDS, "revolute")
+        spatial = self.spatial_link(raw, where, E, G, density, section, EI, joint)
         return Link(length=length, EI=EI, mass=mass, modes=modes, mode_kind=kind, damping_ratio=damping,
                     E=E, density=density, section=section, shear_modulus=G, shear_factor=kappa,
-                    tip=tip, motor=motor, joint=self.choice(raw, "joint", where, JOINT_KINDS, "revolute"),
+                    tip=tip, motor=motor, joint=joint,
                     joint_angle=self.angle(raw, "joint_angle", where),
                     root=self.body(raw, "root", where, "[link.root]"), segments=segments,
                     spatial=spatial)
@@ -815,7 +821,8 @@ class _Reader:
         if isinstance(base_raw, dict) and "motion" in base_raw:
             base_raw = {k: v for k, v in base_raw.items() if k != "motion"}
             motion = self.base_motion(doc["base"]["motion"])
-        base = (self.link(base_raw, "base", BASE_KEYS, "a [base] section: the flexible base")
+        base = (self.link(base_raw, "base", SPATIAL_BASE_KEYS if self.spatial else BASE_KEYS,
+                          "a [base] section: the flexible base")
                 if "base" in doc and (base_raw or motion is None) else None)
         if self.spatial and motion is not None:
             self.fail("base.motion", doc["base"]["motion"], "a spatial arm has no base motion (not "
@@ -838,8 +845,6 @@ class _Reader:
             if not isinstance(name, str) or len(name) > 200 or any(ord(c) < 32 or ord(c) == 127 for c in name):
                 self.fail("name", name, "expected a one-line string of at most 200 characters"
                           + ("" if isinstance(name, str) else f", not {_type_name(name)}"))
-        if self.spatial and base is not None:
-            self.fail("base", doc["base"], "a spatial arm has no flexible base (not supported yet)")
         return ArmSpec(links=links, gravity=gravity, payload=payload, initial_theta=theta, name=name,
                        source=None, base=base, base_motion=motion, space=space)
 
@@ -1043,7 +1048,7 @@ def _link_lines(link: Link, table: str) -> list[str]:
                    ("segments", int(link.segments) if link.segments != 1 else None)])
     if link.spatial is not None:
         sp = link.spatial
-        out += _lines([("axis", [float(x) for x in sp.axis]), ("mount_rpy", [float(x) for x in sp.mount_rpy]),
+        out += _lines([("axis", [float(x) for x in sp.axis] if table == "link" else None), ("mount_rpy", [float(x) for x in sp.mount_rpy]),
                        ("EI_y", float(sp.EI_y) or None), ("GJ", float(sp.GJ) or None),
                        ("polar_mass", float(sp.polar_mass) or None),
                        ("modes_out_of_plane", int(sp.modes_out_of_plane)), ("torsion_modes", int(sp.torsion_modes))])

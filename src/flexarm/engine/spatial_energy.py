@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
-from flexarm.engine.spatial_passes import position_pass, velocity_pass
+from flexarm.engine.spatial_passes import joint_rate, position_pass, velocity_pass
 from flexarm.jit import njit
 
-__all__ = ["spatial_energy_kernel", "spatial_tip_pose_kernel", "spatial_tip_jacobian_kernel"]
+__all__ = ["end_effector_row", "spatial_energy_kernel", "spatial_tip_pose_kernel", "spatial_tip_jacobian_kernel"]
 
 
 @njit(cache=True)
@@ -34,7 +34,7 @@ def spatial_energy_kernel(m, w, q, v, out):
         T += 0.5 * (x @ (np.ascontiguousarray(w.body[i, :6 + ne, :6 + ne]) @ x))
         T += 0.5 * m.tip_mass[i] * (w.v_tip[i] @ w.v_tip[i])
         T += 0.5 * (w.w_tip[i] @ (w.tip_I[i] @ w.w_tip[i]))
-        thd = v[m.ints[i, L.Q_JOINT]]
+        thd = joint_rate(m, i, v)
         J, N = m.rotor_inertia[i], m.gear_ratio[i]
         T += 0.5 * J * (w.psi_dot[i] ** 2 if complete else (N * thd) ** 2)
         for j in range(ne):
@@ -45,11 +45,17 @@ def spatial_energy_kernel(m, w, q, v, out):
     out[0], out[1], out[2] = T, Ve, Vg
 
 
+@njit(cache=True, inline="always")
+def end_effector_row(m):
+    """The row of the last link (the last of the chain)."""
+    return m.ints[m.ints.shape[0] - 1, L.CHAIN]
+
+
 @njit(cache=True)
 def spatial_tip_pose_kernel(m, w, q, position, rotation):
     """World position (3,) and rotation (3, 3) of the last link's tip frame."""
     position_pass(m, w, q)
-    n = m.ints.shape[0] - 1
+    n = end_effector_row(m)
     position[:] = w.p[n] + w.R[n] @ w.d[n]
     rotation[:, :] = w.R[n] @ w.Re[n]
 
@@ -59,7 +65,7 @@ def spatial_tip_jacobian_kernel(m, w, q, J):
     """``J`` (6, nq): world angular velocity (rows 0-2) and tip point velocity (rows 3-5) of the
     last link's tip frame per coordinate rate."""
     nq = J.shape[1]
-    n = m.ints.shape[0] - 1
+    n = end_effector_row(m)
     unit = np.zeros(nq)
     position_pass(m, w, q)
     for j in range(nq):

@@ -17,7 +17,8 @@ import numpy as np
 
 from flexarm.engine import spatial_layout as L
 from flexarm.engine.spatial_passes import position_pass, velocity_pass
-from flexarm.engine.spatial_rnea import base_acceleration, joint_acceleration, tip_acceleration
+from flexarm.engine.spatial_rnea import (add_joint_motion, frame_acceleration, joint_component,
+                                         tip_acceleration)
 from flexarm.jit import njit
 
 __all__ = ["spatial_forward_dynamics_kernel"]
@@ -35,26 +36,34 @@ def _joint_bias(w, c, out):
 
 @njit(cache=True, inline="always")
 def _add_child(m, w, i, c, tau, complete, Ia, pa, tmp):
-    """Add link c (joint and rotor eliminated) to the articulated tip of link i."""
-    J, D = m.rotor_inertia[c], w.dj[c]
+    """Add link c (joint and rotor eliminated; the base's child has no joint to eliminate) to
+    the articulated tip of row i. Ia (2, 6, 6) scratch."""
+    kind = m.ints[c, L.KIND]
     _joint_bias(w, c, pa)
-    coef = (tau[m.ints[c, L.Q_JOINT]] - (m.axis[c, 0] * pa[0] + m.axis[c, 1] * pa[1]
-                                         + m.axis[c, 2] * pa[2])) / D
-    for r in range(6):
-        pa[r] += w.u[c, r] * coef
-        for k in range(6):
-            Ia[r, k] = w.IA[c, r, k] - w.u[c, r] * w.u[c, k] / D
-    if complete:
-        for r in range(3):
-            pa[r] += w.gyro[c, r]
-            for k in range(3):
-                Ia[r, k] += J * m.axis[c, r] * m.axis[c, k]
+    if kind == L.FIXED:
+        for r in range(6):
+            for k in range(6):
+                Ia[0, r, k] = w.IA[c, r, k]
+    else:
+        J, D = m.rotor_inertia[c], w.dj[c]
+        coef = (tau[m.ints[c, L.Q_JOINT]] - joint_component(m, c, pa)) / D
+        for r in range(6):
+            pa[r] += w.u[c, r] * coef
+            for k in range(6):
+                Ia[0, r, k] = w.IA[c, r, k] - w.u[c, r] * w.u[c, k] / D
+        if complete:
+            for r in range(3):
+                pa[r] += w.gyro[c, r]
+                for k in range(3):
+                    Ia[0, r, k] += J * m.rotor_axis[c, r] * m.rotor_axis[c, k]
+    if kind == L.PRISMATIC:
+        _carry_to_mount(w, c, Ia, pa, tmp)
     # I_tip += X Ia X^T, p_tip += X pa with X = diag(C, C)
     C = w.C
     for r in range(3):
         for k in range(6):
-            tmp[r, k] = C[c, r, 0] * Ia[0, k] + C[c, r, 1] * Ia[1, k] + C[c, r, 2] * Ia[2, k]
-            tmp[3 + r, k] = C[c, r, 0] * Ia[3, k] + C[c, r, 1] * Ia[4, k] + C[c, r, 2] * Ia[5, k]
+            tmp[r, k] = C[c, r, 0] * Ia[0, 0, k] + C[c, r, 1] * Ia[0, 1, k] + C[c, r, 2] * Ia[0, 2, k]
+            tmp[3 + r, k] = C[c, r, 0] * Ia[0, 3, k] + C[c, r, 1] * Ia[0, 4, k] + C[c, r, 2] * Ia[0, 5, k]
     for r in range(6):
         for b in range(2):
             for k in range(3):
@@ -64,6 +73,25 @@ def _add_child(m, w, i, c, tau, complete, Ia, pa, tmp):
         for r in range(3):
             w.p_tip[i, 3 * b + r] += (C[c, r, 0] * pa[3 * b] + C[c, r, 1] * pa[3 * b + 1]
                                       + C[c, r, 2] * pa[3 * b + 2])
+
+
+@njit(cache=True, inline="always")
+def _carry_to_mount(w, c, Ia, pa, tmp):
+    """Move link c's articulated inertia ``Ia[0]`` and bias ``pa`` from its origin to its
+    prismatic joint's mounting point, ``o = n d`` behind it: ``T^T Ia T`` (T = [[I, 0], [-[o]x,
+    I]]) and the moment ``+ o x f``."""
+    o0, o1, o2 = w.offset[c, 0], w.offset[c, 1], w.offset[c, 2]
+    for r in range(6):
+        for k in range(6):
+            Ia[1, r, k] = 0.0
+    _shift_add(Ia, 0, o0, o1, o2, Ia, 1, tmp)
+    for r in range(6):
+        for k in range(6):
+            Ia[0, r, k] = Ia[1, r, k]
+    f0, f1, f2 = pa[3], pa[4], pa[5]
+    pa[0] += o1 * f2 - o2 * f1
+    pa[1] += o2 * f0 - o0 * f2
+    pa[2] += o0 * f1 - o1 * f0
 
 
 @njit(cache=True, inline="always")
@@ -101,31 +129,29 @@ def _solve_columns(Lf, i, n, B):
 
 
 @njit(cache=True, inline="always")
-def _shift_inertia(w, i, D, Y):
-    """``IA[i] += T_A^T It T_A``: the tip's articulated inertia ``It = I_tip[i]`` moved to the link
-    origin, with ``T_A = [[I, 0], [D, I]]``, ``D = -[d]x``: ``A + B D + D^T (B^T + C D)``,
-    ``B + D^T C``, ``C`` (D, Y: 3x3 scratch)."""
-    d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
-    D[0, 0], D[0, 1], D[0, 2] = 0.0, d2, -d1
-    D[1, 0], D[1, 1], D[1, 2] = -d2, 0.0, d0
-    D[2, 0], D[2, 1], D[2, 2] = d1, -d0, 0.0
-    It, IA = w.I_tip, w.IA
+def _shift_add(It, i, d0, d1, d2, IA, j, sc):
+    """``IA[j] += T^T It[i] T``: a 6x6 inertia about a point moved to one ``d`` behind it, with
+    ``T = [[I, 0], [D, I]]``, ``D = -[d]x``: ``A + B D + D^T (B^T + C D)``, ``B + D^T C``, ``C``
+    (sc: (6, 6) scratch, D in its first three rows, B^T + C D in the next three)."""
+    sc[0, 0], sc[0, 1], sc[0, 2] = 0.0, d2, -d1
+    sc[1, 0], sc[1, 1], sc[1, 2] = -d2, 0.0, d0
+    sc[2, 0], sc[2, 1], sc[2, 2] = d1, -d0, 0.0
     for r in range(3):
         for c in range(3):
             total = It[i, 3 + r, c]
             for k in range(3):
-                total += It[i, 3 + r, 3 + k] * D[k, c]
-            Y[r, c] = total                               # B^T + C D
+                total += It[i, 3 + r, 3 + k] * sc[k, c]
+            sc[3 + r, c] = total                          # B^T + C D
     for r in range(3):
         for c in range(3):
             top, right = It[i, r, c], It[i, r, 3 + c]
             for k in range(3):
-                top += It[i, r, 3 + k] * D[k, c] + D[k, r] * Y[k, c]
-                right += D[k, r] * It[i, 3 + k, 3 + c]
-            IA[i, r, c] += top
-            IA[i, r, 3 + c] += right
-            IA[i, 3 + r, c] += Y[r, c]
-            IA[i, 3 + r, 3 + c] += It[i, 3 + r, 3 + c]
+                top += It[i, r, 3 + k] * sc[k, c] + sc[k, r] * sc[3 + k, c]
+                right += sc[k, r] * It[i, 3 + k, 3 + c]
+            IA[j, r, c] += top
+            IA[j, r, 3 + c] += right
+            IA[j, 3 + r, c] += sc[3 + r, c]
+            IA[j, 3 + r, 3 + c] += It[i, 3 + r, 3 + c]
 
 
 @njit(cache=True, inline="always")
@@ -188,21 +214,28 @@ def _eliminate_link(m, w, i, q, v, tau, full, sc):
         w.pA[i, r] = w.body_bias[i, r] + bt[r]
         for k in range(6):
             w.IA[i, r, k] = w.body[i, r, k]
-    _shift_inertia(w, i, sc.Ia, sc.tmp)
+    _shift_add(w.I_tip, i, w.d[i, 0], w.d[i, 1], w.d[i, 2], w.IA, i, sc.tmp)
     d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
     w.pA[i, 0] += d1 * bt[5] - d2 * bt[4]                 # T_A^T b_tip: moment about the origin
     w.pA[i, 1] += d2 * bt[3] - d0 * bt[5]
     w.pA[i, 2] += d0 * bt[4] - d1 * bt[3]
     if ne and not _eliminate_elastic(m, w, i, q, v, tau, full, sc):
         return False
+    kind = m.ints[i, L.KIND]
+    if kind == L.FIXED:
+        return True
+    # the joint: u = IA s + [complete] N J_r (r, 0), D = s.IA s + N^2 J_r
     J, N = m.rotor_inertia[i], m.gear_ratio[i]
     rotor = N * J if m.glob[L.COMPLETE_MOTOR] > 0.5 else 0.0
+    at = 0 if kind == L.REVOLUTE else 3
     sIAs = 0.0
     for r in range(6):
-        total = w.IA[i, r, 0] * m.axis[i, 0] + w.IA[i, r, 1] * m.axis[i, 1] + w.IA[i, r, 2] * m.axis[i, 2]
+        total = (w.IA[i, r, at] * m.axis[i, 0] + w.IA[i, r, at + 1] * m.axis[i, 1]
+                 + w.IA[i, r, at + 2] * m.axis[i, 2])
+        if at <= r < at + 3:
+            sIAs += m.axis[i, r - at] * total
         if r < 3:
-            sIAs += m.axis[i, r] * total
-            total += rotor * m.axis[i, r]
+            total += rotor * m.rotor_axis[i, r]
         w.u[i, r] = total
     w.dj[i] = sIAs + N * N * J
     return True
@@ -219,21 +252,24 @@ class _Scratch(NamedTuple):
 
 @njit(cache=True)
 def _scratch(E):
-    return _Scratch(np.empty((6, E)), np.empty((E, 7)), np.empty(6), np.empty((6, 6)), np.empty(6),
+    return _Scratch(np.empty((6, E)), np.empty((E, 7)), np.empty(6), np.empty((2, 6, 6)), np.empty(6),
                     np.empty((6, 6)))
 
 
 @njit(cache=True)
 def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
-    """Accelerations ``out`` (nq,) under joint torques ``tau`` (n_links,) or a full generalised
-    force (nq,), gravity on. Returns 0, or 1 + the index of the coordinate whose pivot failed."""
+    """Accelerations ``out`` (nq,) under joint torques (forces on prismatic joints) ``tau``
+    (n_links,) or a full generalised force (nq,), gravity on. Returns 0, or 1 + the index of the
+    coordinate whose pivot failed."""
     nl = m.ints.shape[0]
-    full = tau.shape[0] != nl
+    full = tau.shape[0] == out.shape[0]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     position_pass(m, w, q)
     velocity_pass(m, w, q, v)
     sc = _scratch(w.T_pos.shape[2])
-    for i in range(nl - 1, -1, -1):
+    for row in range(nl - 1, -1, -1):
+        i = m.ints[row, L.CHAIN]
+        child = m.ints[i, L.CHILD]
         w.I_tip[i] = 0.0
         w.p_tip[i] = 0.0
         for r in range(3):
@@ -241,27 +277,29 @@ def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
             w.p_tip[i, r] = w.tip_bias[i, r]
             for k in range(3):
                 w.I_tip[i, r, k] = w.tip_I[i, r, k]
-        if i + 1 < nl:
-            _add_child(m, w, i, i + 1, tau, complete, sc.Ia, sc.pa, sc.tmp)
+        if child >= 0:
+            _add_child(m, w, i, child, tau, complete, sc.Ia, sc.pa, sc.tmp)
         if not _eliminate_link(m, w, i, q, v, tau, full, sc):
             return 1 + m.ints[i, L.Q0]
-        if not w.dj[i] > 1e-300:
+        if m.ints[i, L.KIND] != L.FIXED and not w.dj[i] > 1e-300:
             return 1 + m.ints[i, L.Q_JOINT]
     parent, bias = sc.bt, sc.pa
-    for i in range(nl):
-        q0, ne, qj = m.ints[i, L.Q0], m.ints[i, L.NE], m.ints[i, L.Q_JOINT]
-        if i == 0:
-            base_acceleration(m, w, True, parent)
-        else:
-            joint_acceleration(m, w, i, w.acc_tip[i - 1], parent)
-        _joint_bias(w, i, bias)
-        thdd = tau[qj]
+    for row in range(nl):
+        i = m.ints[row, L.CHAIN]
+        q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]
+        frame_acceleration(m, w, i, True, parent)
+        thdd = 0.0
+        if m.ints[i, L.KIND] != L.FIXED:
+            _joint_bias(w, i, bias)
+            qj = m.ints[i, L.Q_JOINT]
+            thdd = tau[qj] - joint_component(m, i, bias)
+            for k in range(6):
+                thdd -= w.u[i, k] * parent[k]
+            thdd /= w.dj[i]
+            out[qj] = thdd
         for k in range(6):
-            thdd -= w.u[i, k] * parent[k] + (m.axis[i, k] * bias[k] if k < 3 else 0.0)
-        thdd /= w.dj[i]
-        out[qj] = thdd
-        for k in range(6):
-            w.acc[i, k] = parent[k] + w.c_joint[i, k] + (thdd * m.axis[i, k] if k < 3 else 0.0)
+            w.acc[i, k] = parent[k] + w.c_joint[i, k]
+        add_joint_motion(m, i, thdd, w.acc[i])
         for j in range(ne):
             total = w.EG[i, j, 6]
             for k in range(6):

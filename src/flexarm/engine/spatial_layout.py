@@ -2,11 +2,14 @@
 
 A spatial arm (docs/spatial.md) is packed, once, by :func:`flexarm.engine.spatial_model.
 build_spatial_model` into :class:`SpatialArrays`, a NamedTuple of arrays with one leading row per
-link, *padded* to the largest link: link i uses ``[i, :NG]`` of the station arrays, ``[i, :NR]``
+link (rows 0..n-1) and, with a flexible base, one more for the base (row n, last), *padded* to
+the largest link: link i uses ``[i, :NG]`` of the station arrays, ``[i, :NR]``
 of its reduced mass rows (docs/spatial.md section 4a), ``[i, :NY]`` of its in-plane bending
 modes, ``[i, :NZ]`` out of plane, ``[i, :NT]`` of its torsion modes, and
 ``[i, :NE, :NE]`` (``NE = NY + NZ + NT``) of its elastic blocks, whose order is ``(q_y, q_z, q_t)``.
-The sizes of link i are the named columns of ``ints[i]``. Kernels index named fields and columns
+The sizes of link i are the named columns of ``ints[i]``. The kernels walk the rows in chain
+order, ``ints[k, CHAIN]`` for k = 0, 1, ... (the base first), each row's inboard neighbour being
+``ints[i, PARENT]`` (-1: the ground) and its outboard one ``ints[i, CHILD]`` (-1: none). Kernels index named fields and columns
 only; the scratch arrays of :class:`SpatialWork` follow the same padding.
 
 Spatial 6-vectors are ``(angular, linear)``: a frame acceleration is ``(w_dot, a_origin)``, a load
@@ -25,7 +28,11 @@ __all__ = ["SpatialArrays", "SpatialWork", "INT_COLUMNS", "GLOB_SIZE", "make_wor
 NY, NZ, NT, NE, NG = 0, 1, 2, 3, 4   # modes in plane, out of plane, torsion; their sum; stations
 Q_JOINT, Q0 = 5, 6                     # index in q of the joint coordinate, of the first q_e
 NR = 7                                 # reduced mass rows
-INT_COLUMNS = 8
+KIND = 8                               # the row's joint: REVOLUTE, PRISMATIC or FIXED (the base)
+PARENT, CHILD, CHAIN = 9, 10, 11       # inboard and outboard rows (-1: none), k-th row from the ground
+INT_COLUMNS = 12
+
+REVOLUTE, PRISMATIC, FIXED = 0, 1, 2
 
 # ---- glob --------------------------------------------------------------------------------------
 GRAVITY_X, GRAVITY_Y, GRAVITY_Z, COMPLETE_MOTOR = 0, 1, 2, 3
@@ -39,7 +46,9 @@ class SpatialArrays(NamedTuple):
     """Everything the spatial kernels read (padded per link; shapes with nl links, G stations,
     Y/Z/T modes per direction and E = Y + Z + T at most).
 
-    ints (nl, INT_COLUMNS) int64; glob (GLOB_SIZE,); axis (nl, 3) unit joint axes (link frame);
+    ints (nl, INT_COLUMNS) int64; glob (GLOB_SIZE,); axis (nl, 3) unit joint axes (link frame: the
+    turning axis of a revolute joint, the slide of a prismatic one); rotor_axis (nl, 3) the spin
+    axis of the joint's rotor (link frame; 0 for the base);
     mount (nl, 3, 3) fixed mounting rotations; length (nl,);
     station_x (nl, G): Gauss stations (centre-line points for pictures);
     phi_y (nl, G, Y), phi_z (nl, G, Z): bending shapes at the stations;
@@ -58,6 +67,7 @@ class SpatialArrays(NamedTuple):
     ints: np.ndarray
     glob: np.ndarray
     axis: np.ndarray
+    rotor_axis: np.ndarray
     mount: np.ndarray
     length: np.ndarray
     station_x: np.ndarray
@@ -95,7 +105,8 @@ class SpatialWork(NamedTuple):
     """Scratch of the spatial kernels (one per thread of use), per link i (E = largest NE).
 
     Positions: R (world rotation), p (world origin), C (link frame -> parent link frame), Re
-    (elastic tip rotation), d (tip point), T_pos, T_rot (3, E): d(tip point)/dq_e and the tip
+    (elastic tip rotation), d (tip point), offset (a prismatic joint's travel ``n d`` from its
+    mounting point to the link origin, link frame; 0 otherwise), T_pos, T_rot (3, E): d(tip point)/dq_e and the tip
     rotation rate per q_e_dot, tip_axes (2, 3) the Cardan axes u2, u3. Velocities: w, v (link
     frame), w_tip, v_tip, c_tip (6) and c_joint (6) (velocity-product accelerations), psi_dot and gyro (3) of the rotor of joint i, tip_I
     (tip inertia in link axes), tip_bias (3); body (6+E, 6+E) and body_bias (6+E): the link's own
@@ -110,6 +121,7 @@ class SpatialWork(NamedTuple):
     C: np.ndarray
     Re: np.ndarray
     d: np.ndarray
+    offset: np.ndarray
     T_pos: np.ndarray
     T_rot: np.ndarray
     tip_axes: np.ndarray
@@ -144,9 +156,10 @@ class SpatialWork(NamedTuple):
 
 
 def make_work(n_links: int, max_elastic: int) -> SpatialWork:
-    """Zeroed scratch for ``n_links`` links of at most ``max_elastic`` elastic coordinates."""
-    n, E = n_links, max_elastic
-    shapes = dict(R=(n, 3, 3), p=(n, 3), C=(n, 3, 3), Re=(n, 3, 3), d=(n, 3), T_pos=(n, 3, E),
+    """Zeroed scratch for ``n_links`` links of at most ``max_elastic`` elastic coordinates (and one
+    row more, for a flexible base)."""
+    n, E = n_links + 1, max_elastic
+    shapes = dict(R=(n, 3, 3), p=(n, 3), C=(n, 3, 3), Re=(n, 3, 3), d=(n, 3), offset=(n, 3), T_pos=(n, 3, E),
                   T_rot=(n, 3, E), tip_axes=(n, 2, 3), w=(n, 3), v=(n, 3), w_tip=(n, 3),
                   v_tip=(n, 3), c_tip=(n, 6),
                   c_joint=(n, 6), psi_dot=(n,), gyro=(n, 3), tip_I=(n, 3, 3), tip_bias=(n, 3),

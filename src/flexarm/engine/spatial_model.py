@@ -3,7 +3,8 @@ and twist (docs/spatial.md), packed once into :class:`~flexarm.engine.spatial_la
 
 ``build_spatial_model(spec)`` reads a spatial ArmSpec (a planar one is read as a spatial arm in
 the x-y plane: the same answers), evaluates each link's bases at Gauss stations and packs them.
-Coordinates: ``q = (theta_1..theta_n, (q_y, q_z, q_t) of link 1, ..., of link n)``.
+Coordinates: ``q = (theta_1..theta_n, (q_y, q_z, q_t) of the flexible base, of link 1, ...,
+of link n)``; a prismatic joint's coordinate is its travel in m.
 """
 
 from __future__ import annotations
@@ -36,11 +37,15 @@ class SpatialModel:
     n_modes : tuple of (int, int, int)
         (in-plane, out-of-plane, torsion) modes per link.
     q_names : tuple of str
-        'theta1'.., then 'q1.y1', 'q1.z1', 'q1.t1', ...
+        'theta1'.., then 'qb.y1'.. (the flexible base), 'q1.y1', 'q1.z1', 'q1.t1', ...
     q_offsets : tuple of int
         Index in q of each link's first elastic coordinate.
     bases : tuple of (ModalBasis, ModalBasis)
         In-plane and out-of-plane bending bases per link.
+    base_modes : tuple of (int, int, int)
+        The flexible base's (in-plane, out-of-plane, torsion) modes; () without one.
+    base_offset : int
+        Index in q of the base's first elastic coordinate (n_links; meaningful with a base).
     gravity : ndarray (3,)
     K, D : ndarray (nq, nq)
     arrays : SpatialArrays
@@ -63,6 +68,8 @@ class SpatialModel:
     D: np.ndarray
     arrays: L.SpatialArrays = field(repr=False)
     max_elastic: int = 0
+    base_modes: tuple = ()
+    base_offset: int = 0
 
     @property
     def joint_kinds(self) -> tuple:
@@ -99,12 +106,13 @@ def body_inertia(body) -> np.ndarray:
 
 
 def _tip_bodies(spec: ArmSpec, i: int) -> tuple[float, np.ndarray]:
-    """Total mass and 3x3 inertia (tip frame) at the tip of link i: its tip body, the next
-    joint's stator, the payload on the last link."""
+    """Total mass and 3x3 inertia (tip frame) at the tip of link i (i = -1: the flexible base):
+    its tip body, the next joint's stator, the payload on the last link."""
     links = spec.links
+    link = spec.base if i < 0 else links[i]
     m, J = 0.0, np.zeros((3, 3))
-    if links[i].tip is not None:
-        m, J = m + links[i].tip.mass, J + body_inertia(links[i].tip)
+    if link.tip is not None:
+        m, J = m + link.tip.mass, J + body_inertia(link.tip)
     if i + 1 < len(links) and links[i + 1].motor is not None:
         motor = links[i + 1].motor
         m, J = m + motor.stator_mass, J + motor.stator_inertia * np.eye(3)
@@ -130,16 +138,31 @@ def _station_count(bases, nt: int, length: float) -> int:
     return int(24 + 1.5 * max(waves, default=0.0))
 
 
-def _check_link(i: int, link, sp: SpatialLink) -> None:
+def _joint_axis(link) -> np.ndarray:
+    """The joint's unit axis in the link frame. A planar link (no spatial keys) turns about z, or
+    slides along its mounting frame's x axis: ``Rz(-joint_angle) e_x`` in the link frame."""
+    if link.spatial is None:
+        beta = link.joint_angle
+        return np.array([math.cos(beta), -math.sin(beta), 0.0]) if link.joint == "prismatic" else np.array([0.0, 0.0, 1.0])
+    axis = np.asarray(link.spatial.axis, dtype=float)
+    return axis / np.linalg.norm(axis)
+
+
+def _rotor_axis(link) -> np.ndarray:
+    """The rotor's spin axis in the link frame: the joint axis of a revolute joint, the link
+    frame's z axis on a prismatic one (a pinion or pulley driving the slide: the planar engine's
+    rotor, which turns with the mounting frame's angle plus N d)."""
+    return _joint_axis(link) if link.joint == "revolute" else np.array([0.0, 0.0, 1.0])
+
+
+def _check_link(where: str, link, sp: SpatialLink) -> None:
     axis = np.asarray(sp.axis, dtype=float)
     if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
-        raise ModelError(f"link {i + 1}: axis = {sp.axis!r}: expected three finite numbers, not all 0")
-    if link.joint != "revolute":
-        raise ModelError(f"link {i + 1}: joint = {link.joint!r}: a spatial arm has revolute joints only")
+        raise ModelError(f"{where}: axis = {sp.axis!r}: expected three finite numbers, not all 0")
     for key, value, needed in (("EI_y", sp.EI_y, sp.modes_out_of_plane), ("GJ", sp.GJ, sp.torsion_modes),
                                ("polar_mass", sp.polar_mass, sp.torsion_modes)):
         if not (math.isfinite(value) and value >= 0) or (needed and value <= 0):
-            raise ModelError(f"link {i + 1}: {key} = {value!r}: expected a finite number "
+            raise ModelError(f"{where}: {key} = {value!r}: expected a finite number "
                              f"{'> 0 (the link has modes that need it)' if needed else '>= 0'}")
 
 
@@ -150,7 +173,8 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
     Parameters
     ----------
     spec : ArmSpec
-        ``space = 'spatial'`` (a planar spec is read in the x-y plane); revolute joints.
+        ``space = 'spatial'`` (a planar spec is read in the x-y plane); revolute and prismatic
+        joints, optionally on a flexible base.
     geometric_stiffening : bool
         Foreshortening of both bending planes on (True) or off.
     motor_model : {'complete', 'approximate'}
@@ -162,52 +186,72 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
     Raises
     ------
     ModelError
-        Unknown motor model, a flexible base, a prismatic joint, a zero axis, a missing
-        stiffness or inertia for the modes asked for.
+        Unknown motor model, a zero axis, a missing stiffness or inertia for the modes asked for.
     """
     if motor_model not in MOTOR_MODELS:
         raise ModelError(f"motor_model {motor_model!r}: expected one of {', '.join(MOTOR_MODELS)}")
-    if spec.base is not None:
-        raise ModelError("base: a spatial arm has no flexible base (expected none)")
     nl = spec.n_links
     gravity = np.zeros(3)
     gravity[:len(spec.gravity)] = spec.gravity
-    per_link, offsets, names, off = [], [], [f"theta{i + 1}" for i in range(nl)], nl
-    for i, link in enumerate(spec.links):
+    # the packed rows: links 0..nl-1, then the flexible base; q = (joints, base q_e, links' q_e)
+    bodies = list(enumerate(spec.links)) + ([(-1, spec.base)] if spec.base is not None else [])
+    per_row, names, off = {}, [f"theta{i + 1}" for i in range(nl)], nl
+    for i, link in sorted(bodies, key=lambda b: b[0]):
         sp = link.spatial or SpatialLink()
-        _check_link(i, link, sp)
+        _check_link("base" if i < 0 else f"link {i + 1}", link, sp)
         mt, Jt = _tip_bodies(spec, i)
         ny, nz, nt = int(link.modes), int(sp.modes_out_of_plane), int(sp.torsion_modes)
         bases = (_bending_basis(link, ny, mt, Jt[2, 2]), _bending_basis(link, nz, mt, Jt[1, 1]))
-        per_link.append((link, sp, mt, Jt, (ny, nz, nt), bases))
-        offsets.append(off)
-        names += [f"q{i + 1}.{tag}{j + 1}" for tag, n in zip("yzt", (ny, nz, nt)) for j in range(n)]
+        per_row[i] = (link, sp, mt, Jt, (ny, nz, nt), bases, off)
+        tag = "b" if i < 0 else str(i + 1)
+        names += [f"q{tag}.{t}{j + 1}" for t, n in zip("yzt", (ny, nz, nt)) for j in range(n)]
         off += ny + nz + nt
+    rows = [per_row[i] for i in range(nl)] + ([per_row[-1]] if spec.base is not None else [])
     nq = off
-    G = max(_station_count(b, n[2], link.length) for link, _, _, _, n, b in per_link)
-    Y, Z, T = (max(p[4][k] for p in per_link) for k in range(3))
-    E = max(sum(p[4]) for p in per_link)
-    rows = [mass_rows(link.mass_per_length, bases, link.length, G, geometric_stiffening)
-            for link, _, _, _, _, bases in per_link]
-    arrays = _empty_arrays(nl, G, max(r.shape[0] for r in rows), Y, Z, T, E)
+    G = max(_station_count(r[5], r[4][2], r[0].length) for r in rows)
+    Y, Z, T = (max(r[4][k] for r in rows) for k in range(3))
+    E = max(sum(r[4]) for r in rows)
+    mass = [mass_rows(r[0].mass_per_length, r[5], r[0].length, G, geometric_stiffening) for r in rows]
+    arrays = _empty_arrays(len(rows), G, max(x.shape[0] for x in mass), Y, Z, T, E)
     K, D = np.zeros((nq, nq)), np.zeros((nq, nq))
-    for i, (link, sp, mt, Jt, n, bases) in enumerate(per_link):
-        _pack_rows(arrays, i, rows[i], n)
-        Ke, De = _pack_link(arrays, i, link, sp, mt, Jt, n, bases, offsets[i], geometric_stiffening)
-        sl = slice(offsets[i], offsets[i] + sum(n))
+    for row, (link, sp, mt, Jt, n, bases, q0) in enumerate(rows):
+        _pack_rows(arrays, row, mass[row], n)
+        Ke, De = _pack_link(arrays, row, link, sp, mt, Jt, n, bases, q0, geometric_stiffening)
+        sl = slice(q0, q0 + sum(n))
         K[sl, sl], D[sl, sl] = Ke, De
+    _pack_chain(arrays, spec)
     arrays.glob[[L.GRAVITY_X, L.GRAVITY_Y, L.GRAVITY_Z]] = gravity
     arrays.glob[L.COMPLETE_MOTOR] = 1.0 if motor_model == "complete" else 0.0
     for a in arrays:
         a.flags.writeable = False
+    links = rows[:nl]
     return SpatialModel(spec=spec, geometric_stiffening=bool(geometric_stiffening), motor_model=motor_model,
-                        n_links=nl, nq=nq, n_modes=tuple(p[4] for p in per_link), q_names=tuple(names),
-                        q_offsets=tuple(offsets), bases=tuple(p[5] for p in per_link), gravity=gravity,
-                        K=K, D=D, arrays=arrays, max_elastic=E)
+                        n_links=nl, nq=nq, n_modes=tuple(r[4] for r in links), q_names=tuple(names),
+                        q_offsets=tuple(r[6] for r in links), bases=tuple(r[5] for r in links),
+                        gravity=gravity, K=K, D=D, arrays=arrays, max_elastic=E,
+                        base_modes=per_row[-1][4] if spec.base is not None else (), base_offset=nl)
+
+
+def _pack_chain(a: L.SpatialArrays, spec: ArmSpec) -> None:
+    """Joint kinds, joint coordinates, axes and the chain order of the rows (the base, row n,
+    first); the base has no joint (FIXED, no coordinate, no rotor)."""
+    nl = spec.n_links
+    order = ([nl] if spec.base is not None else []) + list(range(nl))
+    for k, row in enumerate(order):
+        a.ints[k, L.CHAIN] = row
+        a.ints[row, L.PARENT] = order[k - 1] if k else -1
+        a.ints[row, L.CHILD] = order[k + 1] if k + 1 < len(order) else -1
+    for i, link in enumerate(spec.links):
+        a.ints[i, L.KIND] = L.PRISMATIC if link.joint == "prismatic" else L.REVOLUTE
+        a.axis[i], a.rotor_axis[i] = _joint_axis(link), _rotor_axis(link)
+    if spec.base is not None:
+        a.ints[nl, L.KIND], a.ints[nl, L.Q_JOINT] = L.FIXED, -1
+        a.axis[nl] = a.rotor_axis[nl] = 0.0
+        a.rotor_inertia[nl], a.gear_ratio[nl] = 0.0, 1.0
 
 
 def _empty_arrays(nl: int, G: int, R: int, Y: int, Z: int, T: int, E: int) -> L.SpatialArrays:
-    shapes = dict(glob=(L.GLOB_SIZE,), axis=(nl, 3), mount=(nl, 3, 3), length=(nl,),
+    shapes = dict(glob=(L.GLOB_SIZE,), axis=(nl, 3), rotor_axis=(nl, 3), mount=(nl, 3, 3), length=(nl,),
                   station_x=(nl, G), phi_y=(nl, G, Y), phi_z=(nl, G, Z), S_y=(nl, G, Y, Y),
                   S_z=(nl, G, Z, Z), row_one=(nl, R), row_x=(nl, R), row_phi_y=(nl, R, Y),
                   row_phi_z=(nl, R, Z), row_S_y=(nl, R, Y, Y), row_S_z=(nl, R, Z, Z),
@@ -276,8 +320,6 @@ def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt:
     G = a.station_x.shape[1]
     x, w = gauss_points(l, G)
     a.ints[i, [L.NY, L.NZ, L.NT, L.NE, L.NG, L.Q_JOINT, L.Q0]] = (ny, nz, nt, ny + nz + nt, G, i, q0)
-    axis = np.asarray(sp.axis, dtype=float)
-    a.axis[i] = axis / np.linalg.norm(axis)
     a.mount[i] = mounting_rotation(link)
     a.length[i] = l
     a.station_x[i] = x

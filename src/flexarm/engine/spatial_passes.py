@@ -22,7 +22,7 @@ import numpy as np
 from flexarm.engine import spatial_layout as L
 from flexarm.jit import njit
 
-__all__ = ["position_pass", "velocity_pass", "cross", "axis_rotation", "station_point",
+__all__ = ["position_pass", "velocity_pass", "joint_rate", "cross", "axis_rotation", "station_point",
            "columns_times", "mat3_mul", "mat3t_vec"]
 
 # rows of the 3-vector scratch of velocity_pass
@@ -197,26 +197,41 @@ def _tip_point(m, w, i, q, q0, ny, nz, nt):
 
 
 @njit(cache=True, inline="always")
+def joint_rate(m, i, v):
+    """The joint rate of row i (0 for the flexible base, which has no joint)."""
+    return v[m.ints[i, L.Q_JOINT]] if m.ints[i, L.KIND] != L.FIXED else 0.0
+
+
+@njit(cache=True, inline="always")
 def position_pass(m, w, q):
-    """Frames, tip points and their partials of every link (section 2)."""
+    """Frames, tip points and their partials of every link (section 2), in chain order."""
     nl = m.ints.shape[0]
     rot = np.empty((2, 3, 3))                             # Rot(n, theta), M Rot
     shift = np.empty((1, 3))
-    for i in range(nl):
+    for row in range(nl):
+        i = m.ints[row, L.CHAIN]
+        parent, kind = m.ints[i, L.PARENT], m.ints[i, L.KIND]
         ny, nz, nt = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NT]
         q0 = m.ints[i, L.Q0]
-        axis_rotation(m.axis, i, q[m.ints[i, L.Q_JOINT]], rot, 0)
-        if i == 0:
+        axis_rotation(m.axis, i, q[m.ints[i, L.Q_JOINT]] if kind == L.REVOLUTE else 0.0, rot, 0)
+        travel = q[m.ints[i, L.Q_JOINT]] if kind == L.PRISMATIC else 0.0
+        for r in range(3):
+            w.offset[i, r] = travel * m.axis[i, r]        # a prismatic joint's n d (link frame)
+        if parent < 0:
             mat3_mul(m.mount, i, rot, 0, w.C, i)
             w.R[i, :, :] = w.C[i]
-            w.p[i, :] = 0.0
+            mat3_vec(w.R, i, w.offset, i, w.p, i)
         else:
             mat3_mul(m.mount, i, rot, 0, rot, 1)
-            mat3_mul(w.Re, i - 1, rot, 1, w.C, i)
-            mat3_mul(w.R, i - 1, w.C, i, w.R, i)
-            mat3_vec(w.R, i - 1, w.d, i - 1, shift, 0)
-            for k in range(3):
-                w.p[i, k] = w.p[i - 1, k] + shift[0, k]
+            mat3_mul(w.Re, parent, rot, 1, w.C, i)
+            mat3_mul(w.R, parent, w.C, i, w.R, i)
+            mat3_vec(w.R, parent, w.d, parent, shift, 0)
+            for r in range(3):
+                w.p[i, r] = w.p[parent, r] + shift[0, r]
+            if kind == L.PRISMATIC:
+                mat3_vec(w.R, i, w.offset, i, shift, 0)
+                for r in range(3):
+                    w.p[i, r] += shift[0, r]
         _tip_point(m, w, i, q, q0, ny, nz, nt)
         # elastic tip rotation Re = Rz(az) Ry(ay) Rx(ax), its Cardan axes u2 = Rz e_y, u3 = Rz Ry e_x
         az, ay, ax = _tip_angles(m, i, q, q0)
@@ -246,24 +261,30 @@ def velocity_pass(m, w, q, v):
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     s = np.empty((_SCRATCH_ROWS, 3))
     Phi, Lg, Phi_sum = np.zeros((3, E)), np.zeros((3, 3 + E)), np.zeros((3, E))
-    for i in range(nl):
+    for row in range(nl):
+        i = m.ints[row, L.CHAIN]
+        parent, kind = m.ints[i, L.PARENT], m.ints[i, L.KIND]
         ny, nz, ne = m.ints[i, L.NY], m.ints[i, L.NZ], m.ints[i, L.NE]
-        q0, thd = m.ints[i, L.Q0], v[m.ints[i, L.Q_JOINT]]
+        q0, thd = m.ints[i, L.Q0], joint_rate(m, i, v)
         # the mounting frame's motion, the joint and its rotor
-        if i == 0:
+        if parent < 0:
             s[_WM, :] = 0.0
             w.v[i, :] = 0.0
         else:
-            mat3t_vec(w.C, i, w.w_tip, i - 1, 0, s, _WM, 0)
-            mat3t_vec(w.C, i, w.v_tip, i - 1, 0, w.v, i, 0)
-        cross(s, _WM, m.axis, i, s, _T1)
-        w.psi_dot[i] = (m.axis[i, 0] * s[_WM, 0] + m.axis[i, 1] * s[_WM, 1] + m.axis[i, 2] * s[_WM, 2]
-                        + m.gear_ratio[i] * thd)
+            mat3t_vec(w.C, i, w.w_tip, parent, 0, s, _WM, 0)
+            mat3t_vec(w.C, i, w.v_tip, parent, 0, w.v, i, 0)
+        cross(s, _WM, m.rotor_axis, i, s, _T1)
+        w.psi_dot[i] = (m.rotor_axis[i, 0] * s[_WM, 0] + m.rotor_axis[i, 1] * s[_WM, 1]
+                        + m.rotor_axis[i, 2] * s[_WM, 2] + m.gear_ratio[i] * thd)
         gyro = m.rotor_inertia[i] * w.psi_dot[i] if complete else 0.0
         for k in range(3):
-            w.w[i, k] = s[_WM, k] + thd * m.axis[i, k]
-            w.c_joint[i, k], w.c_joint[i, 3 + k] = thd * s[_T1, k], 0.0
             w.gyro[i, k] = gyro * s[_T1, k]
+        if kind == L.REVOLUTE:
+            for k in range(3):
+                w.w[i, k] = s[_WM, k] + thd * m.axis[i, k]
+                w.c_joint[i, k], w.c_joint[i, 3 + k] = thd * s[_T1, k], 0.0
+        else:
+            _slide(m, w, i, thd, s)
         # the tip: velocity and velocity-product acceleration (T_rot's Cardan rate terms)
         columns_times(w.T_pos, i, v, q0, ne, s, _DDOT, 0)
         columns_times(w.T_rot, i, v, q0, ne, s, _WREL, 0)
@@ -293,6 +314,20 @@ def velocity_pass(m, w, q, v):
         mat3_vec(w.tip_I, i, w.w_tip, i, s, _T1)
         cross(w.w_tip, i, s, _T1, w.tip_bias, i)
         _body(m, w, i, q, v, Phi, Lg, Phi_sum, s)
+
+
+@njit(cache=True, inline="always")
+def _slide(m, w, i, thd, s):
+    """A prismatic joint (or the base's none) on a mounting frame turning at w_m = s[_WM]: the
+    link turns with it, its origin moves at ``w_m x o + n d_dot`` relative to the mounting point
+    (o = n d), ``c_joint = (0, w_m x (w_m x o) + 2 d_dot w_m x n)``."""
+    cross(s, _WM, w.offset, i, s, _T1)                   # w_m x o
+    cross(s, _WM, s, _T1, s, _T2)                         # w_m x (w_m x o)
+    cross(s, _WM, m.axis, i, s, _ACC)                     # w_m x n
+    for k in range(3):
+        w.w[i, k] = s[_WM, k]
+        w.v[i, k] += s[_T1, k] + thd * m.axis[i, k]
+        w.c_joint[i, k], w.c_joint[i, 3 + k] = 0.0, s[_T2, k] + 2.0 * thd * s[_ACC, k]
 
 
 @njit(cache=True, inline="always")

@@ -14,17 +14,18 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
-from flexarm.engine.spatial_passes import position_pass, velocity_pass
+from flexarm.engine.spatial_passes import joint_rate, position_pass, velocity_pass
 from flexarm.jit import njit
 
-__all__ = ["spatial_rnea_kernel", "spatial_mass_matrix_kernel", "base_acceleration",
-           "tip_acceleration", "joint_acceleration"]
+__all__ = ["spatial_rnea_kernel", "spatial_mass_matrix_kernel", "frame_acceleration",
+           "add_joint_motion", "joint_component", "tip_acceleration"]
 
 
 @njit(cache=True, inline="always")
-def base_acceleration(m, w, gravity, out):
-    """``(0, -g)`` in link 1's axes (0 without gravity): the base's acceleration seen by joint 1."""
-    C = w.C[0]
+def base_acceleration(m, w, i, gravity, out):
+    """``(0, -g)`` in the axes of row i, the first of the chain (0 without gravity): the ground's
+    acceleration seen by it."""
+    C = w.C[i]
     for k in range(3):
         out[k] = 0.0
         out[3 + k] = -(C[0, k] * m.glob[L.GRAVITY_X] + C[1, k] * m.glob[L.GRAVITY_Y]
@@ -33,13 +34,48 @@ def base_acceleration(m, w, gravity, out):
 
 @njit(cache=True, inline="always")
 def joint_acceleration(m, w, i, parent_tip, out):
-    """``out = X_i^T A_tip(i-1)``: the parent's tip acceleration in link i's axes (no joint rate)."""
-    if i == 0:
-        return
+    """``out = X_i^T A_tip(parent)``: the parent's tip acceleration carried to link i's origin
+    in its axes (no joint rate; a prismatic joint's travel o adds ``w_dot x o``)."""
     for r in range(3):
         out[r] = w.C[i, 0, r] * parent_tip[0] + w.C[i, 1, r] * parent_tip[1] + w.C[i, 2, r] * parent_tip[2]
         out[3 + r] = (w.C[i, 0, r] * parent_tip[3] + w.C[i, 1, r] * parent_tip[4]
                       + w.C[i, 2, r] * parent_tip[5])
+    if m.ints[i, L.KIND] == L.PRISMATIC:
+        o = w.offset[i]
+        out[3] += out[1] * o[2] - out[2] * o[1]
+        out[4] += out[2] * o[0] - out[0] * o[2]
+        out[5] += out[0] * o[1] - out[1] * o[0]
+
+
+@njit(cache=True, inline="always")
+def frame_acceleration(m, w, i, gravity, out):
+    """The acceleration row i's origin would have with its joint at rest (``out`` (6,)): the
+    ground's for the first row, else its parent's tip's carried over."""
+    parent = m.ints[i, L.PARENT]
+    if parent < 0:
+        base_acceleration(m, w, i, gravity, out)
+    else:
+        joint_acceleration(m, w, i, w.acc_tip[parent], out)
+
+
+@njit(cache=True, inline="always")
+def add_joint_motion(m, i, rate, out):
+    """``out += s_i rate``: (n, 0) for a revolute joint, (0, n) for a prismatic one, 0 for none."""
+    kind = m.ints[i, L.KIND]
+    if kind != L.FIXED:
+        at = 0 if kind == L.REVOLUTE else 3
+        for r in range(3):
+            out[at + r] += rate * m.axis[i, r]
+
+
+@njit(cache=True, inline="always")
+def joint_component(m, i, f):
+    """``s_i . f`` of a 6-vector f (0 for the base, which has no joint)."""
+    kind = m.ints[i, L.KIND]
+    if kind == L.FIXED:
+        return 0.0
+    at = 0 if kind == L.REVOLUTE else 3
+    return m.axis[i, 0] * f[at] + m.axis[i, 1] * f[at + 1] + m.axis[i, 2] * f[at + 2]
 
 
 @njit(cache=True, inline="always")
@@ -63,26 +99,30 @@ def tip_acceleration(w, i, acc, q, q0, ne, out):
 def _forward(m, w, a, gravity):
     nl = m.ints.shape[0]
     parent = np.empty(6)
-    for i in range(nl):
-        q0, ne, axis = m.ints[i, L.Q0], m.ints[i, L.NE], m.axis[i]
-        thdd = a[m.ints[i, L.Q_JOINT]]
-        if i == 0:
-            base_acceleration(m, w, gravity, parent)
-        else:
-            joint_acceleration(m, w, i, w.acc_tip[i - 1], parent)
+    for row in range(nl):
+        i = m.ints[row, L.CHAIN]
+        q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]
+        thdd = joint_rate(m, i, a)
+        frame_acceleration(m, w, i, gravity, parent)
         w.acc[i, :] = parent + w.c_joint[i]
-        w.acc[i, :3] += thdd * axis
-        w.psi_dd[i] = axis @ parent[:3] + m.gear_ratio[i] * thdd
+        add_joint_motion(m, i, thdd, w.acc[i])
+        w.psi_dd[i] = m.rotor_axis[i] @ parent[:3] + m.gear_ratio[i] * thdd
         w.eta_dd[i, :ne] = a[q0:q0 + ne]
         tip_acceleration(w, i, w.acc[i], a, q0, ne, w.acc_tip[i])
 
 
 @njit(cache=True)
 def child_load(m, w, c, out):
-    """What link c and the rotor of joint c need from the tip of link c-1, in link c-1's axes."""
+    """What link c and the rotor of joint c need from the tip of its parent, in the parent's
+    axes (moment about the parent's tip point: a prismatic joint's travel o adds ``o x f``)."""
     f = w.load[c].copy()
     if m.glob[L.COMPLETE_MOTOR] > 0.5:
-        f[:3] += m.rotor_inertia[c] * w.psi_dd[c] * m.axis[c] + w.gyro[c]
+        f[:3] += m.rotor_inertia[c] * w.psi_dd[c] * m.rotor_axis[c] + w.gyro[c]
+    if m.ints[c, L.KIND] == L.PRISMATIC:
+        o = w.offset[c]
+        f[0] += o[1] * f[5] - o[2] * f[4]
+        f[1] += o[2] * f[3] - o[0] * f[5]
+        f[2] += o[0] * f[4] - o[1] * f[3]
     C = w.C[c]
     out[:3] = C @ f[:3]
     out[3:] = C @ f[3:]
@@ -107,13 +147,14 @@ def _backward(m, w, q, v, a, stiffness, out):
     nl = m.ints.shape[0]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     ft, fc, t1 = np.empty(6), np.empty(6), np.empty(3)
-    for i in range(nl - 1, -1, -1):
-        q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]
-        # the tip load: tip bodies, then link i+1 and its rotor
+    for row in range(nl - 1, -1, -1):
+        i = m.ints[row, L.CHAIN]
+        q0, ne, child = m.ints[i, L.Q0], m.ints[i, L.NE], m.ints[i, L.CHILD]
+        # the tip load: tip bodies, then the child link and its rotor
         ft[:3] = w.tip_I[i] @ w.acc_tip[i, :3] + w.tip_bias[i]
         ft[3:] = m.tip_mass[i] * w.acc_tip[i, 3:]
-        if i + 1 < nl:
-            child_load(m, w, i + 1, fc)
+        if child >= 0:
+            child_load(m, w, child, fc)
             ft += fc
         w.load_tip[i, :] = ft
         # the link's own loads over (A, q_e'')
@@ -132,9 +173,10 @@ def _backward(m, w, q, v, a, stiffness, out):
                 for k in range(ne):
                     Qe += m.K[i, j, k] * q[q0 + k] + m.D[i, j, k] * v[q0 + k]
             out[q0 + j] = Qe
-        qj = m.ints[i, L.Q_JOINT]
-        rotor = (m.gear_ratio[i] * w.psi_dd[i] if complete else m.gear_ratio[i] ** 2 * a[qj])
-        out[qj] = m.axis[i] @ w.load[i, :3] + m.rotor_inertia[i] * rotor
+        if m.ints[i, L.KIND] != L.FIXED:
+            qj = m.ints[i, L.Q_JOINT]
+            rotor = (m.gear_ratio[i] * w.psi_dd[i] if complete else m.gear_ratio[i] ** 2 * a[qj])
+            out[qj] = joint_component(m, i, w.load[i]) + m.rotor_inertia[i] * rotor
 
 
 @njit(cache=True)
