@@ -34,11 +34,13 @@ def rigid_spatial_model(model: SpatialModel) -> SpatialModel:
     """The arm with every link rigid (no bending in either plane, no torsion): nq = n_links, its
     mass matrix the joint block of ``model``'s at q_e = 0."""
     spec = rigid_spec(model.spec)
-    links = tuple(replace(link, spatial=replace(link.spatial or SpatialLink(),
-                                                modes_out_of_plane=0, torsion_modes=0))
-                  for link in spec.links)
-    return build_spatial_model(replace(spec, links=links), model.geometric_stiffening,
-                               model.motor_model)
+
+    def rigid(link):
+        return replace(link, spatial=replace(link.spatial or SpatialLink(), modes_out_of_plane=0, torsion_modes=0))
+
+    base = None if spec.base is None else rigid(spec.base)
+    return build_spatial_model(replace(spec, links=tuple(rigid(link) for link in spec.links), base=base),
+                               model.geometric_stiffening, model.motor_model)
 
 
 def _undeformed(model: SpatialModel, theta) -> np.ndarray:
