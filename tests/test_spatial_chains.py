@@ -31,7 +31,8 @@ from test_chains import make_config
 ARM_FILE = Path(__file__).parent / "data" / "spatial_slider_mast.toml"
 
 # Both sides evaluate converged integrals (the engine's Gauss rule of 24 + 1.5 beta l points,
-# the reference's 48 stations: ~1e-14 relative); observed differences are 1e-16..3e-13, so 1e-10
+# the reference's 48 stations: ~1e-14 relative); observed differences are 1e-14 (M, h) and 1e-12
+# (forward dynamics, through a solve with the stiff modes), so 1e-10
 # (relative to the largest entry) leaves room for round-off in ill-scaled arms while a wrong
 # term (>= 1e-6 relative at these random states) fails.
 TOL = 1e-10
@@ -202,15 +203,18 @@ inertia = 0.003
 def test_energy_is_conserved_in_free_motion_of_a_slide_on_a_flexible_mast():
     """Three joints (revolute, prismatic, revolute; random axes and slide), two bending planes
     and torsion per link and on the flexible base, geared rotors (complete model), 3-D gravity,
-    no damping, no force, 3 s: the total energy stays within 1e-9 of the peak kinetic energy
-    (Dormand-Prince 5(4) in machine code at rtol 1e-12: its own error is ~1e-12 here; a wrong
-    term of M, h or the energy is >= 1e-6). Soft links keep the run to a few seconds of CPU."""
+    no damping, no force, 3 s (the slide runs down under gravity: the kinetic energy grows from
+    ~17 J to ~3 kJ): the total energy stays within 1e-9 of the peak kinetic energy and of the
+    initial total (Dormand-Prince 5(4) in machine code at rtol 1e-12: observed 5e-13 and 9e-11,
+    3470 steps; a wrong term of M, h or the energy is >= 1e-6). Soft links keep the run to about
+    a second of CPU."""
     model = build_spatial_model(random_spatial_arm(3, (1, 1, 1), seed=23, stiffness=0.02,
                                                    prismatic=(1,), base=(1, 1, 1)))
     q0, v0 = released_start(model)
     result = free_energy_drift(model, q0, v0, 3.0, 1e-12, 1e-14, outputs=301)
     assert result["status"] == 0
     assert result["drift_over_peak_kinetic"] < 1e-9
+    assert result["drift_over_initial_total"] < 1e-9
 
 
 def _clamped_tip_mass_roots(mu: float, count: int) -> np.ndarray:
