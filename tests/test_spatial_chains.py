@@ -316,3 +316,23 @@ def test_flexarm_check_and_modes_run_on_a_slide_on_a_flexible_mast():
     expected = spatial_modes(build_spatial_model(load_arm(ARM_FILE)), joints="locked")
     assert hz.size == 8 and np.all(hz > 1.0)
     assert np.max(np.abs(hz / expected - 1)) < 1e-12
+
+
+def test_joint_pd_drives_the_slide_on_the_mast_and_the_energy_audit_closes():
+    """``simulate`` with the default joint PD and rigid feedforward on the test arm file (a waist
+    on a flexible mast, a slide; gravity; 1 % modal damping), 0.5 s quintic to (20 deg, 0.2 m),
+    0.6 s run: ``E(t) - E(0) = W - D`` with W and D integrated with the state, so the audit error
+    is an integration error (rtol 1e-6 per step times the energy exchanged): below rtol / 10 of
+    the peak; and both joints go most of the way (the feedforward carries the move)."""
+    from flexarm.control.plan import plan_run
+    from flexarm.sim.simulate import simulate
+
+    model = build_spatial_model(load_arm(ARM_FILE))
+    target = np.array([np.radians(20.0), 0.2])
+    plan = plan_run(model, to=target, duration=0.5, t_end=0.6, controller="joint-pd")
+    result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
+    assert result.status == "ok"
+    assert result.audit().max_percent / 100 < 1e-7
+    assert result.dissipated[-1] > 0.0
+    moved = result.theta[-1] - result.theta[0]
+    assert np.all(np.abs(moved - (target - result.theta[0])) < 0.2 * np.abs(target - result.theta[0]))

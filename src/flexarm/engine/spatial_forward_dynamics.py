@@ -36,28 +36,21 @@ def _joint_bias(w, c, out):
 
 @njit(cache=True, inline="always")
 def _add_child(m, w, i, c, tau, complete, Ia, pa, tmp):
-    """Add link c (joint and rotor eliminated; the base's child has no joint to eliminate) to
-    the articulated tip of row i. Ia (2, 6, 6) scratch."""
-    kind = m.ints[c, L.KIND]
+    """Add link c (joint and rotor eliminated; for the base's child u = 0 and D = 1, so it passes
+    on whole) to the articulated tip of row i. Ia (2, 6, 6) scratch."""
+    J, D = m.rotor_inertia[c], w.dj[c]
     _joint_bias(w, c, pa)
-    if kind == L.FIXED:
-        for r in range(6):
-            for k in range(6):
-                Ia[0, r, k] = w.IA[c, r, k]
-    else:
-        J, D = m.rotor_inertia[c], w.dj[c]
-        coef = (tau[m.ints[c, L.Q_JOINT]] - joint_component(m, c, pa)) / D
-        for r in range(6):
-            pa[r] += w.u[c, r] * coef
-            for k in range(6):
-                Ia[0, r, k] = w.IA[c, r, k] - w.u[c, r] * w.u[c, k] / D
-        if complete:
-            for r in range(3):
-                pa[r] += w.gyro[c, r]
-                for k in range(3):
-                    Ia[0, r, k] += J * m.rotor_axis[c, r] * m.rotor_axis[c, k]
-    if kind == L.PRISMATIC:
-        _carry_to_mount(w, c, Ia, pa, tmp)
+    coef = (tau[m.ints[c, L.Q_JOINT]] - joint_component(m, c, pa)) / D
+    for r in range(6):
+        pa[r] += w.u[c, r] * coef
+        for k in range(6):
+            Ia[0, r, k] = w.IA[c, r, k] - w.u[c, r] * w.u[c, k] / D
+    if complete:
+        for r in range(3):
+            pa[r] += w.gyro[c, r]
+            for k in range(3):
+                Ia[0, r, k] += J * m.rotor_axis[c, r] * m.rotor_axis[c, k]
+    _carry_to_mount(w, c, Ia, pa, tmp)
     # I_tip += X Ia X^T, p_tip += X pa with X = diag(C, C)
     C = w.C
     for r in range(3):
@@ -79,7 +72,7 @@ def _add_child(m, w, i, c, tau, complete, Ia, pa, tmp):
 def _carry_to_mount(w, c, Ia, pa, tmp):
     """Move link c's articulated inertia ``Ia[0]`` and bias ``pa`` from its origin to its
     prismatic joint's mounting point, ``o = n d`` behind it: ``T^T Ia T`` (T = [[I, 0], [-[o]x,
-    I]]) and the moment ``+ o x f``."""
+    I]]) and the moment ``+ o x f`` (o = 0 on other joints: done anyway, branch-free)."""
     o0, o1, o2 = w.offset[c, 0], w.offset[c, 1], w.offset[c, 2]
     for r in range(6):
         for k in range(6):
@@ -221,13 +214,12 @@ def _eliminate_link(m, w, i, q, v, tau, full, sc):
     w.pA[i, 2] += d0 * bt[4] - d1 * bt[3]
     if ne and not _eliminate_elastic(m, w, i, q, v, tau, full, sc):
         return False
+    # the joint: u = IA s + [complete] N J_r (r, 0), D = s.IA s + N^2 J_r (the base: s = 0, r =
+    # 0, J_r = 0, so u = 0, and D = 1)
     kind = m.ints[i, L.KIND]
-    if kind == L.FIXED:
-        return True
-    # the joint: u = IA s + [complete] N J_r (r, 0), D = s.IA s + N^2 J_r
     J, N = m.rotor_inertia[i], m.gear_ratio[i]
     rotor = N * J if m.glob[L.COMPLETE_MOTOR] > 0.5 else 0.0
-    at = 0 if kind == L.REVOLUTE else 3
+    at = 3 * (kind == L.PRISMATIC)
     sIAs = 0.0
     for r in range(6):
         total = (w.IA[i, r, at] * m.axis[i, 0] + w.IA[i, r, at + 1] * m.axis[i, 1]
@@ -237,7 +229,7 @@ def _eliminate_link(m, w, i, q, v, tau, full, sc):
         if r < 3:
             total += rotor * m.rotor_axis[i, r]
         w.u[i, r] = total
-    w.dj[i] = sIAs + N * N * J
+    w.dj[i] = sIAs + N * N * J + 1.0 * (kind == L.FIXED)
     return True
 
 
@@ -281,21 +273,20 @@ def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
             _add_child(m, w, i, child, tau, complete, sc.Ia, sc.pa, sc.tmp)
         if not _eliminate_link(m, w, i, q, v, tau, full, sc):
             return 1 + m.ints[i, L.Q0]
-        if m.ints[i, L.KIND] != L.FIXED and not w.dj[i] > 1e-300:
+        if not w.dj[i] > 1e-300:
             return 1 + m.ints[i, L.Q_JOINT]
     parent, bias = sc.bt, sc.pa
     for row in range(nl):
         i = m.ints[row, L.CHAIN]
         q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]
         frame_acceleration(m, w, i, True, parent)
-        thdd = 0.0
-        if m.ints[i, L.KIND] != L.FIXED:
-            _joint_bias(w, i, bias)
-            qj = m.ints[i, L.Q_JOINT]
-            thdd = tau[qj] - joint_component(m, i, bias)
-            for k in range(6):
-                thdd -= w.u[i, k] * parent[k]
-            thdd /= w.dj[i]
+        _joint_bias(w, i, bias)
+        qj = m.ints[i, L.Q_JOINT]                         # -1: the base, no joint
+        thdd = tau[qj] - joint_component(m, i, bias)
+        for k in range(6):
+            thdd -= w.u[i, k] * parent[k]
+        thdd *= 1.0 * (qj >= 0) / w.dj[i]
+        if qj >= 0:
             out[qj] = thdd
         for k in range(6):
             w.acc[i, k] = parent[k] + w.c_joint[i, k]

@@ -198,8 +198,11 @@ def _tip_point(m, w, i, q, q0, ny, nz, nt):
 
 @njit(cache=True, inline="always")
 def joint_rate(m, i, v):
-    """The joint rate of row i (0 for the flexible base, which has no joint)."""
-    return v[m.ints[i, L.Q_JOINT]] if m.ints[i, L.KIND] != L.FIXED else 0.0
+    """The joint rate of row i (0 for the flexible base, which has no joint: its Q_JOINT of -1
+    reads v's last entry, times 0). Branch-free, as every joint-kind test in the kernels: a
+    branch around array accesses keeps Numba from pruning the reference counts of the whole
+    inlined kernel (measured: 2.4 -> 6.1 us per velocity pass on spatial_waist)."""
+    return v[m.ints[i, L.Q_JOINT]] * (1.0 * (m.ints[i, L.KIND] != L.FIXED))
 
 
 @njit(cache=True, inline="always")
@@ -228,7 +231,7 @@ def position_pass(m, w, q):
             mat3_vec(w.R, parent, w.d, parent, shift, 0)
             for r in range(3):
                 w.p[i, r] = w.p[parent, r] + shift[0, r]
-            if kind == L.PRISMATIC:
+            if kind == L.PRISMATIC:                       # + R_i n d
                 mat3_vec(w.R, i, w.offset, i, shift, 0)
                 for r in range(3):
                     w.p[i, r] += shift[0, r]
@@ -279,12 +282,8 @@ def velocity_pass(m, w, q, v):
         gyro = m.rotor_inertia[i] * w.psi_dot[i] if complete else 0.0
         for k in range(3):
             w.gyro[i, k] = gyro * s[_T1, k]
-        if kind == L.REVOLUTE:
-            for k in range(3):
-                w.w[i, k] = s[_WM, k] + thd * m.axis[i, k]
-                w.c_joint[i, k], w.c_joint[i, 3 + k] = thd * s[_T1, k], 0.0
-        else:
-            _slide(m, w, i, thd, s)
+        turn = thd * (1.0 * (kind == L.REVOLUTE))
+        _joint_motion(m, w, i, turn, thd - turn, s)       # the base: thd = 0
         # the tip: velocity and velocity-product acceleration (T_rot's Cardan rate terms)
         columns_times(w.T_pos, i, v, q0, ne, s, _DDOT, 0)
         columns_times(w.T_rot, i, v, q0, ne, s, _WREL, 0)
@@ -317,17 +316,20 @@ def velocity_pass(m, w, q, v):
 
 
 @njit(cache=True, inline="always")
-def _slide(m, w, i, thd, s):
-    """A prismatic joint (or the base's none) on a mounting frame turning at w_m = s[_WM]: the
-    link turns with it, its origin moves at ``w_m x o + n d_dot`` relative to the mounting point
-    (o = n d), ``c_joint = (0, w_m x (w_m x o) + 2 d_dot w_m x n)``."""
-    cross(s, _WM, w.offset, i, s, _T1)                   # w_m x o
-    cross(s, _WM, s, _T1, s, _T2)                         # w_m x (w_m x o)
-    cross(s, _WM, m.axis, i, s, _ACC)                     # w_m x n
+def _joint_motion(m, w, i, turn, slide, s):
+    """Link i's rate and origin velocity from its mounting frame's (rate w_m = s[_WM]) and
+    ``c_joint``: a revolute joint turns at ``turn`` about n (``w = w_m + turn n``, ``c_joint =
+    (turn w_m x n, 0)``), a prismatic one slides at ``slide`` along n, its travel o = n d
+    (``v += w_m x o + slide n``, ``c_joint = (0, w_m x (w_m x o) + 2 slide w_m x n)``); the
+    other rate is 0 (both for the base). Uses the scratch rows _T2, _R, _RDOT."""
+    cross(s, _WM, m.axis, i, s, _T2)                      # w_m x n
+    cross(s, _WM, w.offset, i, s, _R)                     # w_m x o
+    cross(s, _WM, s, _R, s, _RDOT)                        # w_m x (w_m x o)
     for k in range(3):
-        w.w[i, k] = s[_WM, k]
-        w.v[i, k] += s[_T1, k] + thd * m.axis[i, k]
-        w.c_joint[i, k], w.c_joint[i, 3 + k] = 0.0, s[_T2, k] + 2.0 * thd * s[_ACC, k]
+        w.w[i, k] = s[_WM, k] + turn * m.axis[i, k]
+        w.v[i, k] += s[_R, k] + slide * m.axis[i, k]
+        w.c_joint[i, k] = turn * s[_T2, k]
+        w.c_joint[i, 3 + k] = s[_RDOT, k] + 2.0 * slide * s[_T2, k]
 
 
 @njit(cache=True, inline="always")

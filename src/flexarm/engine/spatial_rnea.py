@@ -40,11 +40,10 @@ def joint_acceleration(m, w, i, parent_tip, out):
         out[r] = w.C[i, 0, r] * parent_tip[0] + w.C[i, 1, r] * parent_tip[1] + w.C[i, 2, r] * parent_tip[2]
         out[3 + r] = (w.C[i, 0, r] * parent_tip[3] + w.C[i, 1, r] * parent_tip[4]
                       + w.C[i, 2, r] * parent_tip[5])
-    if m.ints[i, L.KIND] == L.PRISMATIC:
-        o = w.offset[i]
-        out[3] += out[1] * o[2] - out[2] * o[1]
-        out[4] += out[2] * o[0] - out[0] * o[2]
-        out[5] += out[0] * o[1] - out[1] * o[0]
+    o0, o1, o2 = w.offset[i, 0], w.offset[i, 1], w.offset[i, 2]  # 0 but on a slide
+    out[3] += out[1] * o2 - out[2] * o1
+    out[4] += out[2] * o0 - out[0] * o2
+    out[5] += out[0] * o1 - out[1] * o0
 
 
 @njit(cache=True, inline="always")
@@ -60,21 +59,17 @@ def frame_acceleration(m, w, i, gravity, out):
 
 @njit(cache=True, inline="always")
 def add_joint_motion(m, i, rate, out):
-    """``out += s_i rate``: (n, 0) for a revolute joint, (0, n) for a prismatic one, 0 for none."""
-    kind = m.ints[i, L.KIND]
-    if kind != L.FIXED:
-        at = 0 if kind == L.REVOLUTE else 3
-        for r in range(3):
-            out[at + r] += rate * m.axis[i, r]
+    """``out += s_i rate``: (n, 0) for a revolute joint, (0, n) for a prismatic one, 0 for the
+    base (its axis is 0). Branch-free (see spatial_passes.joint_rate)."""
+    at = 3 * (m.ints[i, L.KIND] == L.PRISMATIC)
+    for r in range(3):
+        out[at + r] += rate * m.axis[i, r]
 
 
 @njit(cache=True, inline="always")
 def joint_component(m, i, f):
-    """``s_i . f`` of a 6-vector f (0 for the base, which has no joint)."""
-    kind = m.ints[i, L.KIND]
-    if kind == L.FIXED:
-        return 0.0
-    at = 0 if kind == L.REVOLUTE else 3
+    """``s_i . f`` of a 6-vector f (0 for the base, whose axis is 0)."""
+    at = 3 * (m.ints[i, L.KIND] == L.PRISMATIC)
     return m.axis[i, 0] * f[at] + m.axis[i, 1] * f[at + 1] + m.axis[i, 2] * f[at + 2]
 
 
@@ -118,11 +113,10 @@ def child_load(m, w, c, out):
     f = w.load[c].copy()
     if m.glob[L.COMPLETE_MOTOR] > 0.5:
         f[:3] += m.rotor_inertia[c] * w.psi_dd[c] * m.rotor_axis[c] + w.gyro[c]
-    if m.ints[c, L.KIND] == L.PRISMATIC:
-        o = w.offset[c]
-        f[0] += o[1] * f[5] - o[2] * f[4]
-        f[1] += o[2] * f[3] - o[0] * f[5]
-        f[2] += o[0] * f[4] - o[1] * f[3]
+    o0, o1, o2 = w.offset[c, 0], w.offset[c, 1], w.offset[c, 2]  # 0 but on a slide
+    f[0] += o1 * f[5] - o2 * f[4]
+    f[1] += o2 * f[3] - o0 * f[5]
+    f[2] += o0 * f[4] - o1 * f[3]
     C = w.C[c]
     out[:3] = C @ f[:3]
     out[3:] = C @ f[3:]
@@ -173,10 +167,11 @@ def _backward(m, w, q, v, a, stiffness, out):
                 for k in range(ne):
                     Qe += m.K[i, j, k] * q[q0 + k] + m.D[i, j, k] * v[q0 + k]
             out[q0 + j] = Qe
-        if m.ints[i, L.KIND] != L.FIXED:
-            qj = m.ints[i, L.Q_JOINT]
-            rotor = (m.gear_ratio[i] * w.psi_dd[i] if complete else m.gear_ratio[i] ** 2 * a[qj])
-            out[qj] = joint_component(m, i, w.load[i]) + m.rotor_inertia[i] * rotor
+        qj = m.ints[i, L.Q_JOINT]                         # -1: the base (no joint row)
+        rotor = (m.gear_ratio[i] * w.psi_dd[i] if complete else m.gear_ratio[i] ** 2 * a[qj])
+        joint = joint_component(m, i, w.load[i]) + m.rotor_inertia[i] * rotor
+        if qj >= 0:
+            out[qj] = joint
 
 
 @njit(cache=True)
