@@ -62,16 +62,29 @@ def _arm(n_links: int):
     return model, data, q, v, rng.normal(size=n_links)
 
 
-def main() -> dict:
-    model, data, q, v, tau = _arm(3)
+def _three_kernels(model, data, q, v, tau) -> tuple[float, float, float]:
+    """CPU seconds per call of forward dynamics, inverse dynamics and the mass matrix."""
     args, w = model.arrays, data.work
     out, M = np.zeros(model.nq), np.zeros((model.nq, model.nq))
     fd = _per_call(lambda k: _fd_loop(args, w, q, v, tau, out, k), 2000)
     inv = _per_call(lambda k: _id_loop(args, w, q, v, out.copy(), out, k), 2000)
     mass = _per_call(lambda k: _mass_loop(args, w, q, M, k), 200)
-    print(f"3 links x (2 + 2 bending + 1 torsion), rotors, nq = {model.nq}:")
     print(f"  forward dynamics {1e6 * fd:8.1f} us/call   inverse dynamics {1e6 * inv:8.1f} us/call   "
           f"mass matrix {1e6 * mass:8.1f} us/call")
+    return fd, inv, mass
+
+
+def main() -> dict:
+    from flexarm.arm.examples import load_example
+
+    waist = build_spatial_model(load_example("spatial_waist"))
+    rng = np.random.default_rng(0)
+    print(f"spatial_waist (bundled), nq = {waist.nq}:")
+    _three_kernels(waist, make_spatial_data(waist), 0.1 * rng.normal(size=waist.nq),
+                   rng.normal(size=waist.nq), np.ones(waist.n_links))
+    model, data, q, v, tau = _arm(3)
+    print(f"3 links x (2 + 2 bending + 1 torsion), rotors, nq = {model.nq}:")
+    fd, inv, mass = _three_kernels(model, data, q, v, tau)
     links = np.array([2, 4, 8, 16, 32])
     times = []
     for n in links:
