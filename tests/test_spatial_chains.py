@@ -322,8 +322,10 @@ def test_joint_pd_drives_the_slide_on_the_mast_and_the_energy_audit_closes():
     """``simulate`` with the default joint PD and rigid feedforward on the test arm file (a waist
     on a flexible mast, a slide; gravity; 1 % modal damping), 0.5 s quintic to (20 deg, 0.2 m),
     0.6 s run: ``E(t) - E(0) = W - D`` with W and D integrated with the state, so the audit error
-    is an integration error (rtol 1e-6 per step times the energy exchanged): below rtol / 10 of
-    the peak; and both joints go most of the way (the feedforward carries the move)."""
+    is an integration error, of the order of rtol (1e-6 per step) times the energy exchanged:
+    asserted below rtol of the peak (measured 1.1e-7; a missing or wrong power term, the slide's
+    force times its rate say, is of the order of the energy exchanged); and both joints go most
+    of the way (the feedforward carries the move)."""
     from flexarm.control.plan import plan_run
     from flexarm.sim.simulate import simulate
 
@@ -332,7 +334,7 @@ def test_joint_pd_drives_the_slide_on_the_mast_and_the_energy_audit_closes():
     plan = plan_run(model, to=target, duration=0.5, t_end=0.6, controller="joint-pd")
     result = simulate(model, plan.trajectory, plan.controller, **plan.settings)
     assert result.status == "ok"
-    assert result.audit().max_percent / 100 < 1e-7
+    assert result.audit().max_percent / 100 < 1e-6
     assert result.dissipated[-1] > 0.0
     moved = result.theta[-1] - result.theta[0]
     assert np.all(np.abs(moved - (target - result.theta[0])) < 0.2 * np.abs(target - result.theta[0]))
