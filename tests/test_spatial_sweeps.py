@@ -348,12 +348,16 @@ def test_a_modal_sweep_of_spatial_waist_is_invariant_under_the_waist_with_gravit
     assert np.max(np.abs(f[0, 1:] / f[0, :1] - 1)) > 1e-2
 
 
-@pytest.mark.parametrize("parameter", ["link[2].segments=1,2", "base.mass=1,2"])
-def test_a_sweep_of_a_key_a_spatial_arm_does_not_use_is_a_one_line_error(parameter, capsys):
+@pytest.mark.parametrize("parameter, message", [
+    ("link[2].segments=1,2", "--param link[2].segments: expected a key that a spatial arm uses"),
+    # a spatial arm may have a flexible base (section 13); this one has none, as a planar arm
+    ("base.mass=1,2", "at base.mass=1: base.length = (missing): expected a finite number")])
+def test_a_sweep_of_a_key_a_spatial_arm_does_not_use_is_a_one_line_error(parameter, message,
+                                                                          capsys):
     capsys.readouterr()
     assert main(["sweep", "spatial_waist", "--param", parameter, "--metric", "frequencies"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"--param {parameter.split('=')[0]}: expected a key that a spatial arm uses" in err
+    assert err.count("\n") == 1 and message in err
 
 
 def test_junk_in_the_spatial_modes_options_exits_cleanly():

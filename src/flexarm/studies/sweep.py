@@ -219,8 +219,7 @@ def _check_design(params, design: str, samples: int) -> None:
                           f"expected at most {_MAX_POINTS} grid points, got {total}")
 
 
-SPATIAL_MEANINGLESS = {"segments": "a spatial link is one floating frame (no welded segments)",
-                       "base": "a spatial arm has no flexible base"}
+SPATIAL_MEANINGLESS = {"segments": "a spatial link is one floating frame (no welded segments)"}
 """Arm-file keys a spatial arm does not use, and why (a sweep over them is refused)."""
 
 
