@@ -36,17 +36,24 @@ def _damped_waist(ratio: float = 0.02):
     return build_spatial_model(replace(spec, links=links))
 
 
-def test_the_rigid_tip_and_its_jacobian_are_the_engines():
-    """rigid_tip's analytic z_j x (p - p_j) against the engine's tip pose and its velocity-pass
-    Jacobian (two independent constructions), at q_e = 0 on a random 3-joint arm."""
-    model = build_spatial_model(random_spatial_arm(3, (2, 1, 1), seed=4))
+@pytest.mark.parametrize("prismatic, base", [((), None), ((1,), None), ((0, 2), (1, 1, 1)),
+                                             ((), (2, 1, 0))])
+def test_the_rigid_tip_and_its_jacobian_are_the_engines(prismatic, base):
+    """rigid_tip's analytic columns (revolute: z_j x (p - p_j) and z_j; prismatic: z_j and 0)
+    against the engine's tip pose and its velocity-pass Jacobian (two independent
+    constructions), at q_e = 0 on random 3-joint arms with slides and a flexible base (packed
+    last: the end effector is the chain's last row, not the last packed one)."""
+    model = build_spatial_model(random_spatial_arm(3, (2, 1, 1), seed=4, prismatic=prismatic,
+                                                   base=base))
     data = make_spatial_data(model)
     q = np.zeros(model.nq)
     q[:3] = [0.4, -0.7, 1.1]
-    position, J = np.zeros(3), np.zeros((3, 3))
+    position, J = np.zeros(3), np.zeros((6, 3))
     rigid_tip(model.arrays, data.work, q, 3, position, J)
+    engine = spatial_tip_jacobian(model, data, q)
     assert np.max(np.abs(position - spatial_tip_pose(model, data, q)[0])) < 1e-14
-    assert np.max(np.abs(J - spatial_tip_jacobian(model, data, q)[3:, :3])) < 1e-13
+    assert np.max(np.abs(J[:3] - engine[3:, :3])) < 1e-13
+    assert np.max(np.abs(J[3:] - engine[:3, :3])) < 1e-13
 
 
 def test_energy_audit_closes_under_joint_pd_on_the_spatial_arm():

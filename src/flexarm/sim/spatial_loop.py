@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
-from flexarm.engine.spatial_energy import spatial_energy_kernel
+from flexarm.engine.spatial_energy import end_effector_row, spatial_energy_kernel
 from flexarm.engine.spatial_forward_dynamics import spatial_forward_dynamics_kernel
 from flexarm.engine.spatial_layout import make_work
 from flexarm.engine.spatial_passes import position_pass, velocity_pass
@@ -169,25 +169,13 @@ def spatial_loop_args(model, controller, trajectory, prescribed=None) -> Spatial
 # ---------------------------------------------------------------------------------------------
 # controller law
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
-def _tip_frame(m, w, points, p, frames, f):
-    """The last link's tip point into points[p] and its frame R Re into frames[f] (world), from
-    the position pass in w."""
-    e = m.ints.shape[0] - 1
-    for r in range(3):
-        points[p, r] = w.p[e, r] + w.R[e, r, 0] * w.d[e, 0] + w.R[e, r, 1] * w.d[e, 1] \
-            + w.R[e, r, 2] * w.d[e, 2]
-        for c in range(3):
-            frames[f, r, c] = (w.R[e, r, 0] * w.Re[e, 0, c] + w.R[e, r, 1] * w.Re[e, 1, c]
-                               + w.R[e, r, 2] * w.Re[e, 2, c])
-
-
 @njit(cache=True)
 def rigid_tip(m, w, q, n, position, jacobian):
-    """The end effector's world position (3,) at q and, for revolute joints, the Jacobian of its
-    rigid motion: rows 0-2 ``z_j x (p_tip - p_j)``, rows 3-5 (where ``jacobian`` has six) the
-    angular velocity ``z_j`` (z_j the world axis of joint j at its origin p_j; with q_e = 0 in q
-    this is the rigid arm's F(theta) and J_theta)."""
+    """The end effector's world position (3,) at q and the Jacobian of its rigid motion: for a
+    revolute joint j rows 0-2 ``z_j x (p_tip - p_j)`` and rows 3-5 (where ``jacobian`` has six) the
+    angular velocity ``z_j``; for a prismatic joint rows 0-2 ``z_j`` and rows 3-5 zero (z_j the
+    world axis of joint j, p_j its origin; with q_e = 0 in q this is the rigid arm's F(theta) and
+    J_theta)."""
     position_pass(m, w, q)
     _rigid_rows(m, w, n, position, jacobian)
 
@@ -195,7 +183,7 @@ def rigid_tip(m, w, q, n, position, jacobian):
 @njit(cache=True, inline="always")
 def _rigid_rows(m, w, n, position, jacobian):
     """rigid_tip's position and Jacobian from the position pass in w."""
-    e = m.ints.shape[0] - 1
+    e = end_effector_row(m)
     for r in range(3):
         position[r] = (w.p[e, r] + w.R[e, r, 0] * w.d[e, 0] + w.R[e, r, 1] * w.d[e, 1]
                        + w.R[e, r, 2] * w.d[e, 2])
@@ -204,17 +192,19 @@ def _rigid_rows(m, w, n, position, jacobian):
         z1 = w.R[j, 1, 0] * m.axis[j, 0] + w.R[j, 1, 1] * m.axis[j, 1] + w.R[j, 1, 2] * m.axis[j, 2]
         z2 = w.R[j, 2, 0] * m.axis[j, 0] + w.R[j, 2, 1] * m.axis[j, 1] + w.R[j, 2, 2] * m.axis[j, 2]
         r0, r1, r2 = position[0] - w.p[j, 0], position[1] - w.p[j, 1], position[2] - w.p[j, 2]
-        jacobian[0, j] = z1 * r2 - z2 * r1
-        jacobian[1, j] = z2 * r0 - z0 * r2
-        jacobian[2, j] = z0 * r1 - z1 * r0
+        turns = 1.0 * (m.ints[j, L.KIND] == L.REVOLUTE)     # else a slide along z_j
+        slides = 1.0 - turns
+        jacobian[0, j] = turns * (z1 * r2 - z2 * r1) + slides * z0
+        jacobian[1, j] = turns * (z2 * r0 - z0 * r2) + slides * z1
+        jacobian[2, j] = turns * (z0 * r1 - z1 * r0) + slides * z2
         if jacobian.shape[0] == POSE_SIZE:
-            jacobian[3, j], jacobian[4, j], jacobian[5, j] = z0, z1, z2
+            jacobian[3, j], jacobian[4, j], jacobian[5, j] = turns * z0, turns * z1, turns * z2
 
 
 @njit(cache=True, inline="always")
 def _tip_frame(m, w, frames, f):
     """The last link's tip frame ``R Re`` (world) into frames[f], from the position pass in w."""
-    e = m.ints.shape[0] - 1
+    e = end_effector_row(m)
     for r in range(3):
         for c in range(3):
             frames[f, r, c] = (w.R[e, r, 0] * w.Re[e, 0, c] + w.R[e, r, 1] * w.Re[e, 1, c]
@@ -272,7 +262,7 @@ def _mu_tip_torque(q, v, arrays, work, control, scratch, n, tau):
     pts, frames, spins, J, err = (scratch.points, scratch.frames, scratch.spins,
                                   scratch.jacobian, scratch.error)
     size, mu = control.Kp.shape[0], control.mu
-    e = arrays.ints.shape[0] - 1
+    e = end_effector_row(arrays)
     position_pass(arrays, work, q)
     velocity_pass(arrays, work, q, v)
     _tip_frame(arrays, work, frames, 0)
