@@ -17,6 +17,7 @@ from flexarm.sim import simulate as simulate_module
 def stand_in(monkeypatch, tmp_path):
     """Radau 'not compiled', and a compilation that takes 0.3 s and leaves a marker file."""
     marker = tmp_path / "compiled"
+    simulate_module.wait_for_radau_aside()   # one started by an earlier run in this process
 
     def compile_slowly(integrate, method, args, x0, rtol, atol):
         time.sleep(0.3)
