@@ -11,8 +11,6 @@ row, the frame acceleration, ``q_e'' = -E^-1 (G A + h)``, the tip acceleration.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
@@ -22,6 +20,10 @@ from flexarm.engine.spatial_rnea import (add_joint_motion, frame_acceleration, j
 from flexarm.jit import njit
 
 __all__ = ["spatial_forward_dynamics_kernel"]
+
+# rows of SpatialWork.vec6 here: the tip's bias b_tip (then the parent's acceleration), a child's
+# articulated bias pa (then a joint's bias); after spatial_rnea's rows
+_BT, _PA = 4, 5
 
 
 @njit(cache=True, inline="always")
@@ -148,12 +150,12 @@ def _shift_add(It, i, d0, d1, d2, IA, j, sc):
 
 
 @njit(cache=True, inline="always")
-def _eliminate_elastic(m, w, i, q, v, tau, full, sc):
+def _eliminate_elastic(m, w, i, q, v, tau, full):
     """Eliminate link i's elastic rows from its IA, pA (E, G, h of section 6); False when E is
     not positive definite. ``EG[i] = E^-1 [G | h]``."""
     ne, q0 = m.ints[i, L.NE], m.ints[i, L.Q0]
     Mb, Tr, Tp, d0, d1, d2 = w.body, w.T_rot, w.T_pos, w.d[i, 0], w.d[i, 1], w.d[i, 2]
-    ItTe, bt, EG = sc.ItTe, sc.bt, w.EG
+    ItTe, bt, EG = w.ItTe, w.vec6[_BT], w.EG
     for j in range(ne):
         # G = M_er + (It T_eta)^T T_A, h = bias_e + K q + D v - tau_e + T_eta^T b_tip
         EG[i, j, 0] = ItTe[0, j] + d1 * ItTe[5, j] - d2 * ItTe[4, j]
@@ -174,7 +176,7 @@ def _eliminate_elastic(m, w, i, q, v, tau, full, sc):
         EG[i, j, 6] = hj
     if not _cholesky(w.chol, i, ne):
         return False
-    G = sc.G
+    G = w.G
     for j in range(ne):
         for k in range(7):
             G[j, k] = EG[i, j, k]
@@ -188,11 +190,11 @@ def _eliminate_elastic(m, w, i, q, v, tau, full, sc):
 
 
 @njit(cache=True, inline="always")
-def _eliminate_link(m, w, i, q, v, tau, full, sc):
+def _eliminate_link(m, w, i, q, v, tau, full):
     """Link i's articulated inertia IA, bias pA from its tip's, its elastic rows eliminated.
     Returns False when the elastic block is not positive definite."""
     ne = m.ints[i, L.NE]
-    It, bt, ItTe = w.I_tip, sc.bt, sc.ItTe
+    It, bt, ItTe = w.I_tip, w.vec6[_BT], w.ItTe
     for r in range(6):
         total = w.p_tip[i, r]
         for k in range(6):
@@ -207,12 +209,12 @@ def _eliminate_link(m, w, i, q, v, tau, full, sc):
         w.pA[i, r] = w.body_bias[i, r] + bt[r]
         for k in range(6):
             w.IA[i, r, k] = w.body[i, r, k]
-    _shift_add(w.I_tip, i, w.d[i, 0], w.d[i, 1], w.d[i, 2], w.IA, i, sc.tmp)
+    _shift_add(w.I_tip, i, w.d[i, 0], w.d[i, 1], w.d[i, 2], w.IA, i, w.tmp)
     d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
     w.pA[i, 0] += d1 * bt[5] - d2 * bt[4]                 # T_A^T b_tip: moment about the origin
     w.pA[i, 1] += d2 * bt[3] - d0 * bt[5]
     w.pA[i, 2] += d0 * bt[4] - d1 * bt[3]
-    if ne and not _eliminate_elastic(m, w, i, q, v, tau, full, sc):
+    if ne and not _eliminate_elastic(m, w, i, q, v, tau, full):
         return False
     # the joint: u = IA s + [complete] N J_r (r, 0), D = s.IA s + N^2 J_r (the base: s = 0, r =
     # 0, J_r = 0, so u = 0, and D = 1)
@@ -233,21 +235,6 @@ def _eliminate_link(m, w, i, q, v, tau, full, sc):
     return True
 
 
-class _Scratch(NamedTuple):
-    ItTe: np.ndarray
-    G: np.ndarray
-    bt: np.ndarray
-    Ia: np.ndarray
-    pa: np.ndarray
-    tmp: np.ndarray
-
-
-@njit(cache=True)
-def _scratch(E):
-    return _Scratch(np.empty((6, E)), np.empty((E, 7)), np.empty(6), np.empty((2, 6, 6)), np.empty(6),
-                    np.empty((6, 6)))
-
-
 @njit(cache=True)
 def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
     """Accelerations ``out`` (nq,) under joint torques (forces on prismatic joints) ``tau``
@@ -258,7 +245,6 @@ def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
     position_pass(m, w, q)
     velocity_pass(m, w, q, v)
-    sc = _scratch(w.T_pos.shape[2])
     for row in range(nl - 1, -1, -1):
         i = m.ints[row, L.CHAIN]
         child = m.ints[i, L.CHILD]
@@ -270,12 +256,12 @@ def spatial_forward_dynamics_kernel(m, w, q, v, tau, out):
             for k in range(3):
                 w.I_tip[i, r, k] = w.tip_I[i, r, k]
         if child >= 0:
-            _add_child(m, w, i, child, tau, complete, sc.Ia, sc.pa, sc.tmp)
-        if not _eliminate_link(m, w, i, q, v, tau, full, sc):
+            _add_child(m, w, i, child, tau, complete, w.Ia, w.vec6[_PA], w.tmp)
+        if not _eliminate_link(m, w, i, q, v, tau, full):
             return 1 + m.ints[i, L.Q0]
         if not w.dj[i] > 1e-300:
             return 1 + m.ints[i, L.Q_JOINT]
-    parent, bias = sc.bt, sc.pa
+    parent, bias = w.vec6[_BT], w.vec6[_PA]
     for row in range(nl):
         i = m.ints[row, L.CHAIN]
         q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]

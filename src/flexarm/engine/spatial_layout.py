@@ -114,6 +114,14 @@ class SpatialWork(NamedTuple):
     (its stations and root body). Articulated: IA (6, 6), pA (6),
     I_tip (6, 6), p_tip (6), EG (E, 7) = E^-1 [G | h], chol (E, E), u (6), dj (1). Motion: acc (6),
     acc_tip (6), eta_dd (E), load (6), load_tip (6), psi_dd.
+
+    Unindexed scratch of one kernel call (not per link), so that the kernels allocate nothing
+    (the closed loop compiles them without reference counting, flexarm.jit.njit_borrowing):
+    rot (2, 3, 3) rotations of the position pass; vec3 (10, 3) 3-vector rows of the passes;
+    Phi, Phi_sum (3, E) and Lg (3, 3 + E) of a link's mass rows; vec6 (6, 6) 6-vector rows of
+    the recursions; body_load (6 + E); columns (3, nq_max): the mass matrix's zero rate, unit
+    acceleration and column; ItTe (6, E) ``I_tip T_eta``, G (E, 7), Ia (2, 6, 6) and tmp (6, 6)
+    of the articulated recursion.
     """
 
     R: np.ndarray
@@ -153,11 +161,24 @@ class SpatialWork(NamedTuple):
     load: np.ndarray
     load_tip: np.ndarray
     psi_dd: np.ndarray
+    rot: np.ndarray
+    vec3: np.ndarray
+    Phi: np.ndarray
+    Phi_sum: np.ndarray
+    Lg: np.ndarray
+    vec6: np.ndarray
+    body_load: np.ndarray
+    columns: np.ndarray
+    ItTe: np.ndarray
+    G: np.ndarray
+    Ia: np.ndarray
+    tmp: np.ndarray
 
 
 def make_work(n_links: int, max_elastic: int) -> SpatialWork:
     """Zeroed scratch for ``n_links`` links of at most ``max_elastic`` elastic coordinates (and one
-    row more, for a flexible base)."""
+    row more, for a flexible base; each row has at most one joint and E elastic coordinates,
+    which bounds nq for the mass matrix's columns)."""
     n, E = n_links + 1, max_elastic
     shapes = dict(R=(n, 3, 3), p=(n, 3), C=(n, 3, 3), Re=(n, 3, 3), d=(n, 3), offset=(n, 3), T_pos=(n, 3, E),
                   T_rot=(n, 3, E), tip_axes=(n, 2, 3), w=(n, 3), v=(n, 3), w_tip=(n, 3),
@@ -166,5 +187,8 @@ def make_work(n_links: int, max_elastic: int) -> SpatialWork:
                   body=(n, 6 + E, 6 + E), body_bias=(n, 6 + E), first_moment=(n, 3), link_mass=(n,), IA=(n, 6, 6), pA=(n, 6),
                   I_tip=(n, 6, 6), p_tip=(n, 6), EG=(n, E, 7), chol=(n, E, E),
                   u=(n, 6), dj=(n,), acc=(n, 6), acc_tip=(n, 6), eta_dd=(n, E), load=(n, 6),
-                  load_tip=(n, 6), psi_dd=(n,))
+                  load_tip=(n, 6), psi_dd=(n,),
+                  rot=(2, 3, 3), vec3=(10, 3), Phi=(3, E), Phi_sum=(3, E), Lg=(3, 3 + E),
+                  vec6=(6, 6), body_load=(6 + E,), columns=(3, n * (1 + E)), ItTe=(6, E),
+                  G=(E, 7), Ia=(2, 6, 6), tmp=(6, 6))
     return SpatialWork(**{name: np.zeros(shape) for name, shape in shapes.items()})

@@ -26,8 +26,7 @@ __all__ = ["position_pass", "velocity_pass", "joint_rate", "cross", "axis_rotati
            "columns_times", "mat3_mul", "mat3t_vec"]
 
 # rows of the 3-vector scratch of velocity_pass
-_WM, _VREL, _T1, _T2, _DDOT, _WREL, _R, _RDOT, _ACC, _ACC_SUM = range(10)
-_SCRATCH_ROWS = 10
+_WM, _VREL, _T1, _T2, _DDOT, _WREL, _R, _RDOT, _ACC, _ACC_SUM = range(10)  # of SpatialWork.vec3
 
 
 @njit(cache=True, inline="always")
@@ -209,8 +208,7 @@ def joint_rate(m, i, v):
 def position_pass(m, w, q):
     """Frames, tip points and their partials of every link (section 2), in chain order."""
     nl = m.ints.shape[0]
-    rot = np.empty((2, 3, 3))                             # Rot(n, theta), M Rot
-    shift = np.empty((1, 3))
+    rot, shift = w.rot, w.vec3                            # Rot(n, theta), M Rot; shift in row _T1
     for row in range(nl):
         i = m.ints[row, L.CHAIN]
         parent, kind = m.ints[i, L.PARENT], m.ints[i, L.KIND]
@@ -222,19 +220,21 @@ def position_pass(m, w, q):
             w.offset[i, r] = travel * m.axis[i, r]        # a prismatic joint's n d (link frame)
         if parent < 0:
             mat3_mul(m.mount, i, rot, 0, w.C, i)
-            w.R[i, :, :] = w.C[i]
+            for r in range(3):
+                for c in range(3):
+                    w.R[i, r, c] = w.C[i, r, c]
             mat3_vec(w.R, i, w.offset, i, w.p, i)
         else:
             mat3_mul(m.mount, i, rot, 0, rot, 1)
             mat3_mul(w.Re, parent, rot, 1, w.C, i)
             mat3_mul(w.R, parent, w.C, i, w.R, i)
-            mat3_vec(w.R, parent, w.d, parent, shift, 0)
+            mat3_vec(w.R, parent, w.d, parent, shift, _T1)
             for r in range(3):
-                w.p[i, r] = w.p[parent, r] + shift[0, r]
+                w.p[i, r] = w.p[parent, r] + shift[_T1, r]
             if kind == L.PRISMATIC:                       # + R_i n d
-                mat3_vec(w.R, i, w.offset, i, shift, 0)
+                mat3_vec(w.R, i, w.offset, i, shift, _T1)
                 for r in range(3):
-                    w.p[i, r] += shift[0, r]
+                    w.p[i, r] += shift[_T1, r]
         _tip_point(m, w, i, q, q0, ny, nz, nt)
         # elastic tip rotation Re = Rz(az) Ry(ay) Rx(ax), its Cardan axes u2 = Rz e_y, u3 = Rz Ry e_x
         az, ay, ax = _tip_angles(m, i, q, q0)
@@ -260,10 +260,9 @@ def velocity_pass(m, w, q, v):
     """Frame velocities, velocity-product accelerations, rotor terms and each link's own mass
     matrix and velocity loads (sections 3-4). Needs :func:`position_pass` first."""
     nl = m.ints.shape[0]
-    E = w.T_pos.shape[2]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
-    s = np.empty((_SCRATCH_ROWS, 3))
-    Phi, Lg, Phi_sum = np.zeros((3, E)), np.zeros((3, 3 + E)), np.zeros((3, E))
+    s, Phi, Lg, Phi_sum = w.vec3, w.Phi, w.Lg, w.Phi_sum
+    Lg[0, 0] = Lg[1, 1] = Lg[2, 2] = 0.0                  # the diagonal of -[r]x
     for row in range(nl):
         i = m.ints[row, L.CHAIN]
         parent, kind = m.ints[i, L.PARENT], m.ints[i, L.KIND]

@@ -11,8 +11,6 @@ or ``+ N^2 J_r theta''`` (approximate).
 
 from __future__ import annotations
 
-import numpy as np
-
 from flexarm.engine import spatial_layout as L
 from flexarm.engine.spatial_passes import joint_rate, position_pass, velocity_pass
 from flexarm.jit import njit
@@ -90,19 +88,26 @@ def tip_acceleration(w, i, acc, q, q0, ne, out):
         out[3 + r] += pos
 
 
+# rows of SpatialWork.vec6 in the recursions
+_PARENT, _TIP_LOAD, _CHILD_LOAD, _CHILD_OWN = 0, 1, 2, 3
+
+
 @njit(cache=True)
 def _forward(m, w, a, gravity):
     nl = m.ints.shape[0]
-    parent = np.empty(6)
+    parent = w.vec6[_PARENT]
     for row in range(nl):
         i = m.ints[row, L.CHAIN]
         q0, ne = m.ints[i, L.Q0], m.ints[i, L.NE]
         thdd = joint_rate(m, i, a)
         frame_acceleration(m, w, i, gravity, parent)
-        w.acc[i, :] = parent + w.c_joint[i]
+        for k in range(6):
+            w.acc[i, k] = parent[k] + w.c_joint[i, k]
         add_joint_motion(m, i, thdd, w.acc[i])
-        w.psi_dd[i] = m.rotor_axis[i] @ parent[:3] + m.gear_ratio[i] * thdd
-        w.eta_dd[i, :ne] = a[q0:q0 + ne]
+        w.psi_dd[i] = (m.rotor_axis[i, 0] * parent[0] + m.rotor_axis[i, 1] * parent[1]
+                       + m.rotor_axis[i, 2] * parent[2] + m.gear_ratio[i] * thdd)
+        for j in range(ne):
+            w.eta_dd[i, j] = a[q0 + j]
         tip_acceleration(w, i, w.acc[i], a, q0, ne, w.acc_tip[i])
 
 
@@ -110,55 +115,62 @@ def _forward(m, w, a, gravity):
 def child_load(m, w, c, out):
     """What link c and the rotor of joint c need from the tip of its parent, in the parent's
     axes (moment about the parent's tip point: a prismatic joint's travel o adds ``o x f``)."""
-    f = w.load[c].copy()
+    f = w.vec6[_CHILD_OWN]
+    for k in range(6):
+        f[k] = w.load[c, k]
     if m.glob[L.COMPLETE_MOTOR] > 0.5:
-        f[:3] += m.rotor_inertia[c] * w.psi_dd[c] * m.rotor_axis[c] + w.gyro[c]
+        for k in range(3):
+            f[k] += m.rotor_inertia[c] * w.psi_dd[c] * m.rotor_axis[c, k] + w.gyro[c, k]
     o0, o1, o2 = w.offset[c, 0], w.offset[c, 1], w.offset[c, 2]  # 0 but on a slide
     f[0] += o1 * f[5] - o2 * f[4]
     f[1] += o2 * f[3] - o0 * f[5]
     f[2] += o0 * f[4] - o1 * f[3]
-    C = w.C[c]
-    out[:3] = C @ f[:3]
-    out[3:] = C @ f[3:]
+    for r in range(3):
+        out[r] = w.C[c, r, 0] * f[0] + w.C[c, r, 1] * f[1] + w.C[c, r, 2] * f[2]
+        out[3 + r] = w.C[c, r, 0] * f[3] + w.C[c, r, 1] * f[4] + w.C[c, r, 2] * f[5]
 
 
 @njit(cache=True)
 def body_loads(w, i, acc, eta_dd, ne):
-    """``body [acc; eta_dd] + body_bias`` (6 + ne,): link i's own inertial loads."""
-    y = w.body_bias[i, :6 + ne].copy()
+    """``body [acc; eta_dd] + body_bias``: link i's own inertial loads, into w.body_load
+    (6 + ne,)."""
+    y = w.body_load
     for r in range(6 + ne):
         total = 0.0
         for c in range(6):
             total += w.body[i, r, c] * acc[c]
         for c in range(ne):
             total += w.body[i, r, 6 + c] * eta_dd[c]
-        y[r] += total
-    return y
+        y[r] = w.body_bias[i, r] + total
 
 
 @njit(cache=True)
 def _backward(m, w, q, v, a, stiffness, out):
     nl = m.ints.shape[0]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
-    ft, fc, t1 = np.empty(6), np.empty(6), np.empty(3)
+    ft, fc, y = w.vec6[_TIP_LOAD], w.vec6[_CHILD_LOAD], w.body_load
     for row in range(nl - 1, -1, -1):
         i = m.ints[row, L.CHAIN]
         q0, ne, child = m.ints[i, L.Q0], m.ints[i, L.NE], m.ints[i, L.CHILD]
         # the tip load: tip bodies, then the child link and its rotor
-        ft[:3] = w.tip_I[i] @ w.acc_tip[i, :3] + w.tip_bias[i]
-        ft[3:] = m.tip_mass[i] * w.acc_tip[i, 3:]
+        for r in range(3):
+            ft[r] = (w.tip_I[i, r, 0] * w.acc_tip[i, 0] + w.tip_I[i, r, 1] * w.acc_tip[i, 1]
+                     + w.tip_I[i, r, 2] * w.acc_tip[i, 2] + w.tip_bias[i, r])
+            ft[3 + r] = m.tip_mass[i] * w.acc_tip[i, 3 + r]
         if child >= 0:
             child_load(m, w, child, fc)
-            ft += fc
-        w.load_tip[i, :] = ft
+            for k in range(6):
+                ft[k] += fc[k]
+        for k in range(6):
+            w.load_tip[i, k] = ft[k]
         # the link's own loads over (A, q_e'')
-        y = body_loads(w, i, w.acc[i], w.eta_dd[i], ne)
-        d = w.d[i]
-        t1[0] = d[1] * ft[5] - d[2] * ft[4]             # d x f_tip
-        t1[1] = d[2] * ft[3] - d[0] * ft[5]
-        t1[2] = d[0] * ft[4] - d[1] * ft[3]
-        w.load[i, :3] = y[:3] + ft[:3] + t1
-        w.load[i, 3:] = y[3:6] + ft[3:]
+        body_loads(w, i, w.acc[i], w.eta_dd[i], ne)
+        d0, d1, d2 = w.d[i, 0], w.d[i, 1], w.d[i, 2]
+        w.load[i, 0] = y[0] + ft[0] + (d1 * ft[5] - d2 * ft[4])   # + d x f_tip
+        w.load[i, 1] = y[1] + ft[1] + (d2 * ft[3] - d0 * ft[5])
+        w.load[i, 2] = y[2] + ft[2] + (d0 * ft[4] - d1 * ft[3])
+        for k in range(3):
+            w.load[i, 3 + k] = y[3 + k] + ft[3 + k]
         for j in range(ne):
             Qe = y[6 + j]
             for r in range(3):
@@ -187,14 +199,15 @@ def spatial_rnea_kernel(m, w, q, v, a, gravity, out):
 def spatial_mass_matrix_kernel(m, w, q, M):
     """``M`` (nq, nq): one inverse-dynamics column per coordinate at v = 0, no gravity, no K."""
     nq = M.shape[0]
-    zero = np.zeros(nq)
-    unit = np.zeros(nq)
-    column = np.empty(nq)
+    zero, unit, column = w.columns[0, :nq], w.columns[1, :nq], w.columns[2, :nq]
+    for j in range(nq):
+        zero[j] = unit[j] = 0.0
     position_pass(m, w, q)
     velocity_pass(m, w, q, zero)
     for j in range(nq):
         unit[j] = 1.0
         _forward(m, w, unit, False)
         _backward(m, w, q, zero, unit, False, column)
-        M[:, j] = column
+        for r in range(nq):
+            M[r, j] = column[r]
         unit[j] = 0.0

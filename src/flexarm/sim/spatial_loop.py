@@ -27,11 +27,11 @@ Prescribed joints (``prescribed``) follow the reference acceleration exactly: th
 and bias forces at (q, v), the free coordinates solved from their rows, the torque the driven
 joints need read from theirs (as the planar loop, :func:`flexarm.sim.closed_loop.arm_rhs`).
 
-Speed: the law allocates nothing (no temporaries: its Jacobian products and gains are loops
-over scratch). ``spatial_rhs`` cannot be compiled without Numba's reference counting
-(:func:`flexarm.jit.njit_borrowing`, as the planar ``arm_rhs``) while the spatial engine's
-passes allocate their own scratch (``position_pass``, ``velocity_pass``, the forward dynamics'
-``_scratch``): Numba compiles a callee under its caller's flags.
+Speed: nothing here or in the spatial engine's kernels allocates (their scratch is in
+:class:`flexarm.engine.spatial_layout.SpatialWork`), so ``spatial_rhs`` and
+``spatial_torques_along`` are compiled without Numba's reference counting
+(:func:`flexarm.jit.njit_borrowing`, as the planar ``arm_rhs``; Numba compiles the functions they
+call under the same flags), and the drivers call ``spatial_rhs``.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ from flexarm.engine.spatial_forward_dynamics import spatial_forward_dynamics_ker
 from flexarm.engine.spatial_layout import make_work
 from flexarm.engine.spatial_passes import position_pass, velocity_pass
 from flexarm.engine.spatial_rnea import spatial_mass_matrix_kernel, spatial_rnea_kernel
-from flexarm.jit import njit
+from flexarm.jit import njit, njit_borrowing
 from flexarm.sim import radau
 from flexarm.sim.closed_loop import JOINT_PD, MU_TIP, ReferenceArgs, _reference_and_table
 from flexarm.sim.dopri5 import dopri5_loop
@@ -363,7 +363,7 @@ def _dissipation(arrays, v):
     return total
 
 
-@njit(cache=True, inline="always")
+@njit_borrowing(cache=True)
 def spatial_rhs(t, x, args, xdot):
     """x' for x = (q, v, W, D): the compiled spatial closed loop (module docstring)."""
     nq = (x.size - 2) // 2
@@ -412,7 +412,7 @@ def integrate_spatial_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # ---------------------------------------------------------------------------------------------
 # post-processing
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit_borrowing(cache=True)
 def spatial_torques_along(t_out, x_out, args, torques):
     """The controller's torques (nt, n) at every output row (and the prescribed joints' own)."""
     nq = (x_out.shape[1] - 2) // 2
