@@ -32,6 +32,9 @@ law, a ctypes ``fa_control_law`` the generated C one. :func:`_accelerations` and
 :func:`_generated_law` pick one by the field's type when Numba compiles, so a run compiles the one
 route it takes, each is its own cached specialisation and the path has no branch; the C
 functions' addresses are read from the argument at run time, so one cache serves every arm.
+``ControlArgs.feedback`` names the feedback law the same way (:func:`feedback_law`:
+:class:`NoFeedback`, :class:`JointPD` or :class:`MuTip`, picked by :func:`_feedback`), so a
+joint-PD run compiles no mu-tip kinematics and a mu-tip run no joint PD.
 
 Speed: Numba counts references (an atomic add and subtract) to every array a variable takes
 from the nested named tuples, which cost the right-hand side about 1.5 us per call on the
@@ -68,7 +71,8 @@ from flexarm.sim.prescribed import solve_with_prescribed
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
-           "Articulated", "MassMatrix", "Prescribed", "loop_dynamics", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
+           "Articulated", "MassMatrix", "Prescribed", "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
+           "feedback_law", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
 
 JOINT_PD, MU_TIP = FEEDBACKS.index("joint-pd"), FEEDBACKS.index("mu-tip")
@@ -95,9 +99,33 @@ class RigidArm(NamedTuple):
     work: np.ndarray
 
 
+class NoFeedback(NamedTuple):
+    """``ControlArgs.feedback``: no feedback (the law is the feedforward alone)."""
+    code: int                     # index in FEEDBACKS (the generated C law reads it)
+
+
+class JointPD(NamedTuple):
+    """``ControlArgs.feedback``: joint PD (and the undeformed arm's gravity torque)."""
+    code: int
+
+
+class MuTip(NamedTuple):
+    """``ControlArgs.feedback``: Damaren's mu-tip law on the end effector."""
+    code: int
+
+
+FEEDBACK_LAWS = dict(zip(FEEDBACKS, (NoFeedback, JointPD, MuTip)))
+
+
+def feedback_law(index: int):
+    """The ``ControlArgs.feedback`` of the law FEEDBACKS[index]: its own type, so that Numba
+    compiles that law alone (as ``LoopArgs.forward_dynamics`` names one route)."""
+    return FEEDBACK_LAWS[FEEDBACKS[index]](index)
+
+
 class ControlArgs(NamedTuple):
     """The controller law (:class:`flexarm.sim.controller.Controller`), packed."""
-    feedback: int                 # index in FEEDBACKS
+    feedback: object              # feedback_law(): NoFeedback, JointPD or MuTip
     Kp: np.ndarray                # (n, n) joint or (2, 2) Cartesian gains
     Kd: np.ndarray
     mu: float                     # Damaren's mu-tip parameter
@@ -225,58 +253,85 @@ def controller_torque(t, q, v, ilink, flink, modal, glob, work, control, referen
 def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
     """Add the rigid inverse dynamics along the reference (in scratch) and the feedback to tau;
     True when the position pass at q is left in work (mu-tip)."""
-    feedback, Kp, Kd, mu = control.feedback, control.Kp, control.Kd, control.mu
-    gravity_compensation, inverse_dynamics, rigid = (control.gravity_compensation,
-                                                     control.inverse_dynamics, control.rigid)
-    ref_theta, ref_rate, ref_accel = scratch.ref_theta, scratch.ref_rate, scratch.ref_accel
-    q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
-    tips, jacobian = scratch.tips, scratch.jacobian
-    n = tau.size
+    inverse_dynamics, rigid = control.inverse_dynamics, control.rigid
+    generalized = scratch.generalized
     if inverse_dynamics:
         # rigid inverse dynamics along the reference (Damaren's tau_inv)
         r_ilink, r_flink, r_modal, r_glob, r_work = rigid
-        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, ref_theta, ref_rate, ref_accel,
-                    True, generalized)
+        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, scratch.ref_theta,
+                    scratch.ref_rate, scratch.ref_accel, True, generalized)
+        for j in range(tau.size):
+            tau[j] += generalized[j]
+    return _feedback(control.feedback, q, v, ilink, flink, modal, glob, work, control, scratch,
+                     tau)
+
+
+def _feedback(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
+    """Add the feedback of the law ``law`` (NoFeedback, JointPD or MuTip: chosen when Numba
+    compiles, so a run compiles its own law alone) to tau; True when the position pass at q
+    is left in work (mu-tip)."""
+
+
+def _joint_pd(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
+    """Joint PD on the reference, plus the gravity torque of the undeformed arm."""
+    Kp, Kd, ref_theta, ref_rate = control.Kp, control.Kd, scratch.ref_theta, scratch.ref_rate
+    q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
+    n = tau.size
+    for j in range(n):
+        for k in range(n):
+            tau[j] += Kp[j, k] * (ref_theta[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
+    if control.gravity_compensation and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0):
+        for i in range(q_rigid.size):
+            q_rigid[i] = q[i] if i < n else 0.0
+        rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
         for j in range(n):
             tau[j] += generalized[j]
-    if feedback == JOINT_PD:
-        for j in range(n):
-            for k in range(n):
-                tau[j] += Kp[j, k] * (ref_theta[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
-        if gravity_compensation and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0):
-            for i in range(q_rigid.size):
-                q_rigid[i] = q[i] if i < n else 0.0
-            rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
-            for j in range(n):
-                tau[j] += generalized[j]
-    elif feedback == MU_TIP:
-        e = n - 1
-        # the deflected tip on the position pass that forward dynamics then reuses; the rigid
-        # tip and the Jacobian in one pass; the reference's tip on the rigid model's position
-        # pass of its inverse dynamics where that is the same chain
-        position_pass(ilink, flink, modal, glob, q, work)
-        end_effector_from_positions(ilink, flink, modal, work, v, tips[0, e])
-        rigid_tip_and_jacobian(ilink, flink, q, v, jacobian, tips[1, e])
-        if inverse_dynamics and _same_rigid_chain(ilink, flink, rigid.ilink, rigid.flink):
-            end_effector_from_positions(rigid.ilink, rigid.flink, rigid.modal, rigid.work,
-                                        ref_rate, tips[2, e])
-        else:   # bool(): one compiled link_tips for this and along_the_run (not per literal)
-            link_tips(ilink, flink, modal, ref_theta, ref_rate, bool(False), tips[2])
-        for r in range(2):
-            rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
-            rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
-            tips[3, 0, r] = rho_mu - tips[2, e, r]
-            tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
-        err = tips[3, 0]        # the Cartesian force, once (not per joint)
-        fx = Kd[0, 0] * err[2] + Kp[0, 0] * err[0] + Kd[0, 1] * err[3] + Kp[0, 1] * err[1]
-        fy = Kd[1, 0] * err[2] + Kp[1, 0] * err[0] + Kd[1, 1] * err[3] + Kp[1, 1] * err[1]
-        for j in range(n):
-            tau[j] -= jacobian[0, j] * fx + jacobian[1, j] * fy
-        return True
     return False
 
 
-@njit(cache=True, inline="always")
+def _mu_tip(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
+    """Damaren's mu-tip law (eq. 39) on the deflected, rigid and reference end effectors."""
+    Kp, Kd, mu, rigid = control.Kp, control.Kd, control.mu, control.rigid
+    ref_theta, ref_rate = scratch.ref_theta, scratch.ref_rate
+    tips, jacobian = scratch.tips, scratch.jacobian
+    n = tau.size
+    e = n - 1
+    # the deflected tip on the position pass that forward dynamics then reuses; the rigid
+    # tip and the Jacobian in one pass; the reference's tip on the rigid model's position
+    # pass of its inverse dynamics where that is the same chain
+    position_pass(ilink, flink, modal, glob, q, work)
+    end_effector_from_positions(ilink, flink, modal, work, v, tips[0, e])
+    rigid_tip_and_jacobian(ilink, flink, q, v, jacobian, tips[1, e])
+    if control.inverse_dynamics and _same_rigid_chain(ilink, flink, rigid.ilink, rigid.flink):
+        end_effector_from_positions(rigid.ilink, rigid.flink, rigid.modal, rigid.work,
+                                    ref_rate, tips[2, e])
+    else:   # bool(): one compiled link_tips for this and along_the_run (not per literal)
+        link_tips(ilink, flink, modal, ref_theta, ref_rate, bool(False), tips[2])
+    for r in range(2):
+        rho_mu = mu * tips[0, e, r] + (1.0 - mu) * tips[1, e, r]
+        rate_mu = mu * tips[0, e, 2 + r] + (1.0 - mu) * tips[1, e, 2 + r]
+        tips[3, 0, r] = rho_mu - tips[2, e, r]
+        tips[3, 0, 2 + r] = rate_mu - tips[2, e, 2 + r]
+    err = tips[3, 0]        # the Cartesian force, once (not per joint)
+    fx = Kd[0, 0] * err[2] + Kp[0, 0] * err[0] + Kd[0, 1] * err[3] + Kp[0, 1] * err[1]
+    fy = Kd[1, 0] * err[2] + Kp[1, 0] * err[0] + Kd[1, 1] * err[3] + Kp[1, 1] * err[1]
+    for j in range(n):
+        tau[j] -= jacobian[0, j] * fx + jacobian[1, j] * fy
+    return True
+
+
+@overload(_feedback, inline="always")
+def _feedback_of(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
+    if _is_route(law, JointPD):
+        return _joint_pd
+    if _is_route(law, MuTip):
+        return _mu_tip
+    if _is_route(law, NoFeedback):
+        return lambda law, q, v, ilink, flink, modal, glob, work, control, scratch, tau: False
+    return None
+
+
+@njit(cache=True)
 def _same_rigid_chain(ilink, flink, r_ilink, r_flink):
     """Whether the rigid model's bodies are the arm's, joint for joint and length for length
     (then its position pass along the reference gives the reference's tip)."""
@@ -308,7 +363,7 @@ def _generated_law_of(control_law, q, v, control, scratch, tau):
         # Controller.pack); the reference and the table are the run's, evaluated before
         control_law(q.ctypes.data, v.ctypes.data, scratch.ref_theta.ctypes.data,
                     scratch.ref_rate.ctypes.data, scratch.ref_accel.ctypes.data,
-                    np.int32(control.feedback), np.int32(control.inverse_dynamics),
+                    np.int32(control.feedback.code), np.int32(control.inverse_dynamics),
                     np.int32(control.gravity_compensation), control.mu, control.Kp.ctypes.data,
                     control.Kd.ctypes.data, tau.ctypes.data)
         return True
@@ -346,10 +401,10 @@ def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q
     from the position pass at q, already in work when ``positioned``."""
 
 
-def _is_route(forward_dynamics, route):
-    """Whether the Numba type ``forward_dynamics`` is the named tuple class ``route``."""
-    return (isinstance(forward_dynamics, types.BaseNamedTuple)
-            and forward_dynamics.instance_class is route)
+def _is_route(numba_type, route):
+    """Whether the Numba type ``numba_type`` is the named tuple class ``route`` (a forward
+    dynamics route or a feedback law)."""
+    return isinstance(numba_type, types.BaseNamedTuple) and numba_type.instance_class is route
 
 
 @overload(_accelerations, inline="always")

@@ -12,7 +12,7 @@ from flexarm.engine.layout import FLINK_COLUMNS, GLOB_SIZE, ILINK_COLUMNS
 from flexarm.engine.model import Model, make_data
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import OptionError
-from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm
+from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm, feedback_law
 
 __all__ = ["Controller", "FEEDBACKS", "arm_fingerprint"]
 
@@ -112,7 +112,7 @@ class Controller:
         arm = RigidArm(np.zeros((0, ILINK_COLUMNS), np.int64), np.zeros((0, FLINK_COLUMNS)),
                        np.zeros(0), np.zeros(GLOB_SIZE), np.zeros(0)) if rigid is None else \
             RigidArm(*rigid.kernel_args, make_data(rigid).work)
-        return ControlArgs(*law, rigid is not None, arm)
+        return ControlArgs(feedback_law(law[0]), *law[1:], rigid is not None, arm)
 
     @staticmethod
     def _gain(name: str, gain, size: int) -> np.ndarray:
