@@ -217,32 +217,31 @@ def _parts(store):
 
 
 def test_interrupted_sweep_resumes_with_the_remaining_points_only(tmp_path):
-    """Interrupted after its first parts, the sweep has written some points and not all; the
-    same command again runs exactly the rest. 120 one-second runs (about 10 ms each once
-    loaded, plus the scheduler's and the part's few ms) take seconds, far longer than the 20 ms
-    between looks at the store: 24 half-second runs could all finish before the interrupt."""
+    """A store that holds only some of the points (as an interrupted run leaves it: whole parts,
+    each written atomically) is completed by the same command: exactly the missing points run,
+    every point is there once. The store is cut by removing parts, not by racing an interrupt
+    against the run: the points now finish faster than a signal can be aimed between them."""
     pytest.importorskip("distributed")
     import pandas as pd
 
-    points = 120
+    points = 24
     store = tmp_path / "run.parquet"
-    run = SHORT_RUN.replace("--duration 0.4 --t-end 0.5", "--duration 0.8 --t-end 1.0")
     argv = [sys.executable, "-m", "flexarm.cli.main", "sweep", "damaren1998", "--param",
-            f"mu=0.1:0.9:{points}", "--metric", "peak_tip_deflection", "--simulate", run,
+            f"mu=0.1:0.9:{points}", "--metric", "peak_tip_deflection", "--simulate", SHORT_RUN,
             "--workers", "1", "--out", str(store)]
-    first = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 240
-    while time.time() < deadline and (not store.exists() or len(_parts(store)) < 3):
-        time.sleep(0.02)
-    first.send_signal(signal.SIGINT)
-    first.communicate(timeout=120)
+    first = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    parts = _parts(store)
+    for name in parts[len(parts) // 3:]:       # an interruption after the first third
+        os.remove(store / name)
     done_first = pd.read_parquet(store)
-    assert 3 <= len(done_first) < points, "interrupted half-way"
+    assert 3 <= len(done_first) < points
     second = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stderr
     table = pd.read_parquet(store)
     assert sorted(table["point"]) == list(range(points))              # every point exactly once
-    later = pd.concat([pd.read_parquet(store / name) for name in _parts(store) if "-0002-" in name])
+    kept = set(parts[: len(parts) // 3])
+    later = pd.concat([pd.read_parquet(store / name) for name in _parts(store) if name not in kept])
     assert sorted(later["point"]) == sorted(set(range(points)) - set(done_first["point"]))
     np.testing.assert_allclose(table.sort_values("point")["mu"], np.linspace(0.1, 0.9, points))
 
