@@ -13,7 +13,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "flexarm"
 
 # each wing may import only wings of a lower rank (docs/architecture.md)
-RANKS = {"errors": 0, "choices": 0, "jit": 0, "files": 0,
+RANKS = {"errors": 0, "choices": 0, "jit": 0, "files": 0, "native": 0, "native_build": 0,
          "arm": 1, "link": 2, "engine": 3, "codegen": 4, "sim": 5, "linear": 6, "control": 7,
          "studies": 8, "cli": 9}
 

@@ -1,55 +1,81 @@
-"""The one door to Numba: ``from flexarm.jit import njit`` (and ``overload``, ``types`` for a
+"""The one door to Numba: ``from flexarm.jit import njit`` (and ``overload``, ``jit.types`` for a
 function whose compiled body depends on an argument's type; ``njit_borrowing`` for a hot function
 that only reads and writes the arrays it is given).
 
-Importing this module keys Numba's disk cache to the package's source before any kernel is
-decorated (a cached kernel inlines the functions it calls from other files, so any edit must
-recompile everything once). Only the compiled wings (engine, sim, linear) import it, so commands
-that need no kernel (``flexarm check``) never load Numba.
+Numba is imported when the first kernel is called or compiled, not when a module that defines
+kernels is imported: a decorated function is a :class:`Kernel` that makes its Numba dispatcher on
+first use. Commands that need no kernel (``flexarm check``) never load Numba, and a process only
+builds the dispatchers it calls (a kernel loaded from the disk cache never types its callees).
+Numba learns the :class:`Kernel` type through its ``numba_extensions`` entry point (pyproject),
+so Numba code outside flexarm may call flexarm's kernels like its own.
+
+Loading Numba keys its disk cache to the package's source (a cached kernel inlines the functions
+it calls from other files, so any edit must recompile everything once).
 """
 
 from __future__ import annotations
 
-import numba
-from numba import njit, types
-from numba.extending import overload
+import hashlib
+import os
+import shutil
+from pathlib import Path
 
-__all__ = ["njit", "njit_borrowing", "overload", "types", "is_compiled", "has_disk_cache"]
+__all__ = ["njit", "njit_borrowing", "overload", "Kernel", "is_compiled", "has_disk_cache",
+           "cache_folder", "numba_module", "SOURCE_HASH"]
+
+_PACKAGE = Path(__file__).resolve().parent
 
 
-def _key_numba_cache_to_the_source() -> None:
-    """Point Numba's disk cache at a folder named by a hash of the whole package's source.
+def _source_hash() -> str:
+    """A hash of every .py file of the package (names and contents)."""
+    digest = hashlib.sha1()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(path.relative_to(_PACKAGE).as_posix().encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+SOURCE_HASH = _source_hash()
+
+
+def _source_cache_folder() -> Path | None:
+    """The disk-cache folder of this source version: ``__pycache__/numba-<source hash>``, or None
+    where the user's NUMBA_CACHE_DIR wins (or the install is read-only).
 
     Numba stamps a cached function with its own file only, but it compiles the functions it
     calls (in other files) into it: after an edit to ``radau.py`` alone, ``simulate.py``'s
     cached loop would still run the old Radau code. One folder per source version makes any
-    edit recompile everything once; older folders are removed. A user's own NUMBA_CACHE_DIR
-    wins."""
-    import hashlib
-    import os
-    import shutil
-    from pathlib import Path
-
+    edit recompile everything once."""
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
-    caches = root / "__pycache__"
-    current = caches / f"numba-{digest.hexdigest()[:16]}"
+        return None
+    folder = _PACKAGE / "__pycache__" / f"numba-{SOURCE_HASH}"
     try:
-        current.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
     except OSError:
-        return  # a read-only install: Numba's own fallback locations apply
-    numba.config.CACHE_DIR = str(current)
-    for old in caches.glob("numba-*"):
-        if old != current:
+        return None   # a read-only install: Numba's own fallback locations apply
+    return folder
+
+
+_CACHE_FOLDER = _source_cache_folder()
+
+
+def cache_folder() -> Path | None:
+    """Where this process's compiled kernels are cached (the user's NUMBA_CACHE_DIR if set), or
+    None where no folder is known (a read-only install)."""
+    if _CACHE_FOLDER is None:
+        folder = os.environ.get("NUMBA_CACHE_DIR")
+        return Path(folder) if folder else None
+    return _CACHE_FOLDER
+
+
+def _use_the_source_cache_folder(numba) -> None:
+    """Point Numba's cache at this source version's folder and remove older versions' folders
+    (not where the user's NUMBA_CACHE_DIR or a read-only install leaves Numba's own)."""
+    if _CACHE_FOLDER is None:
+        return
+    numba.config.CACHE_DIR = str(_CACHE_FOLDER)
+    for old in _CACHE_FOLDER.parent.glob("numba-*"):
+        if old != _CACHE_FOLDER:
             shutil.rmtree(old, ignore_errors=True)
-
-
-
-_key_numba_cache_to_the_source()
 
 
 def _load_cached_kernels_without_the_compiler() -> None:
@@ -75,16 +101,124 @@ def _load_cached_kernels_without_the_compiler() -> None:
     Cache.load_overload = load_overload
 
 
-_load_cached_kernels_without_the_compiler()
+_NUMBA = None                 # the numba module, once loaded and prepared
+_PENDING_OVERLOADS = []       # (function, options, implementation) registered before that
+
+
+def numba_module():
+    """Numba, imported and prepared for flexarm on the first call: its cache keyed to the
+    source, the cache loader above, the :class:`Kernel` type and every ``overload`` declared
+    so far registered. Also Numba's ``numba_extensions`` entry point."""
+    global _NUMBA
+    if _NUMBA is None:
+        import numba
+        from numba.core.typing.typeof import typeof_impl
+        from numba.extending import overload as numba_overload
+
+        _use_the_source_cache_folder(numba)
+        _load_cached_kernels_without_the_compiler()
+        typeof_impl.register(Kernel)(lambda kernel, context: typeof_impl(kernel.dispatcher,
+                                                                         context))
+        _NUMBA = numba
+        while _PENDING_OVERLOADS:
+            function, options, implementation = _PENDING_OVERLOADS.pop(0)
+            numba_overload(function, **options)(implementation)
+    return _NUMBA
+
+
+def __getattr__(name: str):
+    """``jit.types``: Numba's type classes, for the bodies of ``overload`` implementations
+    (which run while Numba compiles, so Numba is loaded by then)."""
+    if name == "types":
+        return numba_module().types
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class Kernel:
+    """A function compiled by Numba on first use: calling it, compiling a caller that uses it,
+    or reading a dispatcher attribute (``signatures``, ``overloads``, ...) imports Numba and
+    makes the dispatcher ``numba.njit(**options)(py_func)``. A ``native`` kernel called from
+    Python runs its native library where one is built (:mod:`flexarm.native`)."""
+
+    def __init__(self, py_func, options: dict, native: bool = False):
+        self.py_func = py_func
+        self.options = options
+        self.native = native
+        self._dispatcher = None
+        self.__name__ = py_func.__name__
+        self.__qualname__ = py_func.__qualname__
+        self.__module__ = py_func.__module__
+        self.__doc__ = py_func.__doc__
+        self.__wrapped__ = py_func
+
+    @property
+    def dispatcher(self):
+        """The Numba dispatcher (made on the first call)."""
+        if self._dispatcher is None:
+            self._dispatcher = numba_module().njit(**self.options)(self.py_func)
+        return self._dispatcher
+
+    def __call__(self, *args):
+        if self.native:
+            from flexarm.native import MISSING, call
+
+            result = call(self, args)
+            if result is not MISSING:
+                return result
+        return self.dispatcher(*args)
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher, name)
+
+    def __repr__(self) -> str:
+        return f"<flexarm kernel {self.__module__}.{self.__qualname__}>"
+
+    def __reduce__(self):
+        return _kernel_named, (self.__module__, self.__qualname__)
+
+
+def _kernel_named(module: str, qualname: str) -> Kernel:
+    """The kernel ``module.qualname`` (how a pickled kernel is found again)."""
+    import importlib
+
+    return getattr(importlib.import_module(module), qualname)
+
+
+def njit(function=None, native: bool = False, **options):
+    """``numba.njit`` deferred to first use (see :class:`Kernel`); the same options, and
+    ``native=True`` for an entry point that Python calls (built as a native library)."""
+    if function is not None:
+        return Kernel(function, options, native)
+    return lambda py_func: Kernel(py_func, options, native)
+
+
+def overload(function, **options):
+    """``numba.extending.overload``, registered when Numba is loaded."""
+    def register(implementation):
+        if _NUMBA is None:
+            _PENDING_OVERLOADS.append((function, options, implementation))
+        else:
+            from numba.extending import overload as numba_overload
+            numba_overload(function, **options)(implementation)
+        return implementation
+    return register
+
+
+def _register_with_numba() -> None:
+    """Numba's ``numba_extensions`` entry point: prepare Numba for flexarm's kernels before it
+    compiles anything (code that imports Numba itself and calls a flexarm kernel)."""
+    numba_module()
 
 
 def has_disk_cache() -> bool:
     """Whether compiled kernels go to a known cache folder (so that :func:`is_compiled` can tell
     and another process can fill it)."""
-    return bool(numba.config.CACHE_DIR)
+    return cache_folder() is not None
 
 
-def njit_borrowing(**options):
+def njit_borrowing(native: bool = False, **options):
     """``njit`` without Numba's reference counting (its NRT), for a function that allocates
     nothing and keeps none of the arrays it is given, such as the closed loop's right-hand side.
 
@@ -93,13 +227,11 @@ def njit_borrowing(**options):
     per call for them (benchmarks/bench_cpu_time.py). Compiled this way the body borrows the
     caller's arrays; an allocation inside it fails to compile, loudly. The functions it calls
     are compiled as they are declared."""
-    return njit(_nrt=False, **options)
+    return njit(native=native, _nrt=False, **options)
 
 
 def is_compiled(module: str, function: str) -> bool:
     """Whether the disk cache already holds ``function`` of ``module`` (e.g. 'closed_loop',
     'integrate_arm'): False on a fresh install, where the first call compiles it."""
-    from pathlib import Path
-
-    folder = numba.config.CACHE_DIR
-    return bool(folder) and any(Path(folder).glob(f"*/{module}.{function}-*.nbi"))
+    folder = cache_folder()
+    return folder is not None and any(folder.glob(f"*/{module}.{function}-*.nbi"))

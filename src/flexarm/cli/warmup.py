@@ -21,8 +21,8 @@ the spatial closed loop on the bundled spatial arm (spatial_waist). Where the co
 (SymEngine) and a C compiler are present it also builds the closed loop of `simulate --engine
 generated` (the compiled loop serves every arm; each arm's C model is still generated on its
 first run, in about a second); where they are not, it says which is missing and skips that
-stage. Later processes load the compiled code
-from the cache (about 0.2 s).
+stage. Last it builds the native libraries of the entry kernels those runs called (a C compiler
+needed), which later processes call without loading Numba at all.
 """
 
 
@@ -83,7 +83,20 @@ def _stages():
     generated = "closed loop, --engine generated"
     stages.append((generated, run("dopri5", "radau", engine="generated")) if missing is None
                   else (f"{generated}: skipped, {missing}", None))
+    stages.append(_native_stage())
     return stages
+
+
+def _native_stage():
+    """The native libraries of the entry kernels the stages above ran (flexarm.native)."""
+    from flexarm import native
+
+    name = "native libraries of the entry kernels"
+    if native.native_folder() is None:
+        return f"{name}: skipped, FLEXARM_NATIVE=0 or no cache folder", None
+    if native.c_compiler() is None:
+        return f"{name}: skipped, needs a C compiler (set CC or install cc)", None
+    return name, native.build_recorded
 
 
 def _generated_engine_missing() -> str | None:

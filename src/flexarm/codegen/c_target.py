@@ -16,7 +16,6 @@ from __future__ import annotations
 import ctypes
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 
 from flexarm.choices import FEEDBACKS
 from flexarm.errors import ModelError, OptionError
+from flexarm.native import c_compiler
 from flexarm.codegen.program import Code, print_expr
 
 __all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source", "start_state",
@@ -228,9 +228,9 @@ def write_c(derivation, out_dir, options: dict | None = None) -> list[Path]:
 # --------------------------------------------------------------------------------------------
 def compiler() -> str:
     """The system C compiler ($CC, else cc/gcc/clang), or OptionError."""
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand):
-            return cand
+    found = c_compiler()
+    if found is not None:
+        return found
     raise OptionError("CC", os.environ.get("CC", "(unset)"), "no C compiler found (set CC or install cc)")
 
 

@@ -18,7 +18,7 @@ class InputError(OptionError, ModelError):
     """A bad array argument (a ValueError; also a ModelError, as the engine raised before)."""
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def _first_nonfinite(x) -> int:
     """Index of the first nan/inf entry of x, -1 if all are finite (compiled: ~10x faster than
     np.isfinite for the short vectors here)."""

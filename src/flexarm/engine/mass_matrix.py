@@ -114,7 +114,7 @@ def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
                     M[mo_off + col * nq + row] = torque
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def mass_matrix_kernel(ilink, flink, modal, glob, work, q, M):
     """M (nq, nq), C-contiguous: the symmetric mass matrix at q."""
     nq = q.size

@@ -64,7 +64,8 @@ from flexarm.engine.positions import position_pass
 from flexarm.engine.rnea import rnea_kernel, rnea_pass, root_acceleration
 from flexarm.engine.tables import interval_of
 from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_tip_and_jacobian
-from flexarm.jit import njit, njit_borrowing, overload, types
+from flexarm import jit
+from flexarm.jit import njit, njit_borrowing, overload
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.prescribed import solve_with_prescribed
@@ -353,7 +354,7 @@ def _generated_law(control_law, q, v, control, scratch, tau):
 
 @overload(_generated_law, inline="always")
 def _generated_law_of(control_law, q, v, control, scratch, tau):
-    if isinstance(control_law, types.NoneType):
+    if isinstance(control_law, jit.types.NoneType):
         def engine(control_law, q, v, control, scratch, tau):
             return False
         return engine
@@ -404,7 +405,7 @@ def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q
 def _is_route(numba_type, route):
     """Whether the Numba type ``numba_type`` is the named tuple class ``route`` (a forward
     dynamics route or a feedback law)."""
-    return isinstance(numba_type, types.BaseNamedTuple) and numba_type.instance_class is route
+    return isinstance(numba_type, jit.types.BaseNamedTuple) and numba_type.instance_class is route
 
 
 @overload(_accelerations, inline="always")
@@ -422,7 +423,7 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch
                 position_pass(ilink, flink, modal, glob, q, work)
             return route(ilink, flink, modal, glob, work, q, v, tau, acc)
         return engine
-    if isinstance(forward_dynamics, types.ExternalFunctionPointer):
+    if isinstance(forward_dynamics, jit.types.ExternalFunctionPointer):
         def generated(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                       positioned):
             # q and v are unit-stride slices of the state; tau and acc are scratch vectors
@@ -455,7 +456,7 @@ def _move_base(base, t, work, control):
 
 @overload(_move_base, inline="always")
 def _move_base_of(base, t, work, control):
-    if isinstance(base, types.NoneType):
+    if isinstance(base, jit.types.NoneType):
         return lambda base, t, work, control: None
 
     def move(base, t, work, control):
@@ -476,7 +477,7 @@ def _ground_power(base, ilink, flink, modal, glob, work, q, v, acc, generalized)
 
 @overload(_ground_power, inline="always")
 def _ground_power_of(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
-    if isinstance(base, types.NoneType):
+    if isinstance(base, jit.types.NoneType):
         return lambda base, ilink, flink, modal, glob, work, q, v, acc, generalized: 0.0
 
     def power(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
@@ -539,7 +540,7 @@ def rhs_jacobian(t, x, args, f0, jac):
     radau.difference_jacobian(arm_rhs, t, x, args, f0, jac)
 
 
-@njit_borrowing(cache=True)
+@njit_borrowing(cache=True, native=True)
 def torques_along(t_out, x_out, args, torques):
     """Re-evaluate the controller (and prescribed-joint torques) at every output row."""
     nq = (x_out.shape[1] - 2) // 2
@@ -561,13 +562,13 @@ def torques_along(t_out, x_out, args, torques):
 # ---------------------------------------------------------------------------------------------
 # the integrators, one driver loop each, named for arm_rhs so that Numba caches them
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, native=True)
 def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
     """Dormand-Prince 5(4) on ``arm_rhs`` (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
     return dopri5_loop(arm_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, carry)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` (:func:`flexarm.sim.radau.radau5_loop`)."""
     return radau.radau5_loop(arm_rhs, rhs_jacobian, args, x0, t_out, rtol, atol, max_steps, np.inf,
@@ -577,7 +578,7 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # ---------------------------------------------------------------------------------------------
 # post-processing
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, native=True)
 def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
     """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
     row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
@@ -593,7 +594,7 @@ def _base_at(base, t, state):
 
 @overload(_base_at, inline="always")
 def _base_at_of(base, t, state):
-    if isinstance(base, types.NoneType):
+    if isinstance(base, jit.types.NoneType):
         return lambda base, t, state: None
     return lambda base, t, state: evaluate_base(base.shapes, base.knots, base.splines,
                                                 base.counts, t, state)
@@ -606,7 +607,7 @@ def _tips_to_world(base, state, tips, rigid):
 
 @overload(_tips_to_world, inline="always")
 def _tips_to_world_of(base, state, tips, rigid):
-    if isinstance(base, types.NoneType):
+    if isinstance(base, jit.types.NoneType):
         return lambda base, state, tips, rigid: None
 
     def turn(base, state, tips, rigid):

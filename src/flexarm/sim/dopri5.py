@@ -7,7 +7,8 @@ The integrator is an ``@njit`` function that takes the right-hand side as a comp
 from __future__ import annotations
 
 import numpy as np
-from flexarm.jit import njit, overload, types
+from flexarm import jit
+from flexarm.jit import njit, overload
 
 __all__ = ["dopri5_loop", "dopri5_carry", "stage_state", "advance", "first_step", "begin_run",
            "should_stop", "step_too_small", "tolerance_at", "STAGE_C", "STATUS_OK",
@@ -52,7 +53,7 @@ def tolerance_at(atol, i):
 
 @overload(tolerance_at, inline="always")
 def _tolerance_at(atol, i):
-    if isinstance(atol, types.Array):
+    if isinstance(atol, jit.types.Array):
         return lambda atol, i: atol[i]
     return lambda atol, i: atol
 

@@ -396,13 +396,13 @@ def spatial_rhs_jacobian(t, x, args, f0, jac):
     radau.difference_jacobian(spatial_rhs, t, x, args, f0, jac)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def integrate_spatial(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
     """Dormand-Prince 5(4) on ``spatial_rhs`` (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
     return dopri5_loop(spatial_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, carry)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def integrate_spatial_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Radau IIA(5) on ``spatial_rhs`` (:func:`flexarm.sim.radau.radau5_loop`)."""
     return radau.radau5_loop(spatial_rhs, spatial_rhs_jacobian, args, x0, t_out, rtol, atol,
@@ -412,7 +412,7 @@ def integrate_spatial_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # ---------------------------------------------------------------------------------------------
 # post-processing
 # ---------------------------------------------------------------------------------------------
-@njit_borrowing(cache=True)
+@njit_borrowing(cache=True, native=True)
 def spatial_torques_along(t_out, x_out, args, torques):
     """The controller's torques (nt, n) at every output row (and the prescribed joints' own)."""
     nq = (x_out.shape[1] - 2) // 2
@@ -428,7 +428,7 @@ def spatial_torques_along(t_out, x_out, args, torques):
             torques[k, j] = s.tau[j]
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def spatial_along_the_run(m, w, x, n, energies, tips, rigid):
     """Per output row: energies (3,) and the deflected and rigid world tips of every link (n, 3)."""
     nq = (x.shape[1] - 2) // 2

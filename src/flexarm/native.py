@@ -1,0 +1,336 @@
+"""Compiled kernels as native shared libraries, called without loading Numba.
+
+A process that loads a kernel from Numba's disk cache still imports Numba and LLVM (about 0.3 s
+of CPU), longer than a 10 s simulation takes. So each kernel declared ``njit(native=True)``
+(the entry points that Python calls: the closed-loop integrators, the post-processing) is also
+built, once per source version and argument structure, into a shared library of its own: a
+Numba ``cfunc`` that rebuilds the arguments from flat buffers and calls the kernel, emitted as
+position-independent object code and linked by the system's C compiler. A later process calls
+it through ``ctypes``: the results are those of the Numba dispatcher, bit for bit (the same
+optimised code), and Numba is not imported at all.
+
+Where the library is built
+    ``<Numba cache folder>/native-<source hash>`` (:func:`flexarm.jit.cache_folder`: an edit of
+    the source starts afresh, and the build removes older versions' folders). A call that finds no library for its kernel and argument structure runs
+    through Numba and is remembered; as the process ends, a process of its own builds what it
+    remembered (:func:`build_aside`); ``flexarm warmup`` builds at once.
+What is built
+    Kernels whose arguments are C-contiguous arrays (float64, int64, int32, bool),
+    Python scalars, None, and tuples or named tuples of these, and whose result is None or a
+    scalar or a tuple of scalars. The compiled code may call the C library and ``libm`` only:
+    Numba's error path (raising an exception) is linked to stubs that raise a flag, and a call
+    that raises it runs again through Numba, which raises the exception itself. Arrays a kernel
+    allocates come from a small runtime of Numba's layout linked in (``native_build``).
+Switched off
+    with ``FLEXARM_NATIVE=0`` (every call then goes through Numba), and where no C compiler
+    (``cc``) is found or no cache folder can be written.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["call", "MISSING", "native_folder", "build", "build_aside", "build_recorded", "entries",
+           "c_compiler"]
+
+MISSING = object()                 # what :func:`call` returns where no library serves a call
+_DTYPES = ("<f8", "<i8", "<i4", "|b1", "<c16")   # float64, int64, int32, bool, complex128
+_MANIFEST = "manifest.txt"         # one line per library: key repr, file, symbol, result kinds
+_WANTED = "wanted.txt"             # keys run through Numba and not built yet, one repr a line
+_ERROR_PATH_PREFIXES = ("Py", "_Py", "numba_", "NRT_")
+_ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise", "numba_unpickle",
+               "numba_runtime_build_excinfo_struct", "numba_fatal_error"}
+
+
+def native_folder() -> Path | None:
+    """Where the libraries of this source version live (``native-<source hash>`` in the Numba
+    cache folder), or None where native kernels are off."""
+    from flexarm.jit import SOURCE_HASH, cache_folder
+
+    folder = cache_folder()
+    if os.environ.get("FLEXARM_NATIVE", "1") == "0" or folder is None:
+        return None
+    return folder / f"native-{SOURCE_HASH}"
+
+
+# ---- describing and flattening a call's arguments (no NumPy, no Numba) -------------------------
+
+def describe(value):
+    """The structure of one argument: a nested tuple of leaf kinds, or None where not supported.
+
+    ('a', dtype, ndim) a C-contiguous array, ('r', dtype, ndim) a read-only one; ('b',) bool; ('i',) int; ('f',) float;
+    ('n',) None; ('t', 'module:Class', fields) a named tuple; ('u', items) a tuple."""
+    kind = type(value)
+    if kind is float:
+        return ("f",)
+    if kind is bool:
+        return ("b",)
+    if kind is int:
+        return ("i",)
+    if value is None:
+        return ("n",)
+    if kind is tuple or (issubclass(kind, tuple) and hasattr(kind, "_fields")):
+        items = tuple(describe(item) for item in value)
+        if any(item is None for item in items):
+            return None
+        if kind is tuple:
+            return ("u", items)
+        return ("t", f"{kind.__module__}:{kind.__qualname__}", items)
+    interface = getattr(value, "__array_interface__", None)
+    if interface is None:
+        return _numpy_scalar(value)
+    flags = value.flags
+    if interface["typestr"] not in _DTYPES or not flags.c_contiguous or value.ndim == 0:
+        return None
+    return ("a" if flags.writeable else "r", interface["typestr"], value.ndim)
+
+
+def _numpy_scalar(value):
+    """A NumPy scalar's leaf kind (Numba types np.float64 as a float, and so on), or None."""
+    name = type(value).__name__
+    return {"float64": ("f",), "int64": ("i",), "bool_": ("b",), "bool": ("b",)}.get(name)
+
+
+def _flatten(value, shape, addresses, shapes, floats, ints) -> None:
+    """Append ``value``'s leaves to the flat buffers in the order of its structure ``shape``."""
+    kind = shape[0]
+    if kind in "ar":
+        addresses.append(value.__array_interface__["data"][0])
+        shapes.extend(value.shape)
+    elif kind == "f":
+        floats.append(value)
+    elif kind in "ib":
+        ints.append(int(value))
+    elif kind in "tu":
+        for item, item_shape in zip(value, shape[-1]):
+            _flatten(item, item_shape, addresses, shapes, floats, ints)
+
+
+# ---- calling a built library --------------------------------------------------------------------
+
+class _Library:
+    """One built kernel: its ctypes function, the kinds of its result, the error flag."""
+
+    def __init__(self, path: Path, symbol: str, result: str):
+        library = ctypes.CDLL(str(path))
+        self.function = library[symbol]
+        self.function.restype = None
+        self.function.argtypes = [ctypes.c_void_p] * 6
+        self.failed = ctypes.c_int.in_dll(library, "flexarm_native_failed")
+        self.result = result
+
+    def __call__(self, addresses, shapes, floats, ints):
+        float_out = (ctypes.c_double * 8)()
+        int_out = (ctypes.c_int64 * 8)()
+        self.function(_buffer(ctypes.c_int64, addresses), _buffer(ctypes.c_int64, shapes),
+                      _buffer(ctypes.c_double, floats), _buffer(ctypes.c_int64, ints),
+                      float_out, int_out)
+        if self.failed.value:
+            self.failed.value = 0
+            return MISSING
+        return _result(self.result, float_out, int_out)
+
+
+def _buffer(ctype, values):
+    return (ctype * max(len(values), 1))(*values)
+
+
+def _result(kinds: str, float_out, int_out):
+    """The kernel's result from the output buffers: ``kinds`` is '' (None), one letter (a
+    scalar) or '(' and letters (a tuple); f float, i int, b bool."""
+    values, f, i = [], 0, 0
+    for kind in kinds.lstrip("("):
+        if kind == "f":
+            values.append(float_out[f])
+            f += 1
+        else:
+            values.append(bool(int_out[i]) if kind == "b" else int_out[i])
+            i += 1
+    if kinds.startswith("("):
+        return tuple(values)
+    return values[0] if values else None
+
+
+_LOADED: dict = {}                 # key repr -> _Library, or None where none is built
+_MANIFEST_READ: list = []          # the manifest's entries once read: {key repr: (file, symbol, result)}
+_RAN_THROUGH_NUMBA: set = set()    # key reprs called here without a library
+
+
+def entries() -> dict:
+    """The built libraries of this source version: {key repr: (file, symbol, result kinds)}."""
+    if not _MANIFEST_READ:
+        found = {}
+        folder = native_folder()
+        if folder is not None and (folder / _MANIFEST).exists():
+            for line in (folder / _MANIFEST).read_text().splitlines():
+                key, file, symbol, result = line.split("\t")
+                found[key] = (file, symbol, result)
+        _MANIFEST_READ.append(found)
+    return _MANIFEST_READ[0]
+
+
+def call(kernel, args):
+    """``kernel(*args)`` through its built library, or :data:`MISSING` (then remembered for the
+    next build) where none serves these arguments or the call raised in the library."""
+    shapes = tuple(describe(arg) for arg in args)
+    if any(shape is None for shape in shapes):
+        return MISSING
+    key = repr((kernel.__module__, kernel.__qualname__, shapes))
+    library = _LOADED.get(key, MISSING)
+    if library is MISSING:
+        library = _load(key)
+        _LOADED[key] = library
+    if library is None:
+        if not _RAN_THROUGH_NUMBA:
+            import atexit
+
+            atexit.register(build_aside)
+        _RAN_THROUGH_NUMBA.add(key)
+        return MISSING
+    addresses, sizes, floats, ints = [], [], [], []
+    for arg, shape in zip(args, shapes):
+        _flatten(arg, shape, addresses, sizes, floats, ints)
+    return library(addresses, sizes, floats, ints)
+
+
+def _load(key: str):
+    entry = entries().get(key)
+    if entry is None:
+        return None
+    file, symbol, result = entry
+    try:
+        return _Library(native_folder() / file, symbol, result)
+    except OSError:               # removed or unreadable meanwhile: Numba serves the call
+        return None
+
+
+def build_aside() -> None:
+    """Start a process that builds the libraries this process ran without (registered to run
+    as the process ends; the build runs on after it, its output discarded)."""
+    folder = native_folder()
+    if not _RAN_THROUGH_NUMBA or folder is None or not c_compiler():
+        return
+    import subprocess
+
+    try:
+        folder.mkdir(exist_ok=True)
+        with open(folder / _WANTED, "a") as wanted:
+            wanted.write("".join(f"{key}\n" for key in sorted(_RAN_THROUGH_NUMBA)))
+        subprocess.Popen([sys.executable, "-m", "flexarm.native"], stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True)
+    except OSError:
+        return                     # a full disk or no process to spare: Numba serves next time
+    _RAN_THROUGH_NUMBA.clear()
+
+
+def c_compiler() -> str | None:
+    """The system C compiler ($CC, else cc, gcc or clang), or None where there is none."""
+    import shutil
+
+    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    return None
+
+
+# ---- building (loads Numba) ---------------------------------------------------------------------
+
+def build_recorded() -> int:
+    """Build, now, the libraries this process ran without (``flexarm warmup``); the number built."""
+    built = build(sorted(_RAN_THROUGH_NUMBA))
+    _RAN_THROUGH_NUMBA.clear()
+    return built
+
+
+def build(keys=None) -> int:
+    """Build a library for each key repr in ``keys`` (default: those waiting in ``wanted.txt``)
+    that has none yet; returns the number built. Keys whose kernel cannot be built natively are
+    skipped. One builder at a time (a lock file); the manifest is rewritten atomically."""
+    folder = native_folder()
+    if folder is None or not c_compiler():
+        return 0
+    folder.mkdir(parents=True, exist_ok=True)
+    _remove_older_versions(folder)
+    with _BuildLock(folder) as locked:
+        if not locked:
+            return 0
+        if keys is None:
+            wanted = folder / _WANTED
+            keys = set(wanted.read_text().splitlines()) if wanted.exists() else set()
+            wanted.unlink(missing_ok=True)
+        _MANIFEST_READ.clear()
+        known = dict(entries())
+        built = 0
+        for key in sorted(set(keys) - set(known)):
+            entry = _build_one(folder, key)
+            if entry is not None:
+                known[key] = entry
+                built += 1
+        _write_manifest(folder, known)
+        _MANIFEST_READ.clear()
+        _LOADED.clear()
+    return built
+
+
+def _remove_older_versions(folder: Path) -> None:
+    import shutil
+
+    for old in folder.parent.glob("native-*"):
+        if old != folder:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+class _BuildLock:
+    """An exclusive lock file in the folder (one taken more than 10 minutes ago is stale)."""
+
+    def __init__(self, folder: Path):
+        self.path = folder / "build.lock"
+        self.held = False
+
+    def __enter__(self) -> bool:
+        import time
+
+        try:
+            if self.path.exists() and time.time() - self.path.stat().st_mtime > 600:
+                self.path.unlink(missing_ok=True)
+            os.close(os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            self.held = True
+        except OSError:
+            self.held = False
+        return self.held
+
+    def __exit__(self, *exc) -> None:
+        if self.held:
+            self.path.unlink(missing_ok=True)
+
+
+def _write_manifest(folder: Path, known: dict) -> None:
+    from flexarm.files import atomic_write
+
+    text = "".join(f"{key}\t{file}\t{symbol}\t{result}\n"
+                   for key, (file, symbol, result) in sorted(known.items()))
+    atomic_write(folder / _MANIFEST, lambda tmp: Path(tmp).write_text(text), "native manifest")
+
+
+def _build_one(folder: Path, key: str):
+    """Compile, emit and link one kernel's library: (file, symbol, result kinds), or None."""
+    import ast
+
+    module, qualname, shapes = ast.literal_eval(key)
+    from flexarm.native_build import build_library
+
+    name = "k" + hashlib.sha1(key.encode()).hexdigest()[:20] + ".so"
+    built = build_library(module, qualname, shapes, folder / name, c_compiler())
+    if built is None:
+        return None
+    symbol, result = built
+    return name, symbol, result
+
+
+if __name__ == "__main__":
+    build()

@@ -1,0 +1,131 @@
+"""Native kernel libraries (flexarm.native): the same results as Numba's dispatchers, bit for
+bit; a warm `flexarm simulate` that loads neither Numba nor LLVM; a raising kernel that falls
+back to Numba's exception; arguments the libraries do not take left to Numba.
+
+The libraries are built into this source version's native folder (as a user's first run does);
+the rest of the suite runs with them off (tests/conftest.py)."""
+
+import contextlib
+import io
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm import native
+from flexarm.arm.examples import load_example
+from flexarm.cli.main import main
+from flexarm.control.plan import plan_run
+from flexarm.engine.model import build_model
+from flexarm.jit import njit
+from flexarm.sim.simulate import simulate
+
+pytestmark = pytest.mark.skipif(native.c_compiler() is None, reason="needs a C compiler")
+
+CASE = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
+        "--duration", "5", "--t-end", "10", "--json"]
+
+
+@pytest.fixture
+def natively(monkeypatch):
+    """Native libraries on, this process's records and loaded libraries cleared."""
+    monkeypatch.setenv("FLEXARM_NATIVE", "1")
+    for state in (native._LOADED, native._MANIFEST_READ, native._RAN_THROUGH_NUMBA):
+        state.clear()
+    yield
+    for state in (native._LOADED, native._MANIFEST_READ, native._RAN_THROUGH_NUMBA):
+        state.clear()
+
+
+@pytest.fixture
+def library_calls(monkeypatch):
+    """The number of calls served by a native library."""
+    calls = []
+    served = native._Library.__call__
+
+    def counted(self, *args):
+        result = served(self, *args)
+        calls.append(result is not native.MISSING)
+        return result
+
+    monkeypatch.setattr(native._Library, "__call__", counted)
+    return calls
+
+
+def _run(controller: str, method: str):
+    model = build_model(load_example("damaren1998"))
+    plan = plan_run(model, to=[math.pi / 2, math.pi / 2], duration=1.0, t_end=1.5,
+                    controller=controller, method=method, rtol=1e-8)
+    return simulate(model, plan.trajectory, plan.controller, **plan.settings)
+
+
+@pytest.mark.parametrize("controller, method", [("joint-pd", "dopri5"), ("mu-tip", "radau"),
+                                                ("feedforward", "auto")])
+def test_a_native_run_equals_the_numba_run_bit_for_bit(natively, library_calls, controller,
+                                                       method):
+    with pytest.MonkeyPatch.context() as off:
+        off.setenv("FLEXARM_NATIVE", "0")
+        through_numba = _run(controller, method)
+    _run(controller, method)                 # records what it ran without a library
+    native.build_recorded()
+    library_calls.clear()
+    natively_run = _run(controller, method)
+    assert library_calls and all(library_calls)
+    # the same optimised code: every number identical, not merely close
+    for name in ("t", "q", "v", "tau", "work", "dissipated", "kinetic", "elastic", "tip_xy",
+                 "root_strain"):
+        assert np.array_equal(getattr(natively_run, name), getattr(through_numba, name)), name
+
+
+def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path):
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(CASE) == 0
+    native.build_recorded()
+    probe = ("import sys, io, contextlib\n"
+             "from flexarm.cli.main import main\n"
+             f"with contextlib.redirect_stdout(io.StringIO()): status = main({CASE!r})\n"
+             "print(status, sorted({m.split('.')[0] for m in sys.modules} & "
+             "{'numba', 'llvmlite', 'scipy'}))\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          env=dict(os.environ, FLEXARM_NATIVE="1"), timeout=120)
+    assert done.stdout.split(None, 1) == ["0", "[]\n"], done.stderr
+
+
+@njit(native=True)
+def _checked_root(x, out):
+    if x < 0.0:
+        raise ValueError("negative")
+    out[0] = math.sqrt(x)
+    return out[0]
+
+
+def test_a_kernel_raising_in_its_library_raises_through_numba(natively, library_calls):
+    out = np.zeros(1)
+    _checked_root(4.0, out)                  # through Numba and recorded (unless built before)
+    native.build_recorded()
+    library_calls.clear()
+    assert _checked_root(9.0, out) == 3.0 and out[0] == 3.0
+    with pytest.raises(ValueError, match="negative"):
+        _checked_root(-1.0, out)
+    assert library_calls == [True, False]   # the second call raised the library's flag
+
+
+def test_arguments_a_library_does_not_take_go_to_numba(natively, library_calls):
+    fortran_ordered = np.asfortranarray(np.ones((3, 2)))
+    assert native.describe(fortran_ordered) is None
+    assert native.describe(np.ones(3, np.float32)) is None
+    assert native.describe(("text",)) is None
+    strided = np.zeros(4)[::2]
+    assert native.describe(strided) is None
+    assert _checked_root(4.0, strided) == 2.0 and strided[0] == 2.0   # Numba's answer
+    assert library_calls == []
+
+
+def test_switched_off_no_library_serves(monkeypatch, library_calls):
+    monkeypatch.setenv("FLEXARM_NATIVE", "0")
+    assert native.native_folder() is None
+    assert native.call(_checked_root, (4.0, np.zeros(1))) is native.MISSING
+    assert library_calls == []
