@@ -354,8 +354,19 @@ def damaren_frequencies_fe(count: int = 2) -> np.ndarray:
 
 
 def whole_process(*case: str, repeats: int = 2) -> tuple[float, float]:
-    """(wall s, CPU s) of a fresh Python running one case (PROCESSES), min of ``repeats``."""
-    return child_times([sys.executable, __file__, "--process", *case], repeats)
+    """(wall s, CPU s) of a fresh Python running one case (PROCESSES), min of ``repeats``; a
+    first process before, and the native libraries it leaves to build aside (flexarm.native)."""
+    argv = [sys.executable, __file__, "--process", *case]
+    settle(argv)
+    return child_times(argv, repeats)
+
+
+def settle(argv: list) -> None:
+    """Run ``argv`` once and wait for the native libraries its end starts building."""
+    from flexarm.native import wait_for_builds
+
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+    wait_for_builds()
 
 
 COMMAND = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
@@ -479,8 +490,9 @@ def damaren_case() -> None:
     print_rows(rows, D_T_END, "EE err m")
     print_ratio(rows[1], rows[3], "2 segments against 8 elements, nearest in accuracy")
     print_ratio(rows[0], rows[2], "the defaults: 1 segment against 4 elements")
-    wall, cpu = child_times([sys.executable, "-c", "from flexarm.cli.main import run; run()",
-                             *COMMAND])
+    command = [sys.executable, "-c", "from flexarm.cli.main import run; run()", *COMMAND]
+    settle(command)
+    wall, cpu = child_times(command)
     print(f"the command, flexarm {' '.join(COMMAND)}: whole process wall {wall:.2f} s, CPU "
           f"{cpu:.2f} s ({D_T_END / cpu:.1f}x real time); against Exudyn 4 / 8 elements "
           f"{rows[2][3][1] / cpu:.2f}x / {rows[3][3][1] / cpu:.2f}x (CPU)")
@@ -493,7 +505,7 @@ def main() -> None:
         print("bench_exudyn: Exudyn is not installed (pip install 'flexarm[peer]'); skipped")
         return
     print(f"Exudyn {exudyn.__version__}; CPU times are time.process_time, processes warm "
-          f"(flexarm's Numba cache filled), min of 2")
+          f"(flexarm's Numba cache filled and its native libraries built), min of 2")
     spin_up_case()
     damaren_case()
 

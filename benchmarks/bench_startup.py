@@ -11,14 +11,15 @@ The case is the command line's default (joint PD, method 'auto') on Damaren's L 
    compiled in the same process (the CPU figure is then all the compiling) and once as
    ``flexarm simulate`` does it, with Radau compiled by a process forked aside (its CPU is not
    in the figure; the wall time is what a user waits on a machine with a core free).
-2. **Warm process** (the cache filled by 1), min of N processes: CPU and wall of the whole
-   process, and the CPU time (``time.process_time``, from the process's start) at which the
-   integration starts (the progress callback's first call, after the compiled code is loaded),
-   split into phases (Python, the command line's modules, NumPy's and Numba's imports,
-   flexarm's simulate modules, Numba's first dispatch, then planning and loading the compiled
-   code).
-3. **Cache loads**: each compiled kernel a warm process loads from Numba's disk cache, and the
-   CPU milliseconds its load takes (min over N processes).
+2. **Warm process** (the cache filled by 1 and the native libraries its end built aside), min
+   of N processes, once with the native libraries (what ``flexarm simulate`` does) and once
+   with Numba's disk cache (FLEXARM_NATIVE=0): CPU and wall of the whole process, and the CPU
+   time (``time.process_time``, from the process's start) at which the integration starts
+   (the progress callback's first call, after the compiled code is loaded), split into phases
+   (Python, the command line's modules, NumPy, flexarm's simulate modules, the first kernel
+   call, then planning and loading the compiled code).
+3. **Loads**: each native library or cached kernel a warm process loads, and the CPU
+   milliseconds its load takes (min over N processes).
 4. **Light commands**: CPU of ``flexarm check damaren1998`` and ``flexarm --help`` (min of N;
    neither loads Numba).
 5. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
@@ -80,8 +81,6 @@ import flexarm.cli.main
 marks.append(time.process_time())
 import numpy
 marks.append(time.process_time())
-import numba
-marks.append(time.process_time())
 import flexarm.cli.simulate, flexarm.control.plan, flexarm.sim.simulate
 marks.append(time.process_time())
 import numpy as np
@@ -91,28 +90,42 @@ marks.append(time.process_time())
 print(*marks)
 """
 PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, the commands' parsers)", "numpy",
-               "numba",
                "flexarm's simulate modules",
-               "Numba's first dispatch (numpy.ma, entry points, code generator)")
+               "the first kernel call (native: ctypes and the manifest; else Numba's import, "
+               "first dispatch and a cache load)")
 
-# the child that times each kernel's load from the disk cache (printed at exit, on stderr)
+# the child that times each kernel's load from the disk cache or its native library (printed at
+# exit, on stderr)
 LOADS = """
-import atexit, sys, time
-import numba.core.caching as caching
-load, loads = caching.Cache._load_overload, []
-def timed(self, sig, context):
-    started = time.process_time()
-    loaded = load(self, sig, context)
-    loads.append((self._cache_file._index_name.split("-")[0], time.process_time() - started,
-                  loaded is not None))
-    return loaded
-caching.Cache._load_overload = timed
+import atexit, os, sys, time
+loads = []
+if os.environ.get("FLEXARM_NATIVE") == "0":
+    import numba.core.caching as caching
+    load = caching.Cache._load_overload
+    def timed(self, sig, context):
+        started = time.process_time()
+        loaded = load(self, sig, context)
+        loads.append((self._cache_file._index_name.split("-")[0], time.process_time() - started,
+                      loaded is not None))
+        return loaded
+    caching.Cache._load_overload = timed
+else:
+    import flexarm.native as native
+    load = native._load
+    def timed(key):
+        started = time.process_time()
+        loaded = load(key)
+        loads.append((".".join(eval(key)[:2]).split("flexarm.")[-1], time.process_time() - started,
+                      loaded is not None))
+        return loaded
+    native._load = timed
 atexit.register(lambda: sys.stderr.write("".join(
     f"@load {name} {seconds:.5f} {hit}\\n" for name, seconds, hit in loads)))
 from flexarm.cli.main import run
 run()
 """
 LIGHT_COMMANDS = (["check", "damaren1998"], ["--help"])
+WAIT_FOR_NATIVE = "from flexarm.native import wait_for_builds; assert wait_for_builds()"
 
 
 # the child of the compile profile: Numba's compile events, CPU seconds, nested
@@ -230,6 +243,37 @@ def import_times(env: dict, top: int = 12) -> list[tuple[int, str]]:
     return sorted(rows, reverse=True)[:top]
 
 
+def wait_for_native(env: dict) -> float:
+    """Run the case once (so that its libraries are wanted), then wait until the builder it
+    starts as it ends has finished; the wall seconds waited."""
+    run_process(dict(env, FLEXARM_NATIVE="1"))
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-c", WAIT_FOR_NATIVE], env=dict(env, FLEXARM_NATIVE="1"),
+                   check=True)
+    return time.perf_counter() - started
+
+
+def warm_processes(env: dict, label: str, repeats: int) -> None:
+    """The warm process's figures, its phases and what it loads, with ``label``'s compiled code."""
+    warm = [run_process(env) for _ in range(repeats)]
+    best = min(warm, key=lambda run: run["cpu"])
+    print(f"warm process ({label}), min of {repeats}: CPU {best['cpu']:.3f} s "
+          f"(wall {min(r['wall'] for r in warm):.3f} s); integration starts at "
+          f"{min(r['start_cpu'] for r in warm):.3f} s CPU; solver "
+          f"wall {min(r['summary']['wall_s'] for r in warm) * 1e3:.1f} ms, "
+          f"{best['summary']['steps']} steps")
+    split = phases(env, repeats)
+    print("  before integrating, CPU s (min of each phase): " + ", ".join(
+        f"{name} {seconds:.3f}" for name, seconds in zip(PHASE_NAMES, split))
+          + f"; then planning and loading the compiled code "
+            f"{min(r['start_cpu'] for r in warm) - sum(split):.3f}")
+    loads = cache_loads(env, repeats)
+    print(f"  kernels loaded, CPU ms (min of {repeats}), "
+          f"{sum(seconds for _, seconds, _ in loads) * 1e3:.1f} in all:")
+    for name, seconds, hit in loads:
+        print(f"    {seconds * 1e3:6.1f}  {name}" + ("" if hit else "  (not built or cached)"))
+
+
 def main(argv: list[str]) -> int:
     repeats = int(argv[argv.index("--repeats") + 1]) if "--repeats" in argv else 5
     cache = os.environ.get("NUMBA_CACHE_DIR")
@@ -250,23 +294,10 @@ def main(argv: list[str]) -> int:
     if not cache:
         sys.exit("--warm-only needs NUMBA_CACHE_DIR: a cache folder the case has filled")
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-    warm = [run_process(env) for _ in range(repeats)]
-    best = min(warm, key=lambda run: run["cpu"])
-    print(f"warm process, min of {repeats}: CPU {best['cpu']:.3f} s "
-          f"(wall {min(r['wall'] for r in warm):.3f} s); integration starts at "
-          f"{min(r['start_cpu'] for r in warm):.3f} s CPU; solver "
-          f"wall {min(r['summary']['wall_s'] for r in warm) * 1e3:.1f} ms, "
-          f"{best['summary']['steps']} steps")
-    split = phases(env, repeats)
-    print("before integrating, CPU s (min of each phase): " + ", ".join(
-        f"{name} {seconds:.3f}" for name, seconds in zip(PHASE_NAMES, split))
-          + f"; then planning and loading the compiled code "
-            f"{min(r['start_cpu'] for r in warm) - sum(split):.3f}")
-    loads = cache_loads(env, repeats)
-    print(f"kernels loaded from the disk cache, CPU ms (min of {repeats}), "
-          f"{sum(seconds for _, seconds, _ in loads) * 1e3:.1f} in all:")
-    for name, seconds, hit in loads:
-        print(f"  {seconds * 1e3:6.1f}  {name}" + ("" if hit else "  (not cached: compiled)"))
+    print(f"native libraries built aside after the first run: ready {wait_for_native(env):.1f} s "
+          f"wall after it")
+    for native, label in (("1", "native libraries"), ("0", "Numba's disk cache")):
+        warm_processes(dict(env, FLEXARM_NATIVE=native), label, repeats)
     for argv in LIGHT_COMMANDS:
         print(f"flexarm {' '.join(argv)}: CPU {light_command(env, argv, repeats):.3f} s "
               f"(min of {repeats})")

@@ -265,13 +265,16 @@ def test_warmup_compiles_every_stage_and_later_runs_find_the_cache(tmp_path, mon
 
     monkeypatch.setenv("FLEXARM_CACHE", str(tmp_path))     # the generated C models land here
     rc, table, progress = run("warmup")
-    assert rc == 0 and progress.count("flexarm warmup:") == 7      # one progress line per stage
+    assert rc == 0 and progress.count("flexarm warmup:") == 8      # one progress line per stage
     for stage in ("dynamics kernels", "closed loop, dopri5", "closed loop, radau",
                   "spatial closed loop, dopri5 and radau", "linear analysis", "modal sweep kernel",
-                  "closed loop, --engine generated", "total"):
+                  "closed loop, --engine generated", "native libraries of the entry kernels",
+                  "total"):
         assert stage in table
+    # the suite runs with native libraries off (tests/conftest.py; tests/test_native.py builds)
+    assert "native libraries of the entry kernels: skipped, FLEXARM_NATIVE=0" in progress
     missing = _generated_engine_missing()     # built where it can be, else skipped with the reason
-    assert (missing is None) == ("skipped" not in progress)
+    assert (missing is None) == ("--engine generated: skipped" not in progress)
     if missing is None:
         assert any(tmp_path.glob("*/libflexarm_model.so"))
     else:

@@ -10,8 +10,9 @@ it through ``ctypes``: the results are those of the Numba dispatcher, bit for bi
 optimised code), and Numba is not imported at all.
 
 Where the library is built
-    ``<Numba cache folder>/native-<source hash>`` (:func:`flexarm.jit.cache_folder`: an edit of
-    the source starts afresh, and the build removes older versions' folders). A call that finds no library for its kernel and argument structure runs
+    ``<Numba cache folder>/native-<source hash>-<processor hash>``
+    (:func:`flexarm.jit.cache_folder`: an edit of the source starts afresh, and the build
+    removes older versions' folders). A call that finds no library for its kernel and argument structure runs
     through Numba and is remembered; as the process ends, a process of its own builds what it
     remembered (:func:`build_aside`); ``flexarm warmup`` builds at once.
 What is built
@@ -35,26 +36,40 @@ import sys
 from pathlib import Path
 
 __all__ = ["call", "MISSING", "native_folder", "build", "build_aside", "build_recorded", "entries",
-           "c_compiler"]
+           "c_compiler", "wait_for_builds"]
 
 MISSING = object()                 # what :func:`call` returns where no library serves a call
 _DTYPES = ("<f8", "<i8", "<i4", "|b1", "<c16")   # float64, int64, int32, bool, complex128
 _MANIFEST = "manifest.txt"         # one line per library: key repr, file, symbol, result kinds
 _WANTED = "wanted.txt"             # keys run through Numba and not built yet, one repr a line
+_UNBUILDABLE = "-"                 # the manifest's file for a key that cannot be built
 _ERROR_PATH_PREFIXES = ("Py", "_Py", "numba_", "NRT_")
 _ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise", "numba_unpickle",
                "numba_runtime_build_excinfo_struct", "numba_fatal_error"}
 
 
 def native_folder() -> Path | None:
-    """Where the libraries of this source version live (``native-<source hash>`` in the Numba
-    cache folder), or None where native kernels are off."""
+    """Where the libraries of this source version and this kind of processor live
+    (``native-<source hash>-<processor hash>`` in the Numba cache folder: the code is compiled
+    for the processor's instruction set), or None where native kernels are off."""
     from flexarm.jit import SOURCE_HASH, cache_folder
 
     folder = cache_folder()
     if os.environ.get("FLEXARM_NATIVE", "1") == "0" or folder is None:
         return None
-    return folder / f"native-{SOURCE_HASH}"
+    return folder / f"native-{SOURCE_HASH}-{_processor_hash()}"
+
+
+def _processor_hash() -> str:
+    """A hash of the processor's architecture and instruction-set flags (Linux's cpuinfo)."""
+    described = os.uname().machine if hasattr(os, "uname") else sys.platform
+    try:
+        with open("/proc/cpuinfo") as info:
+            described += next((line for line in info if line.startswith(("flags", "Features"))),
+                              "")
+    except OSError:
+        pass
+    return hashlib.sha1(described.encode()).hexdigest()[:8]
 
 
 # ---- describing and flattening a call's arguments (no NumPy, no Numba) -------------------------
@@ -185,11 +200,8 @@ def call(kernel, args):
         library = _load(key)
         _LOADED[key] = library
     if library is None:
-        if not _RAN_THROUGH_NUMBA:
-            import atexit
-
-            atexit.register(build_aside)
-        _RAN_THROUGH_NUMBA.add(key)
+        if key not in entries():            # not tried yet (else: found unbuildable)
+            _remember(key)
         return MISSING
     addresses, sizes, floats, ints = [], [], [], []
     for arg, shape in zip(args, shapes):
@@ -197,9 +209,18 @@ def call(kernel, args):
     return library(addresses, sizes, floats, ints)
 
 
+def _remember(key: str) -> None:
+    """Remember a key to build when the process ends."""
+    if not _RAN_THROUGH_NUMBA:
+        import atexit
+
+        atexit.register(build_aside)
+    _RAN_THROUGH_NUMBA.add(key)
+
+
 def _load(key: str):
     entry = entries().get(key)
-    if entry is None:
+    if entry is None or entry[0] == _UNBUILDABLE:
         return None
     file, symbol, result = entry
     try:
@@ -250,7 +271,8 @@ def build_recorded() -> int:
 def build(keys=None) -> int:
     """Build a library for each key repr in ``keys`` (default: those waiting in ``wanted.txt``)
     that has none yet; returns the number built. Keys whose kernel cannot be built natively are
-    skipped. One builder at a time (a lock file); the manifest is rewritten atomically."""
+    marked unbuildable. One builder at a time (a lock file); the manifest is rewritten
+    atomically."""
     folder = native_folder()
     if folder is None or not c_compiler():
         return 0
@@ -267,10 +289,8 @@ def build(keys=None) -> int:
         known = dict(entries())
         built = 0
         for key in sorted(set(keys) - set(known)):
-            entry = _build_one(folder, key)
-            if entry is not None:
-                known[key] = entry
-                built += 1
+            known[key] = _build_one(folder, key)
+            built += known[key][0] != _UNBUILDABLE
         _write_manifest(folder, known)
         _MANIFEST_READ.clear()
         _LOADED.clear()
@@ -278,10 +298,11 @@ def build(keys=None) -> int:
 
 
 def _remove_older_versions(folder: Path) -> None:
+    """Remove the folders of other source versions (those of other processors stay)."""
     import shutil
 
     for old in folder.parent.glob("native-*"):
-        if old != folder:
+        if old != folder and old.name.rsplit("-", 1)[-1] == folder.name.rsplit("-", 1)[-1]:
             shutil.rmtree(old, ignore_errors=True)
 
 
@@ -318,18 +339,37 @@ def _write_manifest(folder: Path, known: dict) -> None:
 
 
 def _build_one(folder: Path, key: str):
-    """Compile, emit and link one kernel's library: (file, symbol, result kinds), or None."""
+    """Compile, emit and link one kernel's library: (file, symbol, result kinds), with the file
+    :data:`_UNBUILDABLE` where the kernel cannot be built natively (not tried again)."""
     import ast
 
-    module, qualname, shapes = ast.literal_eval(key)
     from flexarm.native_build import build_library
 
     name = "k" + hashlib.sha1(key.encode()).hexdigest()[:20] + ".so"
-    built = build_library(module, qualname, shapes, folder / name, c_compiler())
+    try:
+        module, qualname, shapes = ast.literal_eval(key)
+        built = build_library(module, qualname, shapes, folder / name, c_compiler())
+    except Exception:   # a kernel gone, a key garbled, Numba's typing or the link refused:
+        built = None    # that key runs through Numba; the other keys are still built
     if built is None:
-        return None
+        return _UNBUILDABLE, "", ""
     symbol, result = built
     return name, symbol, result
+
+
+def wait_for_builds(limit_s: float = 300.0) -> bool:
+    """Wait until no build runs or waits here (the builder a process started as it ended has
+    finished); whether that happened within ``limit_s`` (benchmarks, tests)."""
+    import time
+
+    folder = native_folder()
+    deadline = time.monotonic() + limit_s
+    while folder is not None and ((folder / "build.lock").exists()
+                                  or (folder / _WANTED).exists()):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.2)
+    return True
 
 
 if __name__ == "__main__":
