@@ -238,15 +238,20 @@ def build_aside() -> None:
     import subprocess
 
     try:
-        folder.mkdir(exist_ok=True)
-        with open(folder / _WANTED, "a") as wanted:
-            wanted.write("".join(f"{key}\n" for key in sorted(_RAN_THROUGH_NUMBA)))
+        _hand_over(folder, _RAN_THROUGH_NUMBA)
         subprocess.Popen([sys.executable, "-m", "flexarm.native"], stdin=subprocess.DEVNULL,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          start_new_session=True)
     except OSError:
         return                     # a full disk or no process to spare: Numba serves next time
     _RAN_THROUGH_NUMBA.clear()
+
+
+def _hand_over(folder: Path, keys) -> None:
+    """Add ``keys`` to those waiting for a builder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / _WANTED, "a") as wanted:
+        wanted.write("".join(f"{key}\n" for key in sorted(keys)))
 
 
 def c_compiler() -> str | None:
@@ -262,17 +267,23 @@ def c_compiler() -> str | None:
 # ---- building (loads Numba) ---------------------------------------------------------------------
 
 def build_recorded() -> int:
-    """Build, now, the libraries this process ran without (``flexarm warmup``); the number built."""
-    built = build(sorted(_RAN_THROUGH_NUMBA))
+    """Build, now, the libraries this process ran without (``flexarm warmup``, tests); the
+    number built here (where another builder runs, it is handed the keys and waited for)."""
+    keys = set(_RAN_THROUGH_NUMBA)
     _RAN_THROUGH_NUMBA.clear()
-    return built
+    built = build(keys)
+    if built is None:
+        _hand_over(native_folder(), keys)
+        wait_for_builds()
+        _forget_what_was_read()
+    return built or 0
 
 
-def build(keys=None) -> int:
-    """Build a library for each key repr in ``keys`` (default: those waiting in ``wanted.txt``)
-    that has none yet; returns the number built. Keys whose kernel cannot be built natively are
-    marked unbuildable. One builder at a time (a lock file); the manifest is rewritten
-    atomically."""
+def build(keys=None) -> int | None:
+    """Build a library for each key repr in ``keys`` that has none yet (None: those waiting in
+    ``wanted.txt``, until none waits); the number built, or None where another builder holds
+    the lock. Keys whose kernel cannot be built natively are marked unbuildable. The manifest
+    is rewritten atomically after each batch."""
     folder = native_folder()
     if folder is None or not c_compiler():
         return 0
@@ -280,21 +291,39 @@ def build(keys=None) -> int:
     _remove_older_versions(folder)
     with _BuildLock(folder) as locked:
         if not locked:
-            return 0
-        if keys is None:
-            wanted = folder / _WANTED
-            keys = set(wanted.read_text().splitlines()) if wanted.exists() else set()
-            wanted.unlink(missing_ok=True)
-        _MANIFEST_READ.clear()
-        known = dict(entries())
-        built = 0
-        for key in sorted(set(keys) - set(known)):
-            known[key] = _build_one(folder, key)
-            built += known[key][0] != _UNBUILDABLE
-        _write_manifest(folder, known)
-        _MANIFEST_READ.clear()
-        _LOADED.clear()
+            return None
+        built = 0 if keys is None else _build_batch(folder, keys)
+        while keys is None and (folder / _WANTED).exists():
+            built += _build_batch(folder, _take_wanted(folder))
     return built
+
+
+def _take_wanted(folder: Path) -> set:
+    """The keys waiting, moved aside first (keys a process adds meanwhile start a new file)."""
+    taken = folder / f"{_WANTED}.taken"
+    os.replace(folder / _WANTED, taken)
+    keys = set(taken.read_text().splitlines())
+    taken.unlink()
+    return keys
+
+
+def _build_batch(folder: Path, keys) -> int:
+    """Build the keys not in the manifest yet and rewrite it; the number built."""
+    _forget_what_was_read()
+    known = dict(entries())
+    built = 0
+    for key in sorted(set(keys) - set(known)):
+        known[key] = _build_one(folder, key)
+        built += known[key][0] != _UNBUILDABLE
+    _write_manifest(folder, known)
+    _forget_what_was_read()
+    return built
+
+
+def _forget_what_was_read() -> None:
+    """Read the manifest and load the libraries afresh on the next call."""
+    _MANIFEST_READ.clear()
+    _LOADED.clear()
 
 
 def _remove_older_versions(folder: Path) -> None:
