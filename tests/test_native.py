@@ -96,6 +96,7 @@ def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path):
 
 @njit(native=True)
 def _checked_root(x, out):
+    out[-1] += 1.0                 # counts its calls, before it may raise
     if x < 0.0:
         raise ValueError("negative")
     out[0] = math.sqrt(x)
@@ -103,14 +104,16 @@ def _checked_root(x, out):
 
 
 def test_a_kernel_raising_in_its_library_raises_through_numba(natively, library_calls):
-    out = np.zeros(1)
+    out = np.zeros(2)
     _checked_root(4.0, out)                  # through Numba and recorded (unless built before)
     native.build_recorded()
     library_calls.clear()
-    assert _checked_root(9.0, out) == 3.0 and out[0] == 3.0
+    assert _checked_root(9.0, out) == 3.0 and out[0] == 3.0 and out[1] == 2.0
     with pytest.raises(ValueError, match="negative"):
         _checked_root(-1.0, out)
     assert library_calls == [True, False]   # the second call raised the library's flag
+    # its count was put back before Numba ran it again: one call counted, as Numba alone does
+    assert out[1] == 3.0
 
 
 def test_arguments_a_library_does_not_take_go_to_numba(natively, library_calls):
@@ -121,11 +124,12 @@ def test_arguments_a_library_does_not_take_go_to_numba(natively, library_calls):
     strided = np.zeros(4)[::2]
     assert native.describe(strided) is None
     assert _checked_root(4.0, strided) == 2.0 and strided[0] == 2.0   # Numba's answer
+    assert strided[1] == 1.0
     assert library_calls == []
 
 
 def test_switched_off_no_library_serves(monkeypatch, library_calls):
     monkeypatch.setenv("FLEXARM_NATIVE", "0")
     assert native.native_folder() is None
-    assert native.call(_checked_root, (4.0, np.zeros(1))) is native.MISSING
+    assert native.call(_checked_root, (4.0, np.zeros(2))) is native.MISSING
     assert library_calls == []

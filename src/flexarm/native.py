@@ -12,16 +12,17 @@ optimised code), and Numba is not imported at all.
 Where the library is built
     ``<Numba cache folder>/native-<source hash>-<processor hash>``
     (:func:`flexarm.jit.cache_folder`: an edit of the source starts afresh, and the build
-    removes older versions' folders). A call that finds no library for its kernel and argument structure runs
-    through Numba and is remembered; as the process ends, a process of its own builds what it
-    remembered (:func:`build_aside`); ``flexarm warmup`` builds at once.
+    removes older versions' folders). A call that finds no library for its kernel and argument
+    structure runs through Numba and is remembered; as the process ends, a process of its own
+    builds what it remembered (:func:`build_aside`); ``flexarm warmup`` builds at once.
 What is built
-    Kernels whose arguments are C-contiguous arrays (float64, int64, int32, bool),
+    Kernels whose arguments are C-contiguous arrays (float64, int64, int32, bool, complex128),
     Python scalars, None, and tuples or named tuples of these, and whose result is None or a
     scalar or a tuple of scalars. The compiled code may call the C library and ``libm`` only:
-    Numba's error path (raising an exception) is linked to stubs that raise a flag, and a call
-    that raises it runs again through Numba, which raises the exception itself. Arrays a kernel
-    allocates come from a small runtime of Numba's layout linked in (``native_build``).
+    Numba's error path (raising an exception) is linked to stubs that raise a flag; a call that
+    raises it has its writeable arrays put back as they were and runs again through Numba,
+    which raises the exception itself. Arrays a kernel allocates come from a small runtime of
+    Numba's layout linked in (``native_build``).
 Switched off
     with ``FLEXARM_NATIVE=0`` (every call then goes through Numba), and where no C compiler
     (``cc``) is found or no cache folder can be written.
@@ -43,9 +44,6 @@ _DTYPES = ("<f8", "<i8", "<i4", "|b1", "<c16")   # float64, int64, int32, bool, 
 _MANIFEST = "manifest.txt"         # one line per library: key repr, file, symbol, result kinds
 _WANTED = "wanted.txt"             # keys run through Numba and not built yet, one repr a line
 _UNBUILDABLE = "-"                 # the manifest's file for a key that cannot be built
-_ERROR_PATH_PREFIXES = ("Py", "_Py", "numba_", "NRT_")
-_ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise", "numba_unpickle",
-               "numba_runtime_build_excinfo_struct", "numba_fatal_error"}
 
 
 def native_folder() -> Path | None:
@@ -57,7 +55,12 @@ def native_folder() -> Path | None:
     folder = cache_folder()
     if os.environ.get("FLEXARM_NATIVE", "1") == "0" or folder is None:
         return None
-    return folder / f"native-{SOURCE_HASH}-{_processor_hash()}"
+    if not _PROCESSOR:
+        _PROCESSOR.append(_processor_hash())
+    return folder / f"native-{SOURCE_HASH}-{_PROCESSOR[0]}"
+
+
+_PROCESSOR: list = []              # the processor's hash, once computed
 
 
 def _processor_hash() -> str:
@@ -110,19 +113,22 @@ def _numpy_scalar(value):
     return {"float64": ("f",), "int64": ("i",), "bool_": ("b",), "bool": ("b",)}.get(name)
 
 
-def _flatten(value, shape, addresses, shapes, floats, ints) -> None:
-    """Append ``value``'s leaves to the flat buffers in the order of its structure ``shape``."""
+def _flatten(value, shape, addresses, shapes, floats, ints, writeable) -> None:
+    """Append ``value``'s leaves to the flat buffers in the order of its structure ``shape``
+    (and its writeable arrays to ``writeable``)."""
     kind = shape[0]
     if kind in "ar":
         addresses.append(value.__array_interface__["data"][0])
         shapes.extend(value.shape)
+        if kind == "a":
+            writeable.append(value)
     elif kind == "f":
         floats.append(value)
     elif kind in "ib":
         ints.append(int(value))
     elif kind in "tu":
         for item, item_shape in zip(value, shape[-1]):
-            _flatten(item, item_shape, addresses, shapes, floats, ints)
+            _flatten(item, item_shape, addresses, shapes, floats, ints, writeable)
 
 
 # ---- calling a built library --------------------------------------------------------------------
@@ -190,7 +196,8 @@ def entries() -> dict:
 
 def call(kernel, args):
     """``kernel(*args)`` through its built library, or :data:`MISSING` (then remembered for the
-    next build) where none serves these arguments or the call raised in the library."""
+    next build) where none serves these arguments, or where the call raised in the library
+    (its writeable arrays then put back as they were before the call)."""
     shapes = tuple(describe(arg) for arg in args)
     if any(shape is None for shape in shapes):
         return MISSING
@@ -203,10 +210,15 @@ def call(kernel, args):
         if key not in entries():            # not tried yet (else: found unbuildable)
             _remember(key)
         return MISSING
-    addresses, sizes, floats, ints = [], [], [], []
+    addresses, sizes, floats, ints, writeable = [], [], [], [], []
     for arg, shape in zip(args, shapes):
-        _flatten(arg, shape, addresses, sizes, floats, ints)
-    return library(addresses, sizes, floats, ints)
+        _flatten(arg, shape, addresses, sizes, floats, ints, writeable)
+    before = [array.copy() for array in writeable]
+    result = library(addresses, sizes, floats, ints)
+    if result is MISSING:          # it raised: Numba runs again from the same arguments
+        for array, saved in zip(writeable, before):
+            array[...] = saved
+    return result
 
 
 def _remember(key: str) -> None:

@@ -22,9 +22,12 @@ import tempfile
 from pathlib import Path
 
 from flexarm.jit import numba_module
-from flexarm.native import _ERROR_PATH, _ERROR_PATH_PREFIXES
 
 __all__ = ["build_library"]
+
+_ERROR_PATH_PREFIXES = ("Py", "_Py", "numba_", "NRT_")   # symbols of Numba's and Python's
+_ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise", "numba_unpickle",
+               "numba_runtime_build_excinfo_struct", "numba_fatal_error"}
 
 _PYTHON_ERROR_API = ("PyErr_", "PyExc_")
 _PYTHON_OBJECTS = {"PyUnicode_FromString", "PyBytes_FromStringAndSize", "Py_DecRef",
