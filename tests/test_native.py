@@ -111,9 +111,8 @@ def test_a_kernel_raising_in_its_library_raises_through_numba(natively, library_
     assert _checked_root(9.0, out) == 3.0 and out[0] == 3.0 and out[1] == 2.0
     with pytest.raises(ValueError, match="negative"):
         _checked_root(-1.0, out)
-    assert library_calls == [True, False]   # the second call raised the library's flag
-    # its count was put back before Numba ran it again: one call counted, as Numba alone does
-    assert out[1] == 3.0
+    assert library_calls == [True]     # the second call raised in the library, not in Numba:
+    assert out[1] == 3.0               # counted once, as Numba alone does
 
 
 def test_arguments_a_library_does_not_take_go_to_numba(natively, library_calls):

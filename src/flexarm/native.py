@@ -19,10 +19,12 @@ What is built
     Kernels whose arguments are C-contiguous arrays (float64, int64, int32, bool, complex128),
     Python scalars, None, and tuples or named tuples of these, and whose result is None or a
     scalar or a tuple of scalars. The compiled code may call the C library and ``libm`` only:
-    Numba's error path (raising an exception) is linked to stubs that raise a flag; a call that
-    raises it has its writeable arrays put back as they were and runs again through Numba,
-    which raises the exception itself. Arrays a kernel allocates come from a small runtime of
-    Numba's layout linked in (``native_build``).
+    Numba's error path is linked to stubs that keep the exception a kernel raises (Numba's
+    pickle of its class and arguments), which Python then raises, as Numba would, with the
+    kernel's arrays as it left them; an exception that cannot be rebuilt so (one whose
+    message Numba formats at run time) has the call run again through Numba, from the arrays
+    as the library left them. Arrays a kernel
+    allocates come from a small runtime of Numba's layout linked in (``native_build``).
 Switched off
     with ``FLEXARM_NATIVE=0`` (every call then goes through Numba), and where no C compiler
     (``cc``) is found or no cache folder can be written.
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+from array import array
 import os
 import sys
 from pathlib import Path
@@ -44,6 +47,9 @@ _DTYPES = ("<f8", "<i8", "<i4", "|b1", "<c16")   # float64, int64, int32, bool, 
 _MANIFEST = "manifest.txt"         # one line per library: key repr, file, symbol, result kinds
 _WANTED = "wanted.txt"             # keys run through Numba and not built yet, one repr a line
 _UNBUILDABLE = "-"                 # the manifest's file for a key that cannot be built
+# scalar types by name (Numba types NumPy's float64, int64 and bool_ as the Python scalars)
+_SCALARS = {"float": ("f",), "float64": ("f",), "int": ("i",), "int64": ("i",),
+            "bool": ("b",), "bool_": ("b",)}
 
 
 def native_folder() -> Path | None:
@@ -77,58 +83,41 @@ def _processor_hash() -> str:
 
 # ---- describing and flattening a call's arguments (no NumPy, no Numba) -------------------------
 
-def describe(value):
-    """The structure of one argument: a nested tuple of leaf kinds, or None where not supported.
+def describe(value, leaves=None):
+    """The structure of one argument: a nested tuple of leaf kinds, or None where not supported;
+    with ``leaves`` (four lists), also appends its array addresses, array sizes, floats and ints
+    to them, in the order of the structure (the order the library's entry reads them in).
 
-    ('a', dtype, ndim) a C-contiguous array, ('r', dtype, ndim) a read-only one; ('b',) bool; ('i',) int; ('f',) float;
-    ('n',) None; ('t', 'module:Class', fields) a named tuple; ('u', items) a tuple."""
+    ('a', dtype, ndim) a C-contiguous array, ('r', dtype, ndim) a read-only one; ('b',) bool;
+    ('i',) int; ('f',) float; ('n',) None; ('t', 'module:Class', fields) a named tuple; ('u',
+    items) a tuple."""
     kind = type(value)
-    if kind is float:
-        return ("f",)
-    if kind is bool:
-        return ("b",)
-    if kind is int:
-        return ("i",)
+    scalar = _SCALARS.get(kind.__name__)
+    if scalar is not None:
+        if leaves is not None and scalar == ("f",):
+            leaves[2].append(float(value))
+        elif leaves is not None:
+            leaves[3].append(int(value))
+        return scalar
     if value is None:
         return ("n",)
-    if kind is tuple or (issubclass(kind, tuple) and hasattr(kind, "_fields")):
-        items = tuple(describe(item) for item in value)
-        if any(item is None for item in items):
+    if isinstance(value, tuple):
+        items = tuple(describe(item, leaves) for item in value)
+        if None in items or (kind is not tuple and not hasattr(kind, "_fields")):
             return None
         if kind is tuple:
             return ("u", items)
         return ("t", f"{kind.__module__}:{kind.__qualname__}", items)
     interface = getattr(value, "__array_interface__", None)
     if interface is None:
-        return _numpy_scalar(value)
+        return None
     flags = value.flags
     if interface["typestr"] not in _DTYPES or not flags.c_contiguous or value.ndim == 0:
         return None
+    if leaves is not None:
+        leaves[0].append(interface["data"][0])
+        leaves[1].extend(interface["shape"])
     return ("a" if flags.writeable else "r", interface["typestr"], value.ndim)
-
-
-def _numpy_scalar(value):
-    """A NumPy scalar's leaf kind (Numba types np.float64 as a float, and so on), or None."""
-    name = type(value).__name__
-    return {"float64": ("f",), "int64": ("i",), "bool_": ("b",), "bool": ("b",)}.get(name)
-
-
-def _flatten(value, shape, addresses, shapes, floats, ints, writeable) -> None:
-    """Append ``value``'s leaves to the flat buffers in the order of its structure ``shape``
-    (and its writeable arrays to ``writeable``)."""
-    kind = shape[0]
-    if kind in "ar":
-        addresses.append(value.__array_interface__["data"][0])
-        shapes.extend(value.shape)
-        if kind == "a":
-            writeable.append(value)
-    elif kind == "f":
-        floats.append(value)
-    elif kind in "ib":
-        ints.append(int(value))
-    elif kind in "tu":
-        for item, item_shape in zip(value, shape[-1]):
-            _flatten(item, item_shape, addresses, shapes, floats, ints, writeable)
 
 
 # ---- calling a built library --------------------------------------------------------------------
@@ -142,22 +131,35 @@ class _Library:
         self.function.restype = None
         self.function.argtypes = [ctypes.c_void_p] * 6
         self.failed = ctypes.c_int.in_dll(library, "flexarm_native_failed")
+        self.exception = (ctypes.c_char * 4096).in_dll(library, "flexarm_native_exception")
+        self.exception_size = ctypes.c_int.in_dll(library, "flexarm_native_exception_size")
         self.result = result
 
     def __call__(self, addresses, shapes, floats, ints):
         float_out = (ctypes.c_double * 8)()
         int_out = (ctypes.c_int64 * 8)()
-        self.function(_buffer(ctypes.c_int64, addresses), _buffer(ctypes.c_int64, shapes),
-                      _buffer(ctypes.c_double, floats), _buffer(ctypes.c_int64, ints),
+        buffers = [array("q", addresses), array("q", shapes), array("d", floats),
+                   array("q", ints)]
+        self.function(*[buffer.buffer_info()[0] if buffer else None for buffer in buffers],
                       float_out, int_out)
         if self.failed.value:
             self.failed.value = 0
+            _raise_the_kernels_exception(self.exception.raw[:self.exception_size.value])
             return MISSING
         return _result(self.result, float_out, int_out)
 
 
-def _buffer(ctype, values):
-    return (ctype * max(len(values), 1))(*values)
+def _raise_the_kernels_exception(pickled: bytes) -> None:
+    """Raise the exception the kernel raised, from Numba's pickle of (class, arguments,
+    location); return where there is none to rebuild (the caller then runs Numba)."""
+    import pickle
+
+    try:
+        kind, arguments = pickle.loads(pickled)[:2] if pickled else (None, ())
+    except Exception:          # a pickle this code cannot read: Numba raises it instead
+        return
+    if isinstance(kind, type) and issubclass(kind, BaseException):
+        raise kind(*arguments)
 
 
 def _result(kinds: str, float_out, int_out):
@@ -195,13 +197,12 @@ def entries() -> dict:
 
 
 def call(kernel, args):
-    """``kernel(*args)`` through its built library, or :data:`MISSING` (then remembered for the
-    next build) where none serves these arguments, or where the call raised in the library
-    (its writeable arrays then put back as they were before the call)."""
-    shapes = tuple(describe(arg) for arg in args)
-    if any(shape is None for shape in shapes):
+    """``kernel(*args)`` through its built library (raising what the kernel raised), or
+    :data:`MISSING` where none serves these arguments (then remembered for the next build)."""
+    prepared = [_prepared(arg) for arg in args]
+    if any(shape is None for shape, _ in prepared):
         return MISSING
-    key = repr((kernel.__module__, kernel.__qualname__, shapes))
+    key = _key(kernel, tuple(shape for shape, _ in prepared))
     library = _LOADED.get(key, MISSING)
     if library is MISSING:
         library = _load(key)
@@ -210,15 +211,39 @@ def call(kernel, args):
         if key not in entries():            # not tried yet (else: found unbuildable)
             _remember(key)
         return MISSING
-    addresses, sizes, floats, ints, writeable = [], [], [], [], []
-    for arg, shape in zip(args, shapes):
-        _flatten(arg, shape, addresses, sizes, floats, ints, writeable)
-    before = [array.copy() for array in writeable]
-    result = library(addresses, sizes, floats, ints)
-    if result is MISSING:          # it raised: Numba runs again from the same arguments
-        for array, saved in zip(writeable, before):
-            array[...] = saved
-    return result
+    addresses, sizes, floats, ints = ([] for _ in range(4))
+    for _, leaves in prepared:
+        for flat, part in zip((addresses, sizes, floats, ints), leaves):
+            flat.extend(part)
+    return library(addresses, sizes, floats, ints)
+
+
+_PREPARED: dict = {}   # id of a tuple argument -> (the tuple, its structure, its leaves)
+_KEYS: dict = {}       # (kernel, structures) -> the manifest's key
+
+
+def _prepared(value):
+    """(structure, leaves) of one argument (see :func:`describe`). A tuple's are kept, with the
+    tuple (the closed loop passes the same LoopArgs and workspace to each of its segments; a
+    tuple cannot change)."""
+    if not isinstance(value, tuple):
+        leaves = ([], [], [], [])
+        return describe(value, leaves), leaves
+    kept = _PREPARED.get(id(value))
+    if kept is None or kept[0] is not value:
+        leaves = ([], [], [], [])
+        if len(_PREPARED) >= 64:
+            _PREPARED.clear()
+        kept = _PREPARED[id(value)] = value, describe(value, leaves), leaves
+    return kept[1], kept[2]
+
+
+def _key(kernel, shapes) -> str:
+    """The manifest's key of a call: the repr of (module, kernel, structures)."""
+    key = _KEYS.get((kernel, shapes))
+    if key is None:
+        key = _KEYS[kernel, shapes] = repr((kernel.__module__, kernel.__qualname__, shapes))
+    return key
 
 
 def _remember(key: str) -> None:

@@ -26,18 +26,20 @@ from flexarm.jit import numba_module
 __all__ = ["build_library"]
 
 _ERROR_PATH_PREFIXES = ("Py", "_Py", "numba_", "NRT_")   # symbols of Numba's and Python's
-_ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise", "numba_unpickle",
+_ERROR_PATH = {"numba_gil_ensure", "numba_gil_release", "numba_do_raise",
                "numba_runtime_build_excinfo_struct", "numba_fatal_error"}
 
 _PYTHON_ERROR_API = ("PyErr_", "PyExc_")
 _PYTHON_OBJECTS = {"PyUnicode_FromString", "PyBytes_FromStringAndSize", "Py_DecRef",
                    "Py_IncRef"}
 # The part of Numba's runtime a kernel may use: allocating and freeing arrays (a meminfo header
-# of Numba's layout, then the aligned data, in one block), and reshaping a contiguous array
-# without copying (any other reshape reports failure, so that Numba serves the call).
+# of Numba's layout, then the aligned data, in one block), reshaping a contiguous array without
+# copying (any other reshape reports failure, so that Numba serves the call), and keeping the
+# pickled exception a kernel raises (flexarm.native raises it in Python).
 _RUNTIME = """\
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 typedef struct { size_t refct; void (*dtor)(void *, size_t, void *); void *dtor_info;
                  void *data; size_t size; void *external_allocator; } MemInfo;
 int flexarm_native_failed = 0;
@@ -77,12 +79,23 @@ HIDDEN int numba_attempt_nocopy_reshape(intptr_t nd, const intptr_t *dims,
     return 1;
 }
 
-/* Numba's error path, as stubs: raising an exception in the kernel raises the flag */
+/* A raised exception: Numba's pickle of (class, arguments, location), kept for Python */
+char flexarm_native_exception[4096];
+int flexarm_native_exception_size = 0;
+HIDDEN void *numba_unpickle(const char *data, int size, const char *hashed) {
+    flexarm_native_failed = 1;
+    if (size > 0 && (size_t)size <= sizeof flexarm_native_exception) {
+        memcpy(flexarm_native_exception, data, size); flexarm_native_exception_size = size;
+    }
+    return NULL;   /* no object: the wrapper raises nothing itself */
+}
+
+/* The rest of Numba's error path, as stubs: each raises the flag */
 #define FUNCTION(name) HIDDEN long long name(void) { flexarm_native_failed = 1; return 0; }
 #define DATA(name) HIDDEN void *name = 0;
 """
 _IMPLEMENTED = {"NRT_MemInfo_alloc_aligned", "NRT_MemInfo_call_dtor", "NRT_Free",
-                "numba_attempt_nocopy_reshape"}
+                "numba_attempt_nocopy_reshape", "numba_unpickle"}
 
 
 def build_library(module: str, qualname: str, shapes: tuple, target: Path, compiler: str):
