@@ -21,7 +21,7 @@ import shutil
 from pathlib import Path
 
 __all__ = ["njit", "njit_borrowing", "overload", "Kernel", "is_compiled", "has_disk_cache",
-           "cache_folder", "numba_module", "SOURCE_HASH"]
+           "cache_folder", "numba_module", "named", "SOURCE_HASH"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -176,11 +176,12 @@ class Kernel:
         return f"<flexarm kernel {self.__module__}.{self.__qualname__}>"
 
     def __reduce__(self):
-        return _kernel_named, (self.__module__, self.__qualname__)
+        return named, (self.__module__, self.__qualname__)
 
 
-def _kernel_named(module: str, qualname: str) -> Kernel:
-    """The kernel ``module.qualname`` (how a pickled kernel is found again)."""
+def named(module: str, qualname: str):
+    """The object ``qualname`` of ``module`` (how a pickled kernel, or a kernel and its argument
+    types named in a native library's key, are found again)."""
     import importlib
 
     return getattr(importlib.import_module(module), qualname)

@@ -15,13 +15,12 @@ into ``target``, with the little of Numba's runtime that kernels use (allocation
 
 from __future__ import annotations
 
-import importlib
 import os
 import subprocess
 import tempfile
 from pathlib import Path
 
-from flexarm.jit import numba_module
+from flexarm.jit import named, numba_module
 
 __all__ = ["build_library"]
 
@@ -102,7 +101,7 @@ def build_library(module: str, qualname: str, shapes: tuple, target: Path, compi
     """Build ``module.qualname``'s library for arguments of structure ``shapes`` into
     ``target``: (the entry's symbol, the result kinds), or None where it cannot be built."""
     numba = numba_module()
-    kernel = getattr(importlib.import_module(module), qualname)
+    kernel = named(module, qualname)
     argument_types = tuple(numba.typeof(_sample(shape)) for shape in shapes)
     kernel.dispatcher.compile(argument_types)
     return_type = kernel.dispatcher.overloads[argument_types].signature.return_type
@@ -135,12 +134,7 @@ def _sample(shape):
     items = [_sample(item) for item in shape[-1]]
     if kind == "u":
         return tuple(items)
-    return _named_tuple_class(shape[1])(*items)
-
-
-def _named_tuple_class(name: str):
-    module, qualname = name.split(":")
-    return getattr(importlib.import_module(module), qualname)
+    return named(*shape[1].split(":"))(*items)
 
 
 def _result_kinds(types, return_type) -> str | None:
@@ -200,7 +194,7 @@ class _Source:
         items = ", ".join(self.expression(item) for item in shape[-1])
         if kind == "u":
             return f"({items},)"
-        cls = self.name(f"_class_{len(self.names)}", lambda: _named_tuple_class(shape[1]))
+        cls = self.name(f"_class_{len(self.names)}", lambda: named(*shape[1].split(":")))
         return f"{cls}({items})"
 
     def name(self, name: str, make) -> str:
