@@ -21,6 +21,7 @@ import numpy as np
 from flexarm import (Controller, JointTrajectory, build_model, load_example, make_controller,
                      make_data, simulate)
 from flexarm.engine.base_motion import pack_base_motion
+from flexarm.engine.layout import BASE_STATE_SIZE
 from flexarm.engine.forward_dynamics import forward_dynamics_kernel
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.rnea import rnea_kernel
@@ -93,7 +94,7 @@ def _post_processing(model, move, controller, label: str) -> None:
     base = pack_base_motion(None)    # a fixed base, as simulate packs it
     torque_ms = _cpu_ms(lambda: torques_along(run.t, x, args, torques))
     along_ms = _cpu_ms(lambda: along_the_run(*model.kernel_args, base, run.t, x, energies, tips,
-                                             rigid))
+                                             rigid, np.zeros(BASE_STATE_SIZE)))
     solver_ms = 1e3 * run.meta["cpu_s"]
     print(f"  {label:9} solver {solver_ms:6.1f} ms ({run.meta['steps']} steps), "
           f"torques_along {torque_ms:5.1f} ms, along_the_run {along_ms:5.1f} ms "

@@ -85,8 +85,8 @@ marks.append(time.process_time())
 import flexarm.cli.simulate, flexarm.control.plan, flexarm.sim.simulate
 marks.append(time.process_time())
 import numpy as np
-from flexarm.engine.inputs import _first_nonfinite
-_first_nonfinite(np.zeros(1))
+from flexarm.engine.tables import interval_of
+interval_of(np.zeros(2), 2, 0.5)
 marks.append(time.process_time())
 print(*marks)
 """

@@ -32,7 +32,8 @@ from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY
                                    ROOT_FX, ROOT_FY, ROOT_NZ)
 from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, forward_dynamics_kernel,
                                              mass_matrix_route)
-from flexarm.engine.mass_matrix import mass_matrix_kernel
+from flexarm.engine.mass_matrix import mass_pass
+from flexarm.engine.positions import position_pass
 from flexarm.engine.rnea import bias_kernel, rnea_kernel
 
 __all__ = [
@@ -116,7 +117,10 @@ def mass_matrix(model: Model, data: Data, q) -> np.ndarray:
     _check_data(model, data)
     q = vector(model, q, "q")
     write_base_state(data.work, None)   # M does not depend on the base's motion
-    mass_matrix_kernel(*model.kernel_args, data.work, q, data.M)
+    # mass_matrix_kernel's two passes, called one by one: no compiled wrapper of its own to
+    # compile on a first run (the loop compiles the position pass anyway)
+    position_pass(*model.kernel_args, q, data.work)
+    mass_pass(*model.kernel_args, data.work, data.M.reshape(-1), 0, model.nq)
     return _finite(data.M.copy(), "mass_matrix")
 
 

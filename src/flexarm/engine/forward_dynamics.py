@@ -38,7 +38,7 @@ def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
     return mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     """:func:`mass_matrix_route` with the position pass at q already in work."""
     nq = q.size
@@ -62,7 +62,7 @@ def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
     return articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     """:func:`articulated_route` with the position pass at q already in work."""
     a0x, a0y = root_acceleration(glob, work, True)

@@ -5,11 +5,12 @@ or refused with an :class:`InputError` that names the parameter, the entry and w
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from flexarm.engine.model import Model
 from flexarm.errors import ModelError, OptionError
-from flexarm.jit import njit
 
 __all__ = ["InputError", "vector", "joint_angles"]
 
@@ -18,14 +19,21 @@ class InputError(OptionError, ModelError):
     """A bad array argument (a ValueError; also a ModelError, as the engine raised before)."""
 
 
-@njit(cache=True)
-def _first_nonfinite(x) -> int:
-    """Index of the first nan/inf entry of x, -1 if all are finite (compiled: ~10x faster than
-    np.isfinite for the short vectors here)."""
-    for i in range(x.size):
-        if not np.isfinite(x[i]):
-            return i
-    return -1
+SHORT = 24
+"""Vectors up to this size are checked entry by entry in Python (0.2-0.4 us at the engine's
+sizes, against 1 us for NumPy's isfinite; no compiled kernel, so that a first run compiles one
+function less)."""
+
+
+def _first_nonfinite(x: np.ndarray) -> int:
+    """Index of the first nan/inf entry of the vector x, -1 if all are finite."""
+    if x.size <= SHORT:
+        for i, value in enumerate(x.tolist()):
+            if not math.isfinite(value):
+                return i
+        return -1
+    bad = np.flatnonzero(~np.isfinite(x))
+    return int(bad[0]) if bad.size else -1
 
 
 def vector(model: Model, x, name: str, size: int | None = None) -> np.ndarray:

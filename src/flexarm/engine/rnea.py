@@ -22,7 +22,7 @@ from flexarm.engine.layout import (BASE_AX, BASE_AY, BASE_STATE, BASE_W, BASE_WD
                                    W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WD, W_WDD)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at, stride):
     """One link of the backward recursion (docs/dynamics.md section 6), shared by inverse
     dynamics and the mass matrix (Pinocchio's RneaBackwardStep).
@@ -274,7 +274,7 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     work[BASE_STATE + ROOT_NZ] = nz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def root_acceleration(glob, work, gravity):
     """The acceleration the recursion starts from (world): the base frame's linear
     acceleration, minus gravity when ``gravity`` (docs/dynamics.md sections 4 and 13)."""
@@ -283,7 +283,7 @@ def root_acceleration(glob, work, gravity):
     return work[BASE_STATE + BASE_AX] - gx, work[BASE_STATE + BASE_AY] - gy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     """Inverse dynamics: out = M(q) a + c(q, v) + K q + D v [+ gravity]; tau = out[:n]; with the
     base state at the head of work (its inertial terms are there with or without gravity) and
@@ -293,7 +293,7 @@ def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     rnea_pass(ilink, flink, modal, glob, work, q, v, a, True, a0x, a0y, True, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bias_kernel(ilink, flink, modal, glob, work, q, v, out):
     """out = rnea(q, v, 0) with gravity: Coriolis/centrifugal + K q + D v + gravity."""
     a0x, a0y = root_acceleration(glob, work, True)

@@ -262,8 +262,19 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
                     scratch.ref_rate, scratch.ref_accel, True, generalized)
         for j in range(tau.size):
             tau[j] += generalized[j]
-    return _feedback(control.feedback, q, v, ilink, flink, modal, glob, work, control, scratch,
-                     tau)
+    positioned = _feedback(control.feedback, q, v, ilink, flink, modal, glob, work, control,
+                           scratch, tau)
+    if (_compensates_gravity(control.feedback) and control.gravity_compensation
+            and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0)):
+        # joint PD's gravity torque of the undeformed arm (here, not in _joint_pd: the law's
+        # overload then compiles without the inverse dynamics linked into it)
+        q_rigid, zeros, n = scratch.q_rigid, scratch.zeros, tau.size
+        for i in range(q_rigid.size):
+            q_rigid[i] = q[i] if i < n else 0.0
+        rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
+        for j in range(n):
+            tau[j] += generalized[j]
+    return positioned
 
 
 def _feedback(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
@@ -273,19 +284,12 @@ def _feedback(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau)
 
 
 def _joint_pd(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
-    """Joint PD on the reference, plus the gravity torque of the undeformed arm."""
+    """Joint PD on the reference (its gravity torque: :func:`_engine_law`)."""
     Kp, Kd, ref_theta, ref_rate = control.Kp, control.Kd, scratch.ref_theta, scratch.ref_rate
-    q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
     n = tau.size
     for j in range(n):
         for k in range(n):
             tau[j] += Kp[j, k] * (ref_theta[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
-    if control.gravity_compensation and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0):
-        for i in range(q_rigid.size):
-            q_rigid[i] = q[i] if i < n else 0.0
-        rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
-        for j in range(n):
-            tau[j] += generalized[j]
     return False
 
 
@@ -329,6 +333,17 @@ def _feedback_of(law, q, v, ilink, flink, modal, glob, work, control, scratch, t
     if _is_route(law, NoFeedback):
         return lambda law, q, v, ilink, flink, modal, glob, work, control, scratch, tau: False
     return None
+
+
+def _compensates_gravity(law):
+    """Whether the law adds the undeformed arm's gravity torque (joint PD; a constant when
+    Numba compiles)."""
+
+
+@overload(_compensates_gravity, inline="always")
+def _compensates_gravity_of(law):
+    compensates = _is_route(law, JointPD)
+    return lambda law: compensates
 
 
 @njit(cache=True)
@@ -577,15 +592,6 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # ---------------------------------------------------------------------------------------------
 # post-processing
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
-def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
-    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
-    row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
-    base, which compiles no base motion)."""
-    _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid,
-                        np.zeros(BASE_STATE_SIZE))
-
-
 def _base_at(base, t, state):
     """The base state at time t into state (left as it is, zero, on a fixed base: ``base``
     None)."""
@@ -617,8 +623,11 @@ def _tips_to_world_of(base, state, tips, rigid):
 
 
 @njit_borrowing(cache=True)
-def _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, state):
-    """:func:`along_the_run` with the base state's scratch (BASE_STATE_SIZE,) given."""
+def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, state):
+    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
+    row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
+    base, which compiles no base motion); ``state`` (BASE_STATE_SIZE,): scratch for the base
+    state (zeros: a fixed base)."""
     nq = (x.shape[1] - 2) // 2
     for k in range(x.shape[0]):
         q = x[k, :nq]

@@ -21,6 +21,7 @@ from flexarm.arm.spec import BaseMotion, dump_arm
 from flexarm.choices import ENGINES, METHODS
 from flexarm.engine import kinematics
 from flexarm.engine.base_motion import pack_base_motion
+from flexarm.engine.layout import BASE_STATE_SIZE
 from flexarm.engine.dynamics import ILL_CONDITIONED, forward_dynamics, mass_matrix
 from flexarm.engine.inputs import joint_angles, vector
 from flexarm.engine.model import Model, make_data
@@ -669,7 +670,8 @@ def _result(model: Model, args, t, x, torques, status: str) -> Result:
     n, nq = model.n_links, model.nq
     q, v = x[:, :nq], x[:, nq: 2 * nq]
     energies, tips, rigid = np.zeros((t.size, 3)), np.zeros((t.size, n, 4)), np.zeros((t.size, n, 4))
-    along_the_run(*model.kernel_args, args.base, t, x, energies, tips, rigid)
+    along_the_run(*model.kernel_args, args.base, t, x, energies, tips, rigid,
+                  np.zeros(BASE_STATE_SIZE))
     y_max = kinematics.section_y_max(model)
     y_max = np.where(np.isfinite(y_max), y_max, 0.0)
     curvatures = kinematics.root_curvatures(model, q)
