@@ -25,7 +25,7 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
     energy_pass(ilink, flink, modal, glob, np.zeros(BASE_STATE_SIZE), q, v, out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def energy_pass(ilink, flink, modal, glob, base, q, v, out):
     """:func:`energy_kernel` on a moving base: ``base`` (BASE_STATE_SIZE,) the base frame's
     pose and rates (layout slots BASE_*); the velocities are absolute (world), the chain starts
@@ -152,3 +152,8 @@ def energy_pass(ilink, flink, modal, glob, base, q, v, out):
     out[0] = T
     out[1] = Ve
     out[2] = Vg
+
+
+energy_inlined = njit(inline="always")(getattr(energy_pass, "py_func", energy_pass))
+""":func:`energy_pass` for a compiled caller to inline (the rows of the closed loop's
+post-processing: a compiled unit less on a first run)."""

@@ -22,7 +22,8 @@ from flexarm.engine.layout import MASS_MATRIX_HEAD
 
 __all__ = ["PIVOT_RTOL", "ARTICULATED_FROM_NQ", "cholesky_solve", "forward_dynamics_kernel",
            "forward_dynamics_at_positions", "mass_matrix_route", "articulated_route",
-           "mass_matrix_at_positions", "articulated_at_positions"]
+           "mass_matrix_at_positions", "articulated_at_positions", "articulated_inlined",
+           "mass_matrix_inlined"]
 
 ARTICULATED_FROM_NQ = 6
 """Arms with at least this many coordinates take the articulated-body route; smaller ones the
@@ -38,7 +39,7 @@ def mass_matrix_route(ilink, flink, modal, glob, work, q, v, tau, out):
     return mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     """:func:`mass_matrix_route` with the position pass at q already in work."""
     nq = q.size
@@ -62,12 +63,20 @@ def articulated_route(ilink, flink, modal, glob, work, q, v, tau, out):
     return articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def articulated_at_positions(ilink, flink, modal, glob, work, q, v, tau, out):
     """:func:`articulated_route` with the position pass at q already in work."""
     a0x, a0y = root_acceleration(glob, work, True)
     rnea_forward(ilink, flink, modal, glob, work, q, v, v, False, a0x, a0y, True, out)
     return articulated_pass(ilink, flink, modal, glob, work, tau, out)
+
+
+articulated_inlined = njit(inline="always")(getattr(articulated_at_positions, "py_func",
+                                                        articulated_at_positions))
+mass_matrix_inlined = njit(inline="always")(getattr(mass_matrix_at_positions, "py_func",
+                                                        mass_matrix_at_positions))
+"""The two routes for a compiled caller to inline (the closed loop: a compiled unit less on a
+first run); unlike the dispatchers they cannot be called with ``*args``."""
 
 
 @njit(cache=True)

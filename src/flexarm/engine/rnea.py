@@ -283,7 +283,7 @@ def root_acceleration(glob, work, gravity):
     return work[BASE_STATE + BASE_AX] - gx, work[BASE_STATE + BASE_AY] - gy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     """Inverse dynamics: out = M(q) a + c(q, v) + K q + D v [+ gravity]; tau = out[:n]; with the
     base state at the head of work (its inertial terms are there with or without gravity) and
@@ -293,7 +293,13 @@ def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     rnea_pass(ilink, flink, modal, glob, work, q, v, a, True, a0x, a0y, True, out)
 
 
-@njit(cache=True, inline="always")
+rnea_inlined = njit(inline="always")(getattr(rnea_kernel, "py_func", rnea_kernel))
+""":func:`rnea_kernel` for a compiled caller to inline (the closed loop: a compiled unit less on
+a first run); unlike rnea_kernel it cannot be called with ``*args``. (``py_func``: the plain
+function; under NUMBA_DISABLE_JIT njit returns that function itself.)"""
+
+
+@njit(cache=True)
 def bias_kernel(ilink, flink, modal, glob, work, q, v, out):
     """out = rnea(q, v, 0) with gravity: Coriolis/centrifugal + K q + D v + gravity."""
     a0x, a0y = root_acceleration(glob, work, True)

@@ -53,15 +53,15 @@ import numpy as np
 
 from flexarm.choices import FEEDBACKS
 from flexarm.engine.base_motion import base_to_world, evaluate_base
-from flexarm.engine.energy import energy_pass
-from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_at_positions,
-                                             mass_matrix_at_positions)
+from flexarm.engine.energy import energy_inlined
+from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_inlined,
+                                             mass_matrix_inlined)
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
                                    GRAVITY_X, GRAVITY_Y, JOINT_ANGLE, JOINT_KIND, JOINT_Q, LENGTH,
                                    N_MODES, OFF_DAMPING, Q0, ROOT_FX, ROOT_FY, ROOT_NZ)
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.positions import position_pass
-from flexarm.engine.rnea import rnea_kernel, rnea_pass, root_acceleration
+from flexarm.engine.rnea import rnea_inlined, rnea_pass, root_acceleration
 from flexarm.engine.tables import interval_of
 from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_tip_and_jacobian
 from flexarm.jit import njit, njit_borrowing, overload, types
@@ -258,7 +258,7 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
     if inverse_dynamics:
         # rigid inverse dynamics along the reference (Damaren's tau_inv)
         r_ilink, r_flink, r_modal, r_glob, r_work = rigid
-        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, scratch.ref_theta,
+        rnea_inlined(r_ilink, r_flink, r_modal, r_glob, r_work, scratch.ref_theta,
                     scratch.ref_rate, scratch.ref_accel, True, generalized)
         for j in range(tau.size):
             tau[j] += generalized[j]
@@ -271,7 +271,7 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
         q_rigid, zeros, n = scratch.q_rigid, scratch.zeros, tau.size
         for i in range(q_rigid.size):
             q_rigid[i] = q[i] if i < n else 0.0
-        rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
+        rnea_inlined(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
         for j in range(n):
             tau[j] += generalized[j]
     return positioned
@@ -428,8 +428,8 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch
     if _is_route(forward_dynamics, Prescribed):
         return _prescribed
     if _is_route(forward_dynamics, Articulated) or _is_route(forward_dynamics, MassMatrix):
-        route = (articulated_at_positions if _is_route(forward_dynamics, Articulated)
-                 else mass_matrix_at_positions)
+        route = (articulated_inlined if _is_route(forward_dynamics, Articulated)
+                 else mass_matrix_inlined)
 
         def engine(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                    positioned):
@@ -495,7 +495,7 @@ def _ground_power_of(base, ilink, flink, modal, glob, work, q, v, acc, generaliz
         return lambda base, ilink, flink, modal, glob, work, q, v, acc, generalized: 0.0
 
     def power(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
-        rnea_kernel(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
+        rnea_inlined(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
         return (work[BASE_STATE + ROOT_FX] * work[BASE_STATE + BASE_VX]
                 + work[BASE_STATE + ROOT_FY] * work[BASE_STATE + BASE_VY]
                 + work[BASE_STATE + ROOT_NZ] * work[BASE_STATE + BASE_W])
@@ -633,7 +633,7 @@ def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, 
         q = x[k, :nq]
         v = x[k, nq: 2 * nq]
         _base_at(base, t[k], state)
-        energy_pass(ilink, flink, modal, glob, state, q, v, energies[k])
+        energy_inlined(ilink, flink, modal, glob, state, q, v, energies[k])
         for rigid_pass in range(2):   # a run-time flag: one compiled link_tips for both
             deflected = rigid_pass == 0
             link_tips(ilink, flink, modal, q, v, deflected, tips[k] if deflected else rigid[k])
