@@ -68,10 +68,9 @@ from flexarm.jit import njit, njit_borrowing, overload, types
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.prescribed import solve_with_prescribed
-from flexarm.sim.trajectory import analytic_reference, table_reference
+from flexarm.sim.trajectory import evaluate_reference
 
-__all__ = ["FEEDBACKS", "ReferenceArgs", "AnalyticReference", "TableReference", "reference_args",
-           "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
+__all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
            "Articulated", "MassMatrix", "Prescribed", "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
            "feedback_law", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
@@ -79,21 +78,9 @@ __all__ = ["FEEDBACKS", "ReferenceArgs", "AnalyticReference", "TableReference", 
 JOINT_PD, MU_TIP = FEEDBACKS.index("joint-pd"), FEEDBACKS.index("mu-tip")
 
 
-class AnalyticReference(NamedTuple):
-    """``ReferenceArgs.kind`` of every profile but a table (its code in PROFILES)."""
-    code: int
-
-
-class TableReference(NamedTuple):
-    """``ReferenceArgs.kind`` of a ``table`` profile: its own type, so that a run on any other
-    reference compiles no table look-up (a first run: 1.3 s of CPU less)."""
-    code: int
-
-
 class ReferenceArgs(NamedTuple):
-    """The arguments of :func:`flexarm.sim.trajectory.evaluate_reference` (after the time), the
-    code wrapped in its kind (:func:`reference_args`)."""
-    kind: object                  # AnalyticReference or TableReference
+    """The arguments of :func:`flexarm.sim.trajectory.evaluate_reference` (after the time)."""
+    code: int
     theta0: np.ndarray
     theta1: np.ndarray
     duration: float
@@ -214,13 +201,6 @@ class LoopArgs(NamedTuple):
     base: object = None           # None: a fixed base; else BaseMotionArgs
 
 
-def reference_args(trajectory) -> ReferenceArgs:
-    """The packed reference of a :class:`flexarm.sim.trajectory.JointTrajectory`."""
-    code, *arrays = trajectory.kernel_args()
-    kind = TableReference if trajectory.profile == "table" else AnalyticReference
-    return ReferenceArgs(kind(code), *arrays)
-
-
 def make_scratch(n: int, nq: int) -> Scratch:
     """Fresh scratch vectors for an arm of n joints and nq coordinates."""
     return Scratch(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
@@ -248,32 +228,12 @@ def _interp_row(times, table, t, j):
 @njit(cache=True, inline="always")
 def _reference_and_table(t, control, reference, scratch, tau):
     """The reference at t into the scratch vectors, and the feedforward table's torque into tau."""
-    _reference_rows(reference.kind, reference, t, scratch)
+    code, theta0, theta1, duration, times, values, rates, accels = reference
+    evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
+                       scratch.ref_theta, scratch.ref_rate, scratch.ref_accel)
     ff_times, ff_torques = control.ff_times, control.ff_torques
     for j in range(tau.size):
         tau[j] = _interp_row(ff_times, ff_torques, t, j)
-
-
-def _reference_rows(kind, reference, t, scratch):
-    """The reference at t into the scratch vectors, by the evaluation of its kind (chosen when
-    Numba compiles: a table's look-up, or the closed-form profiles)."""
-
-
-@overload(_reference_rows, inline="always")
-def _reference_rows_of(kind, reference, t, scratch):
-    if _is_route(kind, TableReference):
-        def table(kind, reference, t, scratch):
-            table_reference(reference.times, reference.values, reference.rates,
-                            reference.accels, t, scratch.ref_theta, scratch.ref_rate,
-                            scratch.ref_accel)
-        return table
-    if _is_route(kind, AnalyticReference):
-        def analytic(kind, reference, t, scratch):
-            analytic_reference(kind.code, reference.theta0, reference.theta1,
-                               reference.duration, t, scratch.ref_theta, scratch.ref_rate,
-                               scratch.ref_accel)
-        return analytic
-    return None
 
 
 @njit(cache=True, inline="always")
@@ -458,7 +418,7 @@ def _accelerations(forward_dynamics, ilink, flink, modal, glob, work, scratch, q
 
 def _is_route(numba_type, route):
     """Whether the Numba type ``numba_type`` is the named tuple class ``route`` (a forward
-    dynamics route, a feedback law or a reference kind)."""
+    dynamics route or a feedback law)."""
     return isinstance(numba_type, types.BaseNamedTuple) and numba_type.instance_class is route
 
 

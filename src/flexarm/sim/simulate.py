@@ -29,7 +29,7 @@ from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import ModelError, OptionError
 from flexarm.jit import has_disk_cache, is_compiled
 from flexarm.sim import radau
-from flexarm.sim.closed_loop import (LoopArgs, along_the_run, arm_rhs, reference_args,
+from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
                                      integrate_arm, integrate_arm_radau, loop_dynamics,
                                      make_scratch, rhs_jacobian, torques_along)
 from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
@@ -193,7 +193,7 @@ def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
     if prescribed is not None:
         mask[list(prescribed)] = True
     return LoopArgs(*model.kernel_args, make_data(model).work, controller.pack(n),
-                    reference_args(trajectory), make_scratch(n, nq),
+                    ReferenceArgs(*trajectory.kernel_args()), make_scratch(n, nq),
                     loop_dynamics(nq, mask, forward_dynamics), control_law,
                     _moving(base_motion if base_motion is not None else model.spec.base_motion))
 

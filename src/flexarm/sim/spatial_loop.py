@@ -48,8 +48,7 @@ from flexarm.engine.spatial_passes import position_pass, velocity_pass
 from flexarm.engine.spatial_rnea import spatial_mass_matrix_kernel, spatial_rnea_kernel
 from flexarm.jit import njit, njit_borrowing
 from flexarm.sim import radau
-from flexarm.sim.closed_loop import (JOINT_PD, MU_TIP, ReferenceArgs, _reference_and_table,
-                                     reference_args)
+from flexarm.sim.closed_loop import JOINT_PD, MU_TIP, ReferenceArgs, _reference_and_table
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.prescribed import solve_with_prescribed
 
@@ -163,7 +162,7 @@ def spatial_loop_args(model, controller, trajectory, prescribed=None) -> Spatial
         mask[list(prescribed)] = True
     return SpatialLoopArgs(model.arrays, _model_work(model),
                            pack_spatial_control(controller, model.n_links),
-                           reference_args(trajectory), mask, bool(mask.any()),
+                           ReferenceArgs(*trajectory.kernel_args()), mask, bool(mask.any()),
                            make_spatial_scratch(model.n_links, model.nq))
 
 

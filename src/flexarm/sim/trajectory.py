@@ -16,8 +16,7 @@ from flexarm.jit import njit
 
 from flexarm.errors import OptionError
 
-__all__ = ["PROFILES", "JointTrajectory", "evaluate_reference", "table_reference",
-           "analytic_reference", "planar_two_link_ik",
+__all__ = ["PROFILES", "JointTrajectory", "evaluate_reference", "planar_two_link_ik",
            "cartesian_line", "MIN_DURATION"]
 
 MIN_DURATION = 1e-6
@@ -90,9 +89,6 @@ def _table(times, values, rates, accels, t, j):
     return value, rate, accel
 
 
-TABLE = _CODE["table"]
-
-
 @njit(cache=True)
 def evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
                        out_theta, out_rate, out_accel):
@@ -100,24 +96,6 @@ def evaluate_reference(code, theta0, theta1, duration, times, values, rates, acc
 
     For ``spinup`` theta1 holds the final spin rate (rad/s) and duration the ramp time.
     """
-    if code == TABLE:
-        table_reference(times, values, rates, accels, t, out_theta, out_rate, out_accel)
-    else:
-        analytic_reference(code, theta0, theta1, duration, t, out_theta, out_rate, out_accel)
-
-
-@njit(cache=True)
-def table_reference(times, values, rates, accels, t, out_theta, out_rate, out_accel):
-    """:func:`evaluate_reference` of a ``table`` profile (the closed loop compiles it only for
-    a table: :func:`flexarm.sim.closed_loop.reference_args`)."""
-    for j in range(out_theta.size):
-        a, b, c = _table(times, values, rates, accels, t, j)
-        out_theta[j], out_rate[j], out_accel[j] = a, b, c
-
-
-@njit(cache=True)
-def analytic_reference(code, theta0, theta1, duration, t, out_theta, out_rate, out_accel):
-    """:func:`evaluate_reference` of every profile but ``table``."""
     n = theta0.size
     for j in range(n):
         if code == 3:
@@ -125,6 +103,9 @@ def analytic_reference(code, theta0, theta1, duration, t, out_theta, out_rate, o
             out_theta[j] = theta0[j] + a
             out_rate[j] = b
             out_accel[j] = c
+        elif code == 4:
+            a, b, c = _table(times, values, rates, accels, t, j)
+            out_theta[j], out_rate[j], out_accel[j] = a, b, c
         elif code == 5:
             out_theta[j], out_rate[j], out_accel[j] = theta0[j], 0.0, 0.0
         else:
