@@ -152,3 +152,8 @@ def energy_pass(ilink, flink, modal, glob, base, q, v, out):
     out[0] = T
     out[1] = Ve
     out[2] = Vg
+
+
+energy_inlined = njit(inline="always")(getattr(energy_pass, "py_func", energy_pass))
+""":func:`energy_pass` for a compiled caller to inline (the rows of the closed loop's
+post-processing: a compiled unit less on a first run)."""

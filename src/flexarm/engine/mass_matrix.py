@@ -18,7 +18,7 @@ from flexarm.engine.layout import (COMPLETE_MOTOR, GEAR_RATIO, JOINT_KIND, JOINT
                                    W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WDD)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def mass_pass(ilink, flink, modal, glob, work, M, mo_off, nq):
     """Fill M (flat, row-major at M[mo_off + r*nq + c]) from the q-pass stored in work."""
     nl = ilink.shape[0]

@@ -16,7 +16,7 @@ from flexarm.engine.layout import (BASE_ANGLE, BASE_STATE, FIRST_MOMENT, JOINT_A
                                    W_C, W_DX, W_DY, W_J, W_JD, W_MC, W_MS, W_PHI, W_S, W_SX, W_SY)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def position_pass(ilink, flink, modal, glob, q, work):
     """Everything that depends on q only: body angles (from the base frame's angle at the head of
     work), mounting frames of prismatic joints, tip vectors, s, J, Hq, Jg, Meff and the

@@ -22,7 +22,7 @@ from flexarm.engine.layout import (BASE_AX, BASE_AY, BASE_STATE, BASE_W, BASE_WD
                                    W_PSIDD, W_S, W_SX, W_SY, W_TAX, W_TAY, W_WD, W_WDD)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def backward_step(ilink, flink, modal, work, i, complete, fx, fy, nz, target, at, stride):
     """One link of the backward recursion (docs/dynamics.md section 6), shared by inverse
     dynamics and the mass matrix (Pinocchio's RneaBackwardStep).
@@ -274,7 +274,7 @@ def rnea_pass(ilink, flink, modal, glob, work, q, v, a, use_a, a0x, a0y, with_kd
     work[BASE_STATE + ROOT_NZ] = nz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def root_acceleration(glob, work, gravity):
     """The acceleration the recursion starts from (world): the base frame's linear
     acceleration, minus gravity when ``gravity`` (docs/dynamics.md sections 4 and 13)."""
@@ -291,6 +291,12 @@ def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     a0x, a0y = root_acceleration(glob, work, gravity)
     position_pass(ilink, flink, modal, glob, q, work)
     rnea_pass(ilink, flink, modal, glob, work, q, v, a, True, a0x, a0y, True, out)
+
+
+rnea_inlined = njit(inline="always")(getattr(rnea_kernel, "py_func", rnea_kernel))
+""":func:`rnea_kernel` for a compiled caller to inline (the closed loop: a compiled unit less on
+a first run); unlike rnea_kernel it cannot be called with ``*args``. (``py_func``: the plain
+function; under NUMBA_DISABLE_JIT njit returns that function itself.)"""
 
 
 @njit(cache=True)

@@ -53,15 +53,15 @@ import numpy as np
 
 from flexarm.choices import FEEDBACKS
 from flexarm.engine.base_motion import base_to_world, evaluate_base
-from flexarm.engine.energy import energy_pass
-from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_at_positions,
-                                             mass_matrix_at_positions)
+from flexarm.engine.energy import energy_inlined
+from flexarm.engine.forward_dynamics import (ARTICULATED_FROM_NQ, articulated_inlined,
+                                             mass_matrix_inlined)
 from flexarm.engine.layout import (BASE_STATE, BASE_STATE_SIZE, BASE_VX, BASE_VY, BASE_W,
                                    GRAVITY_X, GRAVITY_Y, JOINT_ANGLE, JOINT_KIND, JOINT_Q, LENGTH,
                                    N_MODES, OFF_DAMPING, Q0, ROOT_FX, ROOT_FY, ROOT_NZ)
 from flexarm.engine.mass_matrix import mass_matrix_kernel
 from flexarm.engine.positions import position_pass
-from flexarm.engine.rnea import rnea_kernel, rnea_pass, root_acceleration
+from flexarm.engine.rnea import rnea_inlined, rnea_pass, root_acceleration
 from flexarm.engine.tables import interval_of
 from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_tip_and_jacobian
 from flexarm import jit
@@ -259,12 +259,23 @@ def _engine_law(q, v, ilink, flink, modal, glob, work, control, scratch, tau):
     if inverse_dynamics:
         # rigid inverse dynamics along the reference (Damaren's tau_inv)
         r_ilink, r_flink, r_modal, r_glob, r_work = rigid
-        rnea_kernel(r_ilink, r_flink, r_modal, r_glob, r_work, scratch.ref_theta,
+        rnea_inlined(r_ilink, r_flink, r_modal, r_glob, r_work, scratch.ref_theta,
                     scratch.ref_rate, scratch.ref_accel, True, generalized)
         for j in range(tau.size):
             tau[j] += generalized[j]
-    return _feedback(control.feedback, q, v, ilink, flink, modal, glob, work, control, scratch,
-                     tau)
+    positioned = _feedback(control.feedback, q, v, ilink, flink, modal, glob, work, control,
+                           scratch, tau)
+    if (_compensates_gravity(control.feedback) and control.gravity_compensation
+            and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0)):
+        # joint PD's gravity torque of the undeformed arm (here, not in _joint_pd: the law's
+        # overload then compiles without the inverse dynamics linked into it)
+        q_rigid, zeros, n = scratch.q_rigid, scratch.zeros, tau.size
+        for i in range(q_rigid.size):
+            q_rigid[i] = q[i] if i < n else 0.0
+        rnea_inlined(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
+        for j in range(n):
+            tau[j] += generalized[j]
+    return positioned
 
 
 def _feedback(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
@@ -274,19 +285,12 @@ def _feedback(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau)
 
 
 def _joint_pd(law, q, v, ilink, flink, modal, glob, work, control, scratch, tau):
-    """Joint PD on the reference, plus the gravity torque of the undeformed arm."""
+    """Joint PD on the reference (its gravity torque: :func:`_engine_law`)."""
     Kp, Kd, ref_theta, ref_rate = control.Kp, control.Kd, scratch.ref_theta, scratch.ref_rate
-    q_rigid, zeros, generalized = scratch.q_rigid, scratch.zeros, scratch.generalized
     n = tau.size
     for j in range(n):
         for k in range(n):
             tau[j] += Kp[j, k] * (ref_theta[k] - q[k]) + Kd[j, k] * (ref_rate[k] - v[k])
-    if control.gravity_compensation and (glob[GRAVITY_X] != 0.0 or glob[GRAVITY_Y] != 0.0):
-        for i in range(q_rigid.size):
-            q_rigid[i] = q[i] if i < n else 0.0
-        rnea_kernel(ilink, flink, modal, glob, work, q_rigid, zeros, zeros, True, generalized)
-        for j in range(n):
-            tau[j] += generalized[j]
     return False
 
 
@@ -330,6 +334,17 @@ def _feedback_of(law, q, v, ilink, flink, modal, glob, work, control, scratch, t
     if _is_route(law, NoFeedback):
         return lambda law, q, v, ilink, flink, modal, glob, work, control, scratch, tau: False
     return None
+
+
+def _compensates_gravity(law):
+    """Whether the law adds the undeformed arm's gravity torque (joint PD; a constant when
+    Numba compiles)."""
+
+
+@overload(_compensates_gravity, inline="always")
+def _compensates_gravity_of(law):
+    compensates = _is_route(law, JointPD)
+    return lambda law: compensates
 
 
 @njit(cache=True)
@@ -414,8 +429,8 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch
     if _is_route(forward_dynamics, Prescribed):
         return _prescribed
     if _is_route(forward_dynamics, Articulated) or _is_route(forward_dynamics, MassMatrix):
-        route = (articulated_at_positions if _is_route(forward_dynamics, Articulated)
-                 else mass_matrix_at_positions)
+        route = (articulated_inlined if _is_route(forward_dynamics, Articulated)
+                 else mass_matrix_inlined)
 
         def engine(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                    positioned):
@@ -481,7 +496,7 @@ def _ground_power_of(base, ilink, flink, modal, glob, work, q, v, acc, generaliz
         return lambda base, ilink, flink, modal, glob, work, q, v, acc, generalized: 0.0
 
     def power(base, ilink, flink, modal, glob, work, q, v, acc, generalized):
-        rnea_kernel(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
+        rnea_inlined(ilink, flink, modal, glob, work, q, v, acc, True, generalized)
         return (work[BASE_STATE + ROOT_FX] * work[BASE_STATE + BASE_VX]
                 + work[BASE_STATE + ROOT_FY] * work[BASE_STATE + BASE_VY]
                 + work[BASE_STATE + ROOT_NZ] * work[BASE_STATE + BASE_W])
@@ -578,15 +593,6 @@ def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
 # ---------------------------------------------------------------------------------------------
 # post-processing
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, native=True)
-def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid):
-    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
-    row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
-    base, which compiles no base motion)."""
-    _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid,
-                        np.zeros(BASE_STATE_SIZE))
-
-
 def _base_at(base, t, state):
     """The base state at time t into state (left as it is, zero, on a fixed base: ``base``
     None)."""
@@ -617,15 +623,18 @@ def _tips_to_world_of(base, state, tips, rigid):
     return turn
 
 
-@njit_borrowing(cache=True)
-def _rows_along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, state):
-    """:func:`along_the_run` with the base state's scratch (BASE_STATE_SIZE,) given."""
+@njit_borrowing(cache=True, native=True)
+def along_the_run(ilink, flink, modal, glob, base, t, x, energies, tips, rigid, state):
+    """Energies (nt, 3) and deflected / rigid link tips (nt, n, 4) in the world at every output
+    row (times t (nt,), on the base motion ``base``: a BaseMotionArgs, or None for a fixed
+    base, which compiles no base motion); ``state`` (BASE_STATE_SIZE,): scratch for the base
+    state (zeros: a fixed base)."""
     nq = (x.shape[1] - 2) // 2
     for k in range(x.shape[0]):
         q = x[k, :nq]
         v = x[k, nq: 2 * nq]
         _base_at(base, t[k], state)
-        energy_pass(ilink, flink, modal, glob, state, q, v, energies[k])
+        energy_inlined(ilink, flink, modal, glob, state, q, v, energies[k])
         for rigid_pass in range(2):   # a run-time flag: one compiled link_tips for both
             deflected = rigid_pass == 0
             link_tips(ilink, flink, modal, q, v, deflected, tips[k] if deflected else rigid[k])
