@@ -25,7 +25,7 @@ def energy_kernel(ilink, flink, modal, glob, q, v, out):
     energy_pass(ilink, flink, modal, glob, np.zeros(BASE_STATE_SIZE), q, v, out)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def energy_pass(ilink, flink, modal, glob, base, q, v, out):
     """:func:`energy_kernel` on a moving base: ``base`` (BASE_STATE_SIZE,) the base frame's
     pose and rates (layout slots BASE_*); the velocities are absolute (world), the chain starts

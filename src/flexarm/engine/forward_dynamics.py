@@ -88,7 +88,7 @@ def forward_dynamics_at_positions(ilink, flink, modal, glob, work, q, v, tau, ou
     return mass_matrix_at_positions(ilink, flink, modal, glob, work, q, v, tau, out)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def forward_dynamics_kernel(ilink, flink, modal, glob, work, q, v, tau, out):
     """out = M^{-1} ([tau; 0] - bias(q, v)) with gravity, stiffness and damping.
 

@@ -283,7 +283,7 @@ def root_acceleration(glob, work, gravity):
     return work[BASE_STATE + BASE_AX] - gx, work[BASE_STATE + BASE_AY] - gy
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def rnea_kernel(ilink, flink, modal, glob, work, q, v, a, gravity, out):
     """Inverse dynamics: out = M(q) a + c(q, v) + K q + D v [+ gravity]; tau = out[:n]; with the
     base state at the head of work (its inertial terms are there with or without gravity) and
@@ -299,7 +299,7 @@ a first run); unlike rnea_kernel it cannot be called with ``*args``. (``py_func`
 function; under NUMBA_DISABLE_JIT njit returns that function itself.)"""
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def bias_kernel(ilink, flink, modal, glob, work, q, v, out):
     """out = rnea(q, v, 0) with gravity: Coriolis/centrifugal + K q + D v + gravity."""
     a0x, a0y = root_acceleration(glob, work, True)
