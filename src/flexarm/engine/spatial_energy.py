@@ -15,34 +15,73 @@ from flexarm.engine import spatial_layout as L
 from flexarm.engine.spatial_passes import joint_rate, position_pass, velocity_pass
 from flexarm.jit import njit
 
-__all__ = ["end_effector_row", "spatial_energy_kernel", "spatial_tip_pose_kernel", "spatial_tip_jacobian_kernel"]
+__all__ = ["end_effector_row", "spatial_energy_kernel", "spatial_tip_pose_kernel",
+           "spatial_tip_jacobian_kernel", "world_point", "rotated"]
 
 
 @njit(cache=True)
 def spatial_energy_kernel(m, w, q, v, out):
-    """``out[:] = (T, V_elastic, V_gravity)``."""
+    """``out[:] = (T, V_elastic, V_gravity)`` (explicit loops: the kernel allocates nothing and
+    calls no BLAS, so that it builds natively, flexarm.native)."""
     nl = m.ints.shape[0]
     complete = m.glob[L.COMPLETE_MOTOR] > 0.5
-    g = np.array([m.glob[L.GRAVITY_X], m.glob[L.GRAVITY_Y], m.glob[L.GRAVITY_Z]])
+    g = (m.glob[L.GRAVITY_X], m.glob[L.GRAVITY_Y], m.glob[L.GRAVITY_Z])
     position_pass(m, w, q)
     velocity_pass(m, w, q, v)
     T = Ve = Vg = 0.0
     for i in range(nl):
         ne, q0 = m.ints[i, L.NE], m.ints[i, L.Q0]
-        x = np.empty(6 + ne)
-        x[:3], x[3:6], x[6:] = w.w[i], w.v[i], v[q0:q0 + ne]
-        T += 0.5 * (x @ (np.ascontiguousarray(w.body[i, :6 + ne, :6 + ne]) @ x))
-        T += 0.5 * m.tip_mass[i] * (w.v_tip[i] @ w.v_tip[i])
-        T += 0.5 * (w.w_tip[i] @ (w.tip_I[i] @ w.w_tip[i]))
+        T += 0.5 * _body_kinetic(w, v, i, q0, ne)
+        for r in range(3):
+            T += 0.5 * m.tip_mass[i] * w.v_tip[i, r] * w.v_tip[i, r]
+            T += 0.5 * w.w_tip[i, r] * (w.tip_I[i, r, 0] * w.w_tip[i, 0]
+                                        + w.tip_I[i, r, 1] * w.w_tip[i, 1]
+                                        + w.tip_I[i, r, 2] * w.w_tip[i, 2])
         thd = joint_rate(m, i, v)
         J, N = m.rotor_inertia[i], m.gear_ratio[i]
         T += 0.5 * J * (w.psi_dot[i] ** 2 if complete else (N * thd) ** 2)
         for j in range(ne):
             for k in range(ne):
                 Ve += 0.5 * q[q0 + j] * m.K[i, j, k] * q[q0 + k]
-        tip = w.p[i] + w.R[i] @ w.d[i]
-        Vg -= g @ (w.link_mass[i] * w.p[i] + w.R[i] @ w.first_moment[i]) + m.tip_mass[i] * (g @ tip)
+        for r in range(3):   # -g.(m p + R s) - m_t g.p_tip
+            Vg -= g[r] * (w.link_mass[i] * w.p[i, r] + rotated(w.R, i, w.first_moment[i], r)
+                          + m.tip_mass[i] * world_point(w, i, w.d[i], r))
     out[0], out[1], out[2] = T, Ve, Vg
+
+
+@njit(cache=True, inline="always")
+def _body_velocity(w, v, i, q0, a):
+    """Entry a of link i's body velocity ``x = (w, v_origin, q_e_dot)``."""
+    if a < 3:
+        return w.w[i, a]
+    if a < 6:
+        return w.v[i, a - 3]
+    return v[q0 + a - 6]
+
+
+@njit(cache=True, inline="always")
+def _body_kinetic(w, v, i, q0, ne):
+    """``x.body x`` of link i (twice its own kinetic energy), x its body velocity."""
+    total = 0.0
+    for a in range(6 + ne):
+        row = 0.0
+        for b in range(6 + ne):
+            row += w.body[i, a, b] * _body_velocity(w, v, i, q0, b)
+        total += _body_velocity(w, v, i, q0, a) * row
+    return total
+
+
+@njit(cache=True, inline="always")
+def rotated(R, i, x, r):
+    """Component r of ``R[i] x`` (x (3,))."""
+    return R[i, r, 0] * x[0] + R[i, r, 1] * x[1] + R[i, r, 2] * x[2]
+
+
+@njit(cache=True, inline="always")
+def world_point(w, i, x, r):
+    """Component r of the world point ``p_i + R_i x`` of the point x (3,) in link i's frame (the
+    tip point with x = d_i), from the position pass in w."""
+    return w.p[i, r] + w.R[i, r, 0] * x[0] + w.R[i, r, 1] * x[1] + w.R[i, r, 2] * x[2]
 
 
 @njit(cache=True, inline="always")
@@ -56,8 +95,10 @@ def spatial_tip_pose_kernel(m, w, q, position, rotation):
     """World position (3,) and rotation (3, 3) of the last link's tip frame."""
     position_pass(m, w, q)
     n = end_effector_row(m)
-    position[:] = w.p[n] + w.R[n] @ w.d[n]
-    rotation[:, :] = w.R[n] @ w.Re[n]
+    for r in range(3):
+        position[r] = world_point(w, n, w.d[n], r)
+        for c in range(3):
+            rotation[r, c] = rotated(w.R, n, w.Re[n, :, c], r)
 
 
 @njit(cache=True)
@@ -71,6 +112,7 @@ def spatial_tip_jacobian_kernel(m, w, q, J):
     for j in range(nq):
         unit[j] = 1.0
         velocity_pass(m, w, q, unit)
-        J[:3, j] = w.R[n] @ w.w_tip[n]
-        J[3:, j] = w.R[n] @ w.v_tip[n]
+        for r in range(3):
+            J[r, j] = rotated(w.R, n, w.w_tip[n], r)
+            J[3 + r, j] = rotated(w.R, n, w.v_tip[n], r)
         unit[j] = 0.0

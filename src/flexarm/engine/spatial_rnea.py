@@ -186,7 +186,7 @@ def _backward(m, w, q, v, a, stiffness, out):
             out[qj] = joint
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def spatial_rnea_kernel(m, w, q, v, a, gravity, out):
     """``out = M(q) a + h(q, v)`` (gravity on or off), K and D included (nq,)."""
     position_pass(m, w, q)
@@ -195,7 +195,7 @@ def spatial_rnea_kernel(m, w, q, v, a, gravity, out):
     _backward(m, w, q, v, a, True, out)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def spatial_mass_matrix_kernel(m, w, q, M):
     """``M`` (nq, nq): one inverse-dynamics column per coordinate at v = 0, no gravity, no K."""
     nq = M.shape[0]

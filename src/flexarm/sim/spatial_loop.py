@@ -41,7 +41,8 @@ from typing import NamedTuple
 import numpy as np
 
 from flexarm.engine import spatial_layout as L
-from flexarm.engine.spatial_energy import end_effector_row, spatial_energy_kernel
+from flexarm.engine.spatial_energy import (end_effector_row, rotated, spatial_energy_kernel,
+                                           world_point)
 from flexarm.engine.spatial_forward_dynamics import spatial_forward_dynamics_kernel
 from flexarm.engine.spatial_layout import make_work
 from flexarm.engine.spatial_passes import position_pass, velocity_pass
@@ -185,8 +186,7 @@ def _rigid_rows(m, w, n, position, jacobian):
     """rigid_tip's position and Jacobian from the position pass in w."""
     e = end_effector_row(m)
     for r in range(3):
-        position[r] = (w.p[e, r] + w.R[e, r, 0] * w.d[e, 0] + w.R[e, r, 1] * w.d[e, 1]
-                       + w.R[e, r, 2] * w.d[e, 2])
+        position[r] = world_point(w, e, w.d[e], r)
     for j in range(n):
         z0 = w.R[j, 0, 0] * m.axis[j, 0] + w.R[j, 0, 1] * m.axis[j, 1] + w.R[j, 0, 2] * m.axis[j, 2]
         z1 = w.R[j, 1, 0] * m.axis[j, 0] + w.R[j, 1, 1] * m.axis[j, 1] + w.R[j, 1, 2] * m.axis[j, 2]
@@ -207,8 +207,7 @@ def _tip_frame(m, w, frames, f):
     e = end_effector_row(m)
     for r in range(3):
         for c in range(3):
-            frames[f, r, c] = (w.R[e, r, 0] * w.Re[e, 0, c] + w.R[e, r, 1] * w.Re[e, 1, c]
-                               + w.R[e, r, 2] * w.Re[e, 2, c])
+            frames[f, r, c] = rotated(w.R, e, w.Re[e, :, c], r)
 
 
 @njit(cache=True, inline="always")
@@ -267,12 +266,9 @@ def _mu_tip_torque(q, v, arrays, work, control, scratch, n, tau):
     velocity_pass(arrays, work, q, v)
     _tip_frame(arrays, work, frames, 0)
     for r in range(3):
-        pts[0, r] = (work.p[e, r] + work.R[e, r, 0] * work.d[e, 0] + work.R[e, r, 1] * work.d[e, 1]
-                     + work.R[e, r, 2] * work.d[e, 2])
-        pts[3, r] = (work.R[e, r, 0] * work.v_tip[e, 0] + work.R[e, r, 1] * work.v_tip[e, 1]
-                     + work.R[e, r, 2] * work.v_tip[e, 2])
-        spins[0, r] = (work.R[e, r, 0] * work.w_tip[e, 0] + work.R[e, r, 1] * work.w_tip[e, 1]
-                       + work.R[e, r, 2] * work.w_tip[e, 2])
+        pts[0, r] = world_point(work, e, work.d[e], r)
+        pts[3, r] = rotated(work.R, e, work.v_tip[e], r)
+        spins[0, r] = rotated(work.R, e, work.w_tip[e], r)
     # the reference's rigid tip (row 2), then the measured angles' (row 1), leaving J at theta
     _rigid_tip_row(arrays, work, scratch.ref_theta, scratch.ref_rate, n, scratch, 2, size)
     _rigid_tip_row(arrays, work, q, v, n, scratch, 1, size)
@@ -430,16 +426,24 @@ def spatial_torques_along(t_out, x_out, args, torques):
 
 @njit(cache=True, native=True)
 def spatial_along_the_run(m, w, x, n, energies, tips, rigid):
-    """Per output row: energies (3,) and the deflected and rigid world tips of every link (n, 3)."""
+    """Per output row: energies (3,) and the deflected and rigid world tips of every link (n, 3)
+    (the row's q and v copied into vectors allocated once: the kernel builds natively)."""
     nq = (x.shape[1] - 2) // 2
-    q_rigid = np.zeros(nq)
+    q, v, q_rigid = np.empty(nq), np.empty(nq), np.zeros(nq)
     for k in range(x.shape[0]):
-        q = np.ascontiguousarray(x[k, :nq])
-        spatial_energy_kernel(m, w, q, np.ascontiguousarray(x[k, nq: 2 * nq]), energies[k])
-        position_pass(m, w, q)
-        for i in range(n):
-            tips[k, i] = w.p[i] + w.R[i] @ w.d[i]
-        q_rigid[:n] = q[:n]
+        for j in range(nq):
+            q[j], v[j] = x[k, j], x[k, nq + j]
+        spatial_energy_kernel(m, w, q, v, energies[k])   # leaves the position pass at q in w
+        _link_tips(w, n, tips[k])
+        for j in range(n):
+            q_rigid[j] = q[j]
         position_pass(m, w, q_rigid)
-        for i in range(n):
-            rigid[k, i] = w.p[i] + w.R[i] @ w.d[i]
+        _link_tips(w, n, rigid[k])
+
+
+@njit(cache=True, inline="always")
+def _link_tips(w, n, out):
+    """``out[i] = p_i + R_i d_i`` (n, 3): every link's tip point (world), from the position pass."""
+    for i in range(n):
+        for r in range(3):
+            out[i, r] = world_point(w, i, w.d[i], r)

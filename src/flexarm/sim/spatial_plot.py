@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexarm.engine.spatial_energy import world_point
 from flexarm.engine.spatial_layout import NG, make_work
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.engine.spatial_passes import position_pass, station_point
+from flexarm.jit import njit
 from flexarm.sim.plot import ANIMATION_DPI, _instants, _pyplot, save_figure, write_animation
 
 __all__ = ["spatial_centre_lines", "plot_spatial_arm", "plot_spatial_snapshots",
@@ -16,21 +18,27 @@ __all__ = ["spatial_centre_lines", "plot_spatial_arm", "plot_spatial_snapshots",
 
 def spatial_centre_lines(model: SpatialModel, q) -> list[np.ndarray]:
     """Per link, the world points (m + 2, 3) of its centre line: root, Gauss stations, tip."""
-    q = np.ascontiguousarray(q, dtype=float)
-    a = model.arrays
-    work = make_work(model.n_links, max(model.max_elastic, 1))
+    a, n = model.arrays, model.n_links
+    points = np.zeros((n, a.station_x.shape[1] + 2, 3))
+    _centre_line_points(a, make_work(n, max(model.max_elastic, 1)),
+                        np.ascontiguousarray(q, dtype=float), n, points)
+    return [points[i, : a.ints[i, NG] + 2] for i in range(n)]
+
+
+@njit(cache=True, native=True)
+def _centre_line_points(a, work, q, n, points):
+    """``points[i, :NG_i + 2]`` (3,): link i's root, Gauss stations and tip (world) at q."""
     position_pass(a, work, q)
-    r, Phi = np.zeros(3), np.zeros((3, max(model.max_elastic, 1)))
-    lines = []
-    for i in range(model.n_links):
-        R, p = work.R[i], work.p[i]
-        points = [p.copy()]
-        for g in range(a.ints[i, NG]):
+    r, Phi = work.vec3[0], work.Phi
+    for i in range(n):
+        stations = a.ints[i, NG]
+        for c in range(3):
+            points[i, 0, c] = work.p[i, c]
+            points[i, stations + 1, c] = world_point(work, i, work.d[i], c)
+        for g in range(stations):
             station_point(a, i, g, q, r, Phi)
-            points.append(p + R @ r)
-        points.append(p + R @ work.d[i])
-        lines.append(np.array(points))
-    return lines
+            for c in range(3):
+                points[i, g + 1, c] = world_point(work, i, r, c)
 
 
 def plot_spatial_arm(model: SpatialModel, q, path: str, scale: float = 1.0):

@@ -48,11 +48,11 @@ def spatial_state_scales(model: SpatialModel) -> np.ndarray:
     return np.concatenate([q_scale, q_scale, [1.0, 1.0]])
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def _link_deflections(m, w, q_rows, n, out):
     """Each link's elastic tip displacement across its own axis over its length, per row."""
     for k in range(q_rows.shape[0]):
-        position_pass(m, w, np.ascontiguousarray(q_rows[k]))
+        position_pass(m, w, q_rows[k])
         for i in range(n):
             out[k, i] = np.sqrt(w.d[i, 1] ** 2 + w.d[i, 2] ** 2) / m.length[i]
 

@@ -89,7 +89,7 @@ def _table(times, values, rates, accels, t, j):
     return value, rate, accel
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def evaluate_reference(code, theta0, theta1, duration, times, values, rates, accels, t,
                        out_theta, out_rate, out_accel):
     """Reference angle, rate and acceleration of every joint at time t (written in place).
