@@ -31,7 +31,12 @@ def spatial_energy_kernel(m, w, q, v, out):
     T = Ve = Vg = 0.0
     for i in range(nl):
         ne, q0 = m.ints[i, L.NE], m.ints[i, L.Q0]
-        T += 0.5 * _body_kinetic(w, v, i, q0, ne)
+        x = w.body_rate                     # link i's body velocity (w, v_origin, q_e')
+        for r in range(3):
+            x[r], x[3 + r] = w.w[i, r], w.v[i, r]
+        for j in range(ne):
+            x[6 + j] = v[q0 + j]
+        T += 0.5 * _quadratic_form(w.body[i], x, 6 + ne)
         for r in range(3):
             T += 0.5 * m.tip_mass[i] * w.v_tip[i, r] * w.v_tip[i, r]
             T += 0.5 * w.w_tip[i, r] * (w.tip_I[i, r, 0] * w.w_tip[i, 0]
@@ -45,29 +50,20 @@ def spatial_energy_kernel(m, w, q, v, out):
                 Ve += 0.5 * q[q0 + j] * m.K[i, j, k] * q[q0 + k]
         for r in range(3):   # -g.(m p + R s) - m_t g.p_tip
             Vg -= g[r] * (w.link_mass[i] * w.p[i, r] + rotated(w.R, i, w.first_moment[i], r)
-                          + m.tip_mass[i] * world_point(w, i, w.d[i], r))
+                          + m.tip_mass[i] * world_point(w.p, w.R, i, w.d[i], r))
     out[0], out[1], out[2] = T, Ve, Vg
 
 
 @njit(cache=True, inline="always")
-def _body_velocity(w, v, i, q0, a):
-    """Entry a of link i's body velocity ``x = (w, v_origin, q_e_dot)``."""
-    if a < 3:
-        return w.w[i, a]
-    if a < 6:
-        return w.v[i, a - 3]
-    return v[q0 + a - 6]
-
-
-@njit(cache=True, inline="always")
-def _body_kinetic(w, v, i, q0, ne):
-    """``x.body x`` of link i (twice its own kinetic energy), x its body velocity."""
+def _quadratic_form(A, x, size):
+    """``x.A x`` over the first ``size`` entries (the functions here take arrays, not the whole
+    SpatialWork: Numba would count a reference to each of its arrays per call)."""
     total = 0.0
-    for a in range(6 + ne):
+    for a in range(size):
         row = 0.0
-        for b in range(6 + ne):
-            row += w.body[i, a, b] * _body_velocity(w, v, i, q0, b)
-        total += _body_velocity(w, v, i, q0, a) * row
+        for b in range(size):
+            row += A[a, b] * x[b]
+        total += x[a] * row
     return total
 
 
@@ -78,10 +74,10 @@ def rotated(R, i, x, r):
 
 
 @njit(cache=True, inline="always")
-def world_point(w, i, x, r):
+def world_point(p, R, i, x, r):
     """Component r of the world point ``p_i + R_i x`` of the point x (3,) in link i's frame (the
-    tip point with x = d_i), from the position pass in w."""
-    return w.p[i, r] + w.R[i, r, 0] * x[0] + w.R[i, r, 1] * x[1] + w.R[i, r, 2] * x[2]
+    tip point with x = d_i), from the position pass's p and R."""
+    return p[i, r] + R[i, r, 0] * x[0] + R[i, r, 1] * x[1] + R[i, r, 2] * x[2]
 
 
 @njit(cache=True, inline="always")
@@ -96,7 +92,7 @@ def spatial_tip_pose_kernel(m, w, q, position, rotation):
     position_pass(m, w, q)
     n = end_effector_row(m)
     for r in range(3):
-        position[r] = world_point(w, n, w.d[n], r)
+        position[r] = world_point(w.p, w.R, n, w.d[n], r)
         for c in range(3):
             rotation[r, c] = rotated(w.R, n, w.Re[n, :, c], r)
 

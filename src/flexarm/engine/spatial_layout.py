@@ -119,9 +119,9 @@ class SpatialWork(NamedTuple):
     (the closed loop compiles them without reference counting, flexarm.jit.njit_borrowing):
     rot (2, 3, 3) rotations of the position pass; vec3 (10, 3) 3-vector rows of the passes;
     Phi, Phi_sum (3, E) and Lg (3, 3 + E) of a link's mass rows; vec6 (6, 6) 6-vector rows of
-    the recursions; body_load (6 + E); columns (3, nq_max): the mass matrix's zero rate, unit
-    acceleration and column; ItTe (6, E) ``I_tip T_eta``, G (E, 7), Ia (2, 6, 6) and tmp (6, 6)
-    of the articulated recursion.
+    the recursions; body_load (6 + E); body_rate (6 + E) a link's body velocity (energy);
+    columns (3, nq_max): the mass matrix's zero rate, unit acceleration and column; ItTe (6, E)
+    ``I_tip T_eta``, G (E, 7), Ia (2, 6, 6) and tmp (6, 6) of the articulated recursion.
     """
 
     R: np.ndarray
@@ -168,6 +168,7 @@ class SpatialWork(NamedTuple):
     Lg: np.ndarray
     vec6: np.ndarray
     body_load: np.ndarray
+    body_rate: np.ndarray
     columns: np.ndarray
     ItTe: np.ndarray
     G: np.ndarray
@@ -189,6 +190,6 @@ def make_work(n_links: int, max_elastic: int) -> SpatialWork:
                   u=(n, 6), dj=(n,), acc=(n, 6), acc_tip=(n, 6), eta_dd=(n, E), load=(n, 6),
                   load_tip=(n, 6), psi_dd=(n,),
                   rot=(2, 3, 3), vec3=(10, 3), Phi=(3, E), Phi_sum=(3, E), Lg=(3, 3 + E),
-                  vec6=(6, 6), body_load=(6 + E,), columns=(3, n * (1 + E)), ItTe=(6, E),
+                  vec6=(6, 6), body_load=(6 + E,), body_rate=(6 + E,), columns=(3, n * (1 + E)), ItTe=(6, E),
                   G=(E, 7), Ia=(2, 6, 6), tmp=(6, 6))
     return SpatialWork(**{name: np.zeros(shape) for name, shape in shapes.items()})

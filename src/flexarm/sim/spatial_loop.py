@@ -186,7 +186,7 @@ def _rigid_rows(m, w, n, position, jacobian):
     """rigid_tip's position and Jacobian from the position pass in w."""
     e = end_effector_row(m)
     for r in range(3):
-        position[r] = world_point(w, e, w.d[e], r)
+        position[r] = world_point(w.p, w.R, e, w.d[e], r)
     for j in range(n):
         z0 = w.R[j, 0, 0] * m.axis[j, 0] + w.R[j, 0, 1] * m.axis[j, 1] + w.R[j, 0, 2] * m.axis[j, 2]
         z1 = w.R[j, 1, 0] * m.axis[j, 0] + w.R[j, 1, 1] * m.axis[j, 1] + w.R[j, 1, 2] * m.axis[j, 2]
@@ -266,7 +266,7 @@ def _mu_tip_torque(q, v, arrays, work, control, scratch, n, tau):
     velocity_pass(arrays, work, q, v)
     _tip_frame(arrays, work, frames, 0)
     for r in range(3):
-        pts[0, r] = world_point(work, e, work.d[e], r)
+        pts[0, r] = world_point(work.p, work.R, e, work.d[e], r)
         pts[3, r] = rotated(work.R, e, work.v_tip[e], r)
         spins[0, r] = rotated(work.R, e, work.w_tip[e], r)
     # the reference's rigid tip (row 2), then the measured angles' (row 1), leaving J at theta
@@ -434,16 +434,16 @@ def spatial_along_the_run(m, w, x, n, energies, tips, rigid):
         for j in range(nq):
             q[j], v[j] = x[k, j], x[k, nq + j]
         spatial_energy_kernel(m, w, q, v, energies[k])   # leaves the position pass at q in w
-        _link_tips(w, n, tips[k])
+        _link_tips(w.p, w.R, w.d, n, tips[k])
         for j in range(n):
             q_rigid[j] = q[j]
         position_pass(m, w, q_rigid)
-        _link_tips(w, n, rigid[k])
+        _link_tips(w.p, w.R, w.d, n, rigid[k])
 
 
 @njit(cache=True, inline="always")
-def _link_tips(w, n, out):
+def _link_tips(p, R, d, n, out):
     """``out[i] = p_i + R_i d_i`` (n, 3): every link's tip point (world), from the position pass."""
     for i in range(n):
         for r in range(3):
-            out[i, r] = world_point(w, i, w.d[i], r)
+            out[i, r] = world_point(p, R, i, d[i], r)

@@ -34,11 +34,11 @@ def _centre_line_points(a, work, q, n, points):
         stations = a.ints[i, NG]
         for c in range(3):
             points[i, 0, c] = work.p[i, c]
-            points[i, stations + 1, c] = world_point(work, i, work.d[i], c)
+            points[i, stations + 1, c] = world_point(work.p, work.R, i, work.d[i], c)
         for g in range(stations):
             station_point(a, i, g, q, r, Phi)
             for c in range(3):
-                points[i, g + 1, c] = world_point(work, i, r, c)
+                points[i, g + 1, c] = world_point(work.p, work.R, i, r, c)
 
 
 def plot_spatial_arm(model: SpatialModel, q, path: str, scale: float = 1.0):
