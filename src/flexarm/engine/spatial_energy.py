@@ -86,7 +86,7 @@ def end_effector_row(m):
     return m.ints[m.ints.shape[0] - 1, L.CHAIN]
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def spatial_tip_pose_kernel(m, w, q, position, rotation):
     """World position (3,) and rotation (3, 3) of the last link's tip frame."""
     position_pass(m, w, q)
@@ -97,7 +97,7 @@ def spatial_tip_pose_kernel(m, w, q, position, rotation):
             rotation[r, c] = rotated(w.R, n, w.Re[n, :, c], r)
 
 
-@njit(cache=True)
+@njit(cache=True, native=True)
 def spatial_tip_jacobian_kernel(m, w, q, J):
     """``J`` (6, nq): world angular velocity (rows 0-2) and tip point velocity (rows 3-5) of the
     last link's tip frame per coordinate rate."""
