@@ -83,16 +83,21 @@ import numpy
 marks.append(time.process_time())
 import flexarm.cli.simulate, flexarm.control.plan, flexarm.sim.simulate
 marks.append(time.process_time())
-import numpy as np
-from flexarm.engine.tables import interval_of
-interval_of(np.zeros(2), 2, 0.5)
+import os
+if os.environ.get("FLEXARM_NATIVE") == "0":     # a kernel through Numba's dispatcher
+    import numpy as np
+    from flexarm.engine.tables import interval_of
+    interval_of(np.zeros(2), 2, 0.5)
+else:                                           # the native libraries' manifest read
+    from flexarm import native
+    native.entries()
 marks.append(time.process_time())
 print(*marks)
 """
 PHASE_NAMES = ("Python's start", "flexarm.cli.main (argparse, the commands' parsers)", "numpy",
                "flexarm's simulate modules",
-               "the first kernel call (native: ctypes and the manifest; else Numba's import, "
-               "first dispatch and a cache load)")
+               "the first kernel call (native: reading the manifest; through Numba: its "
+               "import, first dispatch and a cache load)")
 
 # the child that times each kernel's load from the disk cache or its native library (printed at
 # exit, on stderr)

@@ -55,3 +55,29 @@ def test_nothing_is_forked_where_radau_is_compiled(stand_in, monkeypatch):
     assert not simulate_module.compile_radau_aside(None, np.zeros(3), 1e-6, np.ones(3))
     simulate_module.wait_for_radau_aside()      # returns at once: nothing to wait for
     assert not stand_in.exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
+def test_post_processing_compiled_aside_is_waited_for(monkeypatch, tmp_path):
+    """The post-processing is compiled by a forked process on this run's two-row stand-in
+    while the run integrates; the run waits for it before its own post-processing."""
+    marker = tmp_path / "post-processed"
+    simulate_module.wait_for_post_processing_aside()
+
+    def torques_slowly(t, x, args, n):
+        time.sleep(0.3)
+        marker.write_text(f"{t.size} rows, {n} links")
+        return np.zeros((t.size, n))
+
+    monkeypatch.setattr(simulate_module, "is_compiled", lambda module, function: False)
+    monkeypatch.setattr(simulate_module, "has_disk_cache", lambda: True)
+    monkeypatch.setattr(simulate_module, "_torques", torques_slowly)
+    monkeypatch.setattr(simulate_module, "_result", lambda *args: None)
+    model = type("Model", (), {"n_links": 2})()
+    started = time.perf_counter()
+    assert simulate_module.compile_post_processing_aside(model, None, np.zeros(3))
+    assert time.perf_counter() - started < 0.25 and not marker.exists()
+    assert not simulate_module.compile_post_processing_aside(model, None, np.zeros(3))
+    simulate_module.wait_for_post_processing_aside()
+    assert marker.read_text() == "2 rows, 2 links"
+    assert _no_children_left()

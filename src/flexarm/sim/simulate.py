@@ -128,7 +128,7 @@ class Switching:
 
 
 _radau_aside: list = []
-"""The read end of a pipe whose writer is a process compiling Radau aside (at most one)."""
+_post_processing_aside: list = []
 
 
 def compile_radau_aside(args, x, rtol, atol) -> bool:
@@ -141,8 +141,31 @@ def compile_radau_aside(args, x, rtol, atol) -> bool:
     own, and the next stiff run finds Radau compiled. Nothing is forked (False) where Radau is
     compiled already, where the cache is not on disk, on a platform without fork, or in a
     process running other threads (a fork copies only the calling thread)."""
-    if (_radau_aside or not hasattr(os, "fork") or threading.active_count() > 1
-            or not has_disk_cache() or is_compiled("closed_loop", "integrate_arm_radau")):
+    if _radau_aside or is_compiled("closed_loop", "integrate_arm_radau"):
+        return False
+    return _fork_aside(_radau_aside, lambda: _compile_integrator(integrate_arm_radau, "radau",
+                                                                  args, x, rtol, atol))
+
+
+def compile_post_processing_aside(model: Model, args, x) -> bool:
+    """A fresh install: compile the post-processing (the torques and the energies and tips
+    along the run) in a background process while this one compiles and runs the integration,
+    which it does on two output rows of this run's types; :func:`simulate` waits for it before
+    its own post-processing, which then loads from the disk cache (about 2.8 s of a first run's
+    CPU, in parallel where a core is free). Forked under the same conditions as
+    :func:`compile_radau_aside`."""
+    if _post_processing_aside or (is_compiled("closed_loop", "torques_along")
+                                  and is_compiled("closed_loop", "along_the_run")):
+        return False
+    rows, times = np.vstack([x, x]), np.array([0.0, 1e-3])
+    return _fork_aside(_post_processing_aside, lambda: _result(
+        model, args, times, rows, _torques(times, rows, args, model.n_links), ""))
+
+
+def _fork_aside(pipes: list, work) -> bool:
+    """Run ``work`` in a forked background process; ``pipes`` gets the read end of a pipe that
+    closes when it ends. False (nothing forked) without a disk cache, fork, or with threads."""
+    if not hasattr(os, "fork") or threading.active_count() > 1 or not has_disk_cache():
         return False
     read_end, write_end = os.pipe()
     child = os.fork()
@@ -150,30 +173,39 @@ def compile_radau_aside(args, x, rtol, atol) -> bool:
         try:
             os.close(read_end)
             if os.fork() == 0:
-                _compile_aside(args, x, rtol, atol)
+                _compile_aside(work)
         finally:
             os._exit(0)
     os.close(write_end)
     os.waitpid(child, 0)
-    _radau_aside.append(read_end)
+    pipes.append(read_end)
     return True
 
 
-def _compile_aside(args, x, rtol, atol) -> None:
+def _compile_aside(work) -> None:
     """The background compiler's work (its write end of the pipe closes when it exits)."""
     try:
         devnull = os.open(os.devnull, os.O_RDWR)
         for stream in (0, 1, 2):    # no output, and no pipe of the caller's held open
             os.dup2(devnull, stream)
-        _compile_integrator(integrate_arm_radau, "radau", args, x, rtol, atol)
+        work()
     finally:
         os._exit(0)
 
 
 def wait_for_radau_aside() -> None:
     """Wait until the background compilation of Radau, if one runs, has written the cache."""
-    while _radau_aside:
-        read_end = _radau_aside.pop()
+    _wait_for(_radau_aside)
+
+
+def wait_for_post_processing_aside() -> None:
+    """Wait until the background compilation of the post-processing, if one runs, has ended."""
+    _wait_for(_post_processing_aside)
+
+
+def _wait_for(pipes: list) -> None:
+    while pipes:
+        read_end = pipes.pop()
         while os.read(read_end, 1):
             pass
         os.close(read_end)
@@ -345,6 +377,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     atol_entries = default_atol(model, rtol) if atol is None else np.full(x.size, float(atol))
     rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
     beyond = None   # (time, link, ratio) of the first row past max_deflection
+    compile_post_processing_aside(model, args, x)
     if method == "auto":
         compile_radau_aside(args, x, rtol, atol_entries)
     jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol_entries)
@@ -391,6 +424,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
     x_all = np.concatenate(rows)
     t_all = t_out[: x_all.shape[0]]
+    wait_for_post_processing_aside()
     if callback is None:
         torques = [_torques(t_all, x_all, args, n)]
     message = _status_message(model, status, reached, x_all, failures, method, beyond,
