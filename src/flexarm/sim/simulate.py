@@ -127,6 +127,7 @@ class Switching:
         return status, written, accepted + accepted_r, rejected + rejected_r, reached
 
 
+# the read end of a pipe whose writer is a process compiling aside (at most one of each kind)
 _radau_aside: list = []
 _post_processing_aside: list = []
 
