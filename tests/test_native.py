@@ -8,9 +8,6 @@ the rest of the suite runs with them off (tests/conftest.py)."""
 import contextlib
 import io
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -22,37 +19,13 @@ from flexarm.control.plan import plan_run
 from flexarm.engine.model import build_model
 from flexarm.jit import njit
 from flexarm.sim.simulate import simulate
+from conftest import warm_run
 
 pytestmark = pytest.mark.skipif(native.c_compiler() is None, reason="needs a C compiler")
 
 CASE = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90deg",
         "--duration", "5", "--t-end", "10", "--json"]
 
-
-@pytest.fixture
-def natively(monkeypatch):
-    """Native libraries on, this process's records and loaded libraries cleared."""
-    monkeypatch.setenv("FLEXARM_NATIVE", "1")
-    for state in (native._LOADED, native._MANIFEST_READ, native._RAN_THROUGH_NUMBA):
-        state.clear()
-    yield
-    for state in (native._LOADED, native._MANIFEST_READ, native._RAN_THROUGH_NUMBA):
-        state.clear()
-
-
-@pytest.fixture
-def library_calls(monkeypatch):
-    """The number of calls served by a native library."""
-    calls = []
-    served = native._Library.__call__
-
-    def counted(self, *args):
-        result = served(self, *args)
-        calls.append(result is not native.MISSING)
-        return result
-
-    monkeypatch.setattr(native._Library, "__call__", counted)
-    return calls
 
 
 def _run(controller: str, method: str):
@@ -84,14 +57,8 @@ def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path):
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(CASE) == 0
     native.build_recorded()
-    probe = ("import sys, io, contextlib\n"
-             "from flexarm.cli.main import main\n"
-             f"with contextlib.redirect_stdout(io.StringIO()): status = main({CASE!r})\n"
-             "print(status, sorted({m.split('.')[0] for m in sys.modules} & "
-             "{'numba', 'llvmlite', 'scipy'}))\n")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          env=dict(os.environ, FLEXARM_NATIVE="1"), timeout=120)
-    assert done.stdout.split(None, 1) == ["0", "[]\n"], done.stderr
+    status, loaded = warm_run(CASE, timeout=120)
+    assert status == 0 and loaded == set()    # neither Numba, LLVM nor SciPy
 
 
 @njit(native=True)

@@ -3,15 +3,12 @@
 LLVM; the native run equals the Numba run bit for bit; the post-processing rewritten with explicit
 loops (so that it calls no BLAS) gives the energies and tips of the matrix formulas before it.
 
-The libraries are built into this source version's native folder, as in tests/test_native.py,
-whose fixtures these tests use."""
+The libraries are built into this source version's native folder, as in tests/test_native.py;
+the fixtures are tests/conftest.py's."""
 
 import contextlib
 import io
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -25,7 +22,7 @@ from flexarm.engine.spatial_model import build_spatial_model
 from flexarm.engine.spatial_passes import joint_rate, position_pass, velocity_pass
 from flexarm.sim.simulate import simulate
 from flexarm.sim.spatial_simulate import spatial_rows
-from test_native import library_calls, natively  # noqa: F401  (fixtures)
+from conftest import warm_run
 
 pytestmark = pytest.mark.skipif(native.c_compiler() is None, reason="needs a C compiler")
 
@@ -61,14 +58,8 @@ def test_a_warm_spatial_simulate_loads_neither_numba_nor_llvm(natively):
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(CASE) == 0
     native.build_recorded()
-    probe = ("import sys, io, contextlib\n"
-             "from flexarm.cli.main import main\n"
-             f"with contextlib.redirect_stdout(io.StringIO()): status = main({CASE!r})\n"
-             "print(status, sorted({m.split('.')[0] for m in sys.modules} & "
-             "{'numba', 'llvmlite'}))\n")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          env=dict(os.environ, FLEXARM_NATIVE="1"), timeout=300)
-    assert done.stdout.split(None, 1) == ["0", "[]\n"], done.stderr
+    status, loaded = warm_run(CASE, timeout=300)
+    assert status == 0 and not loaded & {"numba", "llvmlite"}
 
 
 def _matrix_formulas(model, work, q, v):

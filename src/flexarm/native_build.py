@@ -20,6 +20,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from flexarm.jit import named, numba_module
 
 __all__ = ["build_library"]
@@ -120,8 +122,6 @@ def build_library(module: str, qualname: str, shapes: tuple, target: Path, compi
 
 def _sample(shape):
     """A value of structure ``shape`` (for Numba's typeof)."""
-    import numpy as np
-
     kind = shape[0]
     if kind in "ar":
         array = np.zeros((1,) * shape[2], dtype=np.dtype(shape[1]))
@@ -176,7 +176,7 @@ class _Source:
         kind = shape[0]
         if kind in "ar":
             pointer = self.name(f"_pointer_{shape[1][1:]}", lambda: _pointer_cast(
-                self.numba, self.numba.from_dtype(__import__("numpy").dtype(shape[1]))))
+                self.numba, self.numba.from_dtype(np.dtype(shape[1]))))
             (address,) = self.take("addresses")
             sizes = ", ".join(self.take("shapes", shape[2]))
             array = f"carray({pointer}({address}), ({sizes},))"
