@@ -18,22 +18,25 @@ import numpy as np
 from flexarm.arm.examples import list_examples, load_example
 from flexarm.control.plan import plan_run
 from flexarm.engine.model import build_model
+from flexarm.engine.spatial_model import build_spatial_model
 from flexarm.sim.simulate import DEFAULT_RTOL, simulate
 
-RTOLS = (1e-4, 1e-5, 1e-6, 1e-7)
+RTOLS = (1e-5, 3e-6, 1e-6, 1e-7)
 TIGHT = dict(rtol=1e-11, atol=1e-13)
 
 
 def cases():
     """(label, model, plan) per case: Damaren's L shape under both feedbacks, then each bundled
-    arm moving every joint by 0.5 rad (0.2 m for a slide) in 1 s, 2 s simulated."""
+    arm (planar or spatial) moving every joint by 0.5 rad (0.2 m for a slide) in 1 s, 2 s
+    simulated."""
     damaren = build_model(load_example("damaren1998"))
     for kind in ("joint-pd", "mu-tip"):
         yield (f"damaren1998 L shape, {kind}", damaren,
                plan_run(damaren, profile="cycloidal", to=np.radians([90.0, 90.0]), duration=5.0,
                         t_end=10.0, controller=kind))
     for name in list_examples():
-        model = build_model(load_example(name))
+        spec = load_example(name)
+        model = build_spatial_model(spec) if spec.space == "spatial" else build_model(spec)
         start = np.asarray(model.spec.initial_theta or np.zeros(model.n_links), float)
         step = np.array([0.2 if kind == "prismatic" else 0.5 for kind in model.joint_kinds])
         yield (f"{name}, joint-pd 1 s", model,

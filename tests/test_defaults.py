@@ -1,4 +1,4 @@
-"""The default integrator settings (issue 14): method 'auto', rtol 1e-6, atol from the state's
+"""The default integrator settings (issue 14): method 'auto', rtol 3e-6, atol from the state's
 sizes. The defaults must be right, not only fast: on Damaren's L-shape manoeuvre under the
 command line's default joint PD and under mu-tip, the end effector stays within 1e-5 m of a
 tight run of the other integrator (Dormand-Prince at rtol 1e-11; its own error against a tight
@@ -32,13 +32,26 @@ def test_default_run_is_within_10_um_of_a_tight_run(damaren, controller):
     tight = simulate(damaren, plan.trajectory, plan.controller,
                      **dict(plan.settings, method="dopri5", rtol=1e-11, atol=1e-13))
     assert run.status == "ok" and run.meta["method"] == "auto"
-    # the issue's bound; measured 2.2e-7 m (joint PD) and 1.2e-8 m (mu-tip) at rtol 1e-6
+    # the issue's bound; measured 4.2e-7 m (joint PD) and 6.4e-9 m (mu-tip) at rtol 3e-6
     assert np.abs(run.tip_xy[:, -1] - tight.tip_xy[:, -1]).max() < 1e-5
     # both loops have fast closed-loop poles (the PD on the rotor: ~ -6900 /s; mu-tip's less):
     # Hairer's test hands them to Radau, which then takes far fewer steps than DP5 at rtol 1e-11
     methods = [method for _, method in run.meta["method_changes"]]
     assert methods == ["dopri5", "radau"]
     assert run.meta["steps"] < tight.meta["steps"] / 5
+
+
+def test_the_default_rtol_keeps_the_worst_bundled_case_within_a_third_of_10_um():
+    # the rule that chose DEFAULT_RTOL (docs/simulation.md): every bundled case within a third
+    # of the 1e-5 m target; the gantry's slide and flexible beam are the worst of them
+    # (measured 2.5e-6 m at rtol 3e-6; 6.9e-6 m at 1e-5, which the rule therefore refuses)
+    gantry = build_model(load_example("gantry_beam"))
+    plan = plan_run(gantry, start=np.zeros(1), to=np.array([0.2]), duration=1.0, t_end=2.0)
+    run = simulate(gantry, plan.trajectory, plan.controller, **plan.settings)
+    tight = simulate(gantry, plan.trajectory, plan.controller,
+                     **dict(plan.settings, method="dopri5", rtol=1e-11, atol=1e-13))
+    assert run.meta["rtol"] == 3e-6 and run.status == "ok"
+    assert np.abs(run.tip_xy[:, -1] - tight.tip_xy[:, -1]).max() < 1e-5 / 3
 
 
 @njit(cache=True)

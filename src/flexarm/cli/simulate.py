@@ -124,8 +124,8 @@ def register(add, arm_args) -> None:
                         "generated = the arm's generated C model and controller law (flexarm "
                         "codegen; generated and compiled once per arm, then cached; revolute "
                         "chains on a fixed base)")
-    p.add_argument("--rtol", metavar="R", help="relative tolerance (default 1e-6: end effector "
-                   "within 1e-5 m of a tight run on the bundled cases, flexarm docs simulation)")
+    p.add_argument("--rtol", metavar="R", help="relative tolerance (default 3e-6: end effector "
+                   "within 2.5e-6 m of a tight run on the bundled cases, flexarm docs simulation)")
     p.add_argument("--atol", metavar="A", help="absolute tolerance, every state entry (default: "
                    "rtol x 1 rad per joint angle, rtol x the link length per elastic coordinate)")
     p.add_argument("--dt", metavar="S", help="output sampling step in s (default 1e-3)")

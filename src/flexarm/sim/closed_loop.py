@@ -20,8 +20,10 @@ to the arm (the base's wrench times its velocity) is added to the integrated wor
 E(t) - E(0) = W - D still closes (docs/dynamics.md section 13). Like the engine, this is picked
 by the field's type when Numba compiles: on a fixed base (None) both compile to nothing.
 
-``integrate_arm`` (Dormand-Prince) and ``integrate_arm_radau`` name ``arm_rhs`` and inline the one
-driver loop of :mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk.
+``dopri5_segment`` and ``radau_segment`` name ``arm_rhs`` and inline the one driver loop of
+:mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk;
+``integrate_arm`` and ``integrate_arm_radau``, the entry points, run a batch of segments of them
+(:mod:`flexarm.sim.segments`).
 
 Engines: ``forward_dynamics`` names the route to the accelerations (:func:`loop_dynamics`): the
 engine's articulated-body recursion (:class:`Articulated`), its mass matrix (:class:`MassMatrix`,
@@ -69,6 +71,7 @@ from flexarm.jit import njit, njit_borrowing, overload
 from flexarm.sim import radau
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.prescribed import solve_with_prescribed
+from flexarm.sim.segments import over_segments
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
@@ -577,17 +580,35 @@ def torques_along(t_out, x_out, args, torques):
 # ---------------------------------------------------------------------------------------------
 # the integrators, one driver loop each, named for arm_rhs so that Numba caches them
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, native=True)
-def integrate_arm(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """Dormand-Prince 5(4) on ``arm_rhs`` (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
+@njit(cache=True)
+def dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
+    """Dormand-Prince 5(4) on ``arm_rhs`` over one segment
+    (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
     return dopri5_loop(arm_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, carry)
 
 
-@njit(cache=True, native=True)
-def integrate_arm_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
-    """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` (:func:`flexarm.sim.radau.radau5_loop`)."""
+@njit(cache=True)
+def radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` over one segment
+    (:func:`flexarm.sim.radau.radau5_loop`)."""
     return radau.radau5_loop(arm_rhs, rhs_jacobian, args, x0, t_out, rtol, atol, max_steps, np.inf,
                              x_out, ws)
+
+
+@njit(cache=True, native=True)
+def integrate_arm(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps, rows,
+                  carry, counts):
+    """Dormand-Prince 5(4) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
+    return over_segments(dopri5_segment, args, x0, grids, offsets, first, last, rtol, atol,
+                         max_steps, soft_steps, rows, carry, counts)
+
+
+@njit(cache=True, native=True)
+def integrate_arm_radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
+                        rows, ws, counts):
+    """Radau IIA(5) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
+    return over_segments(radau_segment, args, x0, grids, offsets, first, last, rtol, atol,
+                         max_steps, soft_steps, rows, ws, counts)
 
 
 # ---------------------------------------------------------------------------------------------

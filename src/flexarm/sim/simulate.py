@@ -36,6 +36,7 @@ from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
 from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, STATUS_STIFF,
                                 dopri5_carry)
 from flexarm.sim.results import Result
+from flexarm.sim.segments import STATUS_DIVERGED, STATUS_WALL, one_segment_at_a_time, run_segments
 from flexarm.sim.summary import deflection_ratios
 from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
@@ -44,8 +45,6 @@ __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args", "state
 
 MAX_OUTPUT_ROWS = 10_000_000
 STATUS_SOLVER_FAILED = 9  # the SciPy path's own failure (message kept apart)
-STATUS_DIVERGED = 10      # a link's deflection left the model's range (checked on the rows)
-STATUS_WALL = 11          # the wall-clock budget is spent (checked between segments)
 
 DIVERGENCE_LIMIT = 2.0
 """Default ``max_deflection``: a link's elastic tip deflection, in link lengths, past which a run
@@ -55,9 +54,10 @@ small-deflection model that puts it at twice that describes no arm any more."""
 
 COMPILED = {"dopri5": integrate_arm, "radau": integrate_arm_radau}
 
-DEFAULT_RTOL = 1e-6
-"""Default ``rtol``: the loosest power of ten whose end-effector error stays below 1e-5 m on
-every bundled case against a tight run (table and rule in docs/simulation.md)."""
+DEFAULT_RTOL = 3e-6
+"""Default ``rtol``: the loosest value of the half-decade series (1 and 3 times a power of ten)
+whose end-effector error against a tight run stays within a third of 1e-5 m on every bundled
+case (table and rule in docs/simulation.md)."""
 
 def state_scales(model: Model) -> np.ndarray:
     """A size per state entry of x = (q, v, W, D), (2 nq + 2,): 1 rad for a revolute joint, the
@@ -94,8 +94,8 @@ class Switching:
     ``changes``: [(t, method), ...] from t = 0; ``jit_s``, ``jit_cpu_s``: seconds (wall, CPU)
     spent compiling Radau."""
 
-    def __init__(self, dopri5=integrate_arm, radau=integrate_arm_radau, torques=torques_along):
-        self.dopri5, self.radau, self.torques = dopri5, radau, torques
+    def __init__(self, dopri5=integrate_arm, radau=integrate_arm_radau):
+        self.dopri5, self.radau = dopri5, radau
         self.changes: list = []
         self.jit_s = self.jit_cpu_s = 0.0
         self.workspace = None
@@ -112,19 +112,26 @@ class Switching:
         self.method = "radau"
         self.changes.append((float(t), "radau"))
 
-    def __call__(self, args, x0, grid, rtol, atol, max_steps, x_out, _carry):
+    def __call__(self, args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
+                 rows, _carry, counts):
         if self.method == "radau":
-            return self.radau(args, x0, grid, rtol, atol, max_steps, x_out, self.workspace)
-        status, written, accepted, rejected, reached = self.dopri5(
-            args, x0, grid, rtol, atol, max_steps, x_out, self.carry)
+            return self.radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps,
+                              soft_steps, rows, self.workspace, counts)
+        status, stopped, reached = self.dopri5(args, x0, grids, offsets, first, last, rtol, atol,
+                                               max_steps, soft_steps, rows, self.carry, counts)
         if status != STATUS_STIFF:
-            return status, written, accepted, rejected, reached
+            return status, stopped, reached
         # the segment again, by Radau: DP5's steps at its stability bound leave the stiff
         # components noisy at the tolerance's level, which Radau would then have to follow
-        self._start_radau(args, x0, grid[0], rtol, atol)
-        status, written, accepted_r, rejected_r, reached = self.radau(
-            args, x0, grid, rtol, atol, max_steps - accepted - rejected, x_out, self.workspace)
-        return status, written, accepted + accepted_r, rejected + rejected_r, reached
+        stiff = stopped
+        spent, explicit = int(counts[first: stiff + 1, 1].sum()), int(counts[stiff, 1])
+        start = rows[offsets[stiff]].copy()
+        self._start_radau(args, start, grids[offsets[stiff]], rtol, atol)
+        status, stopped, reached = self.radau(args, start, grids, offsets, stiff, last, rtol,
+                                              atol, max_steps - spent, soft_steps, rows,
+                                              self.workspace, counts)
+        counts[stiff, 1] += explicit      # the stiff segment's steps: both methods'
+        return status, stopped, reached
 
 
 # the read end of a pipe whose writer is a process compiling aside (at most one of each kind)
@@ -257,29 +264,6 @@ def output_times(t_end: float, dt_out: float) -> np.ndarray:
     return t_out
 
 
-def _segments(t_out, breakpoints):
-    """Split the output grid at breakpoints (each segment restarts the integrator there).
-
-    Cuts closer than 1e-12 (relative) to one another or to the ends are merged, so no segment is
-    a rounding error long. Yields (grid, keep): the segment's integration grid (its start, the
-    output times inside, its end) and a mask of the grid points after the start that are
-    output times."""
-    t0, t1 = t_out[0], t_out[-1]
-    cuts = []
-    for b in sorted(breakpoints):
-        close = 1e-12 * max(1.0, abs(b))
-        if t0 + close < b < t1 - close and (not cuts or b - cuts[-1] > close):
-            cuts.append(b)
-    edges = [t0, *cuts, t1]
-    for start, stop in zip(edges, edges[1:]):
-        inside = t_out[np.searchsorted(t_out, start, "right"): np.searchsorted(t_out, stop, "right")]
-        ends_on_output = inside.size > 0 and inside[-1] == stop
-        grid = np.concatenate(([start], inside) if ends_on_output else ([start], inside, [stop]))
-        keep = np.ones(grid.size - 1, dtype=np.bool_)
-        keep[-1] = ends_on_output
-        yield grid, keep
-
-
 def simulate(model: Model, trajectory: JointTrajectory | None = None,
              controller: Controller | None = None, t_end: float = 1.0, dt_out: float = 1e-3,
              q0=None, v0=None, rtol: float | None = None, atol: float | None = None,
@@ -297,7 +281,7 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     controller : torques; default: no torque
     q0, v0 : (nq,) initial state; default: the file's ``initial_theta`` (or zero), at rest
     rtol, atol : integrator tolerances (per step, RMS norm). None: ``rtol`` =
-        :data:`DEFAULT_RTOL` (1e-6), ``atol`` = rtol times each state entry's size
+        :data:`DEFAULT_RTOL` (3e-6), ``atol`` = rtol times each state entry's size
         (:func:`default_atol`); a number given for ``atol`` applies to every state entry
     prescribed : joint indices (0-based) driven exactly along the trajectory (e.g. the spin-up
         beam); the torque they need is reported in ``Result.tau``
@@ -376,61 +360,29 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         raise ModelError("initial state: expected finite q0 and v0")
     _check_mass_matrix(model, q0)
     atol_entries = default_atol(model, rtol) if atol is None else np.full(x.size, float(atol))
-    rows, torques, steps, status, reached = [x[None, :]], [], 0, STATUS_OK, 0.0
-    beyond = None   # (time, link, ratio) of the first row past max_deflection
     compile_post_processing_aside(model, args, x)
     if method == "auto":
         compile_radau_aside(args, x, rtol, atol_entries)
+    check = _divergence_check(model, max_deflection, x)
     jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol_entries)
-    carry = integrator_carry(method, x.size)
     started, started_cpu = time.perf_counter(), time.process_time()
-    # restart points: where the reference jumps, the control ticks, and 40 chunks to report
-    # progress between (always there, so that a run does not depend on who watches it)
-    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
-    ticks = _control_ticks(t_end, control_rate) if callback is not None else ()
-    next_tick = 0
     failures: list = []
     integrate = Switching() if method == "auto" else COMPILED.get(method) or _bdf_integrator(failures)
     if progress is not None:
         progress(0.0)
-    for grid, keep in _segments(t_out, trajectory.breakpoints + chunks + ticks):
-        if callback is not None and (next_tick == 0 or (
-                next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
-            _hold_callback_torque(callback, grid[0], x, model, args)   # at t = 0 and each tick
-            next_tick += 1
-        if callback is not None and not torques:  # at t = 0, under the callback's first output
-            torques.append(_torques(grid[:1], x[None, :], args, n))
-        x_seg = np.empty((grid.size, x.size))
-        status, written, accepted, rejected, reached = integrate(
-            args, x, grid, rtol, atol_entries, max_steps - steps, x_seg, carry)
-        steps += accepted + rejected
-        kept = keep[: written - 1]
-        times, new_rows = grid[1:written][kept], x_seg[1:written][kept]
-        beyond = _first_beyond(model, times, new_rows, max_deflection)
-        if beyond is not None:    # keep the rows up to the first one beyond the limit
-            status, new_rows, times = STATUS_DIVERGED, new_rows[: beyond[3] + 1], times[: beyond[3] + 1]
-        rows.append(new_rows)
-        if callback is not None:  # torques now, while the held value is this segment's
-            torques.append(_torques(times, rows[-1], args, n))
-        if status != STATUS_OK:
-            break
-        x = x_seg[written - 1]
-        if progress is not None:
-            progress(grid[-1] / t_end)
-        if time.perf_counter() - started > max_wall_s and grid[-1] < t_end:
-            status, reached = STATUS_WALL, float(grid[-1])
-            break
+    run = run_segments(integrate, args, x, t_out, trajectory.breakpoints, rtol, atol_entries,
+                       max_steps, integrator_carry(method, x.size), check, progress, max_wall_s,
+                       **_digital_controller(callback, control_rate, t_end, model, args))
     switched = getattr(integrate, "jit_s", 0.0)    # Radau compiled mid-run (method 'auto')
     wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
     cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
-    x_all = np.concatenate(rows)
+    x_all, steps, status, reached, beyond = run.rows, run.steps, run.status, run.reached, run.beyond
     t_all = t_out[: x_all.shape[0]]
     wait_for_post_processing_aside()
-    if callback is None:
-        torques = [_torques(t_all, x_all, args, n)]
+    torques = np.concatenate(run.torques) if callback is not None else _torques(t_all, x_all, args, n)
     message = _status_message(model, status, reached, x_all, failures, method, beyond,
                               max_deflection, max_wall_s)
-    result = _result(model, args, t_all, x_all, np.concatenate(torques), message)
+    result = _result(model, args, t_all, x_all, torques, message)
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     # atol: the number given, or the entries of the default (state order q, v, W, D)
     atol_record = float(atol) if atol is not None else atol_entries.tolist()
@@ -479,7 +431,7 @@ def _options_record(trajectory, controller, integrator, q0, v0, prescribed, call
 
 
 def _bdf_integrator(failures: list, rhs=arm_rhs, difference_jacobian=rhs_jacobian):
-    """An integrate_arm look-alike over scipy.integrate.solve_ivp's BDF on the compiled
+    """A batched integrator over scipy.integrate.solve_ivp's BDF on the compiled
     right-hand side ``rhs`` and its ``difference_jacobian`` (the planar loop's by default).
 
     Its step count is SciPy's number of right-hand-side evaluations (SciPy reports no step
@@ -514,7 +466,7 @@ def _bdf_integrator(failures: list, rhs=arm_rhs, difference_jacobian=rhs_jacobia
         failures.append(solution.message if finite.all() else "the state became non-finite")
         return STATUS_SOLVER_FAILED, max(written, 1), int(solution.nfev), 0, reached
 
-    return integrate
+    return one_segment_at_a_time(integrate)
 
 
 def _with_callback_table(controller: Controller, callback, control_rate: float,
@@ -529,6 +481,18 @@ def _with_callback_table(controller: Controller, callback, control_rate: float,
         raise OptionError("callback", "with a feedforward table",
                           "expected one of them: the callback's torque is held in the table")
     return replace(controller, feedforward=(np.zeros(1), np.zeros((1, n))))
+
+
+def _digital_controller(callback, control_rate: float, t_end: float, model, args,
+                        along=torques_along) -> dict:
+    """:func:`flexarm.sim.segments.run_segments`' keywords for the Python controller
+    ``callback`` (none without one): its ticks, the hold of its torque, its torques' rows."""
+    if callback is None:
+        return {}
+    n = args.scratch.tau.size
+    return dict(ticks=_control_ticks(t_end, control_rate),
+                hold=lambda t, x: _hold_callback_torque(callback, t, x, model, args),
+                torques_at=lambda times, rows: _torques(times, rows, args, n, along))
 
 
 def _control_ticks(t_end: float, control_rate: float) -> tuple:
@@ -557,8 +521,9 @@ def _warm_up(integrate, method, args, x0, rtol, atol, along=torques_along) -> fl
 
 def _compile_integrator(integrate, method, args, x0, rtol, atol) -> None:
     """Compile (or load) the integrator for these arguments' types with one step."""
-    integrate(args, x0.copy(), np.array([0.0, 1e-9]), rtol, atol, 1, np.empty((2, x0.size)),
-              integrator_carry(method, x0.size))
+    integrate(args, x0.copy(), np.array([0.0, 1e-9]), np.array([0, 2], dtype=np.int64), 0, 1,
+              rtol, atol, 1, 1, np.empty((2, x0.size)), integrator_carry(method, x0.size),
+              np.zeros((1, 2), dtype=np.int64))
 
 
 def _initial_vector(model: Model, value, name: str) -> np.ndarray:
@@ -639,16 +604,25 @@ def _check_mass_matrix(model: Model, q0: np.ndarray) -> None:
         forward_dynamics(model, data, q0, zeros, zeros[: model.n_links])  # raises if it fails
 
 
+def _divergence_check(model, limit, x0: np.ndarray):
+    """``check(times, rows)``: :func:`_first_beyond` of the rows, already run once (on x0, the
+    result unused) so that its compiled kernels load before the run's clock starts."""
+    def check(times, rows):
+        return _first_beyond(model, times, rows, limit)
+    check(np.zeros(1), x0[None, :])
+    return check
+
+
 def _first_beyond(model: Model, times, rows, limit):
     """(time, link, ratio, row) of the first row where a link's tip deflection passes ``limit``
     link lengths, or None."""
     if limit is None or rows.shape[0] == 0:
         return None
     ratios = np.abs(deflection_ratios(model, rows[:, : model.nq]))
-    over = np.flatnonzero(np.any(ratios > limit, axis=1))
+    over = np.flatnonzero(ratios.ravel() > limit)    # (a flat test: cheaper than any(axis=1))
     if over.size == 0:
         return None
-    row = int(over[0])
+    row = int(over[0]) // ratios.shape[1]
     link = int(np.argmax(ratios[row]))
     return float(times[row]), link, float(ratios[row, link]), row
 

@@ -52,6 +52,7 @@ from flexarm.sim import radau
 from flexarm.sim.closed_loop import JOINT_PD, MU_TIP, ReferenceArgs, _reference_and_table
 from flexarm.sim.dopri5 import dopri5_loop
 from flexarm.sim.prescribed import solve_with_prescribed
+from flexarm.sim.segments import over_segments
 
 __all__ = ["SpatialRigid", "SpatialControl", "SpatialScratch", "SpatialLoopArgs",
            "make_spatial_scratch", "spatial_loop_args", "pack_spatial_control", "spatial_rhs",
@@ -392,17 +393,34 @@ def spatial_rhs_jacobian(t, x, args, f0, jac):
     radau.difference_jacobian(spatial_rhs, t, x, args, f0, jac)
 
 
-@njit(cache=True, native=True)
-def integrate_spatial(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """Dormand-Prince 5(4) on ``spatial_rhs`` (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
+@njit(cache=True)
+def spatial_dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
+    """Dormand-Prince 5(4) on ``spatial_rhs`` over one segment
+    (:func:`flexarm.sim.dopri5.dopri5_loop`)."""
     return dopri5_loop(spatial_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, carry)
 
 
-@njit(cache=True, native=True)
-def integrate_spatial_radau(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
-    """Radau IIA(5) on ``spatial_rhs`` (:func:`flexarm.sim.radau.radau5_loop`)."""
+@njit(cache=True)
+def spatial_radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """Radau IIA(5) on ``spatial_rhs`` over one segment (:func:`flexarm.sim.radau.radau5_loop`)."""
     return radau.radau5_loop(spatial_rhs, spatial_rhs_jacobian, args, x0, t_out, rtol, atol,
                              max_steps, np.inf, x_out, ws)
+
+
+@njit(cache=True, native=True)
+def integrate_spatial(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
+                      rows, carry, counts):
+    """Dormand-Prince 5(4) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
+    return over_segments(spatial_dopri5_segment, args, x0, grids, offsets, first, last, rtol,
+                         atol, max_steps, soft_steps, rows, carry, counts)
+
+
+@njit(cache=True, native=True)
+def integrate_spatial_radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps,
+                            soft_steps, rows, ws, counts):
+    """Radau IIA(5) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
+    return over_segments(spatial_radau_segment, args, x0, grids, offsets, first, last, rtol,
+                         atol, max_steps, soft_steps, rows, ws, counts)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -23,8 +23,8 @@ from flexarm.errors import OptionError
 from flexarm.jit import njit
 from flexarm.sim import simulate as planar
 from flexarm.sim.controller import Controller
-from flexarm.sim.dopri5 import STATUS_OK
 from flexarm.sim.results import Result
+from flexarm.sim.segments import run_segments
 from flexarm.sim.spatial_loop import (TIP_SIZE, integrate_spatial, integrate_spatial_radau,
                                       spatial_along_the_run, spatial_loop_args, spatial_rhs,
                                       spatial_rhs_jacobian, spatial_torques_along)
@@ -91,7 +91,7 @@ def _check_spatial_run(model, trajectory, controller, engine, base_motion, metho
 def _integrator(method: str, failures: list):
     """The compiled integrator of ``method``, the switching one (auto) or SciPy's BDF."""
     if method == "auto":
-        return planar.Switching(integrate_spatial, integrate_spatial_radau, spatial_torques_along)
+        return planar.Switching(integrate_spatial, integrate_spatial_radau)
     if method == "bdf":
         return planar._bdf_integrator(failures, spatial_rhs, spatial_rhs_jacobian)
     return COMPILED[method]
@@ -132,52 +132,24 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     atol_entries = (rtol * spatial_state_scales(model) if atol is None
                     else np.full(x.size, float(atol)))
+    check = planar._divergence_check(model, max_deflection, x)
     failures: list = []
     integrate = _integrator(method, failures)
     jit_s = planar._warm_up(COMPILED.get(method, integrate_spatial), method, args, x, rtol,
                             atol_entries, spatial_torques_along)
-    carry = planar.integrator_carry(method, x.size)
     started, started_cpu = time.perf_counter(), time.process_time()
-    rows, torques, steps, status, reached, beyond = [x[None, :]], [], 0, STATUS_OK, 0.0, None
-    chunks = tuple(np.linspace(0.0, t_end, 41)[1:-1])
-    ticks = planar._control_ticks(t_end, control_rate) if callback is not None else ()
-    next_tick = 0
     if progress is not None:
         progress(0.0)
-    for grid, keep in planar._segments(t_out, trajectory.breakpoints + chunks + ticks):
-        if callback is not None and (next_tick == 0 or (
-                next_tick <= len(ticks) and abs(grid[0] - ticks[next_tick - 1]) <= 1e-9)):
-            planar._hold_callback_torque(callback, grid[0], x, model, args)
-            next_tick += 1
-            if not torques:     # at t = 0, under the callback's first output
-                torques.append(_torques(grid[:1], x[None, :], args, n))
-        x_seg = np.empty((grid.size, x.size))
-        status, written, accepted, rejected, reached = integrate(
-            args, x, grid, rtol, atol_entries, max_steps - steps, x_seg, carry)
-        steps += accepted + rejected
-        kept = keep[: written - 1]
-        times, new_rows = grid[1:written][kept], x_seg[1:written][kept]
-        beyond = _first_beyond(model, times, new_rows, max_deflection)
-        if beyond is not None:
-            status, new_rows = planar.STATUS_DIVERGED, new_rows[: beyond[3] + 1]
-            times = times[: beyond[3] + 1]
-        rows.append(new_rows)
-        if callback is not None:   # torques now, while the held value is this segment's
-            torques.append(_torques(times, new_rows, args, n))
-        if status != STATUS_OK:
-            break
-        x = x_seg[written - 1]
-        if progress is not None:
-            progress(grid[-1] / t_end)
-        if time.perf_counter() - started > max_wall_s and grid[-1] < t_end:
-            status, reached = planar.STATUS_WALL, float(grid[-1])
-            break
+    run = run_segments(integrate, args, x, t_out, trajectory.breakpoints, rtol, atol_entries,
+                       max_steps, planar.integrator_carry(method, x.size), check, progress,
+                       max_wall_s, **planar._digital_controller(
+                           callback, control_rate, t_end, model, args, spatial_torques_along))
     switched = getattr(integrate, "jit_s", 0.0)
     wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
     cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
-    x_all = np.concatenate(rows)
+    x_all, steps, status, reached, beyond = run.rows, run.steps, run.status, run.reached, run.beyond
     t_all = t_out[: x_all.shape[0]]
-    torques = np.concatenate(torques) if callback is not None else _torques(t_all, x_all, args, n)
+    torques = np.concatenate(run.torques) if callback is not None else _torques(t_all, x_all, args, n)
     message = planar._status_message(model, status, reached, x_all, failures, method, beyond,
                                      max_deflection, max_wall_s)
     result = _result(model, t_all, x_all, torques, message)
@@ -201,19 +173,6 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
 
 def _torques(t, x, args, n) -> np.ndarray:
     return planar._torques(t, x, args, n, spatial_torques_along)
-
-
-def _first_beyond(model, times, rows, limit):
-    """(time, link, ratio, row) of the first row past ``limit`` link lengths, or None."""
-    if limit is None or rows.shape[0] == 0:
-        return None
-    ratios = spatial_deflection_ratios(model, rows[:, : model.nq])
-    over = np.flatnonzero(np.any(ratios > limit, axis=1))
-    if over.size == 0:
-        return None
-    row = int(over[0])
-    link = int(np.argmax(ratios[row]))
-    return float(times[row]), link, float(ratios[row, link]), row
 
 
 def _root_curvatures(model: SpatialModel, q) -> np.ndarray:
