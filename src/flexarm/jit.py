@@ -15,23 +15,35 @@ it calls from other files, so any edit must recompile everything once).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
+import zlib
 from pathlib import Path
 
 __all__ = ["njit", "njit_borrowing", "overload", "Kernel", "is_compiled", "has_disk_cache",
-           "cache_folder", "numba_module", "named", "SOURCE_HASH"]
+           "cache_folder", "numba_module", "named", "short_hash", "SOURCE_HASH"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
+def short_hash(text: str) -> str:
+    """Eight hex digits of a checksum of ``text`` (CRC-32: names folders and files, not a
+    secret; zlib is already loaded where hashlib would add OpenSSL's 2 ms to every process)."""
+    return f"{zlib.crc32(text.encode()):08x}"
+
+
 def _source_hash() -> str:
-    """A hash of every .py file of the package (names and contents)."""
-    digest = hashlib.sha1()
-    for path in sorted(_PACKAGE.rglob("*.py")):
-        digest.update(path.relative_to(_PACKAGE).as_posix().encode() + path.read_bytes())
-    return digest.hexdigest()[:16]
+    """A hash of every .py file of the package: its name, size and modification time, the stamp
+    Numba's own cache checks a source file by (an edit anywhere changes it; reading and hashing
+    the contents cost 3 ms of every process's start)."""
+    stamps = []
+    for folder, subfolders, files in os.walk(_PACKAGE):
+        subfolders[:] = sorted(name for name in subfolders if name != "__pycache__")
+        for name in sorted(name for name in files if name.endswith(".py")):
+            path = os.path.join(folder, name)
+            stat = os.stat(path)
+            stamps.append(f"{os.path.relpath(path, _PACKAGE)}:{stat.st_size}:{stat.st_mtime_ns}")
+    return short_hash("\n".join(stamps))
 
 
 SOURCE_HASH = _source_hash()

@@ -33,7 +33,6 @@ Switched off
 from __future__ import annotations
 
 import ctypes
-import hashlib
 from array import array
 import os
 import sys
@@ -78,7 +77,9 @@ def _processor_hash() -> str:
                               "")
     except OSError:
         pass
-    return hashlib.sha1(described.encode()).hexdigest()[:8]
+    from flexarm.jit import short_hash
+
+    return short_hash(described)
 
 
 # ---- describing and flattening a call's arguments (no NumPy, no Numba) -------------------------
@@ -408,6 +409,8 @@ def _build_one(folder: Path, key: str):
     """Compile, emit and link one kernel's library: (file, symbol, result kinds), with the file
     :data:`_UNBUILDABLE` where the kernel cannot be built natively (not tried again)."""
     import ast
+
+    import hashlib
 
     from flexarm.native_build import build_library
 
