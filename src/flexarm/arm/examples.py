@@ -10,8 +10,7 @@ package data, so they ship in the wheel). ``examples/arms/README.md`` points the
 
 from __future__ import annotations
 
-import difflib
-from importlib import resources
+import os
 from pathlib import Path
 
 from flexarm.errors import OptionError
@@ -21,13 +20,17 @@ __all__ = ["list_examples", "example_path", "load_example", "is_example"]
 
 
 def _folder() -> Path:
-    return Path(str(resources.files("flexarm.arm") / "bundled"))
+    """The package's folder of bundled arms (package data next to this module; found without
+    importlib.resources, whose import costs more than a whole arm file's loading)."""
+    return Path(__file__).parent / "bundled"
 
 
 def list_examples() -> list[str]:
     """Names of the bundled arm files (without ``.toml``), sorted."""
     folder = _folder()
-    return sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
+    if not folder.is_dir():
+        return []
+    return sorted(name[:-5] for name in os.listdir(folder) if name.endswith(".toml"))
 
 
 def is_example(name: str) -> bool:
@@ -51,6 +54,8 @@ def example_path(name: str) -> Path:
     names = list_examples()
     stem = _stem(str(name))
     if stem not in names:
+        import difflib   # deferred: only a wrong name needs it
+
         close = difflib.get_close_matches(stem, names, n=1, cutoff=0.5)
         hint = f"did you mean {close[0]!r}? " if close else ""
         raise OptionError("example", repr(str(name)), f"no bundled arm of that name; {hint}expected one of: "

@@ -8,7 +8,6 @@ docs/conventions.md.
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
@@ -19,7 +18,6 @@ from typing import Any, NoReturn
 
 from flexarm.choices import JOINT_KINDS, MODE_KINDS, SPACES
 from flexarm.errors import ArmFileError, OptionError
-from flexarm.files import atomic_write
 
 __all__ = [
     "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "MAX_SEGMENTS",
@@ -435,6 +433,8 @@ def _g(x: float) -> str:
 
 def _did_you_mean(word: str, choices) -> str:
     lowered = {c.lower(): c for c in choices}
+    import difflib   # deferred: only an unknown key needs it
+
     match = difflib.get_close_matches(word.lower(), list(lowered), n=1, cutoff=0.6)
     return f" (did you mean {lowered[match[0]]!r}?)" if match else ""
 
@@ -1087,6 +1087,8 @@ def _body_lines(body) -> list[str]:
 def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:
     """Write ``dump_arm(spec)`` to ``path`` atomically (temporary file in the same folder, then
     ``os.replace``). Raises ArmFileError when the folder does not exist or is not writable."""
+    from flexarm.files import atomic_write   # deferred (tempfile): loading an arm never writes
+
     name = os.fspath(path)
     text = dump_arm(spec)
 

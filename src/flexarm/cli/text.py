@@ -4,7 +4,6 @@ tables, finite-only JSON, the arm argument (a path or a bundled arm's name) and 
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import math
 import os
@@ -33,7 +32,7 @@ class Parser(argparse.ArgumentParser):
         message = " ".join(str(message).split())
         if "invalid choice" in message and hasattr(self, "_flexarm_commands"):
             word = message.split("invalid choice: ", 1)[1].split(" ", 1)[0].strip("'\"")
-            close = difflib.get_close_matches(word, self._flexarm_commands, n=1)
+            close = _close_match(word, self._flexarm_commands, 0.6)
             if close:
                 message += f"; did you mean {close[0]!r}?"
         raise UsageError(f"{message} (see '{self.prog} --help')")
@@ -218,11 +217,18 @@ def load_arm_arg(arg: str | None, example: str | None = None) -> ArmSpec:
     if is_example(arg):
         return load_arm(example_path(arg))
     if os.sep not in arg and "/" not in arg and not arg.endswith(".toml"):
-        close = difflib.get_close_matches(arg, list_examples(), n=1, cutoff=0.5)
+        close = _close_match(arg, list_examples(), 0.5)
         hint = f"did you mean {close[0]!r}? " if close else ""
         raise ArmFileError(arg or "''", None, f"no such file, and no bundled arm of that name; {hint}"
                                       f"bundled arms: {', '.join(list_examples())}")
     return load_arm(arg)
+
+
+def _close_match(word: str, choices, cutoff: float) -> list[str]:
+    """The closest of ``choices`` to a mistyped ``word`` (difflib, imported for a mistake only)."""
+    import difflib
+
+    return difflib.get_close_matches(word, choices, n=1, cutoff=cutoff)
 
 
 def out(text: str = "") -> None:

@@ -20,7 +20,7 @@ from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import end_effector_jacobians
 from flexarm.engine.model import Model, make_data
-from flexarm.linear.modal import modes
+from flexarm.linear.modal import mode_frequencies_hz
 from flexarm.linear.state_space import stiffness_matrix
 
 __all__ = ["Gains", "INERTIAS", "joint_inertia", "task_inertia", "mu_tip_gains", "default_mu",
@@ -328,7 +328,7 @@ def default_joint_pd_gains(model: Model, theta, bandwidth_hz: float | None = Non
     theta = _theta(model, theta)
     if bandwidth_hz is not None:
         return joint_pd_gains(model, theta, bandwidth_hz, DEFAULT_ZETA if zeta is None else zeta)
-    locked = modes(model, theta, joints="locked").frequencies_hz if model.nq > model.n_links \
+    locked = mode_frequencies_hz(model, theta, joints="locked") if model.nq > model.n_links \
         else np.zeros(0)
     if locked.size == 0:
         bandwidth_hz = MAX_DEFAULT_BANDWIDTH_HZ

@@ -24,14 +24,31 @@
 
 from __future__ import annotations
 
-from flexarm.linear.endpoint import (SWEEP_PARAMETERS, JAlphaSweep, _rigid_jacobians, damaren_arm, endpoint_node_measure,
-                       jalpha_sweep, lemma1_residual, task_jacobians)
-from flexarm.linear.export import MissingDependencyError, load_npz, save_mat, save_npz, to_control
-from flexarm.linear.modal import JOINTS, ModalResult, modal_summary, modes, plot_mode_shapes
-from flexarm.linear.state_space import (EQUILIBRIA, OUTPUTS, LinearModel, damping_matrix, linearize, operating_point,
-                          static_equilibrium, stiffness_matrix)
-from flexarm.linear.transfer import (BodeData, DamarenTransfer, PositiveRealResult, bode, mu_threshold, plot_bode,
-                       positive_real, transfer_matrix)
+from importlib import import_module
+
+# each public name and the module it lives in, imported on first use (PEP 562): planning a run
+# needs the modes and the statics, not the transfer matrix, the sweeps or the exporters
+_HOMES = {
+    "endpoint": ("SWEEP_PARAMETERS", "JAlphaSweep", "_rigid_jacobians", "damaren_arm",
+                 "endpoint_node_measure", "jalpha_sweep", "lemma1_residual", "task_jacobians"),
+    "export": ("MissingDependencyError", "load_npz", "save_mat", "save_npz", "to_control"),
+    "modal": ("JOINTS", "ModalResult", "modal_summary", "modes", "plot_mode_shapes"),
+    "state_space": ("EQUILIBRIA", "OUTPUTS", "LinearModel", "damping_matrix", "linearize",
+                    "operating_point", "static_equilibrium", "stiffness_matrix"),
+    "transfer": ("BodeData", "DamarenTransfer", "PositiveRealResult", "bode", "mu_threshold",
+                 "plot_bode", "positive_real", "transfer_matrix"),
+}
+_MODULE_OF = {name: module for module, names in _HOMES.items() for name in names}
+
+
+def __getattr__(name: str):
+    """A public name of the package, from its module (imported now, then kept here)."""
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module 'flexarm.linear' has no attribute {name!r}")
+    value = getattr(import_module(f"flexarm.linear.{_MODULE_OF[name]}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "OUTPUTS",

@@ -1,5 +1,6 @@
 """Unconstrained (joints free) and constrained (joints locked) vibration modes:
-:func:`modes` -> :class:`ModalResult`, and :func:`plot_mode_shapes` (Damaren Fig. 6)."""
+:func:`modes` -> :class:`ModalResult`, :func:`mode_frequencies_hz` (the frequencies alone), and
+:func:`plot_mode_shapes` (Damaren Fig. 6)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ from flexarm.errors import ModelError, OptionError
 from flexarm.engine.kinematics import point_jacobian, point_position
 from flexarm.engine.model import Model
 from flexarm.linear._common import STILL, _choice, _data, _eig, _has_gravity
-from flexarm.linear.endpoint import _jalpha, task_jacobians
 from flexarm.linear.state_space import EQUILIBRIA, operating_point, stiffness_matrix
 
 JOINTS = ("free", "locked")
@@ -129,14 +129,15 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
     _choice("equilibrium", equilibrium, EQUILIBRIA)
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
         raise OptionError("n_points", repr(n_points), "expected an integer >= 2")
-    data = _data(model, data)
-    q = operating_point(model, theta, equilibrium, data)
+    q, (omega, zeta, V, rigid_omega, rigid_V) = _solved(model, theta, joints, equilibrium, data)
     n = model.n_links
-    M = mass_matrix(model, data, q)
-    Kt, _ = stiffness_matrix(model, q, data)
-    omega, zeta, V, rigid_omega, rigid_V = modal_solution(M, Kt, np.asarray(model.D), n, joints,
-                                                          _has_gravity(model))
-    ja = modal_jalpha(lambda: task_jacobians(model, q, angle), V, n, joints)
+
+    def jacobians():
+        from flexarm.linear.endpoint import task_jacobians
+
+        return task_jacobians(model, q, angle)
+
+    ja = modal_jalpha(jacobians, V, n, joints)
     xs = np.stack([np.linspace(0.0, float(link.length), n_points) for link in model.spec.links])
     pts = np.stack([point_position(model, q, i, xs[i]) for i in range(n)])
     shapes = np.zeros((V.shape[1], n, n_points, 2))
@@ -148,6 +149,26 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
         rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=xs, points=pts,
         shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
+
+
+def mode_frequencies_hz(model: Model, theta=None, joints: str = "free",
+                        equilibrium: str = "undeformed", data=None) -> np.ndarray:
+    """``modes(model, theta, joints, equilibrium).frequencies_hz`` (m,), the same numbers,
+    without the mode shapes and J_alpha (what the gain rules need)."""
+    _choice("joints", joints, JOINTS)
+    _choice("equilibrium", equilibrium, EQUILIBRIA)
+    omega = _solved(model, theta, joints, equilibrium, data)[1][0]
+    return omega / (2 * np.pi)
+
+
+def _solved(model: Model, theta, joints: str, equilibrium: str, data) -> tuple:
+    """(q_bar, :func:`modal_solution`) of the arm at its operating point."""
+    data = _data(model, data)
+    q = operating_point(model, theta, equilibrium, data)
+    M = mass_matrix(model, data, q)
+    Kt, _ = stiffness_matrix(model, q, data)
+    return q, modal_solution(M, Kt, np.asarray(model.D), model.n_links, joints,
+                             _has_gravity(model))
 
 
 def modal_solution(M: np.ndarray, Kt: np.ndarray, Dm: np.ndarray, n: int, joints: str,
@@ -192,6 +213,8 @@ def modal_jalpha(jacobians, V: np.ndarray, n: int, joints: str) -> np.ndarray:
     excites it: ``B_q^T q_a = theta_a = 0``)."""
     if joints != "free" or not V.shape[1]:
         return np.full(V.shape[1], np.nan)
+    from flexarm.linear.endpoint import _jalpha
+
     Jt, Je = jacobians()
     ja = _jalpha(Jt, Je, V, n)
     rigid_motion = np.linalg.norm(Jt @ V[:n], axis=0)

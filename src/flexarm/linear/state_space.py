@@ -30,7 +30,6 @@ from flexarm.engine.kinematics import end_effector_jacobians, link_frames, point
 from flexarm.engine.inputs import joint_angles
 from flexarm.engine.model import Model
 from flexarm.linear._common import _SINGULAR_M, _choice, _data, _finite_mu, _gravity_stiffness, _has_gravity
-from flexarm.linear.export import save_mat, save_npz, to_control
 
 OUTPUTS = ("theta", "theta_dot", "q", "v", "end_effector", "end_effector_dot", "end_effector_angle",
            "mu_tip", "mu_tip_rate", "tip_deflection", "root_strain")
@@ -359,14 +358,20 @@ class LinearModel:
         return x, y
 
     def to_control(self):
-        """python-control ``StateSpace`` (see :func:`to_control`)."""
-        return to_control(self)
+        """python-control ``StateSpace`` (see :func:`flexarm.linear.export.to_control`)."""
+        from flexarm.linear import export   # the exporters: imported when one is used
+
+        return export.to_control(self)
 
     def save_npz(self, path) -> None:
-        save_npz(self, path)
+        from flexarm.linear import export
+
+        export.save_npz(self, path)
 
     def save_mat(self, path) -> None:
-        save_mat(self, path)
+        from flexarm.linear import export
+
+        export.save_mat(self, path)
 
 
 def output_groups(outputs, allowed: Sequence[str]) -> tuple:

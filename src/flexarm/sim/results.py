@@ -7,7 +7,6 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from flexarm.files import atomic_write
 from flexarm.errors import FlexarmError
 
 __all__ = ["Result", "save_result", "load_result", "export_csv", "energy_audit", "EnergyAudit",
@@ -193,7 +192,7 @@ def save_result(result: Result, path: str) -> None:
                 if name in columns:
                     dataset.attrs["columns"] = json.dumps(columns[name])
 
-    atomic_write(path, write, "path", (".h5", ".hdf5"))
+    _atomic_write(path, write, (".h5", ".hdf5"))
 
 
 def load_result(path: str) -> Result:
@@ -239,4 +238,12 @@ def export_csv(result: Result, path: str) -> None:
     def write(tmp):
         np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
 
-    atomic_write(path, write, "path", (".csv",))
+    _atomic_write(path, write, (".csv",))
+
+
+def _atomic_write(path: str, write, suffixes: tuple[str, ...]) -> None:
+    """:func:`flexarm.files.atomic_write` of parameter ``path`` (imported when a file is
+    written: its tempfile costs a run that writes none a few milliseconds)."""
+    from flexarm.files import atomic_write
+
+    atomic_write(path, write, "path", suffixes)
