@@ -120,8 +120,26 @@ def run(rhs, jacobian, args, x0, t, rtol, atol, max_steps=10**6):
 
 
 # --------------------------------------------------------------------------------------------
-# the tableau, derived in the module, against the closed forms (HNW IV.5, Table 5.6; IV.8)
+# the tableau, typed in the module, against its derivation there and against the closed forms
+# (HNW IV.5, Table 5.6; IV.8)
 # --------------------------------------------------------------------------------------------
+def test_typed_tableau_is_what_the_derivation_gives():
+    # _tableau() derives every constant from the nodes (polynomial integrals, the eigen
+    # decomposition of A^-1); the module types them in so that no process pays for it. The
+    # numbers were printed from the derivation: they agree to a few units in the last place
+    # (1e-14 relative leaves room for another LAPACK); an eigenvector is only defined up to a
+    # scale, so T is compared after matching each column's sign, and T^-1 must be T's inverse
+    names = ("NODES", "RADAU_A", "GAMMA", "SIGMA", "T_MATRIX", "T_INVERSE", "ERROR_WEIGHTS", "DENSE")
+    derived = dict(zip(names, R._tableau()))
+    signs = np.sign(np.sum(R.T_MATRIX * derived["T_MATRIX"], axis=0))
+    derived["T_MATRIX"] = derived["T_MATRIX"] * signs
+    derived["T_INVERSE"] = derived["T_INVERSE"] * signs[:, None]
+    for name in names:
+        np.testing.assert_allclose(getattr(R, name), derived[name], rtol=1e-14, atol=1e-15,
+                                   err_msg=name)
+    np.testing.assert_allclose(R.T_INVERSE @ R.T_MATRIX, np.eye(3), atol=1e-14)
+
+
 def test_collocation_matrix_is_radau_iia():
     closed = np.array([
         [(88 - 7 * S6) / 360, (296 - 169 * S6) / 1800, (-2 + 3 * S6) / 225],

@@ -356,12 +356,12 @@ JOINT_ANGLE_MAX = 100.0  # rad
 # --------------------------------------------------------------------------------------------
 # Small helpers: showing values, naming types, key paths
 # --------------------------------------------------------------------------------------------
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+_BARE_KEY_CHARS = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-"
 
 
 def _key(key: str) -> str:
     """A key as it would be written in TOML (quoted when it is not a bare key)."""
-    return key if _BARE_KEY.match(key) else _quote(key)
+    return key if key and not key.strip(_BARE_KEY_CHARS) else _quote(key)
 
 
 def _join(where: str, key: str) -> str:
@@ -874,7 +874,7 @@ def default_shear_factor(section: Section, poisson: float = DEFAULT_POISSON) -> 
 # --------------------------------------------------------------------------------------------
 # Public entry points
 # --------------------------------------------------------------------------------------------
-_TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+_TOML_POSITION = r"\s*\(at line (\d+), column (\d+)\)\s*$"   # compiled when a file is invalid
 
 
 def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
@@ -906,7 +906,7 @@ def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         message = " ".join(str(exc).split())
-        pos = _TOML_POSITION.search(message)
+        pos = re.search(_TOML_POSITION, message)
         if pos:
             where = f"line {pos.group(1)}, column {pos.group(2)}"
             message = message[: pos.start()]

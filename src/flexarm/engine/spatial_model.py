@@ -16,10 +16,12 @@ import numpy as np
 
 from flexarm.arm.spec import ArmSpec, SpatialLink
 from flexarm.choices import MOTOR_MODELS
-from flexarm.engine import spatial_layout as L
 from flexarm.errors import ModelError
 from flexarm.link.beam import foreshortening_matrix, gauss_points, make_basis, modal_integrals
-from flexarm.link.shaft import shaft_shapes, shaft_stiffness, shaft_wave_numbers
+
+# the packed layout (spatial_layout, as L) and the torsion shapes (link.shaft) are imported by the
+# functions that pack a spatial arm: a planar run, which only asks isinstance(model,
+# SpatialModel), never loads them
 
 __all__ = ["SpatialModel", "build_spatial_model", "with_spatial_modes", "mounting_rotation", "body_inertia"]
 
@@ -133,6 +135,8 @@ def _bending_basis(link, n: int, tip_mass: float, tip_inertia: float):
 def _station_count(bases, nt: int, length: float) -> int:
     """Gauss stations for products of up to four modes: ``24 + 1.5 max(beta l)`` (as the planar
     modal integrals), the torsion wave numbers ``mu l`` included."""
+    from flexarm.link.shaft import shaft_wave_numbers
+
     waves = [float(np.nanmax(b.beta_l)) for b in bases if b.n and np.isfinite(b.beta_l).any()]
     waves += [float(shaft_wave_numbers(nt, length)[-1] * length)] if nt else []
     return int(24 + 1.5 * max(waves, default=0.0))
@@ -210,6 +214,8 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
     ModelError
         Unknown motor model, a zero axis, a missing stiffness or inertia for the modes asked for.
     """
+    from flexarm.engine import spatial_layout as L
+
     if motor_model not in MOTOR_MODELS:
         raise ModelError(f"motor_model {motor_model!r}: expected one of {', '.join(MOTOR_MODELS)}")
     if modes_per_link is not None:
@@ -259,6 +265,8 @@ def build_spatial_model(spec: ArmSpec, geometric_stiffening: bool = True,
 def _pack_chain(a: L.SpatialArrays, spec: ArmSpec) -> None:
     """Joint kinds, joint coordinates, axes and the chain order of the rows (the base, row n,
     first); the base has no joint (FIXED, no coordinate, no rotor)."""
+    from flexarm.engine import spatial_layout as L
+
     nl = spec.n_links
     order = ([nl] if spec.base is not None else []) + list(range(nl))
     for k, row in enumerate(order):
@@ -275,6 +283,8 @@ def _pack_chain(a: L.SpatialArrays, spec: ArmSpec) -> None:
 
 
 def _empty_arrays(nl: int, G: int, R: int, Y: int, Z: int, T: int, E: int) -> L.SpatialArrays:
+    from flexarm.engine import spatial_layout as L
+
     shapes = dict(glob=(L.GLOB_SIZE,), axis=(nl, 3), rotor_axis=(nl, 3), mount=(nl, 3, 3), length=(nl,),
                   station_x=(nl, G), phi_y=(nl, G, Y), phi_z=(nl, G, Z), S_y=(nl, G, Y, Y),
                   S_z=(nl, G, Z, Z), row_one=(nl, R), row_x=(nl, R), row_phi_y=(nl, R, Y),
@@ -323,6 +333,8 @@ def mass_rows(mass_per_length: float, bases: tuple, length: float, points: int,
 
 def _pack_rows(a: L.SpatialArrays, i: int, rows: np.ndarray, n: tuple) -> None:
     """Row i of the reduced mass-row arrays from :func:`mass_rows`' columns."""
+    from flexarm.engine import spatial_layout as L
+
     ny, nz = n[0], n[1]
     R = rows.shape[0]
     a.ints[i, L.NR] = R
@@ -339,6 +351,9 @@ def _pack_rows(a: L.SpatialArrays, i: int, rows: np.ndarray, n: tuple) -> None:
 def _pack_link(a: L.SpatialArrays, i: int, link, sp: SpatialLink, mt: float, Jt: np.ndarray,
                n: tuple, bases: tuple, q0: int, stiffening: bool) -> tuple[np.ndarray, np.ndarray]:
     """Fill row i of the arrays; returns the link's elastic K and D blocks."""
+    from flexarm.engine import spatial_layout as L
+    from flexarm.link.shaft import shaft_shapes, shaft_stiffness
+
     ny, nz, nt = n
     l, rho = float(link.length), float(link.mass_per_length)
     G = a.station_x.shape[1]

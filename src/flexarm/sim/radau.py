@@ -13,8 +13,9 @@ W = (T^-1 (x) I) Z, with T^-1 A^-1 T = diag(gamma, [[alpha, beta], [-beta, alpha
 filtered through (gamma / h - J)^-1 (IV.8.19-20); dense output is the collocation polynomial.
 
 All tableau constants are derived below from the Radau nodes (collocation integrals, eigen
-decomposition of A^-1, embedded weights), not typed in; ``tests/test_radau.py`` checks them
-against the closed forms in HNW.
+decomposition of A^-1, embedded weights: :func:`_tableau`) and typed in as the numbers that
+derivation gives; ``tests/test_radau.py`` checks them against it and against the closed forms
+in HNW.
 
 The step comes in pieces, as :mod:`flexarm.sim.dopri5` does for DP5, so that a driver loop for
 one named right-hand side is cached by Numba; :func:`radau5_loop` is the one driver, inlined into each caller.
@@ -52,6 +53,7 @@ def _collocation_matrix(nodes: np.ndarray) -> np.ndarray:
 
 
 def _tableau():
+    """(NODES, RADAU_A, GAMMA, SIGMA, T_MATRIX, T_INVERSE, ERROR_WEIGHTS, DENSE) from the nodes."""
     s6 = np.sqrt(6.0)
     nodes = np.array([(4.0 - s6) / 10.0, (4.0 + s6) / 10.0, 1.0])
     A = _collocation_matrix(nodes)
@@ -73,7 +75,25 @@ def _tableau():
     return nodes, A, gamma, sigma, T, np.linalg.inv(T), error_weights, dense
 
 
-NODES, RADAU_A, GAMMA, SIGMA, T_MATRIX, T_INVERSE, ERROR_WEIGHTS, DENSE = _tableau()
+# the constants as _tableau() derives them, to the last bit (typed in: the derivation, with
+# NumPy's polynomials and eigensolver, cost every process a millisecond at import);
+# tests/test_radau.py checks them against _tableau() and against HNW's closed forms
+NODES = np.array([0.15505102572168222, 0.6449489742783178, 1.0])
+RADAU_A = np.array([[0.19681547722366047, -0.06553542585019842, 0.023770974348220158],
+                    [0.39442431473908723, 0.29207341166522827, -0.041548752125997915],
+                    [0.37640306270046686, 0.5124858261884213, 0.11111111111111105]])
+GAMMA = 3.6378342527444985
+SIGMA = complex(2.681082873627748, -3.0504301992474137)
+T_MATRIX = np.array([[0.09123239487089362, 0.1284580621783009, -0.027308654751321205],
+                     [0.2417179327071067, -0.1856359510309571, 0.34824890439657574],
+                     [0.966048182615093, -0.9094035176468617, 0.0]])
+T_INVERSE = np.array([[4.325579890063144, 0.3391992518158051, 0.5417705399358741],
+                      [4.59501036719606, 0.36032719733585106, -0.5241056860367599],
+                      [-0.5529697490581474, 2.828147131551265, -0.6554177471959994]])
+ERROR_WEIGHTS = np.array([-10.048809399827414, 1.3821427331607463, -0.33333333333333315])
+DENSE = np.array([[10.048809399827414, -1.3821427331607499, 0.3333333333333326],
+                  [-25.62959144707664, 10.296258113743308, -2.666666666666665],
+                  [15.580782047249224, -8.914115380582558, 3.3333333333333326]])
 SIGMA_RE, SIGMA_IM = SIGMA.real, SIGMA.imag
 
 
