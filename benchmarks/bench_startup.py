@@ -22,8 +22,10 @@ The case is the command line's default (joint PD, method 'auto') on Damaren's L 
    milliseconds its load takes (min over N processes).
 4. **Light commands**: CPU of ``flexarm check damaren1998`` and ``flexarm --help`` (min of N;
    neither loads Numba).
-5. **Imports**: the largest cumulative import times of ``flexarm simulate``'s modules
-   (``python -X importtime``, one process, microseconds as Python prints them).
+5. **Imports**: the modules of a warm ``flexarm simulate`` with the most import time of their
+   own (``python -X importtime``, min of N processes, native libraries), and the CPU spent
+   making data classes (``dataclasses`` compiles some six methods per class as it is made: a
+   large part of flexarm's own import time).
 6. **Compile profile** (``--compile-profile`` alone): one first run (Radau aside) with Numba's
    compile events timed in CPU seconds: each top-level compiled function (called from Python,
    with all it compiles), and the functions with the most CPU of their own (typing, lowering
@@ -236,16 +238,46 @@ def light_command(env: dict, argv: list[str], repeats: int) -> float:
     return min(cpus)
 
 
-def import_times(env: dict, top: int = 12) -> list[tuple[int, str]]:
-    """The ``top`` largest cumulative import times (us) of the entry point's modules."""
-    done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import flexarm.cli.main"],
-                          env=env, capture_output=True, text=True, check=True)
-    rows = []
-    for line in done.stderr.splitlines():
-        if line.startswith("import time:") and "|" in line and "cumulative" not in line:
-            _, cumulative, name = (part.strip() for part in line[len("import time:"):].split("|"))
-            rows.append((int(cumulative), name))
-    return sorted(rows, reverse=True)[:top]
+# the child that times the making of data classes (printed at exit, on stderr)
+DATACLASSES = """
+import atexit, dataclasses, sys, time
+made = []
+process = dataclasses._process_class
+def timed(cls, *args, **kwargs):
+    started = time.process_time()
+    done = process(cls, *args, **kwargs)
+    made.append(time.process_time() - started)
+    return done
+dataclasses._process_class = timed
+atexit.register(lambda: sys.stderr.write(f"@dataclasses {len(made)} {sum(made):.5f}\\n"))
+from flexarm.cli.main import run
+run()
+"""
+
+
+def import_times(env: dict, repeats: int, top: int = 15) -> list[tuple[int, str]]:
+    """The ``top`` largest own import times (us, min over ``repeats`` processes) of the case's
+    modules: ``(us, module)``."""
+    best: dict[str, int] = {}
+    for _ in range(repeats):
+        done = subprocess.run([sys.executable, "-X", "importtime", "-c", CHILD, "aside", *CASE],
+                              env=env, capture_output=True, text=True, check=True)
+        for line in done.stderr.splitlines():
+            if line.startswith("import time:") and "|" in line and "cumulative" not in line:
+                own, _, name = (part.strip() for part in line[len("import time:"):].split("|"))
+                best[name] = min(best.get(name, int(own)), int(own))
+    return sorted(((us, name) for name, us in best.items()), reverse=True)[:top]
+
+
+def dataclass_cost(env: dict, repeats: int) -> tuple[int, float]:
+    """(data classes made, CPU s making them; min over ``repeats`` processes) in the case."""
+    runs = []
+    for _ in range(repeats):
+        done = subprocess.run([sys.executable, "-c", DATACLASSES, *CASE], env=env,
+                              capture_output=True, text=True, check=True)
+        line = next(line for line in done.stderr.splitlines() if line.startswith("@dataclasses"))
+        runs.append((int(line.split()[1]), float(line.split()[2])))
+    return min(runs, key=lambda run: run[1])
 
 
 def wait_for_native(env: dict) -> float:
@@ -306,9 +338,13 @@ def main(argv: list[str]) -> int:
     for argv in LIGHT_COMMANDS:
         print(f"flexarm {' '.join(argv)}: CPU {light_command(env, argv, repeats):.3f} s "
               f"(min of {repeats})")
-    print("largest cumulative imports of 'import flexarm.cli.main' (ms):")
-    for us, name in import_times(env):
+    native_env = dict(env, FLEXARM_NATIVE="1")
+    print(f"largest own import times of the warm case, native libraries (ms, min of {repeats}):")
+    for us, name in import_times(native_env, repeats):
         print(f"  {us / 1e3:8.1f}  {name}")
+    count, seconds = dataclass_cost(native_env, repeats)
+    print(f"data classes made by the warm case: {count}, {seconds * 1e3:.1f} ms of CPU "
+          f"(min of {repeats})")
     for folder in made:
         shutil.rmtree(folder, ignore_errors=True)
     return 0

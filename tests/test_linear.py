@@ -201,6 +201,23 @@ def test_frequencies_agree_with_finite_elements(joints):
     assert err[0] > err[1] > err[2]
 
 
+@pytest.mark.parametrize("joints", ["free", "locked"])
+def test_mode_frequencies_alone_are_those_of_the_modes(joints):
+    """mode_frequencies_hz (what the default joint-PD gains call) solves the eigenproblem of
+    modes() without its shapes and J_alpha: the same numbers, bit for bit; and they meet the FE
+    frame as modes() does (8 clamped-tip modes per link: < 1e-4, the test above)."""
+    from flexarm.linear.modal import mode_frequencies_hz
+
+    spec, theta = load_example("damaren1998"), (0.3, np.pi / 2)
+    model = build_model(with_modes(spec, 8, "clamped-tip"))
+    alone = mode_frequencies_hz(model, theta, joints)
+    assert np.array_equal(alone, fl.modes(model, theta, joints).frequencies_hz)
+    fe = arm_frequencies_hz(fe_links(spec), theta, joints, elements=24)[:4]
+    np.testing.assert_allclose(alone[:4], fe, rtol=1e-4)
+    with pytest.raises(OptionError, match="joints"):
+        mode_frequencies_hz(model, theta, "clamped")
+
+
 # --------------------------------------------------------------------------------------------
 # J_alpha, Lemma 1, Lemma 2, sweeps
 # --------------------------------------------------------------------------------------------

@@ -19,8 +19,6 @@ def run_summary(model, result, rest=None) -> dict:
     audit = result.audit()
     finite = np.all(np.isfinite(result.tip_xy))
     ratios = link_deflection_ratios(model, result) if finite else None
-    after = result.t > result.meta["move_end_s"]    # the rows after the reference has stopped
-    settled = result.tip_xy[after] - result.tip_rigid_xy[after]   # the tips' offsets there
     return {
         "arm": model.spec.name,
         "status": result.status,
@@ -39,8 +37,8 @@ def run_summary(model, result, rest=None) -> dict:
         "final_tip_xy_m": result.end_effector_xy[-1].tolist() if finite else None,
         "final_rigid_tip_xy_m": result.tip_rigid_xy[-1, -1].tolist() if finite else None,
         "max_tip_deflection_m": float(np.max(result.tip_deflection)) if finite else None,
-        "residual_tip_deflection_m": _largest_offset(settled) if finite else None,
-        "residual_vibration_m": _largest_offset(settled, rest) if finite else None,
+        "residual_tip_deflection_m": residual_deflection(result) if finite else None,
+        "residual_vibration_m": residual_deflection(result, rest) if finite else None,
         "joint_effort_units": [JOINT_EFFORT_UNITS[kind] for kind in model.joint_kinds],
         "peak_joint_effort": np.max(np.abs(result.tau), axis=0).tolist(),
         "work_J": float(result.work[-1]),
@@ -92,14 +90,15 @@ def _segment_words(n: int) -> str:
     return "one floating frame" if n == 1 else f"{n} segments"
 
 
-def _largest_offset(offsets: np.ndarray, rest=None):
-    """Largest distance (m) of a link tip from its rigid position, from the tips' offsets
-    (rows, n, 2) after the reference has stopped, less ``rest`` (n, 2): the tips' deflections
-    at rest there (the static sag under gravity); None without rows. With ``rest`` that is the
-    residual vibration; without, on an arm that sags (Morris's end effector hangs 0.85 m off
-    its rigid position at (45, 45) deg), mostly the sag."""
-    if not offsets.shape[0]:
+def residual_deflection(result, rest=None):
+    """Largest distance (m) of a link tip from its rigid position after the reference has
+    stopped, less ``rest`` (n, 2): the tips' deflections at rest there (the static sag under
+    gravity). With ``rest`` that is the residual vibration; without, on an arm that sags (Morris's
+    end effector hangs 0.85 m off its rigid position at (45, 45) deg), mostly the sag."""
+    after = result.t > result.meta["move_end_s"]
+    if not np.any(after):
         return None
+    deflections = result.tip_xy[after] - result.tip_rigid_xy[after]
     if rest is not None:
-        offsets = offsets - np.asarray(rest, float)
-    return float(np.max(np.linalg.norm(offsets, axis=2)))
+        deflections = deflections - np.asarray(rest, float)
+    return float(np.max(np.linalg.norm(deflections, axis=2)))
