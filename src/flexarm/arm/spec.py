@@ -8,7 +8,6 @@ docs/conventions.md.
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
@@ -19,7 +18,6 @@ from typing import Any, NoReturn
 
 from flexarm.choices import JOINT_KINDS, MODE_KINDS, SPACES
 from flexarm.errors import ArmFileError, OptionError
-from flexarm.files import atomic_write
 
 __all__ = [
     "MODE_KINDS", "DEFAULT_MODE_KIND", "SECTION_SHAPES", "MAX_MODES", "MAX_LINKS", "MAX_SEGMENTS",
@@ -358,12 +356,12 @@ JOINT_ANGLE_MAX = 100.0  # rad
 # --------------------------------------------------------------------------------------------
 # Small helpers: showing values, naming types, key paths
 # --------------------------------------------------------------------------------------------
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+_BARE_KEY_CHARS = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-"
 
 
 def _key(key: str) -> str:
     """A key as it would be written in TOML (quoted when it is not a bare key)."""
-    return key if _BARE_KEY.match(key) else _quote(key)
+    return key if key and not key.strip(_BARE_KEY_CHARS) else _quote(key)
 
 
 def _join(where: str, key: str) -> str:
@@ -435,6 +433,8 @@ def _g(x: float) -> str:
 
 def _did_you_mean(word: str, choices) -> str:
     lowered = {c.lower(): c for c in choices}
+    import difflib   # deferred: only an unknown key needs it
+
     match = difflib.get_close_matches(word.lower(), list(lowered), n=1, cutoff=0.6)
     return f" (did you mean {lowered[match[0]]!r}?)" if match else ""
 
@@ -874,7 +874,7 @@ def default_shear_factor(section: Section, poisson: float = DEFAULT_POISSON) -> 
 # --------------------------------------------------------------------------------------------
 # Public entry points
 # --------------------------------------------------------------------------------------------
-_TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+_TOML_POSITION = r"\s*\(at line (\d+), column (\d+)\)\s*$"   # compiled when a file is invalid
 
 
 def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
@@ -906,7 +906,7 @@ def loads_arm(text: str, source: str = "<string>") -> ArmSpec:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         message = " ".join(str(exc).split())
-        pos = _TOML_POSITION.search(message)
+        pos = re.search(_TOML_POSITION, message)
         if pos:
             where = f"line {pos.group(1)}, column {pos.group(2)}"
             message = message[: pos.start()]
@@ -1087,6 +1087,8 @@ def _body_lines(body) -> list[str]:
 def save_arm(spec: ArmSpec, path: str | os.PathLike) -> None:
     """Write ``dump_arm(spec)`` to ``path`` atomically (temporary file in the same folder, then
     ``os.replace``). Raises ArmFileError when the folder does not exist or is not writable."""
+    from flexarm.files import atomic_write   # deferred (tempfile): loading an arm never writes
+
     name = os.fspath(path)
     text = dump_arm(spec)
 
