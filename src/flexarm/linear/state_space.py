@@ -426,17 +426,13 @@ def assemble_linear_model(model, q: np.ndarray, M: np.ndarray, Kt: np.ndarray, K
     """The first-order model ``A = [[0, I], [-M^-1 K_t, -M^-1 D]]``, ``B = [[0], [M^-1 B_q]]`` and
     the output map from the output groups ``rows`` ((C_q, C_v, names, y_bar) each), for any engine
     (planar or spatial); ``static`` (nq,) is the inverse dynamics at rest at q."""
-    import scipy.linalg   # deferred (start-up): only responses and linearisations need it
-
     n, nq = model.n_links, model.nq
     Bq = np.eye(nq, n)
     try:
-        cho = scipy.linalg.cho_factor(M)
+        np.linalg.cholesky(M)     # M must be positive definite (NumPy: no SciPy at start-up)
     except np.linalg.LinAlgError:
         raise ModelError("linearize: " + _SINGULAR_M) from None
-    MiK = scipy.linalg.cho_solve(cho, Kt)
-    MiD = scipy.linalg.cho_solve(cho, Dm)
-    MiB = scipy.linalg.cho_solve(cho, Bq)
+    MiK, MiD, MiB = np.split(np.linalg.solve(M, np.hstack([Kt, Dm, Bq])), [nq, 2 * nq], axis=1)
     A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [-MiK, -MiD]])
     B = np.vstack([np.zeros((nq, n)), MiB])
     Cq = np.vstack([r[0] for r in rows]) if rows else np.zeros((0, nq))

@@ -3,7 +3,6 @@ law, as a frozen description that :meth:`Controller.pack` hands to the compiled 
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +11,7 @@ from flexarm.engine.layout import FLINK_COLUMNS, GLOB_SIZE, ILINK_COLUMNS
 from flexarm.engine.model import Model, make_data
 from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import OptionError
+from flexarm.jit import short_hash
 from flexarm.sim.closed_loop import FEEDBACKS, ControlArgs, RigidArm, feedback_law
 
 __all__ = ["Controller", "FEEDBACKS", "arm_fingerprint"]
@@ -23,7 +23,7 @@ def arm_fingerprint(model: Model) -> str:
     the modes, so that a controller designed on a model with fewer modes runs the full one)."""
     spec = model.spec
     rigid = [(l.length, l.mass, l.tip, l.motor) for l in spec.links] + [spec.payload, spec.gravity]
-    digest = hashlib.sha1(repr(rigid).encode()).hexdigest()[:10]
+    digest = short_hash(repr(rigid))
     return f"{spec.name or 'an unnamed arm'} [{model.n_links} links, {digest}]"
 
 
