@@ -6,7 +6,7 @@ Kane, Ryan & Banerjee's spin-up beam (docs: /work/shared/REFERENCES.md; l = 10 m
 EA = 2.8e7, rho A = 1.2 kg/m, hub angle prescribed to 6 rad/s in 15 s, 20 s simulated):
 
 - flexarm: the assumed-mode model with geometric stiffening (3 clamped-free modes, the joint
-  prescribed), default integrator settings (method 'auto', rtol 1e-6);
+  prescribed), default integrator settings (method 'auto', rtol 3e-6);
 - Exudyn: geometrically exact 2D Reissner beams (ObjectBeamGeometricallyExact2D, 8 elements,
   its default implicit generalised-alpha at h = 0.01 s), the root node's position held and its
   rotation prescribed by coordinate constraints (the angle from a Python user function).
@@ -17,8 +17,8 @@ Exudyn's finer model (16 elements, h = 0.005 s) is printed too (the two formulat
 the beam's axial stretch and shear, which the assumed-mode model leaves out).
 
 Times: the solver alone (CPU, in this process, warm) and the whole process warm (a fresh
-Python that imports, builds and runs the case; wall and CPU of the child, min of 2; flexarm's
-Numba cache filled by a first run). The machine is shared: ratios come from one run. The L
+Python that imports, builds and runs the case, with one BLAS thread for either code; wall and
+CPU of the child, min of 2; flexarm's Numba cache filled by a first run). The machine is shared: ratios come from one run. The L
 shape is also timed as the command ``flexarm simulate`` runs it (COMMAND: the console script's
 process, which leaves without the interpreter's teardown; rows every 1 ms).
 
@@ -37,6 +37,7 @@ rtol 1e-9), to which Exudyn converges with elements.
 Run: .venv/bin/python benchmarks/bench_exudyn.py      (needs the 'peer' extra: pip install exudyn)
 """
 
+import os
 import resource
 import subprocess
 import sys
@@ -375,12 +376,15 @@ COMMAND = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,9
 
 
 def child_times(argv: list, repeats: int = 2) -> tuple[float, float]:
-    """(wall s, CPU s) of the process ``argv``, min of ``repeats``."""
+    """(wall s, CPU s) of the process ``argv``, min of ``repeats``. Every child, flexarm's and
+    Exudyn's, runs with one BLAS thread (OPENBLAS_NUM_THREADS=1, what the ``flexarm`` program
+    sets for itself): OpenBLAS's idle threads would add about 0.1 s of CPU to each."""
     walls, cpus = [], []
     for _ in range(repeats):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         started = time.perf_counter()
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL,
+                       env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
         walls.append(time.perf_counter() - started)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)

@@ -23,7 +23,12 @@ def run(*argv: str) -> tuple[int, str, str]:
 
 
 def run_ok(*argv: str) -> str:
+    """stdout of a run that must succeed with nothing on stderr but progress lines: a run that
+    compiles Radau mid-run on a cold cache can last past the printer's 5 s of quiet and report
+    its progress (tests/test_robustness.py tests the printer itself)."""
     rc, out, err = run(*argv)
+    err = "".join(line for line in err.splitlines(keepends=True)
+                  if not line.startswith("flexarm: simulating: "))
     assert (rc, err) == (0, ""), err
     return out
 

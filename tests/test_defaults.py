@@ -32,7 +32,7 @@ def test_default_run_is_within_10_um_of_a_tight_run(damaren, controller):
     tight = simulate(damaren, plan.trajectory, plan.controller,
                      **dict(plan.settings, method="dopri5", rtol=1e-11, atol=1e-13))
     assert run.status == "ok" and run.meta["method"] == "auto"
-    # the bound; measured 4.2e-7 m (joint PD) and 6.4e-9 m (mu-tip) at rtol 3e-6
+    # the bound; measured 4.2e-7 m (joint PD) and 3.0e-9 m (mu-tip) at rtol 3e-6
     assert np.abs(run.tip_xy[:, -1] - tight.tip_xy[:, -1]).max() < 1e-5
     # both loops have fast closed-loop poles (the PD on the rotor: ~ -6900 /s; mu-tip's less):
     # Hairer's test hands them to Radau, which then takes far fewer steps than DP5 at rtol 1e-11

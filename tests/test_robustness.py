@@ -106,7 +106,10 @@ def test_a_diverged_run_exits_2_after_its_summary(tmp_path):
                            "--dt", "0.05", "--json", "--out", str(tmp_path / "run.h5"))
     assert rc == 2 and "Traceback" not in err
     assert json.loads(out)["status"].startswith("diverged at t = ")
-    assert err.startswith("flexarm: simulate: diverged at t = ") and "run.h5" in err
+    # one line for the failure (besides any progress line of a run that compiled past 5 s)
+    said = [line for line in err.splitlines() if not line.startswith("flexarm: simulating: ")]
+    assert len(said) == 1 and said[0].startswith("flexarm: simulate: diverged at t = ")
+    assert "run.h5" in said[0]
 
 
 @pytest.mark.parametrize("kwargs, option", [(dict(max_deflection=0.0), "max_deflection"),

@@ -76,7 +76,10 @@ def test_bascetta_manoeuvres_balance_energy_100x_better_than_table_3(profile, pa
     model = build_model(load_example("bascetta_prototype"))
     target = np.radians([90.0, 90.0])
     trajectory = JointTrajectory(profile, np.zeros(2), target, 1.0)
-    run = simulate(model, trajectory, _pd_controller(model, target), t_end=2.0, dt_out=2.0 / 25000)
+    # at rtol 1e-7: the balance then checks the model's power against its energy, not the
+    # integrator's error, which it follows (RMS 1.1e-5 % at the default 3e-6, 2.6e-6 % at 1e-6)
+    run = simulate(model, trajectory, _pd_controller(model, target), t_end=2.0, dt_out=2.0 / 25000,
+                   rtol=1e-7)
     audit = run.audit()
     assert run.status == "ok"
     assert audit.rms_percent < paper_rms_percent / 100

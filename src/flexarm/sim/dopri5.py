@@ -23,9 +23,12 @@ EPS = 2.220446049250313e-16
 
 # Hairer's stiffness test (HNW I, IV.2 and DOPRI5's "nstiff"): h |lambda| estimated at each
 # accepted step; beyond the stability boundary (3.3 on the negative real axis) 15 times
-# without 6 calm steps in between, the step is held by stability, not accuracy
+# without 12 calm steps in between, the step is held by stability, not accuracy. (Hairer's
+# code resets after 6 calm steps; at the stability bound the step controller swings h |lambda|
+# across 3.25 for runs of six or more, and 6 delayed the change by 1-2 s on the spin-up beam
+# and Bascetta's prototype at some tolerances: 2.3x the steps; docs/simulation.md.)
 STIFF_H_LAMBDA = 3.25
-STIFF_STEPS, CALM_STEPS = 15, 6
+STIFF_STEPS, CALM_STEPS = 15, 12
 # the carry between segments: proposed step, test on (1) or off (0), and the test's counters
 CARRY_STEP, CARRY_DETECT, CARRY_STIFF, CARRY_CALM = range(4)
 
