@@ -22,6 +22,9 @@ larger, and the joint vibration suppressed.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -420,3 +423,20 @@ def test_morris_default_mu_tip_gains_beat_gravity_and_admit_a_stable_mu():
     damaren = build_model(load_example("damaren1998"))
     L_shape = np.radians([90.0, 90.0])
     np.testing.assert_allclose(mu_tip_gains(damaren, L_shape).Kp, mu_tip_gains(damaren, L_shape, 4.0, 8.0).Kp, rtol=0)
+
+
+def test_planning_a_mu_tip_run_loads_no_scipy():
+    # mu-tip's default gains linearise the arm (its divergence rate) with NumPy's solve: a
+    # warm mu-tip run loaded scipy.linalg (0.12 s) for that alone (Numba, where it is loaded,
+    # imports the scipy package for its version, not scipy.linalg)
+    probe = ("import sys, numpy as np\n"
+             "from flexarm.arm.examples import load_example\n"
+             "from flexarm.control.plan import plan_run\n"
+             "from flexarm.engine.model import build_model\n"
+             "model = build_model(load_example('damaren1998'))\n"
+             "plan_run(model, to=np.radians([90.0, 90.0]), duration=5.0, controller='mu-tip')\n"
+             "print('scipy.linalg' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"

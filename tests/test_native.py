@@ -53,15 +53,13 @@ def test_a_native_run_equals_the_numba_run_bit_for_bit(natively, library_calls, 
         assert np.array_equal(getattr(natively_run, name), getattr(through_numba, name)), name
 
 
-@pytest.mark.parametrize("controller", ["joint-pd", "mu-tip"])
-def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path, controller):
-    # mu-tip's default gains linearise the arm (its divergence rate): NumPy's solve, not SciPy's
-    case = CASE + ["--controller", controller]
+def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path):
     with contextlib.redirect_stdout(io.StringIO()):
-        assert main(case) == 0
+        assert main(CASE) == 0
     native.build_recorded()
-    status, loaded = warm_run(case, timeout=120)
+    status, loaded = warm_run(CASE, timeout=120)
     assert status == 0 and loaded == set()    # neither Numba, LLVM nor SciPy
+
 
 
 @njit(native=True)
