@@ -239,7 +239,8 @@ def njit_borrowing(native: bool = False, **options):
     and a body that reads some forty arrays from nested named tuples pays over a microsecond
     per call for them (benchmarks/bench_cpu_time.py). Compiled this way the body borrows the
     caller's arrays; an allocation inside it fails to compile, loudly. The functions it calls
-    are compiled as they are declared."""
+    are compiled for it the same way (Numba hands its flags on), so they must not allocate
+    either."""
     return njit(native=native, _nrt=False, **options)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from flexarm import jit
 from flexarm.jit import njit, overload
 
-__all__ = ["dopri5_loop", "dopri5_carry", "stage_state", "advance", "first_step", "begin_run",
+__all__ = ["dopri5_loop", "dopri5_begin", "dopri5_steps", "dopri5_carry", "stage_state", "advance", "first_step", "begin_run",
            "should_stop", "step_too_small", "tolerance_at", "STAGE_C", "STATUS_OK",
            "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL", "STATUS_STIFF"]
 
@@ -143,15 +143,26 @@ def _stiffness_verdict(carry, h_lambda):
 
 
 @njit(cache=True)
-def _dense_output(k, x, x_new, h, theta, out):
-    """Shampine's 4th-order interpolant at t + theta h (HNW II.6, CONTD5)."""
+def _dense_coefficients(k, x, x_new, h):
+    """Shampine's 4th-order interpolant (HNW II.6, CONTD5) of the step just accepted: its
+    coefficients r2..r5 of every entry into k[1:5] (those stages are spent once the step is
+    taken; a step's rows then cost a few products each, :func:`_dense_row`)."""
     for i in range(x.size):
         r2 = x_new[i] - x[i]
         r3 = h * k[0, i] - r2
         r4 = r2 - h * k[6, i] - r3
         r5 = h * (D1 * k[0, i] + D3 * k[2, i] + D4 * k[3, i] + D5 * k[4, i] + D6 * k[5, i]
                   + D7 * k[6, i])
-        out[i] = x[i] + theta * (r2 + (1.0 - theta) * (r3 + theta * (r4 + (1.0 - theta) * r5)))
+        k[1, i], k[2, i], k[3, i], k[4, i] = r2, r3, r4, r5
+
+
+@njit(cache=True)
+def _dense_row(k, x, theta, x_out, row):
+    """The interpolant at t + theta h, from :func:`_dense_coefficients`, into x_out[row] (by
+    index: a view of the row would cost a reference count per row)."""
+    for i in range(x.size):
+        x_out[row, i] = x[i] + theta * (k[1, i] + (1.0 - theta) * (k[2, i] + theta * (
+            k[3, i] + (1.0 - theta) * k[4, i])))
 
 
 @njit(cache=True)
@@ -172,8 +183,9 @@ def first_step(f, x, rtol, atol, t_span, h_max):
 
 @njit(cache=True)
 def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
-    """Accept or reject the step just computed; on acceptance write dense output, move x to
-    x_new and k[6] to k[0]. counters = [written, accepted, rejected].
+    """Accept or reject the step just computed; on acceptance write dense output (k[1:5] then
+    hold the interpolant's coefficients), move x to x_new and k[6] to k[0]. counters =
+    [written, accepted, rejected].
 
     Returns (status, t, h): status STATUS_OK to go on, else why the run must stop."""
     error = _step_error(k, x, x_new, h, rtol, atol)
@@ -187,8 +199,10 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
         return STATUS_OK, t, h * max(0.2, 0.9 * error ** -0.2)
     t_new = t + h
     nt = t_out.size
+    if counters[0] < nt and t_out[counters[0]] <= t_new:
+        _dense_coefficients(k, x, x_new, h)
     while counters[0] < nt and t_out[counters[0]] <= t_new:
-        _dense_output(k, x, x_new, h, (t_out[counters[0]] - t) / h, x_out[counters[0]])
+        _dense_row(k, x, (t_out[counters[0]] - t) / h, x_out, counters[0])
         counters[0] += 1
     for i in range(x.size):   # element loops: a slice assignment compiles Numba's shape check
         x[i] = x_new[i]       # and its formatted error message
@@ -264,8 +278,26 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     n_accepted, n_rejected : step counts
     t_reached : time of the last accepted step
     """
-    k = np.empty((7, x0.size))
-    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
+    k, x, stage, counters, t = dopri5_begin(x0, t_out, x_out)
+    return dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry, k, x, stage,
+                        counters, t)
+
+
+@njit(cache=True)
+def dopri5_begin(x0, t_out, x_out):
+    """The arrays a Dormand-Prince run works in, (k (7, nx), x, stage, counters, t), with the
+    first output row written (:func:`begin_run`)."""
+    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
+    return np.empty((7, x0.size)), x, stage, counters, t
+
+
+@njit(inline="always")
+def dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry, k, x, stage,
+                 counters, t):
+    """The steps of :func:`dopri5_loop`, in the arrays of :func:`dopri5_begin`: they allocate
+    nothing, so that a caller compiled without reference counting
+    (:func:`flexarm.jit.njit_borrowing`) runs them without an atomic count per array view."""
+    t_end = t_out[-1]
     detect = carry.size > CARRY_DETECT and carry[CARRY_DETECT] > 0.0
     status = STATUS_OK
     h = 0.0

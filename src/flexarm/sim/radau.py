@@ -29,7 +29,7 @@ from flexarm.jit import njit
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
                                 begin_run, first_step, should_stop, step_too_small, tolerance_at)
 
-__all__ = ["radau5_loop", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
+__all__ = ["radau5_loop", "radau5_steps", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
            "NODES", "NEWTON_CONTINUE", "NEWTON_CONVERGED", "NEWTON_FAILED"]
 
@@ -400,9 +400,8 @@ def radau_advance(ws, newton, error, x, h, t, t_out, x_out, counters, h_max):
     nt = t_out.size
     while counters[0] < nt and t_out[counters[0]] <= t_new:
         s = (t_out[counters[0]] - t) / h
-        row = x_out[counters[0]]
-        for i in range(x.size):
-            row[i] = x[i] + _dense_value(Q, s, i)
+        for i in range(x.size):   # by index: a view of the row would count a reference
+            x_out[counters[0], i] = x[i] + _dense_value(Q, s, i)
         counters[0] += 1
     for i in range(x.size):
         x[i] += Zs[2, i]
@@ -442,20 +441,26 @@ def newton_tolerance(rtol):
 def difference_jacobian(rhs, t, x, args, f0, jac):
     """Forward-difference Jacobian d(rhs)/dx (nx, nx) at (t, x), given f0 = rhs(t, x), for a
     state x = (q, v, W, D): the last two columns (the work and dissipation integrals, which
-    nothing depends on) are zero without an evaluation. Inlined into a named caller."""
+    nothing depends on) are zero without an evaluation. Inlined into a named caller.
+
+    It allocates nothing (the Radau steps run without reference counting): each x_j is moved
+    in place and put back exactly, and d(rhs)/dx_j is evaluated into row j of ``jac``, which is
+    transposed at the end."""
     nx = x.size
-    probe = x.copy()
-    column = np.empty(nx)
     for j in range(nx - 2):
-        step = 1.5e-8 * max(1.0, abs(x[j]))
-        probe[j] = x[j] + step
-        rhs(t, probe, args, column)
+        x_j = x[j]
+        step = 1.5e-8 * max(1.0, abs(x_j))
+        x[j] = x_j + step
+        rhs(t, x, args, jac[j])
+        x[j] = x_j
         for i in range(nx):
-            jac[i, j] = (column[i] - f0[i]) / step
-        probe[j] = x[j]
+            jac[j, i] = (jac[j, i] - f0[i]) / step
     for i in range(nx):
-        jac[i, nx - 2] = 0.0
-        jac[i, nx - 1] = 0.0
+        jac[nx - 2, i] = 0.0
+        jac[nx - 1, i] = 0.0
+    for i in range(nx):       # row j held column j
+        for j in range(i + 1, nx):
+            jac[i, j], jac[j, i] = jac[j, i], jac[i, j]
 
 
 # what the driver's one right-hand-side evaluation is for
@@ -476,7 +481,17 @@ def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_
     ``rhs`` is called from one place (what it evaluates, f at the step's start, a stage or the
     error probe, is in ``what``), so that an inlined right-hand side is compiled once.
     """
-    x, stage, counters, t, t_end = begin_run(x0, t_out, x_out)
+    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
+    return radau5_steps(rhs, jacobian, args, t_out, rtol, atol, max_steps, h_max, x_out, ws, x,
+                        stage, counters, t)
+
+
+@njit(inline="always")
+def radau5_steps(rhs, jacobian, args, t_out, rtol, atol, max_steps, h_max, x_out, ws, x, stage,
+                 counters, t):
+    """The steps of :func:`radau5_loop`, in the arrays of :func:`flexarm.sim.dopri5.begin_run`
+    and the workspace: they allocate nothing (see :func:`flexarm.sim.dopri5.dopri5_steps`)."""
+    t_end = t_out[-1]
     f0, stage_f = ws[F0], ws[F]
     status = STATUS_OK
     h, need_jacobian = radau_resume(ws)

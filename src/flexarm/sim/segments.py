@@ -47,7 +47,7 @@ class Segments(NamedTuple):
 
 def progress_points(t_end: float) -> tuple:
     """The restart points between which progress is reported: t_end k / 40, k = 1..39."""
-    return tuple(np.linspace(0.0, t_end, PROGRESS_CHUNKS + 1)[1:-1])
+    return tuple(np.linspace(0.0, t_end, PROGRESS_CHUNKS + 1)[1:-1].tolist())
 
 
 def plan_segments(t_out: np.ndarray, breakpoints) -> Segments:
@@ -56,29 +56,23 @@ def plan_segments(t_out: np.ndarray, breakpoints) -> Segments:
     Cuts closer than 1e-12 (relative) to one another or to the ends are merged, so that no
     segment is a rounding error long. A segment's grid is its start, the output times inside
     and its end (an output time or not)."""
-    t0, t1 = t_out[0], t_out[-1]
+    t0, t1 = float(t_out[0]), float(t_out[-1])
     cuts = []
-    for b in sorted(breakpoints):
+    for b in sorted(map(float, breakpoints)):
         close = 1e-12 * max(1.0, abs(b))
         if t0 + close < b < t1 - close and (not cuts or b - cuts[-1] > close):
             cuts.append(b)
     edges = np.array([t0, *cuts, t1])
-    # output times inside segment s: t_out[first[s]:stop[s]], its end one of them or not
+    # the output times inside segment s: t_out[first[s]:stop[s]]; its end one of them, or
+    # ("between") a point of its own, inserted into the grid after them
     first = np.searchsorted(t_out, edges[:-1], "right")
     stop = np.searchsorted(t_out, edges[1:], "right")
-    inside = stop - first
-    between = ~((inside > 0) & (t_out[np.maximum(stop - 1, 0)] == edges[1:]))
-    offsets = np.concatenate([[0], np.cumsum(inside + between)]).astype(np.int64)
-    grids = np.empty(offsets[-1] + 1)
+    between = ~((stop > first) & (t_out[np.maximum(stop - 1, 0)] == edges[1:]))
+    offsets = np.concatenate([[0], stop - 1 + np.cumsum(between)]).astype(np.int64)
+    inserted_at = stop[between]
+    grids = np.insert(t_out, inserted_at, edges[1:][between])
     output = np.ones(grids.size, dtype=np.bool_)
-    grids[0] = t0
-    ends = offsets[1:][between]            # the segment ends between output times
-    grids[ends] = edges[1:][between]
-    output[ends] = False
-    # each output time t_out[j], j >= 1, at its segment's start + 1 + its rank inside
-    segment_of = np.repeat(np.arange(edges.size - 1), inside)
-    ranks = np.arange(first[0], stop[-1]) - first[segment_of]
-    grids[offsets[segment_of] + 1 + ranks] = t_out[first[0]: stop[-1]]
+    output[inserted_at + np.arange(inserted_at.size)] = False
     return Segments(grids, offsets, output)
 
 
@@ -130,6 +124,9 @@ class Outcome(NamedTuple):
     status: int
     reached: float            # where the integration stopped (the end, on status OK)
     beyond: tuple | None      # (time, link, ratio, row) of the first row past the deflection limit
+    wall_s: float             # the run's wall and CPU seconds, less a compile during it
+    cpu_s: float
+    jit_s: float              # that compile's wall seconds (Radau, first needed mid-run)
 
 
 def run_segments(integrate, args, x0: np.ndarray, t_out: np.ndarray, breakpoints, rtol, atol,
@@ -143,6 +140,9 @@ def run_segments(integrate, args, x0: np.ndarray, t_out: np.ndarray, breakpoints
     or None; ``progress(fraction)``: called between batches; ``hold(t, x)``: the digital
     controller, called at t_out[0] and at each tick, and ``torques_at(times, rows)`` its torques
     at a segment's rows (each batch is one segment when ``hold`` is given)."""
+    started, started_cpu = time.perf_counter(), time.process_time()
+    if progress is not None:
+        progress(0.0)
     t_end = float(t_out[-1])
     plan = plan_segments(t_out, tuple(breakpoints) + progress_points(t_end) + tuple(ticks))
     count = plan.offsets.size - 1
@@ -151,7 +151,6 @@ def run_segments(integrate, args, x0: np.ndarray, t_out: np.ndarray, breakpoints
     torques = []
     steps, status, reached, beyond, end = 0, STATUS_OK, float(t_out[0]), None, 1
     soft_steps, next_tick, x, first = FIRST_BATCH_STEPS, 0, x0, 0
-    started = time.perf_counter()
     while first < count:
         start = plan.grids[plan.offsets[first]]
         if hold is not None and (next_tick == 0 or (next_tick <= len(ticks) and abs(
@@ -187,7 +186,11 @@ def run_segments(integrate, args, x0: np.ndarray, t_out: np.ndarray, breakpoints
             status, reached = STATUS_WALL, float(plan.grids[plan.offsets[first]])
             break
         soft_steps = max(FIRST_BATCH_STEPS, int(steps * BATCH_S / max(elapsed, 1e-9)))
-    return Outcome(_output_rows(plan, rows, 0, end)[1], torques, steps, status, reached, beyond)
+    jit_s = getattr(integrate, "jit_s", 0.0)
+    wall = time.perf_counter() - started - jit_s
+    cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
+    return Outcome(_output_rows(plan, rows, 0, end)[1], torques, steps, status, reached, beyond,
+                   wall, cpu, jit_s)
 
 
 def _output_rows(plan: Segments, rows: np.ndarray, begin: int, end: int) -> tuple:

@@ -37,7 +37,7 @@ from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, S
                                 dopri5_carry)
 from flexarm.sim.results import Result
 from flexarm.sim.segments import STATUS_DIVERGED, STATUS_WALL, one_segment_at_a_time, run_segments
-from flexarm.sim.summary import deflection_ratios
+from flexarm.sim.summary import deflection_ratio_map, deflection_ratios
 from flexarm.sim.trajectory import MIN_DURATION, JointTrajectory
 
 __all__ = ["Controller", "simulate", "FEEDBACKS", "METHODS", "loop_args", "state_scales",
@@ -365,17 +365,11 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
         compile_radau_aside(args, x, rtol, atol_entries)
     check = _divergence_check(model, max_deflection, x)
     jit_s = _warm_up(COMPILED.get(method, integrate_arm), method, args, x, rtol, atol_entries)
-    started, started_cpu = time.perf_counter(), time.process_time()
     failures: list = []
     integrate = Switching() if method == "auto" else COMPILED.get(method) or _bdf_integrator(failures)
-    if progress is not None:
-        progress(0.0)
     run = run_segments(integrate, args, x, t_out, trajectory.breakpoints, rtol, atol_entries,
                        max_steps, integrator_carry(method, x.size), check, progress, max_wall_s,
                        **_digital_controller(callback, control_rate, t_end, model, args))
-    switched = getattr(integrate, "jit_s", 0.0)    # Radau compiled mid-run (method 'auto')
-    wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
-    cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
     x_all, steps, status, reached, beyond = run.rows, run.steps, run.status, run.reached, run.beyond
     t_all = t_out[: x_all.shape[0]]
     wait_for_post_processing_aside()
@@ -386,7 +380,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     # steps: accepted + rejected steps; for bdf, SciPy's right-hand-side evaluations
     # atol: the number given, or the entries of the default (state order q, v, W, D)
     atol_record = float(atol) if atol is not None else atol_entries.tolist()
-    result.meta.update(steps=int(steps), wall_s=wall, cpu_s=cpu, jit_s=jit_s, rtol=rtol, atol=atol_record,
+    result.meta.update(steps=int(steps), wall_s=run.wall_s, cpu_s=run.cpu_s, jit_s=jit_s + run.jit_s,
+                       rtol=rtol, atol=atol_record,
                        t_end=float(t_end), method=method, engine=engine,
                        method_changes=[list(c) for c in getattr(integrate, "changes", [(0.0, method)])],
                        controller=controller.name,
@@ -450,7 +445,7 @@ def _bdf_integrator(failures: list, rhs=arm_rhs, difference_jacobian=rhs_jacobia
 
         def jacobian(t, x):
             rhs(t, x, args, f0)
-            difference_jacobian(t, x, args, f0, jac)
+            difference_jacobian(t, x.copy(), args, f0, jac)   # (it moves x's entries in place)
             return jac
 
         solution = solve_ivp(fun, (grid[0], grid[-1]), x0, method="BDF", t_eval=grid, rtol=rtol,
@@ -605,26 +600,24 @@ def _check_mass_matrix(model: Model, q0: np.ndarray) -> None:
 
 
 def _divergence_check(model, limit, x0: np.ndarray):
-    """``check(times, rows)``: :func:`_first_beyond` of the rows, already run once (on x0, the
-    result unused) so that its compiled kernels load before the run's clock starts."""
+    """``check(times, rows)``: (time, link, ratio, row) of the first row where a link's tip
+    deflection passes ``limit`` link lengths, or None; already run once (on x0, the result
+    unused) so that what it loads is loaded before the run's clock starts."""
+    linear = deflection_ratio_map(model, x0.size)   # a product per row where the map is linear
+
     def check(times, rows):
-        return _first_beyond(model, times, rows, limit)
+        if limit is None or rows.shape[0] == 0:
+            return None
+        ratios = np.abs(rows @ linear if linear is not None
+                        else deflection_ratios(model, rows[:, : model.nq]))
+        over = np.flatnonzero(ratios.ravel() > limit)    # (a flat test: cheaper than any(axis=1))
+        if over.size == 0:
+            return None
+        row = int(over[0]) // ratios.shape[1]
+        link = int(np.argmax(ratios[row]))
+        return float(times[row]), link, float(ratios[row, link]), row
     check(np.zeros(1), x0[None, :])
     return check
-
-
-def _first_beyond(model: Model, times, rows, limit):
-    """(time, link, ratio, row) of the first row where a link's tip deflection passes ``limit``
-    link lengths, or None."""
-    if limit is None or rows.shape[0] == 0:
-        return None
-    ratios = np.abs(deflection_ratios(model, rows[:, : model.nq]))
-    over = np.flatnonzero(ratios.ravel() > limit)    # (a flat test: cheaper than any(axis=1))
-    if over.size == 0:
-        return None
-    row = int(over[0]) // ratios.shape[1]
-    link = int(np.argmax(ratios[row]))
-    return float(times[row]), link, float(ratios[row, link]), row
 
 
 def _status_message(model: Model, status: int, reached: float, x_all: np.ndarray,

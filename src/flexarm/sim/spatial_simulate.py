@@ -6,7 +6,6 @@ planar driver's.
 
 from __future__ import annotations
 
-import time
 from datetime import datetime, timezone
 
 import numpy as np
@@ -137,16 +136,10 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
     integrate = _integrator(method, failures)
     jit_s = planar._warm_up(COMPILED.get(method, integrate_spatial), method, args, x, rtol,
                             atol_entries, spatial_torques_along)
-    started, started_cpu = time.perf_counter(), time.process_time()
-    if progress is not None:
-        progress(0.0)
     run = run_segments(integrate, args, x, t_out, trajectory.breakpoints, rtol, atol_entries,
                        max_steps, planar.integrator_carry(method, x.size), check, progress,
                        max_wall_s, **planar._digital_controller(
                            callback, control_rate, t_end, model, args, spatial_torques_along))
-    switched = getattr(integrate, "jit_s", 0.0)
-    wall, jit_s = time.perf_counter() - started - switched, jit_s + switched
-    cpu = time.process_time() - started_cpu - getattr(integrate, "jit_cpu_s", 0.0)
     x_all, steps, status, reached, beyond = run.rows, run.steps, run.status, run.reached, run.beyond
     t_all = t_out[: x_all.shape[0]]
     torques = np.concatenate(run.torques) if callback is not None else _torques(t_all, x_all, args, n)
@@ -154,7 +147,7 @@ def simulate_spatial(model: SpatialModel, trajectory: JointTrajectory | None = N
                                      max_deflection, max_wall_s)
     result = _result(model, t_all, x_all, torques, message)
     result.meta.update(
-        steps=int(steps), wall_s=wall, cpu_s=cpu, jit_s=jit_s, rtol=rtol,
+        steps=int(steps), wall_s=run.wall_s, cpu_s=run.cpu_s, jit_s=jit_s + run.jit_s, rtol=rtol,
         atol=float(atol) if atol is not None else atol_entries.tolist(), t_end=float(t_end),
         method=method, engine=engine, space="spatial",
         method_changes=[list(c) for c in getattr(integrate, "changes", [(0.0, method)])],

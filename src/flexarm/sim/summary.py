@@ -70,6 +70,17 @@ def deflection_ratios(model, q) -> np.ndarray:
     return tip_deflections(model, np.atleast_2d(q)) / lengths
 
 
+def deflection_ratio_map(model, nx: int) -> np.ndarray | None:
+    """(nx, n) R such that :func:`deflection_ratios` of a state row x (nx,), q its first nq
+    entries, is x @ R, where that map is linear (planar links of one body each: w_i(l_i) =
+    phi_i(l_i) . q_e,i); None where it is not (segmented links, spatial arms)."""
+    if isinstance(model, SpatialModel) or any(len(group) > 1 for group in model.link_bodies):
+        return None
+    ratios = np.zeros((nx, model.n_links))
+    ratios[: model.nq] = deflection_ratios(model, np.eye(model.nq))
+    return ratios
+
+
 def link_deflection_ratios(model, result) -> list:
     """max over the run of |w_i(l_i)| / l_i for each link (see :func:`deflection_ratios`)."""
     return np.max(np.abs(deflection_ratios(model, result.q)), axis=0).tolist()
