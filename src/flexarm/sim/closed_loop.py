@@ -20,9 +20,9 @@ to the arm (the base's wrench times its velocity) is added to the integrated wor
 E(t) - E(0) = W - D still closes (docs/dynamics.md section 13). Like the engine, this is picked
 by the field's type when Numba compiles: on a fixed base (None) both compile to nothing.
 
-``dopri5_steps_arm`` and ``radau_steps_arm`` name ``arm_rhs`` and inline the one step loop of
-:mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau`, so each is cached on disk, and run it
-without reference counting in the arrays that ``dopri5_segment`` / ``radau_segment`` allocate;
+``dopri5_segment`` and ``radau_segment`` name ``arm_rhs`` and inline the one driver loop of
+:mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau` (in a workspace the run allocates once,
+without reference counting), so each is cached on disk;
 ``integrate_arm`` and ``integrate_arm_radau``, the entry points, run a batch of segments of them
 (:mod:`flexarm.sim.segments`).
 
@@ -70,7 +70,7 @@ from flexarm.engine.tips import end_effector_from_positions, link_tips, rigid_ti
 from flexarm import jit
 from flexarm.jit import njit, njit_borrowing, overload
 from flexarm.sim import radau
-from flexarm.sim.dopri5 import begin_run, dopri5_begin, dopri5_steps
+from flexarm.sim.dopri5 import dopri5_in
 from flexarm.sim.prescribed import solve_with_prescribed
 from flexarm.sim.segments import over_segments
 from flexarm.sim.trajectory import evaluate_reference
@@ -581,39 +581,22 @@ def torques_along(t_out, x_out, args, torques):
 # ---------------------------------------------------------------------------------------------
 # the integrators, one driver loop each, named for arm_rhs so that Numba caches them
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
-def dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """Dormand-Prince 5(4) on ``arm_rhs`` over one segment
-    (:func:`flexarm.sim.dopri5.dopri5_loop`): the arrays here, the steps in
-    :func:`dopri5_steps_arm`."""
-    k, x, stage, counters, t = dopri5_begin(x0, t_out, x_out)
-    return dopri5_steps_arm(args, t_out, rtol, atol, max_steps, x_out, carry, k, x, stage,
-                            counters, t)
+@njit_borrowing(cache=True)
+def dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """Dormand-Prince 5(4) on ``arm_rhs`` over one segment, in the arrays of a
+    :func:`flexarm.sim.dopri5.dopri5_workspace` (:func:`flexarm.sim.dopri5.dopri5_in`), without
+    reference counting: an atomic count per array view (the stage rows) was 1-2 % of a step on
+    Damaren's arm under mu-tip, more under Radau (below)."""
+    return dopri5_in(arm_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
 @njit_borrowing(cache=True)
-def dopri5_steps_arm(args, t_out, rtol, atol, max_steps, x_out, carry, k, x, stage, counters, t):
-    """:func:`flexarm.sim.dopri5.dopri5_steps` on ``arm_rhs``, without reference counting: an
-    atomic count per array view (the stage rows, the output rows) was about 5 % of a step on
-    Damaren's arm under mu-tip (7.9 against 7.5 ms for 1,053 steps)."""
-    return dopri5_steps(arm_rhs, args, t_out, rtol, atol, max_steps, np.inf, x_out, carry, k, x,
-                        stage, counters, t)
-
-
-@njit(cache=True)
 def radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` over one segment
-    (:func:`flexarm.sim.radau.radau5_loop`): the arrays here, the steps in
-    :func:`radau_steps_arm`."""
-    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
-    return radau_steps_arm(args, t_out, rtol, atol, max_steps, x_out, ws, x, stage, counters, t)
-
-
-@njit_borrowing(cache=True)
-def radau_steps_arm(args, t_out, rtol, atol, max_steps, x_out, ws, x, stage, counters, t):
-    """:func:`flexarm.sim.radau.radau5_steps` on ``arm_rhs``, without reference counting."""
-    return radau.radau5_steps(arm_rhs, rhs_jacobian, args, t_out, rtol, atol, max_steps, np.inf,
-                              x_out, ws, x, stage, counters, t)
+    (:func:`flexarm.sim.radau.radau5_in`), without reference counting: 5-9 % of the 10 s L
+    shape's solver time."""
+    return radau.radau5_in(arm_rhs, rhs_jacobian, args, x0, t_out, rtol, atol, max_steps, np.inf,
+                           x_out, ws)
 
 
 @njit(cache=True, native=True)

@@ -10,7 +10,8 @@ import numpy as np
 from flexarm import jit
 from flexarm.jit import njit, overload
 
-__all__ = ["dopri5_loop", "dopri5_begin", "dopri5_steps", "dopri5_carry", "stage_state", "advance", "first_step", "begin_run",
+__all__ = ["dopri5_loop", "dopri5_in", "dopri5_steps", "dopri5_carry", "dopri5_workspace",
+           "restart", "stage_state", "advance", "first_step", "begin_run",
            "should_stop", "step_too_small", "tolerance_at", "STAGE_C", "STATUS_OK",
            "STATUS_NONFINITE", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL", "STATUS_STIFF"]
 
@@ -64,6 +65,17 @@ def _tolerance_at(atol, i):
 def dopri5_carry(detect_stiffness: bool = False) -> np.ndarray:
     """A fresh carry for :func:`dopri5_loop`: no proposed step, the stiffness test on or off."""
     return np.array([0.0, 1.0 if detect_stiffness else 0.0, 0.0, 0.0])
+
+
+# the workspace of dopri5_in: the carry, the stages k, the state, the stage state, the counters
+WS_CARRY, WS_K, WS_X, WS_STAGE, WS_COUNTERS = range(5)
+
+
+def dopri5_workspace(nx: int, detect_stiffness: bool = False) -> tuple:
+    """A fresh workspace for :func:`dopri5_in` (plain NumPy: a run loads no compiled function
+    to allocate it): a :func:`dopri5_carry` and the arrays the steps work in."""
+    return (dopri5_carry(detect_stiffness), np.zeros((7, nx)), np.zeros(nx), np.zeros(nx),
+            np.zeros(3, np.int64))
 
 
 @njit(cache=True)
@@ -217,11 +229,20 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
 def begin_run(x0, t_out, x_out):
     """What every driver loop starts from: (x, stage, counters, t, t_end), with the first
     output row written. counters = [written, accepted, rejected]."""
+    x, counters = np.empty(x0.size), np.empty(3, dtype=np.int64)
+    t = restart(x0, t_out, x_out, x, counters)
+    return x, np.empty(x0.size), counters, t, t_out[-1]
+
+
+@njit(cache=True)
+def restart(x0, t_out, x_out, x, counters):
+    """:func:`begin_run` in given arrays: x = x0, the first output row, counters = [1, 0, 0];
+    returns t_out[0]."""
     for i in range(x0.size):
         x_out[0, i] = x0[i]
-    counters = np.zeros(3, dtype=np.int64)
-    counters[0] = 1
-    return x0.copy(), np.empty(x0.size), counters, t_out[0], t_out[-1]
+        x[i] = x0[i]
+    counters[0], counters[1], counters[2] = 1, 0, 0
+    return t_out[0]
 
 
 @njit(cache=True)
@@ -278,25 +299,26 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     n_accepted, n_rejected : step counts
     t_reached : time of the last accepted step
     """
-    k, x, stage, counters, t = dopri5_begin(x0, t_out, x_out)
-    return dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry, k, x, stage,
-                        counters, t)
-
-
-@njit(cache=True)
-def dopri5_begin(x0, t_out, x_out):
-    """The arrays a Dormand-Prince run works in, (k (7, nx), x, stage, counters, t), with the
-    first output row written (:func:`begin_run`)."""
     x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
-    return np.empty((7, x0.size)), x, stage, counters, t
+    return dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry,
+                        np.empty((7, x0.size)), x, stage, counters, t)
+
+
+@njit(inline="always")
+def dopri5_in(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, ws):
+    """:func:`dopri5_loop` in the arrays of a :func:`dopri5_workspace` ``ws`` (its carry
+    the loop's): it allocates nothing, so that a caller compiled without reference counting
+    (:func:`flexarm.jit.njit_borrowing`) runs it without an atomic count per array view."""
+    t = restart(x0, t_out, x_out, ws[WS_X], ws[WS_COUNTERS])
+    return dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, ws[WS_CARRY],
+                        ws[WS_K], ws[WS_X], ws[WS_STAGE], ws[WS_COUNTERS], t)
 
 
 @njit(inline="always")
 def dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry, k, x, stage,
                  counters, t):
-    """The steps of :func:`dopri5_loop`, in the arrays of :func:`dopri5_begin`: they allocate
-    nothing, so that a caller compiled without reference counting
-    (:func:`flexarm.jit.njit_borrowing`) runs them without an atomic count per array view."""
+    """The steps of :func:`dopri5_loop` and :func:`dopri5_in`, from (t, x) in the arrays
+    given."""
     t_end = t_out[-1]
     detect = carry.size > CARRY_DETECT and carry[CARRY_DETECT] > 0.0
     status = STATUS_OK

@@ -27,9 +27,10 @@ import numpy as np
 from flexarm.jit import njit
 
 from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMALL, _all_finite,
-                                begin_run, first_step, should_stop, step_too_small, tolerance_at)
+                                begin_run, first_step, restart, should_stop, step_too_small,
+                                tolerance_at)
 
-__all__ = ["radau5_loop", "radau5_steps", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
+__all__ = ["radau5_loop", "radau5_in", "radau5_steps", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
            "NODES", "NEWTON_CONTINUE", "NEWTON_CONVERGED", "NEWTON_FAILED"]
 
@@ -155,7 +156,7 @@ def lu_solve(a, pivots, b):
 # ---------------------------------------------------------------------------------------------
 # workspace slots
 Z, W, F, F0, JAC, LU_REAL, PIV_REAL, LU_COMPLEX, PIV_COMPLEX, DENSE_Q, SCALE, ERR, RHS_COMPLEX, \
-    FLOATS, INTS = range(15)
+    FLOATS, INTS, X_STATE, X_STAGE, COUNTERS = range(18)
 # FLOATS: h of the current LU (0: none), previous accepted h, previous error, Newton rate
 # theta, previous Newton increment norm, h of the dense polynomial, theta / (1 - theta), the
 # step to resume with (0: none), the step before it was clipped to an end
@@ -175,7 +176,8 @@ def radau_workspace(nx: int) -> tuple:
             np.zeros((nx, nx)), np.zeros((nx, nx)), np.zeros(nx, np.int64),
             np.zeros((nx, nx), np.complex128), np.zeros(nx, np.int64), np.zeros((3, nx)),
             np.zeros(nx), np.zeros(nx), np.zeros(nx, np.complex128),
-            np.array([0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0, 0.0, 0.0]), np.zeros(11, np.int64))
+            np.array([0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0, 0.0, 0.0]), np.zeros(11, np.int64),
+            np.zeros(nx), np.zeros(nx), np.zeros(3, np.int64))
 
 
 @njit(cache=True)
@@ -487,10 +489,19 @@ def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_
 
 
 @njit(inline="always")
+def radau5_in(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, ws):
+    """:func:`radau5_loop` in the workspace's own state arrays: it allocates nothing (see
+    :func:`flexarm.sim.dopri5.dopri5_in`)."""
+    t = restart(x0, t_out, x_out, ws[X_STATE], ws[COUNTERS])
+    return radau5_steps(rhs, jacobian, args, t_out, rtol, atol, max_steps, h_max, x_out, ws,
+                        ws[X_STATE], ws[X_STAGE], ws[COUNTERS], t)
+
+
+@njit(inline="always")
 def radau5_steps(rhs, jacobian, args, t_out, rtol, atol, max_steps, h_max, x_out, ws, x, stage,
                  counters, t):
-    """The steps of :func:`radau5_loop`, in the arrays of :func:`flexarm.sim.dopri5.begin_run`
-    and the workspace: they allocate nothing (see :func:`flexarm.sim.dopri5.dopri5_steps`)."""
+    """The steps of :func:`radau5_loop` and :func:`radau5_in`, from (t, x) in the arrays
+    given."""
     t_end = t_out[-1]
     f0, stage_f = ws[F0], ws[F]
     status = STATUS_OK

@@ -34,7 +34,7 @@ from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm
                                      make_scratch, rhs_jacobian, torques_along)
 from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
 from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, STATUS_STIFF,
-                                dopri5_carry)
+                                dopri5_workspace)
 from flexarm.sim.results import Result
 from flexarm.sim.segments import STATUS_DIVERGED, STATUS_WALL, one_segment_at_a_time, run_segments
 from flexarm.sim.summary import deflection_ratio_map, deflection_ratios
@@ -80,9 +80,11 @@ def default_atol(model: Model, rtol: float) -> np.ndarray:
 
 
 def integrator_carry(method: str, nx: int):
-    """What one segment's integrator hands the next: the proposed step (dopri5, and a placeholder
-    for SciPy's bdf) or the whole Radau workspace."""
-    return radau.radau_workspace(nx) if method == "radau" else np.zeros(1)
+    """What one segment's integrator hands the next, and works in: the Dormand-Prince or the
+    Radau workspace (a placeholder for SciPy's bdf)."""
+    if method == "bdf":
+        return np.zeros(1)
+    return radau.radau_workspace(nx) if method == "radau" else dopri5_workspace(nx)
 
 
 class Switching:
@@ -99,7 +101,7 @@ class Switching:
         self.changes: list = []
         self.jit_s = self.jit_cpu_s = 0.0
         self.workspace = None
-        self.method, self.carry = "dopri5", dopri5_carry(detect_stiffness=True)
+        self.method, self.carry = "dopri5", None     # a workspace of the run's size, on call
         self.changes.append((0.0, "dopri5"))
 
     def _start_radau(self, args, x, t: float, rtol, atol) -> None:
@@ -114,6 +116,8 @@ class Switching:
 
     def __call__(self, args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
                  rows, _carry, counts):
+        if self.carry is None:
+            self.carry = dopri5_workspace(x0.size, detect_stiffness=True)
         if self.method == "radau":
             return self.radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps,
                               soft_steps, rows, self.workspace, counts)

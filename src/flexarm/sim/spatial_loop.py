@@ -50,7 +50,7 @@ from flexarm.engine.spatial_rnea import spatial_mass_matrix_kernel, spatial_rnea
 from flexarm.jit import njit, njit_borrowing
 from flexarm.sim import radau
 from flexarm.sim.closed_loop import JOINT_PD, MU_TIP, ReferenceArgs, _reference_and_table
-from flexarm.sim.dopri5 import begin_run, dopri5_begin, dopri5_steps
+from flexarm.sim.dopri5 import dopri5_in
 from flexarm.sim.prescribed import solve_with_prescribed
 from flexarm.sim.segments import over_segments
 
@@ -393,35 +393,19 @@ def spatial_rhs_jacobian(t, x, args, f0, jac):
     radau.difference_jacobian(spatial_rhs, t, x, args, f0, jac)
 
 
-@njit(cache=True)
-def spatial_dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, carry):
-    """Dormand-Prince 5(4) on ``spatial_rhs`` over one segment
-    (:func:`flexarm.sim.dopri5.dopri5_loop`; the steps without reference counting, as
-    :func:`flexarm.sim.closed_loop.dopri5_segment`)."""
-    k, x, stage, counters, t = dopri5_begin(x0, t_out, x_out)
-    return spatial_dopri5_steps(args, t_out, rtol, atol, max_steps, x_out, carry, k, x, stage,
-                                counters, t)
+@njit_borrowing(cache=True)
+def spatial_dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
+    """Dormand-Prince 5(4) on ``spatial_rhs`` over one segment, as
+    :func:`flexarm.sim.closed_loop.dopri5_segment`."""
+    return dopri5_in(spatial_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
 @njit_borrowing(cache=True)
-def spatial_dopri5_steps(args, t_out, rtol, atol, max_steps, x_out, carry, k, x, stage, counters,
-                         t):
-    return dopri5_steps(spatial_rhs, args, t_out, rtol, atol, max_steps, np.inf, x_out, carry, k,
-                        x, stage, counters, t)
-
-
-@njit(cache=True)
 def spatial_radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
-    """Radau IIA(5) on ``spatial_rhs`` over one segment (:func:`flexarm.sim.radau.radau5_loop`;
-    the steps without reference counting)."""
-    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
-    return spatial_radau_steps(args, t_out, rtol, atol, max_steps, x_out, ws, x, stage, counters, t)
-
-
-@njit_borrowing(cache=True)
-def spatial_radau_steps(args, t_out, rtol, atol, max_steps, x_out, ws, x, stage, counters, t):
-    return radau.radau5_steps(spatial_rhs, spatial_rhs_jacobian, args, t_out, rtol, atol,
-                              max_steps, np.inf, x_out, ws, x, stage, counters, t)
+    """Radau IIA(5) on ``spatial_rhs`` over one segment, as
+    :func:`flexarm.sim.closed_loop.radau_segment`."""
+    return radau.radau5_in(spatial_rhs, spatial_rhs_jacobian, args, x0, t_out, rtol, atol,
+                           max_steps, np.inf, x_out, ws)
 
 
 @njit(cache=True, native=True)
