@@ -117,10 +117,9 @@ def run() -> None:
     simulate`` that is about 0.25 s of CPU (Numba's and LLVM's objects), a quarter of the whole
     process. The exit handlers still run and the output is flushed; with threads other than this
     one still running (their shutdown is Python's to order), it exits the ordinary way."""
-    import threading
-
     status = main()
-    if threading.active_count() > 1:
+    threading = sys.modules.get("threading")   # not imported: no thread was started through it
+    if threading is not None and threading.active_count() > 1:
         sys.exit(status)
     import atexit
 

@@ -80,10 +80,9 @@ def default_atol(model: Model, rtol: float) -> np.ndarray:
 
 
 def integrator_carry(method: str, nx: int):
-    """What one segment's integrator hands the next, and works in: the Dormand-Prince or the
-    Radau workspace (a placeholder for SciPy's bdf)."""
-    if method == "bdf":
-        return np.zeros(1)
+    """What one segment's integrator hands the next, and works in: the Radau or the
+    Dormand-Prince workspace (SciPy's bdf ignores it; its warm-up compiles Dormand-Prince's
+    kernel, as the one that holds the right-hand side)."""
     return radau.radau_workspace(nx) if method == "radau" else dopri5_workspace(nx)
 
 
