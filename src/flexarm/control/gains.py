@@ -212,20 +212,32 @@ def mu_tip_closed_loop_growth(model: Model, theta, Kp, Kd, mu: float) -> float:
         x' = (A - B J_theta^T [K_p C_mu, K_d C_mu]) x,   C_mu = [J_theta, mu J_e]
 
     (Damaren eq. 39 with rho_mu = rigid tip + mu x elastic tip displacement). Negative: stable."""
+    return mu_tip_growth(model, theta, Kp, Kd)(mu)
+
+
+def mu_tip_growth(model: Model, theta, Kp, Kd):
+    """``growth(mu)``: :func:`mu_tip_closed_loop_growth` for any mu, from one linearisation (only
+    the output C_mu depends on mu: its columns are the end effector's, the elastic ones times
+    mu)."""
     from flexarm.linear.state_space import linearize
 
-    lin = linearize(model, theta, outputs=("mu_tip",), mu=mu)
-    J_theta = lin.C_q[:, : model.n_links]
-    feedback = np.hstack([np.asarray(Kp) @ lin.C_q, np.asarray(Kd) @ lin.C_q])
-    return float(np.max(np.linalg.eigvals(lin.A - lin.B @ J_theta.T @ feedback).real))
+    lin = linearize(model, theta, outputs=("end_effector",))
+    n = model.n_links
+    J_theta, J_e = lin.C_q[:, :n], lin.C_q[:, n:]
+    Kp, Kd = np.asarray(Kp), np.asarray(Kd)
+
+    def growth(mu: float) -> float:
+        C_mu = np.hstack([J_theta, mu * J_e])
+        feedback = np.hstack([Kp @ C_mu, Kd @ C_mu])
+        return float(np.max(np.linalg.eigvals(lin.A - lin.B @ J_theta.T @ feedback).real))
+    return growth
 
 
 def default_mu(model: Model, theta, Kp, Kd) -> tuple[float, str]:
     """(mu, rule): the mu of ``MU_CANDIDATES`` whose linearised mu-tip loop with gains (Kp, Kd) at
     theta decays fastest (:func:`mu_tip_closed_loop_growth` least; :func:`fastest_decaying_mu`).
     On Damaren's arm that is his 0.96."""
-    theta = _theta(model, theta)
-    return fastest_decaying_mu(lambda mu: mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu))
+    return fastest_decaying_mu(mu_tip_growth(model, _theta(model, theta), Kp, Kd))
 
 
 def fastest_decaying_mu(growth) -> tuple[float, str]:

@@ -204,30 +204,42 @@ def spatial_mu_tip_closed_loop_growth(model: SpatialModel, theta, Kp, Kd, mu: fl
     tip's position, or pose for 6 x 6 gains, per joint and per elastic coordinate), K_t the
     elastic and gravity stiffness, B the joint rows
     (:func:`flexarm.control.mu_tip_closed_loop_growth`)."""
-    return float(np.max(np.linalg.eigvals(spatial_mu_tip_closed_loop(model, theta, Kp, Kd, mu)).real))
+    return _largest_real_part(spatial_mu_tip_closed_loop(model, theta, Kp, Kd, mu))
 
 
 def spatial_mu_tip_closed_loop(model: SpatialModel, theta, Kp, Kd, mu: float) -> np.ndarray:
     """A (2 nq, 2 nq) of the mu-tip loop linearised about (theta, 0), state (x, x')
     (:func:`spatial_mu_tip_closed_loop_growth`)."""
+    return _spatial_mu_tip_loops(model, theta, Kp, Kd)(mu)
+
+
+def _spatial_mu_tip_loops(model: SpatialModel, theta, Kp, Kd):
+    """``loop(mu)``: :func:`spatial_mu_tip_closed_loop` for any mu, from one linearisation."""
     n, nq = model.n_links, model.nq
     q = _undeformed(model, theta)
     data = make_spatial_data(model)
     M, K = spatial_mass_matrix(model, data, q), spatial_stiffness_matrix(model, q, data)[0]
     J, J_e = spatial_task_jacobians(model, q, gains_task(Kp), data)
-    C = np.hstack([J, mu * J_e])
-    feedback_p, feedback_d = np.zeros((nq, nq)), np.zeros((nq, nq))
-    feedback_p[:n], feedback_d[:n] = J.T @ np.asarray(Kp) @ C, J.T @ np.asarray(Kd) @ C
-    Minv = np.linalg.inv(M)
-    return np.block([[np.zeros((nq, nq)), np.eye(nq)],
-                     [-Minv @ (K + feedback_p), -Minv @ (model.D + feedback_d)]])
+    Kp, Kd, Minv = np.asarray(Kp), np.asarray(Kd), np.linalg.inv(M)
+
+    def loop(mu: float) -> np.ndarray:
+        C = np.hstack([J, mu * J_e])
+        feedback_p, feedback_d = np.zeros((nq, nq)), np.zeros((nq, nq))
+        feedback_p[:n], feedback_d[:n] = J.T @ Kp @ C, J.T @ Kd @ C
+        return np.block([[np.zeros((nq, nq)), np.eye(nq)],
+                         [-Minv @ (K + feedback_p), -Minv @ (model.D + feedback_d)]])
+    return loop
+
+
+def _largest_real_part(A: np.ndarray) -> float:
+    return float(np.max(np.linalg.eigvals(A).real))
 
 
 def default_spatial_mu(model: SpatialModel, theta, Kp, Kd) -> tuple[float, str]:
     """(mu, rule): the candidate whose linearised loop decays fastest
     (:func:`flexarm.control.gains.fastest_decaying_mu`, the planar default's rule)."""
-    return fastest_decaying_mu(
-        lambda mu: spatial_mu_tip_closed_loop_growth(model, theta, Kp, Kd, mu))
+    loops = _spatial_mu_tip_loops(model, theta, Kp, Kd)    # one linearisation for every mu
+    return fastest_decaying_mu(lambda mu: _largest_real_part(loops(mu)))
 
 
 def spatial_inverse_kinematics(model: SpatialModel, point, theta0, tol: float = 1e-12,
