@@ -21,8 +21,7 @@ E(t) - E(0) = W - D still closes (docs/dynamics.md section 13). Like the engine,
 by the field's type when Numba compiles: on a fixed base (None) both compile to nothing.
 
 ``dopri5_segment`` and ``radau_segment`` name ``arm_rhs`` and inline the one driver loop of
-:mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau` (in a workspace the run allocates once,
-without reference counting), so each is cached on disk;
+:mod:`flexarm.sim.dopri5` / :mod:`flexarm.sim.radau` (in a workspace the run allocates once);
 ``integrate_arm`` and ``integrate_arm_radau``, the entry points, run a batch of segments of them
 (:mod:`flexarm.sim.segments`).
 
@@ -581,25 +580,27 @@ def torques_along(t_out, x_out, args, torques):
 # ---------------------------------------------------------------------------------------------
 # the integrators, one driver loop each, named for arm_rhs so that Numba caches them
 # ---------------------------------------------------------------------------------------------
-@njit_borrowing(cache=True)
+@njit(inline="always")
 def dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Dormand-Prince 5(4) on ``arm_rhs`` over one segment, in the arrays of a
-    :func:`flexarm.sim.dopri5.dopri5_workspace` (:func:`flexarm.sim.dopri5.dopri5_in`), without
-    reference counting: an atomic count per array view (the stage rows) was 1-2 % of a step on
-    Damaren's arm under mu-tip, more under Radau (below)."""
+    :func:`flexarm.sim.dopri5.dopri5_workspace` (:func:`flexarm.sim.dopri5.dopri5_in`); inlined
+    into :func:`integrate_arm`, which runs without reference counting: an atomic count per
+    array view (the stage rows) was 1-3 % of a step on Damaren's arm under mu-tip, 5-9 % under
+    Radau. (Inlined, not a compiled layer of its own: that layer cost 1.7 s of a first run's
+    compiling.)"""
     return dopri5_in(arm_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
-@njit_borrowing(cache=True)
+@njit(inline="always")
 def radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Radau IIA(5) on ``arm_rhs`` and ``rhs_jacobian`` over one segment
-    (:func:`flexarm.sim.radau.radau5_in`), without reference counting: 5-9 % of the 10 s L
-    shape's solver time."""
+    (:func:`flexarm.sim.radau.radau5_in`), inlined into :func:`integrate_arm_radau`, as
+    :func:`dopri5_segment`."""
     return radau.radau5_in(arm_rhs, rhs_jacobian, args, x0, t_out, rtol, atol, max_steps, np.inf,
                            x_out, ws)
 
 
-@njit(cache=True, native=True)
+@njit_borrowing(cache=True, native=True)
 def integrate_arm(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps, rows,
                   carry, counts):
     """Dormand-Prince 5(4) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
@@ -607,7 +608,7 @@ def integrate_arm(args, x0, grids, offsets, first, last, rtol, atol, max_steps, 
                          max_steps, soft_steps, rows, carry, counts)
 
 
-@njit(cache=True, native=True)
+@njit_borrowing(cache=True, native=True)
 def integrate_arm_radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
                         rows, ws, counts):
     """Radau IIA(5) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""

@@ -393,14 +393,14 @@ def spatial_rhs_jacobian(t, x, args, f0, jac):
     radau.difference_jacobian(spatial_rhs, t, x, args, f0, jac)
 
 
-@njit_borrowing(cache=True)
+@njit(inline="always")
 def spatial_dopri5_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Dormand-Prince 5(4) on ``spatial_rhs`` over one segment, as
     :func:`flexarm.sim.closed_loop.dopri5_segment`."""
     return dopri5_in(spatial_rhs, args, x0, t_out, rtol, atol, max_steps, np.inf, x_out, ws)
 
 
-@njit_borrowing(cache=True)
+@njit(inline="always")
 def spatial_radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
     """Radau IIA(5) on ``spatial_rhs`` over one segment, as
     :func:`flexarm.sim.closed_loop.radau_segment`."""
@@ -408,7 +408,7 @@ def spatial_radau_segment(args, x0, t_out, rtol, atol, max_steps, x_out, ws):
                            max_steps, np.inf, x_out, ws)
 
 
-@njit(cache=True, native=True)
+@njit_borrowing(cache=True, native=True)
 def integrate_spatial(args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
                       rows, carry, counts):
     """Dormand-Prince 5(4) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
@@ -416,7 +416,7 @@ def integrate_spatial(args, x0, grids, offsets, first, last, rtol, atol, max_ste
                          atol, max_steps, soft_steps, rows, carry, counts)
 
 
-@njit(cache=True, native=True)
+@njit_borrowing(cache=True, native=True)
 def integrate_spatial_radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps,
                             soft_steps, rows, ws, counts):
     """Radau IIA(5) over a batch of segments (:func:`flexarm.sim.segments.over_segments`)."""
