@@ -81,9 +81,12 @@ def default_atol(model: Model, rtol: float) -> np.ndarray:
 
 def integrator_carry(method: str, nx: int):
     """What one segment's integrator hands the next, and works in: the Radau or the
-    Dormand-Prince workspace (SciPy's bdf ignores it; its warm-up compiles Dormand-Prince's
-    kernel, as the one that holds the right-hand side)."""
-    return radau.radau_workspace(nx) if method == "radau" else dopri5_workspace(nx)
+    Dormand-Prince workspace, the latter with the stiffness test on for 'auto' (SciPy's bdf
+    ignores it; its warm-up compiles Dormand-Prince's kernel, as the one that holds the
+    right-hand side)."""
+    if method == "radau":
+        return radau.radau_workspace(nx)
+    return dopri5_workspace(nx, detect_stiffness=method == "auto")
 
 
 class Switching:
@@ -100,7 +103,7 @@ class Switching:
         self.changes: list = []
         self.jit_s = self.jit_cpu_s = 0.0
         self.workspace = None
-        self.method, self.carry = "dopri5", None     # a workspace of the run's size, on call
+        self.method = "dopri5"
         self.changes.append((0.0, "dopri5"))
 
     def _start_radau(self, args, x, t: float, rtol, atol) -> None:
@@ -114,14 +117,14 @@ class Switching:
         self.changes.append((float(t), "radau"))
 
     def __call__(self, args, x0, grids, offsets, first, last, rtol, atol, max_steps, soft_steps,
-                 rows, _carry, counts):
-        if self.carry is None:
-            self.carry = dopri5_workspace(x0.size, detect_stiffness=True)
+                 rows, carry, counts):
+        """``carry``: Dormand-Prince's workspace, with the stiffness test on
+        (:func:`integrator_carry` of 'auto'); Radau's is made when the test fires."""
         if self.method == "radau":
             return self.radau(args, x0, grids, offsets, first, last, rtol, atol, max_steps,
                               soft_steps, rows, self.workspace, counts)
         status, stopped, reached = self.dopri5(args, x0, grids, offsets, first, last, rtol, atol,
-                                               max_steps, soft_steps, rows, self.carry, counts)
+                                               max_steps, soft_steps, rows, carry, counts)
         if status != STATUS_STIFF:
             return status, stopped, reached
         # the segment again, by Radau: DP5's steps at its stability bound leave the stiff
