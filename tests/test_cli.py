@@ -6,6 +6,7 @@ import contextlib
 import io
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -91,6 +92,26 @@ def test_check_a_chain_with_a_prismatic_joint_and_a_flexible_base():
     gantry = json.loads(run_ok("check", "gantry_beam", "--json"))
     assert gantry["links"][0]["joint"] == "prismatic"
     assert gantry["moving_mass_kg"] == pytest.approx(gantry["links"][0]["mass"] + 6.0 + 0.5)
+
+
+def test_check_a_spatial_arm_reports_its_spatial_keys_and_those_of_its_base():
+    # the numbers are the file's own (tests/data/spatial_slider_mast.toml)
+    path = str(Path(__file__).parent / "data" / "spatial_slider_mast.toml")
+    data = json.loads(run_ok("check", path, "--json"))
+    assert data["space"] == "spatial"
+    base, arm, slide = data["base"]["spatial"], data["links"][0]["spatial"], data["links"][1]["spatial"]
+    assert "axis" not in base and base["mount_rpy"] == pytest.approx([0.0, -math.pi / 2, 0.0])
+    assert (base["EI_y"], base["GJ"], base["polar_mass"]) == (4000.0, 3000.0, 0.002)
+    assert (base["modes_out_of_plane"], base["torsion_modes"]) == (1, 1)
+    assert arm["axis"] == [0.0, 0.0, 1.0] and (arm["EI_y"], arm["GJ"]) == (600.0, 200.0)
+    assert slide["axis"] == [1.0, 0.0, 0.0]     # a slide's default: the link's own x axis
+    # q: 2 joints + base 1/1/1 + link 1 1/1/1 + link 2 1/1/0
+    assert data["nq"] == 2 + 3 + 3 + 2
+    text = run_ok("check", path)
+    assert "  base  -      0 -1.5708 0              4000        3000           0.002  1/1/1" in text
+    assert ("flexible base: length 0.6 m, EI 4000 N m^2, mass 2 kg, clamped-free modes y/z/t 1/1/1, "
+            "mount rpy 0 -1.5708 0 rad, tip body 0.5 kg / 0.002 kg m^2") in text
+    assert json.loads(run_ok("check", "damaren1998", "--json"))["links"][0]["spatial"] is None
 
 
 def test_check_user_file(tmp_path):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from flexarm.arm.examples import load_example
-from flexarm.arm.spec import ArmSpec, Link, SpatialLink
+from flexarm.arm.spec import ArmSpec, Link, SpatialLink, load_arm
 from flexarm.engine import dynamics as planar
 from flexarm.engine.model import build_model, make_data
 from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_bias_forces, spatial_energy,
@@ -21,6 +22,7 @@ from flexarm.engine.spatial_dynamics import (make_spatial_data, spatial_bias_for
                                              spatial_rnea, spatial_tip_jacobian, spatial_tip_pose)
 from flexarm.engine.spatial_model import build_spatial_model
 from flexarm.link.beam import clamped_free_roots
+from reference.lagrange import seed_jet
 from reference.spatial_lagrange import SpatialLagrangianArm
 from spatial_arms import free_energy_drift, random_spatial_arm, random_state, released_start
 
@@ -371,6 +373,41 @@ def test_the_3d_picture_follows_the_reference_chain(tmp_path):
     assert all(np.max(np.abs(a[-1] - b[0])) < 1e-15 for a, b in zip(lines, lines[1:]))
     plot_spatial_arm(model, q, str(tmp_path / "arm.png"), scale=5.0)
     assert (tmp_path / "arm.png").stat().st_size > 5000
+
+
+def test_the_3d_picture_draws_the_flexible_base(tmp_path):
+    """The mast of tests/data/spatial_slider_mast.toml: straight up from the origin to 0.6 m at
+    rest (mount pitch -pi/2), and, deflected, its tip where the reference chain puts it and where
+    link 1's root starts."""
+    from flexarm.sim.spatial_plot import plot_spatial_arm, spatial_centre_lines
+
+    spec = load_arm(Path(__file__).parent / "data" / "spatial_slider_mast.toml")
+    model, ref = build_spatial_model(spec), SpatialLagrangianArm(spec)
+    mast = spatial_centre_lines(model, np.zeros(model.nq), base=True)[-1]
+    assert np.max(np.abs(mast[[0, -1]] - [[0, 0, 0], [0, 0, 0.6]])) < 1e-15
+    assert np.max(np.abs(mast[:, :2])) < 1e-15 and np.all(np.diff(mast[:, 2]) > 0)
+    q, _, _ = random_state(model.nq, 7, scale=0.05)
+    *links, mast = spatial_centre_lines(model, q, base=True)
+    particles = ref._bodies(seed_jet(q, None, 0, 0))[0]
+    tip = particles[2 if ref.links[0].root_m else 1][0][0].val        # the mast's tip particle
+    assert np.max(np.abs(mast[-1] - tip)) < 1e-13
+    assert np.max(np.abs(mast[-1] - links[0][0])) < 1e-15
+    assert len(spatial_centre_lines(model, q)) == spec.n_links       # the links alone by default
+    plot_spatial_arm(model, q, str(tmp_path / "mast.png"), scale=5.0)
+    assert (tmp_path / "mast.png").stat().st_size > 5000
+
+
+def test_the_mode_shapes_stations_are_the_links_on_a_flexible_base():
+    """x, points and shapes of spatial_modal have a row per link (the base's row is not among
+    them): the straight links' stations span the file's lengths, 0.5 and 0.4 m."""
+    from flexarm.linear.spatial_modes import spatial_modal
+
+    model = build_spatial_model(load_arm(Path(__file__).parent / "data" / "spatial_slider_mast.toml"))
+    result = spatial_modal(model, joints="locked")
+    assert result.x.shape[0] == result.points.shape[0] == result.shapes.shape[1] == 2
+    np.testing.assert_allclose(result.x[:, -1], [0.5, 0.4], rtol=0, atol=1e-15)
+    spans = np.linalg.norm(np.diff(result.points, axis=1), axis=2).sum(axis=1)
+    np.testing.assert_allclose(spans, [0.5, 0.4], rtol=1e-12)
 
 
 # --------------------------------------------------------------------------------------------

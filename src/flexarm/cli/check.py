@@ -38,7 +38,7 @@ def arm_summary(spec: ArmSpec) -> dict:
     if flexible_base:
         moving += spec.base.mass + (spec.base.tip.mass if spec.base.tip else 0.0) + stator1
     return {
-        "name": spec.name, "source": spec.source, "n_links": spec.n_links,
+        "name": spec.name, "source": spec.source, "space": spec.space, "n_links": spec.n_links,
         "n_modes": list(spec.n_modes), "nq": spec.nq,
         "gravity": list(spec.gravity),
         "initial_theta": None if spec.initial_theta is None else list(spec.initial_theta),
@@ -65,7 +65,17 @@ def _link_summary(i: int, link) -> dict:
         "motor": None if link.motor is None else vars(link.motor).copy(),
         "joint": link.joint if i else None, "joint_angle": link.joint_angle,
         "root": None if link.root is None or not i else vars(link.root).copy(),
+        "spatial": None if link.spatial is None else _spatial_summary(link.spatial, i),
     }
+
+
+def _spatial_summary(spatial, i: int) -> dict:
+    """A spatial link's own keys (docs/spatial.md); the base (i = 0) has no joint axis."""
+    summary = {key: list(value) if isinstance(value, tuple) else value
+               for key, value in vars(spatial).items()}
+    if not i:
+        del summary["axis"]
+    return summary
 
 
 def _cmd_check(args) -> int:
@@ -114,15 +124,13 @@ def _cmd_check(args) -> int:
         out("spatial links (flexarm docs spatial)")
         out(format_table(["link", "axis", "mount rpy [rad]", "EI_y [N m^2]", "GJ [N m^2]",
                            "rho I_p [kg m]", "modes y/z/t"],
-                          [[i, " ".join(fmt(x) for x in s.axis), " ".join(fmt(x) for x in s.mount_rpy),
-                            s.EI_y, s.GJ, s.polar_mass, f"{l.modes}/{s.modes_out_of_plane}/{s.torsion_modes}"]
-                           for i, l in enumerate(spec.links, 1) for s in [l.spatial]]))
+                          [[name, "-" if name == "base" else " ".join(fmt(x) for x in s.axis),
+                            " ".join(fmt(x) for x in s.mount_rpy), s.EI_y, s.GJ, s.polar_mass,
+                            f"{l.modes}/{s.modes_out_of_plane}/{s.torsion_modes}"]
+                           for name, l in _bodies(spec) for s in [l.spatial]]))
     if spec.base is not None:
-        b = spec.base
         out()
-        out(f"flexible base: length {fmt(b.length)} m, EI {fmt(b.EI)} N m^2, mass {fmt(b.mass)} kg, "
-            f"{b.modes} {b.mode_kind} modes, mounted at {fmt(b.joint_angle)} rad"
-            + (f", tip body {fmt(b.tip.mass)} kg / {fmt(b.tip.inertia)} kg m^2" if b.tip else ""))
+        out(_base_line(spec.base))
     out()
     p = spec.payload
     out(f"payload: mass {fmt(p.mass)} kg, inertia {fmt(p.inertia)} kg m^2, radius {fmt(p.radius)} m")
@@ -134,6 +142,27 @@ def _cmd_check(args) -> int:
     out(f"reach: {fmt(summary['reach_m'])} m (sum of link lengths)")
     out(f"nq: {spec.nq} ({spec.n_links} joint coordinates + {spec.nq - spec.n_links} modal coordinates)")
     return 0
+
+
+def _bodies(spec: ArmSpec) -> list:
+    """(row name, body) of the flexible base, if any, then of every link."""
+    base = [] if spec.base is None else [("base", spec.base)]
+    return base + list(enumerate(spec.links, 1))
+
+
+def _base_line(base) -> str:
+    """The flexible base in one line (a spatial one: its modes in plane / out of plane /
+    torsion, and its mounting rotation)."""
+    if base.spatial is None:
+        modes = (f"{base.modes} {base.mode_kind} mode{'' if base.modes == 1 else 's'}, mounted at "
+                 f"{fmt(base.joint_angle)} rad")
+    else:
+        s = base.spatial
+        modes = (f"{base.mode_kind} modes y/z/t {base.modes}/{s.modes_out_of_plane}/{s.torsion_modes}, "
+                 f"mount rpy {' '.join(fmt(x) for x in s.mount_rpy)} rad")
+    return (f"flexible base: length {fmt(base.length)} m, EI {fmt(base.EI)} N m^2, mass "
+            f"{fmt(base.mass)} kg, {modes}"
+            + (f", tip body {fmt(base.tip.mass)} kg / {fmt(base.tip.inertia)} kg m^2" if base.tip else ""))
 
 
 def _section_text(section) -> str:

@@ -158,8 +158,8 @@ def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="p
                                                           _has_gravity(model))
     ja = modal_jalpha(lambda: spatial_task_jacobians(model, q, rows, data), V, n, joints)
     points, shapes = _station_shapes(model, q, V)
-    length = model.arrays.length[:, None]
-    x = np.hstack([np.zeros_like(length), model.arrays.station_x, length])
+    length = model.arrays.length[:n, None]              # the links' rows (a flexible base's is n)
+    x = np.hstack([np.zeros_like(length), model.arrays.station_x[:n], length])
     return ModalResult(
         joints=joints, equilibrium=equilibrium, theta_rad=q[:n].copy(), q_bar=q,
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,

@@ -1,5 +1,6 @@
 """A 3-D picture of a deformed spatial arm (docs/spatial.md section 9): each link's centre line
-from the spatial engine's frames and stations, the undeformed arm beside it as a ghost."""
+and the flexible base's from the spatial engine's frames and stations, the undeformed arm beside
+it as a ghost."""
 
 from __future__ import annotations
 
@@ -16,18 +17,26 @@ __all__ = ["spatial_centre_lines", "plot_spatial_arm", "plot_spatial_snapshots",
            "animate_spatial_run"]
 
 
-def spatial_centre_lines(model: SpatialModel, q) -> list[np.ndarray]:
-    """Per link, the world points (m + 2, 3) of its centre line: root, Gauss stations, tip."""
+def spatial_centre_lines(model: SpatialModel, q, base: bool = False) -> list[np.ndarray]:
+    """Per link, the world points (m + 2, 3) of its centre line: root, Gauss stations, tip; with
+    ``base``, the flexible base's line (clamp to tip) after the links' (if the arm has one)."""
     a, n = model.arrays, model.n_links
-    points = np.zeros((n, a.station_x.shape[1] + 2, 3))
+    bodies = a.ints.shape[0] if base else n        # the packed rows: the links, then the base
+    points = np.zeros((bodies, a.station_x.shape[1] + 2, 3))
     _centre_line_points(a, make_work(n, max(model.max_elastic, 1)),
-                        np.ascontiguousarray(q, dtype=float), n, points)
-    return [points[i, : a.ints[i, NG] + 2] for i in range(n)]
+                        np.ascontiguousarray(q, dtype=float), bodies, points)
+    return [points[i, : a.ints[i, NG] + 2] for i in range(bodies)]
+
+
+def _body_labels(model: SpatialModel) -> list[str]:
+    """The legend's names of :func:`spatial_centre_lines` with ``base=True``."""
+    return [f"link {k + 1}" for k in range(model.n_links)] + ["base"] * (model.spec.base is not None)
 
 
 @njit(cache=True, native=True)
 def _centre_line_points(a, work, q, n, points):
-    """``points[i, :NG_i + 2]`` (3,): link i's root, Gauss stations and tip (world) at q."""
+    """``points[i, :NG_i + 2]`` (3,): body i's root, Gauss stations and tip (world) at q, for
+    the first ``n`` packed rows (the links, then the flexible base)."""
     position_pass(a, work, q)
     r, Phi = work.vec3[0], work.Phi
     for i in range(n):
@@ -52,10 +61,10 @@ def plot_spatial_arm(model: SpatialModel, q, path: str, scale: float = 1.0):
     rigid[model.n_links:] = 0.0
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
-    for k, line in enumerate(spatial_centre_lines(model, rigid)):
+    for k, line in enumerate(spatial_centre_lines(model, rigid, base=True)):
         ax.plot(*line.T, color="0.75", lw=1, ls="--", label="rigid" if k == 0 else None)
-    for k, line in enumerate(spatial_centre_lines(model, shown)):
-        ax.plot(*line.T, lw=2, label=f"link {k + 1}")
+    for line, label in zip(spatial_centre_lines(model, shown, base=True), _body_labels(model)):
+        ax.plot(*line.T, lw=2, label=label)
         ax.scatter(*line[-1], s=12)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -77,7 +86,7 @@ def plot_spatial_snapshots(model: SpatialModel, result, path: str | None = None,
     ax = fig.add_subplot(projection="3d")
     rows = _instants(result, count)
     for colour, k in zip(colormaps["viridis"](np.linspace(0, 1, rows.size)), rows):
-        for j, points in enumerate(spatial_centre_lines(model, result.q[k])):
+        for j, points in enumerate(spatial_centre_lines(model, result.q[k], base=True)):
             ax.plot(*points.T, color=colour, lw=2,
                     label=f"t = {result.t[k]:.2f} s" if j == 0 else None)
     ax.plot(*result.tip_xy[:, -1, :].T, "k:", lw=1, label="end-effector path")
@@ -106,10 +115,11 @@ def _spatial_frames(model: SpatialModel, result, rows):
     reach = np.max(np.abs(result.tip_xy)) * 1.1 + 1e-9
     ax.set(xlim=(-reach, reach), ylim=(-reach, reach), zlim=(-reach, reach), xlabel="x [m]",
            ylabel="y [m]", zlabel="z [m]", title=result.meta.get("arm", "") or "flexarm run")
+    bodies = len(_body_labels(model))
     ghosts = [ax.plot([], [], [], color="0.7", lw=2, label="rigid arm" if i == 0 else None)[0]
-              for i in range(model.n_links)]
+              for i in range(bodies)]
     lines = [ax.plot([], [], [], "C0", lw=3, label="deflected arm" if i == 0 else None)[0]
-             for i in range(model.n_links)]
+             for i in range(bodies)]
     tip = result.tip_xy[:, -1, :]
     trace = ax.plot([], [], [], "k:", lw=1, label="end-effector trace")[0]
     label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes)
@@ -118,7 +128,7 @@ def _spatial_frames(model: SpatialModel, result, rows):
         rigid = result.q[k].copy()
         rigid[model.n_links:] = 0.0
         for artists, q in ((ghosts, rigid), (lines, result.q[k])):
-            for line, points in zip(artists, spatial_centre_lines(model, q)):
+            for line, points in zip(artists, spatial_centre_lines(model, q, base=True)):
                 line.set_data_3d(points[:, 0], points[:, 1], points[:, 2])
         trace.set_data_3d(tip[: k + 1, 0], tip[: k + 1, 1], tip[: k + 1, 2])
         label.set_text(f"t = {result.t[k]:.2f} s")
