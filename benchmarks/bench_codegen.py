@@ -27,7 +27,7 @@ from flexarm.codegen import generate, load
 from flexarm.control.plan import plan_run
 from flexarm.engine.model import build_model, make_data
 from flexarm.sim.closed_loop import arm_rhs
-from flexarm.sim.simulate import generated_model, loop_args, simulate
+from flexarm.sim.simulate import generated_functions, generated_model, loop_args, simulate
 
 
 def generated_loop(cfunc):
@@ -97,7 +97,7 @@ def rhs_per_call(repeats: int, calls: int = 200_000) -> None:
     cm = generated_model(model, plan.controller)
     args = {"engine": loop_args(model, plan.controller, plan.trajectory),
             "generated": loop_args(model, plan.controller, plan.trajectory, None,
-                                   cm.forward_dynamics_cfunc(), cm.control_law_cfunc())}
+                                   *generated_functions(cm))}
     x = np.concatenate([plan.settings["q0"], 0.1 * np.ones(model.nq), [0.0, 0.0]])
     xdot = np.empty_like(x)
     best = {}

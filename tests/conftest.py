@@ -43,7 +43,7 @@ def library_calls(monkeypatch):
     return calls
 
 
-HEAVY_MODULES = ("numba", "llvmlite", "scipy")
+HEAVY_MODULES = ("numba", "llvmlite", "scipy", "symengine")
 
 
 def warm_run(argv: list, timeout: float) -> tuple:

@@ -90,14 +90,14 @@ def test_generated_control_law_equals_the_engines(arm, kind, options):
     # the loop's own torques_along at random states and times of the move. Same sums in another
     # order: round-off of ~100 operations, 1e-15..1e-14 relative; 1e-12 is the brief's bound.
     from flexarm.sim.closed_loop import torques_along
-    from flexarm.sim.simulate import generated_model, loop_args
+    from flexarm.sim.simulate import generated_functions, generated_model, loop_args
 
     model = build_model(load_example(arm))
     plan = plan_run(model, to=[0.5, -0.4], duration=1.0, controller=kind, **options)
     generated = generated_model(model, plan.controller)
     on_engine = loop_args(model, plan.controller, plan.trajectory)
     on_generated = loop_args(model, plan.controller, plan.trajectory, None,
-                             generated.forward_dynamics_cfunc(), generated.control_law_cfunc())
+                             *generated_functions(generated))
     rng = np.random.default_rng(7)
     t, x = np.sort(rng.uniform(0.0, 1.2, 25)), _random_rows(model, rng, 25)
     tau_engine, tau_generated = np.empty((25, 2)), np.empty((25, 2))

@@ -28,11 +28,11 @@ CASE = ["simulate", "damaren1998", "--trajectory", "cycloidal", "--to", "90,90de
 
 
 
-def _run(controller: str, method: str):
+def _run(controller: str, method: str, engine: str = "engine"):
     model = build_model(load_example("damaren1998"))
     plan = plan_run(model, to=[math.pi / 2, math.pi / 2], duration=1.0, t_end=1.5,
                     controller=controller, method=method, rtol=1e-8)
-    return simulate(model, plan.trajectory, plan.controller, **plan.settings)
+    return simulate(model, plan.trajectory, plan.controller, engine=engine, **plan.settings)
 
 
 @pytest.mark.parametrize("controller, method", [("joint-pd", "dopri5"), ("mu-tip", "radau"),
@@ -60,6 +60,28 @@ def test_a_warm_simulate_loads_neither_numba_nor_llvm(natively, tmp_path):
     status, loaded = warm_run(CASE, timeout=120)
     assert status == 0 and loaded == set()    # neither Numba, LLVM nor SciPy
 
+
+
+def test_the_generated_engine_runs_natively_too(natively, library_calls):
+    # the closed loop calls the arm's generated C functions by their addresses, integers of its
+    # arguments: its native library gives the Numba dispatcher's numbers, and a warm process
+    # on the generated engine loads neither Numba, LLVM nor SymEngine (only the C model's)
+    pytest.importorskip("symengine")
+    with pytest.MonkeyPatch.context() as off:
+        off.setenv("FLEXARM_NATIVE", "0")
+        through_numba = _run("mu-tip", "dopri5", "generated")
+    _run("mu-tip", "dopri5", "generated")
+    native.build_recorded()
+    library_calls.clear()
+    natively_run = _run("mu-tip", "dopri5", "generated")
+    assert library_calls and all(library_calls)
+    for name in ("t", "q", "v", "tau", "work", "tip_xy"):
+        assert np.array_equal(getattr(natively_run, name), getattr(through_numba, name)), name
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(CASE + ["--engine", "generated"]) == 0
+    native.build_recorded()
+    status, loaded = warm_run(CASE + ["--engine", "generated"], timeout=120)
+    assert status == 0 and loaded == set()
 
 
 @njit(native=True)

@@ -16,15 +16,17 @@ from __future__ import annotations
 import ctypes
 import json
 import os
-import subprocess
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexarm.choices import FEEDBACKS
 from flexarm.errors import ModelError, OptionError
 from flexarm.native import c_compiler
-from flexarm.codegen.program import Code, print_expr
+
+if TYPE_CHECKING:
+    from flexarm.codegen.program import Code
 
 __all__ = ["write_c", "load", "CompiledModel", "C_FLAGS", "BASENAME", "model_source", "start_state",
            "default_flags"]
@@ -87,16 +89,24 @@ _FD_DOC = ("Accelerations acc = M^{-1}([tau; 0] - bias(q, v)) by an unrolled LDL
            " * is <= FA_PIVOT_RTOL x M[j][j] (M not positive definite; acc is then left unchanged).")
 
 
+def _c_text(expression) -> str:
+    """An expression as C (SymEngine's printer: imported when code is written, not when a
+    compiled model is loaded)."""
+    from flexarm.codegen.program import print_expr
+
+    return print_expr(expression, "c")
+
+
 def _body(code: Code) -> list[str]:
     # (void) every input: some functions read not all of them (gravity forces without gravity)
     unused = [f"    (void){syms[0].name.split('[')[0]};" for syms in code.inputs]
-    return unused + [f"    const double {s.name} = {print_expr(e, 'c')};" for s, e in code.assignments]
+    return unused + [f"    const double {s.name} = {_c_text(e)};" for s, e in code.assignments]
 
 
 def _function(name: str, code: Code) -> str:
     args, out, _, _ = _SIGNATURES[name]
     lines = [f"void fa_{name}({args}, double *{out})", "{"] + _body(code)
-    lines += [f"    {out}[{k}] = {print_expr(e, 'c')};" for k, e in enumerate(code.outputs)]
+    lines += [f"    {out}[{k}] = {_c_text(e)};" for k, e in enumerate(code.outputs)]
     return "\n".join(lines + ["}"])
 
 
@@ -104,9 +114,9 @@ def _forward_dynamics(code: Code, nq: int) -> str:
     acc, piv, diag = code.outputs[:nq], code.outputs[nq:2 * nq], code.outputs[2 * nq:]
     lines = [f"int fa_forward_dynamics({_FD_ARGS}, double *acc)", "{"] + _body(code)
     for j in range(nq):
-        lines.append(f"    if (!({print_expr(piv[j], 'c')} > FA_PIVOT_RTOL * "
-                     f"{print_expr(diag[j], 'c')})) return {j + 1};")
-    lines += [f"    acc[{k}] = {print_expr(e, 'c')};" for k, e in enumerate(acc)]
+        lines.append(f"    if (!({_c_text(piv[j])} > FA_PIVOT_RTOL * "
+                     f"{_c_text(diag[j])})) return {j + 1};")
+    lines += [f"    acc[{k}] = {_c_text(e)};" for k, e in enumerate(acc)]
     return "\n".join(lines + ["    return 0;", "}"])
 
 
@@ -242,6 +252,8 @@ def build(directory: Path, cflags=None) -> Path:
         raise OptionError("directory", repr(str(directory)), f"no {src.name} (generate the model first)")
     if lib.is_file() and lib.stat().st_mtime >= src.stat().st_mtime:
         return lib
+    import subprocess
+
     cflags = default_flags(src.stat().st_size) if cflags is None else tuple(cflags)
     cmd = [compiler(), *cflags, "-shared", "-o", str(lib), str(src), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -365,21 +377,28 @@ class CompiledModel:
             raise ModelError(f"mass matrix is not positive definite at coordinate {name!r}")
         return out
 
+    def address(self, function: str) -> int:
+        """The address of ``fa_<function>`` in the loaded library ('forward_dynamics',
+        'control_law'), for compiled code that calls it by address (the closed loop of
+        ``simulate(engine='generated')``: :mod:`flexarm.sim.c_calls`); valid while this object
+        lives. ModelError for a control law the library was generated without."""
+        if function == CONTROL_LAW and not self.info.get("control_law"):
+            raise ModelError(f"{self.directory}: generated without the controller law")
+        return ctypes.cast(getattr(self.library, f"fa_{function}"), ctypes.c_void_p).value
+
     def forward_dynamics_cfunc(self):
         """The C ``fa_forward_dynamics(q, v, tau, acc) -> int`` as a ctypes function of four
         ``void *``, callable from @njit code with ``x.ctypes.data`` arguments (C-contiguous
         float64 arrays; no checks: the caller's loop owns the shapes)."""
         proto = ctypes.CFUNCTYPE(ctypes.c_int, *(ctypes.c_void_p,) * 4)
-        return proto(("fa_forward_dynamics", self.library))
+        return proto(self.address("forward_dynamics"))
 
     def control_law_cfunc(self):
         """The C ``fa_control_law`` (flexarm_model.h) as a ctypes function, for @njit loops
         (arrays as ``x.ctypes.data``; no checks); ModelError if the library was generated
         without the controller law (:func:`flexarm.codegen.compiled_model` generates it)."""
-        if not self.info.get("control_law"):
-            raise ModelError(f"{self.directory}: generated without the controller law")
         proto = ctypes.CFUNCTYPE(None, *_argtypes(_CONTROL_ARGS))
-        return proto((f"fa_{CONTROL_LAW}", self.library))
+        return proto(self.address(CONTROL_LAW))
 
     def __repr__(self) -> str:
         return f"CompiledModel({self.info.get('arm')!r}, nq={self.nq}, dir={str(self.directory)!r})"

@@ -28,12 +28,13 @@ by the field's type when Numba compiles: on a fixed base (None) both compile to 
 Engines: ``forward_dynamics`` names the route to the accelerations (:func:`loop_dynamics`): the
 engine's articulated-body recursion (:class:`Articulated`), its mass matrix (:class:`MassMatrix`,
 small arms), the mass matrix reduced to the free coordinates where joints are driven along the
-reference (:class:`Prescribed`), or a ctypes function, the generated ``fa_forward_dynamics`` of
-:class:`flexarm.codegen.c_target.CompiledModel`; ``control_law`` None runs the engine's controller
-law, a ctypes ``fa_control_law`` the generated C one. :func:`_accelerations` and
-:func:`_generated_law` pick one by the field's type when Numba compiles, so a run compiles the one
-route it takes, each is its own cached specialisation and the path has no branch; the C
-functions' addresses are read from the argument at run time, so one cache serves every arm.
+reference (:class:`Prescribed`), or the generated ``fa_forward_dynamics`` of
+:class:`flexarm.codegen.c_target.CompiledModel` (:class:`GeneratedDynamics`); ``control_law`` None
+runs the engine's controller law, :class:`GeneratedLaw` the generated C one. :func:`_accelerations`
+and :func:`_generated_law` pick one by the field's type when Numba compiles, so a run compiles the
+one route it takes, each is its own cached specialisation and the path has no branch. The C
+functions are called by their addresses, integers read from the argument at run time
+(:mod:`flexarm.sim.c_calls`), so one compiled loop serves every arm, native library included.
 ``ControlArgs.feedback`` names the feedback law the same way (:func:`feedback_law`:
 :class:`NoFeedback`, :class:`JointPD` or :class:`MuTip`, picked by :func:`_feedback`), so a
 joint-PD run compiles no mu-tip kinematics and a mu-tip run no joint PD.
@@ -75,7 +76,7 @@ from flexarm.sim.segments import over_segments
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
-           "Articulated", "MassMatrix", "Prescribed", "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
+           "Articulated", "MassMatrix", "Prescribed", "GeneratedDynamics", "GeneratedLaw", "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
            "feedback_law", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
 
@@ -178,11 +179,22 @@ class Prescribed(NamedTuple):
     mask: np.ndarray              # (n,) bool: the driven joints
 
 
+class GeneratedDynamics(NamedTuple):
+    """``LoopArgs.forward_dynamics``: the generated C ``fa_forward_dynamics`` at ``address``
+    (:meth:`flexarm.codegen.c_target.CompiledModel.address`; its library loaded for the run)."""
+    address: int
+
+
+class GeneratedLaw(NamedTuple):
+    """``LoopArgs.control_law``: the generated C ``fa_control_law`` at ``address``."""
+    address: int
+
+
 def loop_dynamics(nq: int, prescribed: np.ndarray, generated=None):
     """The ``LoopArgs.forward_dynamics`` of an arm of nq coordinates with the joints of the
     mask ``prescribed`` (n,) driven: Prescribed where any is (on the engine's kernels, as the
-    post-processing), else the generated C forward dynamics (a ctypes function) if given, else
-    the engine's faster route for nq. Numba compiles only the route named."""
+    post-processing), else the generated C forward dynamics (a GeneratedDynamics) if given,
+    else the engine's faster route for nq. Numba compiles only the route named."""
     if prescribed.any():
         return Prescribed(prescribed)
     if generated is not None:
@@ -200,8 +212,8 @@ class LoopArgs(NamedTuple):
     control: ControlArgs
     reference: ReferenceArgs
     scratch: Scratch
-    forward_dynamics: object      # loop_dynamics(): Articulated, MassMatrix, Prescribed or ctypes
-    control_law: object = None    # None: the engine; else fa_control_law (ctypes)
+    forward_dynamics: object      # loop_dynamics(): Articulated, MassMatrix, Prescribed, Generated..
+    control_law: object = None    # None: the engine's law; else a GeneratedLaw
     base: object = None           # None: a fixed base; else BaseMotionArgs
 
 
@@ -365,9 +377,10 @@ def _same_rigid_chain(ilink, flink, r_ilink, r_flink):
 
 
 def _generated_law(control_law, q, v, control, scratch, tau):
-    """With a generated ``fa_control_law`` (ctypes), add its torques to tau and return True; with
-    None, return False (chosen when Numba compiles, like :func:`_accelerations`; the overload
-    calls nothing inlined, which Numba's inliner does not support inside an overload)."""
+    """With a generated ``fa_control_law`` (a GeneratedLaw), add its torques to tau and return
+    True; with None, return False (chosen when Numba compiles, like :func:`_accelerations`; the
+    overload calls nothing inlined, which Numba's inliner does not support inside an
+    overload)."""
 
 
 @overload(_generated_law, inline="always")
@@ -376,15 +389,19 @@ def _generated_law_of(control_law, q, v, control, scratch, tau):
         def engine(control_law, q, v, control, scratch, tau):
             return False
         return engine
+    if not _is_route(control_law, GeneratedLaw):
+        return None
+    from flexarm.sim.c_calls import call_control_law
 
     def generated(control_law, q, v, control, scratch, tau):
         # the C law adds the rigid inverse dynamics and the feedback (Kp, Kd: C-contiguous,
         # Controller.pack); the reference and the table are the run's, evaluated before
-        control_law(q.ctypes.data, v.ctypes.data, scratch.ref_theta.ctypes.data,
-                    scratch.ref_rate.ctypes.data, scratch.ref_accel.ctypes.data,
-                    np.int32(control.feedback.code), np.int32(control.inverse_dynamics),
-                    np.int32(control.gravity_compensation), control.mu, control.Kp.ctypes.data,
-                    control.Kd.ctypes.data, tau.ctypes.data)
+        call_control_law(control_law.address, q.ctypes.data, v.ctypes.data,
+                         scratch.ref_theta.ctypes.data, scratch.ref_rate.ctypes.data,
+                         scratch.ref_accel.ctypes.data, np.int32(control.feedback.code),
+                         np.int32(control.inverse_dynamics),
+                         np.int32(control.gravity_compensation), control.mu,
+                         control.Kp.ctypes.data, control.Kd.ctypes.data, tau.ctypes.data)
         return True
     return generated
 
@@ -441,12 +458,14 @@ def _accelerations_of(forward_dynamics, ilink, flink, modal, glob, work, scratch
                 position_pass(ilink, flink, modal, glob, q, work)
             return route(ilink, flink, modal, glob, work, q, v, tau, acc)
         return engine
-    if isinstance(forward_dynamics, jit.types.ExternalFunctionPointer):
+    if _is_route(forward_dynamics, GeneratedDynamics):
+        from flexarm.sim.c_calls import call_forward_dynamics
+
         def generated(forward_dynamics, ilink, flink, modal, glob, work, scratch, q, v, tau, acc,
                       positioned):
             # q and v are unit-stride slices of the state; tau and acc are scratch vectors
-            return forward_dynamics(q.ctypes.data, v.ctypes.data, tau.ctypes.data,
-                                    acc.ctypes.data)
+            return call_forward_dynamics(forward_dynamics.address, q.ctypes.data, v.ctypes.data,
+                                         tau.ctypes.data, acc.ctypes.data)
         return generated
     return None
 

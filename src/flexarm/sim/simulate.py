@@ -29,9 +29,9 @@ from flexarm.engine.spatial_model import SpatialModel
 from flexarm.errors import ModelError, OptionError
 from flexarm.jit import has_disk_cache, is_compiled
 from flexarm.sim import radau
-from flexarm.sim.closed_loop import (LoopArgs, ReferenceArgs, along_the_run, arm_rhs,
-                                     integrate_arm, integrate_arm_radau, loop_dynamics,
-                                     make_scratch, rhs_jacobian, torques_along)
+from flexarm.sim.closed_loop import (GeneratedDynamics, GeneratedLaw, LoopArgs, ReferenceArgs,
+                                     along_the_run, arm_rhs, integrate_arm, integrate_arm_radau,
+                                     loop_dynamics, make_scratch, rhs_jacobian, torques_along)
 from flexarm.sim.controller import FEEDBACKS, Controller, arm_fingerprint
 from flexarm.sim.dopri5 import (STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_OK, STATUS_STIFF,
                                 dopri5_workspace)
@@ -232,8 +232,8 @@ def loop_args(model: Model, controller: Controller, trajectory: JointTrajectory,
               prescribed=None, forward_dynamics=None, control_law=None,
               base_motion=None) -> LoopArgs:
     """Everything the compiled closed loop reads, packed (``prescribed``: joint indices;
-    ``forward_dynamics``, ``control_law``: None for the engine, or the generated C functions;
-    ``base_motion``: a BaseMotion, None: the arm file's)."""
+    ``forward_dynamics``, ``control_law``: None for the engine, or the generated C functions,
+    :func:`generated_functions`; ``base_motion``: a BaseMotion, None: the arm file's)."""
     n, nq = model.n_links, model.nq
     mask = np.zeros(n, dtype=np.bool_)
     if prescribed is not None:
@@ -248,6 +248,16 @@ def _moving(motion: BaseMotion | None):
     """The packed base motion the closed loop reads, None on a fixed base."""
     packed = pack_base_motion(motion)
     return packed if packed.moving else None
+
+
+def generated_functions(generated) -> tuple:
+    """``(forward_dynamics, control_law)`` of :func:`loop_args` for a :func:`generated_model`
+    (GeneratedDynamics and GeneratedLaw: the C functions' addresses, valid while ``generated``
+    lives), or (None, None) for the engine's."""
+    if generated is None:
+        return None, None
+    return (GeneratedDynamics(generated.address("forward_dynamics")),
+            GeneratedLaw(generated.address("control_law")))
 
 
 def generated_model(model: Model, controller: Controller | None = None):
@@ -357,9 +367,8 @@ def simulate(model: Model, trajectory: JointTrajectory | None = None,
     prescribed = _check_prescribed(prescribed, n)
     base_motion = _check_base_motion(model, base_motion, engine)
     generated = generated_model(model, controller) if engine == "generated" else None  # alive
-    cfuncs = (generated.forward_dynamics_cfunc(), generated.control_law_cfunc()) if generated \
-        else (None, None)
-    args = loop_args(model, controller, trajectory, prescribed, *cfuncs, base_motion)
+    args = loop_args(model, controller, trajectory, prescribed, *generated_functions(generated),
+                     base_motion)
     t_out = output_times(t_end, dt_out)
     x = np.concatenate([q0, v0, [0.0, 0.0]])
     if not np.all(np.isfinite(x)):
