@@ -110,7 +110,7 @@ def test_check_a_spatial_arm_reports_its_spatial_keys_and_those_of_its_base():
     text = run_ok("check", path)
     assert "  base  -      0 -1.5708 0              4000        3000           0.002  1/1/1" in text
     assert ("flexible base: length 0.6 m, EI 4000 N m^2, mass 2 kg, clamped-free modes y/z/t 1/1/1, "
-            "mount rpy 0 -1.5708 0 rad, tip body 0.5 kg / 0.002 kg m^2") in text
+            "mounted at 0 rad, mount rpy 0 -1.5708 0 rad, tip body 0.5 kg / 0.002 kg m^2") in text
     assert json.loads(run_ok("check", "damaren1998", "--json"))["links"][0]["spatial"] is None
 
 

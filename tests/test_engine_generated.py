@@ -158,3 +158,19 @@ def test_generated_control_law_compiles_warning_free(tmp_path, with_rigid):
     assert res.returncode == 0, res.stderr
     header = (tmp_path / "flexarm_model.h").read_text()
     assert "fa_control_law" in header and ("fa_rigid_inverse_dynamics" in header) == with_rigid
+
+
+def test_a_c_call_with_arguments_other_than_the_prototypes_does_not_compile():
+    # fa_forward_dynamics takes four arrays' addresses: a float where the last should be is a
+    # typing error (the C function would read it as an address), not a silent call
+    from numba import njit
+    from numba.core.errors import TypingError
+    from flexarm.sim.c_calls import call_forward_dynamics
+
+    @njit
+    def wrong(q):
+        return call_forward_dynamics(0, q.ctypes.data, q.ctypes.data, q.ctypes.data, 1.0)
+
+    with pytest.raises(TypingError, match="fa_forward_dynamics: expected an integer address"):
+        wrong(np.zeros(2))
+

@@ -75,6 +75,8 @@ def test_the_generated_engine_runs_natively_too(natively, library_calls):
     library_calls.clear()
     natively_run = _run("mu-tip", "dopri5", "generated")
     assert library_calls and all(library_calls)
+    served = {key.split("'")[3] for key, library in native._LOADED.items() if library is not None}
+    assert "integrate_arm" in served            # the closed loop itself, not only the rows
     for name in ("t", "q", "v", "tau", "work", "tip_xy"):
         assert np.array_equal(getattr(natively_run, name), getattr(through_numba, name)), name
     with contextlib.redirect_stdout(io.StringIO()):

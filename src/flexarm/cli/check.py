@@ -153,13 +153,12 @@ def _bodies(spec: ArmSpec) -> list:
 def _base_line(base) -> str:
     """The flexible base in one line (a spatial one: its modes in plane / out of plane /
     torsion, and its mounting rotation)."""
-    if base.spatial is None:
-        modes = (f"{base.modes} {base.mode_kind} mode{'' if base.modes == 1 else 's'}, mounted at "
-                 f"{fmt(base.joint_angle)} rad")
-    else:
-        s = base.spatial
-        modes = (f"{base.mode_kind} modes y/z/t {base.modes}/{s.modes_out_of_plane}/{s.torsion_modes}, "
-                 f"mount rpy {' '.join(fmt(x) for x in s.mount_rpy)} rad")
+    s = base.spatial
+    modes = (f"{base.modes} {base.mode_kind} mode{'' if base.modes == 1 else 's'}" if s is None
+             else f"{base.mode_kind} modes y/z/t {base.modes}/{s.modes_out_of_plane}/{s.torsion_modes}")
+    modes += f", mounted at {fmt(base.joint_angle)} rad"
+    if s is not None:
+        modes += f", mount rpy {' '.join(fmt(x) for x in s.mount_rpy)} rad"
     return (f"flexible base: length {fmt(base.length)} m, EI {fmt(base.EI)} N m^2, mass "
             f"{fmt(base.mass)} kg, {modes}"
             + (f", tip body {fmt(base.tip.mass)} kg / {fmt(base.tip.inertia)} kg m^2" if base.tip else ""))

@@ -134,8 +134,9 @@ def compiled_model(model, cache_dir=None, rigid=None):
     Returns
     -------
     CompiledModel
-        Its ``forward_dynamics_cfunc()`` and ``control_law_cfunc()`` are the compiled
-        right-hand side for @njit loops.
+        Its ``address(name)`` gives the compiled functions to the closed loop
+        (:func:`flexarm.sim.simulate.generated_functions`); ``forward_dynamics_cfunc()`` and
+        ``control_law_cfunc()`` give them as ctypes functions, for a user's own @njit loops.
     """
     root = Path(cache_dir or os.environ.get("FLEXARM_CACHE")
                 or Path.home() / ".cache" / "flexarm" / "codegen")

@@ -271,6 +271,12 @@ def _argtypes(arguments: str) -> list:
     return kinds
 
 
+def argument_types(name: str) -> list:
+    """The ctypes types of fa_<name>'s arguments, its output included (``c_void_p`` for the
+    arrays, ``c_int``, ``c_double``)."""
+    return _argtypes(_c_arguments(name))
+
+
 def _c_arguments(name: str) -> str:
     """fa_<name>'s C argument list, its output included."""
     if name == "forward_dynamics":
@@ -306,7 +312,7 @@ class CompiledModel:
         for name in info["ops"]:
             f = getattr(library, f"fa_{name}")
             f.restype = ctypes.c_int if name == "forward_dynamics" else None
-            f.argtypes = _argtypes(_c_arguments(name))
+            f.argtypes = argument_types(name)
             self._funcs[name] = f
         # input and output buffers with their addresses, reused by every call (one
         # CompiledModel per thread, like flexarm.model.Data)
@@ -381,7 +387,8 @@ class CompiledModel:
         """The address of ``fa_<function>`` in the loaded library ('forward_dynamics',
         'control_law'), for compiled code that calls it by address (the closed loop of
         ``simulate(engine='generated')``: :mod:`flexarm.sim.c_calls`); valid while this object
-        lives. ModelError for a control law the library was generated without."""
+        lives (ctypes keeps a loaded library for the rest of the process). ModelError for a
+        control law the library was generated without."""
         if function == CONTROL_LAW and not self.info.get("control_law"):
             raise ModelError(f"{self.directory}: generated without the controller law")
         return ctypes.cast(getattr(self.library, f"fa_{function}"), ctypes.c_void_p).value
@@ -390,14 +397,14 @@ class CompiledModel:
         """The C ``fa_forward_dynamics(q, v, tau, acc) -> int`` as a ctypes function of four
         ``void *``, callable from @njit code with ``x.ctypes.data`` arguments (C-contiguous
         float64 arrays; no checks: the caller's loop owns the shapes)."""
-        proto = ctypes.CFUNCTYPE(ctypes.c_int, *(ctypes.c_void_p,) * 4)
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, *argument_types("forward_dynamics"))
         return proto(self.address("forward_dynamics"))
 
     def control_law_cfunc(self):
         """The C ``fa_control_law`` (flexarm_model.h) as a ctypes function, for @njit loops
         (arrays as ``x.ctypes.data``; no checks); ModelError if the library was generated
         without the controller law (:func:`flexarm.codegen.compiled_model` generates it)."""
-        proto = ctypes.CFUNCTYPE(None, *_argtypes(_CONTROL_ARGS))
+        proto = ctypes.CFUNCTYPE(None, *argument_types(CONTROL_LAW))
         return proto(self.address(CONTROL_LAW))
 
     def __repr__(self) -> str:

@@ -76,7 +76,8 @@ from flexarm.sim.segments import over_segments
 from flexarm.sim.trajectory import evaluate_reference
 
 __all__ = ["FEEDBACKS", "ReferenceArgs", "RigidArm", "ControlArgs", "Scratch", "LoopArgs",
-           "Articulated", "MassMatrix", "Prescribed", "GeneratedDynamics", "GeneratedLaw", "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
+           "Articulated", "MassMatrix", "Prescribed", "GeneratedDynamics", "GeneratedLaw",
+           "loop_dynamics", "NoFeedback", "JointPD", "MuTip",
            "feedback_law", "make_scratch", "arm_rhs", "rhs_jacobian", "controller_torque", "torques_along",
            "integrate_arm", "integrate_arm_radau", "along_the_run"]
 

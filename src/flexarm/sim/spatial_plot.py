@@ -21,7 +21,7 @@ def spatial_centre_lines(model: SpatialModel, q, base: bool = False) -> list[np.
     """Per link, the world points (m + 2, 3) of its centre line: root, Gauss stations, tip; with
     ``base``, the flexible base's line (clamp to tip) after the links' (if the arm has one)."""
     a, n = model.arrays, model.n_links
-    bodies = a.ints.shape[0] if base else n        # the packed rows: the links, then the base
+    bodies = len(_body_labels(model)) if base else n     # the packed rows: links, then the base
     points = np.zeros((bodies, a.station_x.shape[1] + 2, 3))
     _centre_line_points(a, make_work(n, max(model.max_elastic, 1)),
                         np.ascontiguousarray(q, dtype=float), bodies, points)
@@ -29,7 +29,8 @@ def spatial_centre_lines(model: SpatialModel, q, base: bool = False) -> list[np.
 
 
 def _body_labels(model: SpatialModel) -> list[str]:
-    """The legend's names of :func:`spatial_centre_lines` with ``base=True``."""
+    """The names of the lines of :func:`spatial_centre_lines` with ``base=True`` (the legend's;
+    their number is the number of bodies drawn)."""
     return [f"link {k + 1}" for k in range(model.n_links)] + ["base"] * (model.spec.base is not None)
 
 
