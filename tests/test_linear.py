@@ -133,6 +133,31 @@ def test_state_space_matches_nonlinear_dynamics(eps):
 # --------------------------------------------------------------------------------------------
 # Modes
 # --------------------------------------------------------------------------------------------
+def test_mode_shapes_of_a_flexible_base():
+    # mast_arm's mast: joint_angle pi/2, 1.5 m, straight up from the clamp at rest
+    from flexarm.engine.kinematics import base_point_position
+
+    m = build_model(load_example("mast_arm"))
+    r = fl.modes(m, (0.0, 0.0), n_points=11)
+    np.testing.assert_allclose(r.base_points, np.column_stack([np.zeros(11), np.linspace(0, 1.5, 11)]),
+                               atol=1e-15)
+    assert r.base_x[-1] == 1.5 and r.base_shapes.shape == (3, 11, 2)
+    assert np.all(r.base_shapes[:, 0] == 0)                  # the clamp holds
+    # the mast's tip carries link 1's root, and the shapes are the derivative of the positions
+    np.testing.assert_allclose(r.base_shapes[:, -1], r.shapes[:, 0, 0], atol=1e-12)
+    h = 1e-6
+    for a in range(3):
+        plus, minus = (base_point_position(m, r.q_bar + sign * h * r.vectors[:, a], r.base_x)
+                       for sign in (1, -1))
+        np.testing.assert_allclose((plus - minus) / (2 * h), r.base_shapes[a], atol=1e-7)
+    assert np.abs(r.base_shapes[:2, -1, 0]).min() > 0.1     # the first two modes sway the mast
+    exported = json.loads(json.dumps(r.to_dict()))["base"]
+    np.testing.assert_allclose(exported["shapes"], r.base_shapes, rtol=0, atol=0)
+    assert fl.modes(build_model(load_example("damaren1998"))).to_dict()["base"] is None
+    with pytest.raises(ModelError, match="no flexible"):
+        base_point_position(build_model(load_example("damaren1998")), np.zeros(6), [0.0])
+
+
 def test_modes_orthonormality_shapes_and_fields():
     m = build_model(load_example("damaren1998"))
     th = (0.3, np.pi / 2)

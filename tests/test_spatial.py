@@ -397,9 +397,10 @@ def test_the_3d_picture_draws_the_flexible_base(tmp_path):
     assert (tmp_path / "mast.png").stat().st_size > 5000
 
 
-def test_the_mode_shapes_stations_are_the_links_on_a_flexible_base():
-    """x, points and shapes of spatial_modal have a row per link (the base's row is not among
-    them): the straight links' stations span the file's lengths, 0.5 and 0.4 m."""
+def test_the_mode_shapes_of_links_on_a_flexible_base():
+    """x, points and shapes of spatial_modal have a row per link, the straight links' stations
+    spanning the file's 0.5 and 0.4 m; the mast's are apart (base_x, ...): straight up from the
+    clamp to 0.6 m, held at the clamp, carrying link 1's root at its tip."""
     from flexarm.linear.spatial_modes import spatial_modal
 
     model = build_spatial_model(load_arm(Path(__file__).parent / "data" / "spatial_slider_mast.toml"))
@@ -408,6 +409,11 @@ def test_the_mode_shapes_stations_are_the_links_on_a_flexible_base():
     np.testing.assert_allclose(result.x[:, -1], [0.5, 0.4], rtol=0, atol=1e-15)
     spans = np.linalg.norm(np.diff(result.points, axis=1), axis=2).sum(axis=1)
     np.testing.assert_allclose(spans, [0.5, 0.4], rtol=1e-12)
+    mast, sway = result.base_points, result.base_shapes
+    assert result.base_x[-1] == pytest.approx(0.6, abs=1e-15)
+    assert np.max(np.abs(mast[:, :2])) < 1e-15 and mast[-1, 2] == pytest.approx(0.6, abs=1e-15)
+    assert np.all(sway[:, 0] == 0) and np.abs(sway[:, -1]).max() > 0.1
+    np.testing.assert_allclose(sway[:, -1], result.shapes[:, 0, 0], atol=1e-9)
 
 
 # --------------------------------------------------------------------------------------------

@@ -25,6 +25,8 @@ __all__ = [
     "Frames",
     "link_frames",
     "point_position",
+    "base_point_position",
+    "base_point_jacobian",
     "chain_polylines",
     "tip_deflections",
     "point_angle",
@@ -81,11 +83,22 @@ def _link_index(model: Model, link) -> int:
 
 
 def _stations(model: Model, link: int, x) -> np.ndarray:
+    return _checked_stations(float(model.spec.links[link].length), f"link {link}", x)
+
+
+def _checked_stations(length: float, body: str, x) -> np.ndarray:
+    """Stations x as a flat array within [0, length] (round-off clipped), else ModelError."""
     xs = np.atleast_1d(np.asarray(x, dtype=float)).ravel()
-    length = float(model.spec.links[link].length)
     if not np.all(np.isfinite(xs)) or np.any(xs < -1e-12 * length) or np.any(xs > length * (1 + 1e-12)):
-        raise ModelError(f"link {link}: station x = {np.asarray(x)!r}: expected 0 <= x <= {length:g} m")
+        raise ModelError(f"{body}: station x = {np.asarray(x)!r}: expected 0 <= x <= {length:g} m")
     return np.clip(xs, 0.0, length)
+
+
+def _base_stations(model: Model, x) -> np.ndarray:
+    """Stations x of the flexible base (model.bodies[0]), or ModelError for an arm without one."""
+    if model.spec.base is None:
+        raise ModelError("base: the arm has no flexible [base]")
+    return _checked_stations(float(model.bodies[0].length), "base", x)
 
 
 def _pieces(model: Model, link: int, x) -> list[tuple[int, np.ndarray, np.ndarray]]:
@@ -232,6 +245,25 @@ def point_position(model: Model, q, link: int, x, deflected: bool = True) -> np.
         r, _, _ = _local_points(model, q, b, xs)
         out[idx] = fr.origins[b] + r @ _rot(fr.angles[b]).T
     return out[0] if np.ndim(x) == 0 else out
+
+
+def base_point_position(model: Model, q, x) -> np.ndarray:
+    """World positions (len(x), 2) of stations x (0 <= x <= l_b) of the flexible base, from
+    its clamp at the origin (ModelError for an arm without one)."""
+    q = _q(model, q)
+    xs = _base_stations(model, x)
+    fr = _frames(model, q)[0]
+    r, _, _ = _local_points(model, q, 0, xs)
+    return fr.origins[0] + r @ _rot(fr.angles[0]).T
+
+
+def base_point_jacobian(model: Model, q, x) -> np.ndarray:
+    """d(position)/dq (len(x), 2, nq) of stations x of the flexible base (only its own elastic
+    coordinates move it)."""
+    q = _q(model, q)
+    xs = _base_stations(model, x)
+    fr, mounts = _frames(model, q)
+    return _body_jacobian(model, q, fr, mounts, 0, xs)[:, :2]
 
 
 def chain_polylines(model: Model, q, points: int = 25) -> list[np.ndarray]:

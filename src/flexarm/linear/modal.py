@@ -11,7 +11,8 @@ import numpy as np
 
 from flexarm.engine.dynamics import mass_matrix
 from flexarm.errors import ModelError, OptionError
-from flexarm.engine.kinematics import point_jacobian, point_position
+from flexarm.engine.kinematics import (base_point_jacobian, base_point_position, point_jacobian,
+                                       point_position)
 from flexarm.engine.model import Model
 from flexarm.linear._common import STILL, _choice, _data, _eig, _has_gravity
 from flexarm.linear.state_space import EQUILIBRIA, operating_point, stiffness_matrix
@@ -51,6 +52,8 @@ class ModalResult:
         Damaren's endpoint-node measure (eq. 33) of each mode (nan for locked joints, inf for a
         mode the joints do not move).
     q_names : tuple of str
+    base_x, base_points, base_shapes : ndarray (p,), (p, d), (m, p, d), or None
+        The same for the flexible base, from its clamp to its tip (None without one).
     """
 
     joints: str
@@ -69,6 +72,9 @@ class ModalResult:
     j_alpha: np.ndarray
     q_names: tuple = ()
     name: str = ""
+    base_x: np.ndarray | None = None
+    base_points: np.ndarray | None = None
+    base_shapes: np.ndarray | None = None
 
     @property
     def n_modes(self) -> int:
@@ -92,6 +98,9 @@ class ModalResult:
             "j_alpha": [None if not np.isfinite(v) else float(v) for v in self.j_alpha],
             "q_names": list(self.q_names), "vectors": self.vectors.T.tolist(),
             "x": self.x.tolist(), "points": self.points.tolist(), "shapes": self.shapes.tolist(),
+            "base": None if self.base_points is None else {
+                "x": self.base_x.tolist(), "points": self.base_points.tolist(),
+                "shapes": self.base_shapes.tolist()},
         }
 
 
@@ -144,11 +153,16 @@ def modes(model: Model, theta=None, joints: str = "free", equilibrium: str = "un
     for i in range(n):
         Jp = point_jacobian(model, q, i, xs[i])              # (p, 2, nq)
         shapes[:, i] = np.einsum("pkq,qa->apk", Jp, V)
+    base = {}
+    if model.spec.base is not None:
+        bx = np.linspace(0.0, float(model.spec.base.length), n_points)
+        base = dict(base_x=bx, base_points=base_point_position(model, q, bx),
+                    base_shapes=np.einsum("pkq,qa->apk", base_point_jacobian(model, q, bx), V))
     return ModalResult(
         joints=joints, equilibrium=equilibrium, theta_rad=q[:n].copy(), q_bar=q,
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
         rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=xs, points=pts,
-        shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
+        shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name, **base)
 
 
 def mode_frequencies_hz(model: Model, theta=None, joints: str = "free",
@@ -249,7 +263,11 @@ def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,
             ax.axis("off")
             continue
         disp = result.shapes[a]
-        s = scale if scale is not None else 0.15 * reach / max(float(np.abs(disp).max()), 1e-300)
+        largest = max(float(np.abs(disp).max()), *_base_displacement(result, a), 1e-300)
+        s = scale if scale is not None else 0.15 * reach / largest
+        if result.base_points is not None:        # the flexible base, in black
+            ax.plot(*result.base_points.T, color="0.7", lw=1.5, ls="--")
+            ax.plot(*(result.base_points + s * result.base_shapes[a]).T, lw=2, color="k")
         for i in range(pts.shape[0]):
             ax.plot(pts[i, :, 0], pts[i, :, 1], color="0.7", lw=1.5, ls="--")
             d = pts[i] + s * disp[i]
@@ -272,6 +290,11 @@ def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,
     if path is not None:
         save_figure(fig, os.fspath(path), option="path")
     return fig
+
+
+def _base_displacement(result: ModalResult, a: int) -> tuple:
+    """(largest displacement of the flexible base in mode a,), or () without a base."""
+    return () if result.base_shapes is None else (float(np.abs(result.base_shapes[a]).max()),)
 
 
 def modal_summary(result: "ModalResult") -> dict:

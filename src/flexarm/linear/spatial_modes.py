@@ -23,7 +23,7 @@ from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
 from flexarm.errors import ModelError, OptionError
 from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
 from flexarm.linear.endpoint import SweepEngine, lemma1_matrix
-from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution
+from flexarm.linear.modal import JOINTS, ModalResult, _base_displacement, modal_jalpha, modal_solution
 from flexarm.linear.state_space import EQUILIBRIA, _coordinate_scale, newton_equilibrium
 
 __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
@@ -142,7 +142,8 @@ def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="p
     The same :class:`~flexarm.linear.ModalResult` as the planar :func:`~flexarm.linear.modes`, with
     3-D stations: ``x`` (n_links, G + 2) the root, the engine's Gauss stations and the tip; ``points``
     (n_links, G + 2, 3) their world positions; ``shapes`` (m, n_links, G + 2, 3) their displacement per
-    unit modal amplitude. ``j_alpha`` is taken on ``task`` (:func:`spatial_task_jacobians`); a mode
+    unit modal amplitude; a flexible base's in ``base_x``, ``base_points``, ``base_shapes``.
+    ``j_alpha`` is taken on ``task`` (:func:`spatial_task_jacobians`); a mode
     the joints do not move (``J_theta theta_a = 0``: no joint torque excites it) has ``inf``.
     ``equilibrium``: about ``q_e = 0`` or the static deflection under gravity
     (:func:`spatial_operating_point`).
@@ -157,29 +158,34 @@ def spatial_modal(model: SpatialModel, theta=None, joints: str = "free", task="p
     omega, zeta, V, rigid_omega, rigid_V = modal_solution(M, Kt, np.asarray(model.D), n, joints,
                                                           _has_gravity(model))
     ja = modal_jalpha(lambda: spatial_task_jacobians(model, q, rows, data), V, n, joints)
-    points, shapes = _station_shapes(model, q, V)
-    length = model.arrays.length[:n, None]              # the links' rows (a flexible base's is n)
-    x = np.hstack([np.zeros_like(length), model.arrays.station_x[:n], length])
+    points, shapes = _station_shapes(model, q, V)       # rows: the links, then the base
+    length = model.arrays.length[:, None]
+    x = np.hstack([np.zeros_like(length), model.arrays.station_x[:length.size], length])
+    base = {}
+    if model.spec.base is not None:
+        base = dict(base_x=x[n], base_points=points[n], base_shapes=shapes[:, n])
+    x, points, shapes = x[:n], points[:n], shapes[:, :n]
     return ModalResult(
         joints=joints, equilibrium=equilibrium, theta_rad=q[:n].copy(), q_bar=q,
         frequencies_hz=omega / (2 * np.pi), omega=omega, damping_ratios=zeta, vectors=V,
         rigid_frequencies_hz=rigid_omega / (2 * np.pi), rigid_vectors=rigid_V, x=x, points=points,
-        shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name)
+        shapes=shapes, j_alpha=ja, q_names=tuple(model.q_names), name=model.spec.name, **base)
 
 
 def _station_shapes(model: SpatialModel, q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World stations (n_links, p, 3) at q and their displacements per unit amplitude of each
-    column of V (m, n_links, p, 3): central differences of the centre lines (exact for the
-    quadratic foreshortening; the joint rotations leave ~1e-12 relative at the step used)."""
+    """World stations (bodies, p, 3) at q, the links' and then a flexible base's, and their
+    displacements per unit amplitude of each column of V (m, bodies, p, 3): central differences
+    of the centre lines (exact for the quadratic foreshortening; the joint rotations leave
+    ~1e-12 relative at the step used)."""
     from flexarm.sim.spatial_plot import spatial_centre_lines   # deferred: matplotlib-free but heavy
 
-    points = np.array(spatial_centre_lines(model, q))
+    points = np.array(spatial_centre_lines(model, q, base=True))
     scale = _coordinate_scale(model)
     shapes = np.zeros((V.shape[1],) + points.shape)
     for a in range(V.shape[1]):
         h = 1e-6 / max(float(np.abs(V[:, a] / scale).max()), 1e-300)
-        plus = np.array(spatial_centre_lines(model, q + h * V[:, a]))
-        minus = np.array(spatial_centre_lines(model, q - h * V[:, a]))
+        plus = np.array(spatial_centre_lines(model, q + h * V[:, a], base=True))
+        minus = np.array(spatial_centre_lines(model, q - h * V[:, a], base=True))
         shapes[a] = (plus - minus) / (2 * h)
     return points, shapes
 
@@ -224,8 +230,12 @@ def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None =
     for a in range(m):
         ax = fig.add_subplot(rows, cols, a + 1, projection="3d")
         disp = result.shapes[a]
-        s = scale if scale is not None else 0.15 * reach / max(float(np.abs(disp).max()), 1e-300)
+        largest = max(float(np.abs(disp).max()), *_base_displacement(result, a), 1e-300)
+        s = scale if scale is not None else 0.15 * reach / largest
         deformed = pts + s * disp
+        if result.base_points is not None:        # the flexible base, in black
+            ax.plot(*result.base_points.T, color="0.7", lw=1.2, ls="--")
+            ax.plot(*(result.base_points + s * result.base_shapes[a]).T, lw=2, color="k")
         for i in range(pts.shape[0]):
             ax.plot(*pts[i].T, color="0.7", lw=1.2, ls="--")
             ax.plot(*deformed[i].T, lw=2, color=f"C{i}")
