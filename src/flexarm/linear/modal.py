@@ -263,8 +263,7 @@ def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,
             ax.axis("off")
             continue
         disp = result.shapes[a]
-        largest = max(float(np.abs(disp).max()), *_base_displacement(result, a), 1e-300)
-        s = scale if scale is not None else 0.15 * reach / largest
+        s = mode_scale(result, a, reach, scale)
         if result.base_points is not None:        # the flexible base, in black
             ax.plot(*result.base_points.T, color="0.7", lw=1.5, ls="--")
             ax.plot(*(result.base_points + s * result.base_shapes[a]).T, lw=2, color="k")
@@ -292,9 +291,15 @@ def plot_mode_shapes(result: ModalResult, path=None, count: int | None = None,
     return fig
 
 
-def _base_displacement(result: ModalResult, a: int) -> tuple:
-    """(largest displacement of the flexible base in mode a,), or () without a base."""
-    return () if result.base_shapes is None else (float(np.abs(result.base_shapes[a]).max()),)
+def mode_scale(result: ModalResult, a: int, reach: float, scale: float | None) -> float:
+    """The magnification mode a is drawn with: ``scale``, or by default its largest displacement
+    (a flexible base's included) drawn as 15 % of ``reach``."""
+    if scale is not None:
+        return scale
+    largest = float(np.abs(result.shapes[a]).max())
+    if result.base_shapes is not None:
+        largest = max(largest, float(np.abs(result.base_shapes[a]).max()))
+    return 0.15 * reach / max(largest, 1e-300)
 
 
 def modal_summary(result: "ModalResult") -> dict:

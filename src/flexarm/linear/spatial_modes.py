@@ -23,7 +23,7 @@ from flexarm.engine.spatial_model import SpatialModel, build_spatial_model
 from flexarm.errors import ModelError, OptionError
 from flexarm.linear._common import _choice, _gravity_stiffness, _has_gravity
 from flexarm.linear.endpoint import SweepEngine, lemma1_matrix
-from flexarm.linear.modal import JOINTS, ModalResult, _base_displacement, modal_jalpha, modal_solution
+from flexarm.linear.modal import JOINTS, ModalResult, modal_jalpha, modal_solution, mode_scale
 from flexarm.linear.state_space import EQUILIBRIA, _coordinate_scale, newton_equilibrium
 
 __all__ = ["TASK_ROWS", "TASKS", "spatial_operating_point", "spatial_stiffness_matrix",
@@ -230,8 +230,7 @@ def plot_spatial_mode_shapes(result: ModalResult, path=None, count: int | None =
     for a in range(m):
         ax = fig.add_subplot(rows, cols, a + 1, projection="3d")
         disp = result.shapes[a]
-        largest = max(float(np.abs(disp).max()), *_base_displacement(result, a), 1e-300)
-        s = scale if scale is not None else 0.15 * reach / largest
+        s = mode_scale(result, a, reach, scale)
         deformed = pts + s * disp
         if result.base_points is not None:        # the flexible base, in black
             ax.plot(*result.base_points.T, color="0.7", lw=1.2, ls="--")

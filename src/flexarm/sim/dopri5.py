@@ -227,11 +227,11 @@ def advance(k, x, x_new, h, t, t_out, x_out, counters, rtol, atol, h_max):
 
 @njit(cache=True)
 def begin_run(x0, t_out, x_out):
-    """What every driver loop starts from: (x, stage, counters, t, t_end), with the first
-    output row written. counters = [written, accepted, rejected]."""
+    """What every driver loop starts from: (x, stage, counters, t), with the first output row
+    written. counters = [written, accepted, rejected]."""
     x, counters = np.empty(x0.size), np.empty(3, dtype=np.int64)
     t = restart(x0, t_out, x_out, x, counters)
-    return x, np.empty(x0.size), counters, t, t_out[-1]
+    return x, np.empty(x0.size), counters, t
 
 
 @njit(cache=True)
@@ -299,7 +299,7 @@ def dopri5_loop(rhs, args, x0, t_out, rtol, atol, max_steps, h_max, x_out, carry
     n_accepted, n_rejected : step counts
     t_reached : time of the last accepted step
     """
-    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
+    x, stage, counters, t = begin_run(x0, t_out, x_out)
     return dopri5_steps(rhs, args, t_out, rtol, atol, max_steps, h_max, x_out, carry,
                         np.empty((7, x0.size)), x, stage, counters, t)
 

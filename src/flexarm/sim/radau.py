@@ -30,7 +30,8 @@ from flexarm.sim.dopri5 import (STATUS_NONFINITE, STATUS_OK, STATUS_STEP_TOO_SMA
                                 begin_run, first_step, restart, should_stop, step_too_small,
                                 tolerance_at)
 
-__all__ = ["radau5_loop", "radau5_in", "radau5_steps", "difference_jacobian", "radau_workspace", "radau_begin_step", "radau_stage", "radau_newton",
+__all__ = ["radau5_loop", "radau5_in", "radau5_steps", "difference_jacobian", "radau_workspace",
+           "radau_begin_step", "radau_stage", "radau_newton",
            "radau_error", "radau_error_probe", "radau_refine_error", "radau_advance",
            "NODES", "NEWTON_CONTINUE", "NEWTON_CONVERGED", "NEWTON_FAILED"]
 
@@ -483,7 +484,7 @@ def radau5_loop(rhs, jacobian, args, x0, t_out, rtol, atol, max_steps, h_max, x_
     ``rhs`` is called from one place (what it evaluates, f at the step's start, a stage or the
     error probe, is in ``what``), so that an inlined right-hand side is compiled once.
     """
-    x, stage, counters, t, _ = begin_run(x0, t_out, x_out)
+    x, stage, counters, t = begin_run(x0, t_out, x_out)
     return radau5_steps(rhs, jacobian, args, t_out, rtol, atol, max_steps, h_max, x_out, ws, x,
                         stage, counters, t)
 
