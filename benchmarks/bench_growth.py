@@ -46,14 +46,15 @@ def chain(n_links: int, modes: int):
 
 
 def us_per_call(model, route=None) -> float:
+    """Minimum CPU time per call (us) of forward dynamics by ``route`` (None: inverse dynamics)."""
     data, a = make_data(model), model.kernel_args
     rng = np.random.default_rng(0)
     q, v = 0.1 * rng.normal(size=model.nq), rng.normal(size=model.nq)
     tau, out = np.ones(model.n_links), np.zeros(model.nq)
     calls = max(200, int(2e5 / model.nq ** 1.2))
     if route is None:
-        return per_call_us(lambda n: _loop_id(a, data.work, q, v, out, n), calls)
-    return per_call_us(lambda n: _loop(route, a, data.work, q, v, tau, out, n), calls)
+        return per_call_us(lambda n: _loop_id(a, data.work, q, v, out, n), calls)[0]
+    return per_call_us(lambda n: _loop(route, a, data.work, q, v, tau, out, n), calls)[0]
 
 
 def slope(sizes, times) -> float:
